@@ -1,0 +1,136 @@
+"""The ``harv`` command line: trim, spin equilibria and open-loop simulation of the seed spin.
+
+Degrees at this edge (surface options), radians and feet everywhere inside.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import torch
+
+from .dynamics import DEG, IDLE_THRUST_LBF, RAD2DEG
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _print_trim(result, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result.to_json(), indent=2))
+        return
+    s, c = result.state, result.controls
+    print(f"altitude {result.altitude:.0f} ft   residual {result.residual:.2e}   "
+          f"({result.iterations} iterations)")
+    print(f"  V {s['V']:.2f} ft/s   alpha {s['alpha'] * RAD2DEG:.3f} deg   "
+          f"beta {s['beta'] * RAD2DEG:.3f} deg   mu {s['mu'] * RAD2DEG:.3f} deg   "
+          f"gamma {s['gamma'] * RAD2DEG:.3f} deg")
+    print(f"  p {s['p']:.4f}  q {s['q']:.4f}  r {s['r']:.4f} rad/s")
+    print(f"  de {c['de'] * RAD2DEG:.3f} deg   da {c['da'] * RAD2DEG:.3f} deg   "
+          f"dr {c['dr'] * RAD2DEG:.3f} deg   thrust {c['thrust']:.1f} lbf")
+    print("  modes:")
+    for m in result.modes:
+        lam = m.eigenvalue
+        extra = f"period {m.period_s:.2f} s" if m.period_s else ""
+        print(f"    {m.name:<22} {lam.real:+.4f} {lam.imag:+.4f}j  zeta {m.damping_ratio:+.3f}  "
+              f"{'stable' if m.stable else 'UNSTABLE':<8} {extra}  "
+              f"[{', '.join(m.dominant_states)}]")
+
+
+def _cmd_trim(args) -> int:
+    from .analysis import spin_equilibrium, trim_level
+
+    if args.kind == "level":
+        result = trim_level(args.speed, args.altitude)
+    else:
+        result = spin_equilibrium(args.de * DEG, args.da * DEG, args.dr * DEG, args.thrust,
+                                  altitude=args.altitude)
+    _print_trim(result, args.json)
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from .plotting import twelve_panel
+    from .scenario import fixed, seed_scenario
+
+    if args.seconds <= 0:
+        raise ValueError(f"--seconds must be > 0, got {args.seconds}")
+    if args.hold < 0:
+        raise ValueError(f"--hold must be >= 0, got {args.hold}")
+    surfaces = (args.de * DEG, args.da * DEG, args.dr * DEG)
+    traj = seed_scenario(fixed(surfaces), args.seconds, hold=args.hold)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = traj.to_csv(out / "trajectory.csv")
+    png_path = out / "trajectory.png"
+    twelve_panel({f"de={args.de:g} da={args.da:g} dr={args.dr:g} deg": traj}, png_path,
+                 title=f"Seed spin, {args.hold:g} s pro-spin hold, then fixed surfaces")
+    last = traj.outputs[-1]
+    summary = {
+        "csv": str(csv_path), "png": str(png_path),
+        "final": {"t_s": float(traj.t[-1]), "alpha_rad": float(last[1]),
+                  "omega_rad_s": float(last[3:6].norm()), "h_ft": float(last[12])},
+    }
+    print(json.dumps(summary, indent=2) if args.json else
+          f"wrote {png_path} and {csv_path}; at t={summary['final']['t_s']:.1f} s: "
+          f"alpha {float(last[1]) * RAD2DEG:.1f} deg, |omega| {float(last[3:6].norm()):.3f} "
+          f"rad/s, h {float(last[12]):.0f} ft")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="harv", description=__doc__)
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    trim = sub.add_parser("trim", help="level-flight trim or a spin equilibrium")
+    tsub = trim.add_subparsers(dest="kind", required=True)
+    level = tsub.add_parser("level", help="wings-level straight and level flight")
+    level.add_argument("--speed", type=_finite, required=True, help="airspeed, ft/s")
+    level.add_argument("--altitude", type=_finite, required=True, help="altitude, ft")
+    spin = tsub.add_parser("spin", help="equilibrium of the 8 paper states for fixed controls")
+    spin.add_argument("--de", type=_finite, required=True, help="stabilator, deg")
+    spin.add_argument("--da", type=_finite, default=0.0, help="aileron, deg")
+    spin.add_argument("--dr", type=_finite, default=0.0, help="rudder, deg")
+    spin.add_argument("--thrust", type=_finite, default=IDLE_THRUST_LBF, help="thrust, lbf")
+    spin.add_argument("--altitude", type=_finite, default=15_000.0, help="altitude, ft")
+    for p in (level, spin):
+        p.add_argument("--json", action="store_true", help="print JSON")
+    trim.set_defaults(func=_cmd_trim)
+
+    sim = sub.add_parser("simulate", help="the seed spin scenario open loop: PNG + CSV")
+    sim.add_argument("--seconds", type=_finite, required=True, help="seconds after handover")
+    sim.add_argument("--hold", type=_finite, default=30.0, help="pro-spin hold, s (default 30)")
+    sim.add_argument("--de", type=_finite, default=0.0, help="stabilator after handover, deg")
+    sim.add_argument("--da", type=_finite, default=0.0, help="aileron after handover, deg")
+    sim.add_argument("--dr", type=_finite, default=0.0, help="rudder after handover, deg")
+    sim.add_argument("--out", default="outputs/simulate", help="output directory")
+    sim.add_argument("--json", action="store_true", help="print a JSON summary")
+    sim.set_defaults(func=_cmd_simulate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    try:
+        return args.func(args)
+    except (ValueError, KeyError) as err:
+        print(f"harv: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

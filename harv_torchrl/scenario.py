@@ -1,0 +1,122 @@
+"""The paper's seed spin scenario (MODEL.md section 4) and open-loop simulation.
+
+s0 = [V, alpha, beta, p, q, r, mu, gamma] = [0.186*1116 ft/s, 1.2375, 0.0382, -0.6163, 0.1784,
+-1.4645 rad/s, -1.3508, -1.5075 rad], chi = 0, at h0 = 15,000 ft. Pro-spin controls (stabilator
+-25 deg, aileron and rudder neutral, idle thrust) are held for 30 s; then the controller takes over
+(near 7,900 ft with this data; the paper reports recovery starting near 8,500 ft).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from .analysis.trim import SEED_S0
+from .dynamics import (
+    DEG,
+    IDLE_THRUST_LBF,
+    HarvParams,
+    default_params,
+    flight_outputs,
+    plant_step,
+    saturate,
+    surface_bounds,
+    wind_to_body,
+)
+from .dynamics.state import OUTPUTS
+
+SEED_ALTITUDE_FT: float = 15_000.0
+HOLD_SECONDS: float = 30.0
+PRO_SPIN_SURFACES: tuple[float, float, float] = (-25.0 * DEG, 0.0, 0.0)
+DT: float = 0.01  # paper: 0.01 s integration step
+
+#: ``controller(t, x) -> surfaces (..., 3)`` in rad, with t the time since the start (s).
+Controller = Callable[[float, torch.Tensor], torch.Tensor]
+
+
+def seed_state(*, dtype: torch.dtype = torch.float64, device=None,
+               altitude: float = SEED_ALTITUDE_FT) -> torch.Tensor:
+    """Body state ``(13,)`` of the paper's s0 at ``altitude`` ft, heading north."""
+    xw = torch.tensor((*SEED_S0, 0.0, altitude), dtype=dtype, device=device)
+    return wind_to_body(xw)
+
+
+@dataclass
+class Trajectory:
+    """A simulated time history: times ``(T,)`` s, outputs ``(T, ..., 13)``, controls
+    ``(T, ..., 4)`` (surfaces rad, thrust lbf), and the handover time (s) if any."""
+
+    t: torch.Tensor
+    outputs: torch.Tensor
+    controls: torch.Tensor
+    handover: float | None = None
+
+    def column(self, name: str) -> torch.Tensor:
+        """One output (``OUTPUTS``) or control (de, da, dr, T) as ``(T, ...)``."""
+        if name in OUTPUTS:
+            return self.outputs[..., OUTPUTS.index(name)]
+        controls = ("de", "da", "dr", "T")
+        if name in controls:
+            return self.controls[..., controls.index(name)]
+        raise KeyError(f"unknown column {name!r}; choose from {OUTPUTS + controls}")
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write one row per time step (single-aircraft trajectories)."""
+        if self.outputs.dim() != 2:
+            raise ValueError("to_csv writes one aircraft; index the batch first")
+        path = Path(path)
+        header = ["t_s", *(f"{n}" for n in OUTPUTS), "de", "da", "dr", "T"]
+        rows = torch.cat((self.t[:, None], self.outputs, self.controls), -1).tolist()
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows(rows)
+        return path
+
+
+def fixed(surfaces: tuple[float, float, float]) -> Controller:
+    """A controller that holds constant surface deflections (rad)."""
+    def control(t: float, x: torch.Tensor) -> torch.Tensor:
+        return torch.tensor(surfaces, dtype=x.dtype, device=x.device).expand(*x.shape[:-1], 3)
+    return control
+
+
+def simulate(
+    x0: torch.Tensor, controller: Controller, seconds: float, *, dt: float = DT,
+    params: HarvParams | None = None, thrust: float = IDLE_THRUST_LBF, hold: float = 0.0,
+    record_every: int = 1,
+) -> Trajectory:
+    """Integrate from body state ``x0`` (``(..., 13)``), pro-spin for ``hold`` s, then
+    ``controller`` for ``seconds`` s. Surface commands are saturated to the paper's limits."""
+    params = params or default_params(dtype=x0.dtype, device=x0.device)
+    lo, hi = surface_bounds(dtype=x0.dtype, device=x0.device)
+    pro_spin = fixed(PRO_SPIN_SURFACES)
+    T = torch.full(x0.shape[:-1] + (1,), thrust, dtype=x0.dtype, device=x0.device)
+    n = round((hold + seconds) / dt)
+    x = x0
+    ts, ys, us = [], [], []
+    for k in range(n + 1):
+        t = k * dt
+        surfaces = pro_spin(t, x) if t < hold - 1e-9 else controller(t, x)
+        u = torch.cat((saturate(surfaces, lo, hi), T), -1)
+        if k % record_every == 0:
+            ts.append(t)
+            ys.append(flight_outputs(x))
+            us.append(u)
+        if k < n:
+            x = plant_step(x, u, params, dt)
+    return Trajectory(torch.tensor(ts, dtype=x0.dtype), torch.stack(ys), torch.stack(us),
+                      handover=hold if hold > 0 else None)
+
+
+def seed_scenario(
+    controller: Controller, seconds: float, *, hold: float = HOLD_SECONDS, dt: float = DT,
+    dtype: torch.dtype = torch.float64, record_every: int = 1,
+) -> Trajectory:
+    """The paper's scenario: s0 at 15,000 ft, ``hold`` s pro-spin, then ``controller``."""
+    return simulate(seed_state(dtype=dtype), controller, seconds, dt=dt, hold=hold,
+                    record_every=record_every)
