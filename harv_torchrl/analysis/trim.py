@@ -9,7 +9,7 @@ altitude (air density frozen at ``altitude``). All computations are float64.
   thrust.
 - :func:`spin_equilibrium` -- all eight states for fixed surfaces and thrust, from a guess (default
   the paper's s0): a steady spin is an equilibrium of x8 while chi turns at a constant rate.
-- :func:`linearize` -- (A, B) = d(x8_dot)/d(x8, u) at any point, and eigenvalues with a mode summary.
+- :func:`linearize` -- (A, B) = d(x8_dot)/d(x8, u) at any point; eigenvalues, mode summary.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from .atmosphere import density
 from .frames import air_data
 from .params import HarvParams
 from .rigid_body import angular_acceleration
-from .state import H, QUAT, RATES, VEL
+from .state import QUAT, RATES, VEL, H
 
 
 def state_derivative(
