@@ -1,0 +1,329 @@
+"""``HarvSpinEnv``: N F/A-18 HARV aircraft in one TorchRL ``EnvBase`` (paper section IV).
+
+Task. After the pro-spin hold (reset mode ``spin``) or from a random upset (``upset``), the
+policy commands the surfaces a = [de, da, dr] (rad, bounds of paper Table 1; actions outside are
+clipped, and the clipped command is logged as ``"applied_action"``). Each control step integrates
+``control_period / dt`` plant steps of dt = 0.01 s (RK4) with the command held; surfaces follow
+it ideally or through the rate-limited actuator. Thrust is constant (idle by default).
+
+Observation (paper eq. (19), Table 1): ``[V, alpha, beta, p, q, r, mu, gamma, alpha_d, beta_d,
+mu_d]`` (ft/s, rad, rad/s). Every plant output is also under ``("flight", name)``.
+
+Reward. The env's own ``"reward"`` is ``-failure_penalty`` on the step that leaves the envelope
+and 0 otherwise; the paper's terms are emitted under ``("reward_terms", name)``
+(:data:`~harv_torchrl.envs.terms.TERM_NAMES`) and weighted by the reward transforms.
+
+Termination (``"terminated"``, with ``"termination_reason"``): alpha outside [-14, 90] deg, V
+outside [60, 1500] ft/s, altitude below 0, or a non-finite state (``numerical``: that row keeps
+its last finite state so the others are unaffected). Truncation: ``max_seconds`` of flight after
+handover (default 200 s, the paper's 20,000 steps).
+
+Recovery bookkeeping: ``"recovered"`` latches once the recovered condition
+(:class:`~harv_torchrl.envs.terms.RecoveryCriteria`) has held for ``hold_s``;
+``"time_to_recover"`` and ``"altitude_lost"`` then give the time since handover and the altitude
+lost at the moment that held condition began (-1 before).
+
+State and parameters travel in the tensordict (``"plant_state"``, ``("params", ...)``), so a
+rollout with gradients enabled is differentiable end to end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from ..dynamics import (
+    IDLE_THRUST_LBF,
+    body_to_wind,
+    default_params,
+    flight_outputs,
+    plant_step,
+    rate_bounds,
+    rate_limited,
+    saturate,
+    surface_bounds,
+    wind_to_body,
+)
+from ..dynamics.params import column_names
+from ..dynamics.state import OUTPUTS
+from ..scenario import PRO_SPIN_SURFACES
+from . import terms as T
+from .initial_conditions import S0_NOISE_STD, UpsetDistribution, sample_upsets, spin_bank
+
+ResetMode = Literal["spin", "upset"]
+Actuator = Literal["ideal", "rate_limited"]
+_OBS = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")
+_PARAM_KEYS = ("mass", "Ixx", "Iyy", "Izz", "Ixz", "thrust", "coef_scale")
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not one of {allowed}")
+    return value
+
+
+class HarvSpinEnv(EnvBase):
+    """Batched spin-recovery environment; see the module docstring for the task.
+
+    Keyword Args:
+        num_envs: number of aircraft N (batch size ``(N,)``).
+        reset_mode: ``"spin"`` (seed scenario handover) or ``"upset"`` (random upsets).
+        target_alpha: fixed alpha_d in rad (0.3 is the paper's evaluation) or ``None`` to sample
+            it uniformly in ``target_alpha_range`` (rad; paper: [-5, 40] deg) at each reset.
+        control_period: seconds between actions (a multiple of ``dt``).
+        max_seconds: episode length after handover, s.
+        failure_penalty: reward on the failing step is ``-failure_penalty`` (paper: 1000).
+        actuator: ``"ideal"`` (saturation only) or ``"rate_limited"``.
+        handover_noise: scale of Gaussian noise added to the handover state in wind axes, as a
+            multiple of ``S0_NOISE_STD`` (0 = the exact bank state).
+        bank_size, bank_noise: rows of the precomputed handover bank and the s0 noise they were
+            started from (row 0 is always the noise-free seed handover).
+        upsets: the :class:`UpsetDistribution` of mode ``upset``.
+        param_spread: relative half-width of per-aircraft uniform perturbations,
+            ``{"coef": .., "mass": .., "inertia": ..}`` (robustness studies; default none).
+        hold_seconds: pro-spin hold before handover (paper: 30 s).
+        recovery, envelope: :class:`RecoveryCriteria` and :class:`Envelope`.
+        thrust: constant engine thrust, lbf.
+        dtype, device, seed: tensor dtype (float32 default), device, RNG seed.
+        validate_actions: raise on non-finite actions (one host sync per step).
+    """
+
+    metadata = {"render_modes": []}
+    batch_locked = True
+
+    def __init__(
+        self, *, num_envs: int = 1, reset_mode: ResetMode = "spin",
+        target_alpha: float | None = None, target_alpha_range: tuple[float, float] = (
+            -5.0 * torch.pi / 180, 40.0 * torch.pi / 180),
+        control_period: float = 0.05, dt: float = 0.01, max_seconds: float = 200.0,
+        failure_penalty: float = 1000.0, actuator: Actuator = "ideal",
+        integrator: Literal["rk4", "euler"] = "rk4", handover_noise: float = 0.0,
+        bank_size: int = 64, bank_noise: float = 1.0,
+        upsets: UpsetDistribution = UpsetDistribution(), param_spread: dict | None = None,
+        hold_seconds: float = 30.0, recovery: T.RecoveryCriteria = T.RecoveryCriteria(),
+        envelope: T.Envelope = T.Envelope(), thrust: float = IDLE_THRUST_LBF,
+        dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
+        seed: int | None = None, validate_actions: bool = True,
+    ) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.reset_mode = _choice("reset_mode", reset_mode, ("spin", "upset"))
+        self.actuator = _choice("actuator", actuator, ("ideal", "rate_limited"))
+        self.integrator = _choice("integrator", integrator, ("rk4", "euler"))
+        substeps = control_period / dt
+        if dt <= 0 or control_period <= 0 or abs(substeps - round(substeps)) > 1e-6:
+            raise ValueError(f"control_period={control_period} must be a positive multiple of "
+                             f"dt={dt}")
+        if max_seconds <= 0:
+            raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.num_envs, self.dtype = num_envs, dtype
+        self.dt, self.substeps = dt, round(substeps)
+        self.control_period, self.max_seconds = control_period, max_seconds
+        self.target_alpha, self.target_alpha_range = target_alpha, target_alpha_range
+        self.failure_penalty, self.handover_noise = failure_penalty, handover_noise
+        self.upsets, self.recovery, self.envelope = upsets, recovery, envelope
+        self.thrust, self.validate_actions = thrust, validate_actions
+        spread = {"coef": 0.0, "mass": 0.0, "inertia": 0.0} | dict(param_spread or {})
+        unknown = set(spread) - {"coef", "mass", "inertia"}
+        if unknown:
+            raise ValueError(f"param_spread keys {sorted(unknown)} not in coef, mass, inertia")
+        self.param_spread = spread
+
+        dev = self.device
+        self._params = default_params(dtype=dtype, device=dev)
+        self._lo, self._hi = surface_bounds(dtype=dtype, device=dev)
+        self._rate = rate_bounds(dtype=dtype, device=dev)
+        self._u_max = torch.maximum(self._lo.abs(), self._hi.abs())
+        self._pro_spin = torch.tensor(PRO_SPIN_SURFACES, dtype=dtype, device=dev)
+        self._noise_std = torch.tensor(S0_NOISE_STD, dtype=dtype, device=dev)
+        self._bank = None
+        if self.reset_mode == "spin":
+            noise = tuple(v * bank_noise for v in S0_NOISE_STD)
+            self._bank = spin_bank(bank_size, hold=hold_seconds, dt=dt, noise=noise,
+                                   dtype=dtype, device=dev)
+        self._make_specs()
+        self.set_seed(seed if seed is not None else int(torch.empty((), dtype=torch.int64)
+                                                          .random_().item()))
+
+    # ------------------------------------------------------------------ specs
+    def _make_specs(self) -> None:
+        N, dt, dev = self.num_envs, self.dtype, self.device
+
+        def vec(n):
+            return Unbounded(shape=(N, n), dtype=dt, device=dev)
+
+        scalar = vec(1)
+        self.observation_spec = Composite(
+            observation=vec(11),
+            flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
+            reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
+            plant_state=vec(13), surfaces=vec(3), prev_action=vec(3), applied_action=vec(3),
+            target=vec(3), time=scalar.clone(), h_handover=scalar.clone(),
+            cond_time=scalar.clone(), cond_start_t=scalar.clone(), cond_start_h=scalar.clone(),
+            altitude_loss=scalar.clone(), time_to_recover=scalar.clone(),
+            altitude_lost=scalar.clone(),
+            recovered=Categorical(2, shape=(N, 1), dtype=torch.bool, device=dev),
+            termination_reason=Categorical(len(T.Termination), shape=(N, 1), dtype=torch.int64,
+                                           device=dev),
+            params=Composite(
+                {k: Unbounded(shape=(N, len(column_names())) if k == "coef_scale" else (N,),
+                              dtype=dt, device=dev) for k in _PARAM_KEYS}, shape=(N,)),
+            shape=(N,),
+        )
+        self.action_spec = Bounded(low=self._lo.expand(N, 3), high=self._hi.expand(N, 3),
+                                   shape=(N, 3), dtype=dt, device=dev)
+        self.reward_spec = Unbounded(shape=(N, 1), dtype=dt, device=dev)
+        flag = Categorical(2, shape=(N, 1), dtype=torch.bool, device=dev)
+        self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(),
+                                   shape=(N,))
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng = torch.Generator(device=self.device)
+        self.rng.manual_seed(int(seed) if seed is not None else 0)
+
+    # ------------------------------------------------------------------ reset
+    def _sample_params(self, N: int) -> TensorDict:
+        p, dt, dev, s = self._params, self.dtype, self.device, self.param_spread
+
+        def spread(width, shape=(N,)):
+            u = torch.rand(shape, generator=self.rng, device=dev, dtype=dt)
+            return 1.0 + width * (2.0 * u - 1.0)
+
+        inertia = spread(s["inertia"])
+        return TensorDict({
+            "mass": p.mass * spread(s["mass"]),
+            "Ixx": p.Ixx * inertia, "Iyy": p.Iyy * inertia, "Izz": p.Izz * inertia,
+            "Ixz": p.Ixz * inertia,
+            "thrust": torch.full((N,), self.thrust, dtype=dt, device=dev),
+            "coef_scale": spread(s["coef"], (N, len(column_names()))),
+        }, batch_size=(N,), device=dev)
+
+    def _sample_state(self, N: int) -> torch.Tensor:
+        if self.reset_mode == "upset":
+            return sample_upsets(N, self.rng, self.upsets, dtype=self.dtype, device=self.device)
+        idx = torch.randint(self._bank.shape[0], (N,), generator=self.rng, device=self.device)
+        x = self._bank[idx]
+        if self.handover_noise > 0:
+            xw = body_to_wind(x)
+            eps = torch.randn(N, 8, generator=self.rng, device=self.device, dtype=self.dtype)
+            xw = torch.cat((xw[:, :8] + self.handover_noise * self._noise_std * eps, xw[:, 8:]),
+                           -1)
+            x = torch.cat((wind_to_body(xw)[:, :10], x[:, 10:]), -1)
+        return x
+
+    def _sample_target(self, N: int) -> torch.Tensor:
+        target = torch.zeros(N, 3, dtype=self.dtype, device=self.device)
+        if self.target_alpha is None:
+            lo, hi = self.target_alpha_range
+            u = torch.rand(N, generator=self.rng, device=self.device, dtype=self.dtype)
+            target[:, 0] = lo + (hi - lo) * u
+        else:
+            target[:, 0] = self.target_alpha
+        return target
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        N = self.num_envs
+        x = self._sample_state(N)
+        surfaces = (self._pro_spin if self.reset_mode == "spin" else
+                    torch.zeros(3, dtype=self.dtype, device=self.device)).expand(N, 3).clone()
+        zero = torch.zeros(N, 1, dtype=self.dtype, device=self.device)
+        h0 = x[:, 12:13]
+        fresh = TensorDict({
+            "plant_state": x, "surfaces": surfaces, "prev_action": surfaces.clone(),
+            "target": self._sample_target(N), "time": zero, "h_handover": h0,
+            "cond_time": zero.clone(), "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
+            "time_to_recover": zero - 1, "altitude_lost": zero - 1,
+            "recovered": torch.zeros(N, 1, dtype=torch.bool, device=self.device),
+            "params": self._sample_params(N),
+        }, batch_size=(N,), device=self.device)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict["_reset"].reshape(N)
+            old = tensordict.select(*fresh.keys(True, True), strict=False)
+            if set(old.keys(True, True)) == set(fresh.keys(True, True)):
+                fresh = torch.where(mask, fresh, old)
+        reason = torch.zeros(N, 1, dtype=torch.int64, device=self.device)
+        out = self._observe(fresh, fresh["surfaces"], fresh["surfaces"], reason)
+        false = torch.zeros(N, 1, dtype=torch.bool, device=self.device)
+        out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
+        return out
+
+    # ------------------------------------------------------------------ step
+    def _plant_params(self, params: TensorDictBase):
+        return dataclasses.replace(
+            self._params, mass=params["mass"], Ixx=params["Ixx"], Iyy=params["Iyy"],
+            Izz=params["Izz"], Ixz=params["Ixz"], coef_scale=params["coef_scale"])
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict["action"]
+        if self.validate_actions and not torch.isfinite(action).all():
+            bad = (~torch.isfinite(action).all(-1)).nonzero().flatten().tolist()
+            raise ValueError(
+                f"action must be finite; got {action[bad].tolist()} at env indices {bad}")
+        cmd = saturate(action, self._lo, self._hi)
+        x0 = tensordict["plant_state"]
+        params = self._plant_params(tensordict["params"])
+        thrust = tensordict["params", "thrust"].unsqueeze(-1)
+        surfaces, x = tensordict["surfaces"], x0
+        for _ in range(self.substeps):
+            if self.actuator == "ideal":
+                surfaces = cmd
+            else:
+                surfaces = rate_limited(surfaces, cmd, self._rate, self.dt, self._lo, self._hi)
+            x = plant_step(x, torch.cat((surfaces, thrust), -1), params, self.dt,
+                           method=self.integrator)
+        finite = torch.isfinite(x).all(-1, keepdim=True)
+        x = torch.where(finite, x, x0)
+
+        state = tensordict.select("target", "h_handover", "cond_time", "cond_start_t",
+                                  "cond_start_h", "time_to_recover", "altitude_lost",
+                                  "recovered", "params").clone(False)
+        state.update({"plant_state": x, "surfaces": surfaces, "prev_action": cmd,
+                      "time": tensordict["time"] + self.control_period})
+        wind = flight_outputs(x)
+        reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
+        out = self._observe(state, cmd, tensordict["prev_action"], reason)
+        terminated = reason != int(T.Termination.NONE)
+        truncated = (state["time"] >= self.max_seconds - 1e-6) & ~terminated
+        out.update({
+            "reward": -self.failure_penalty * terminated.to(self.dtype),
+            "done": terminated | truncated, "terminated": terminated, "truncated": truncated,
+        })
+        return out
+
+    def _observe(self, state: TensorDictBase, action: torch.Tensor, prev_action: torch.Tensor,
+                 reason: torch.Tensor) -> TensorDictBase:
+        """Outputs, reward terms and recovery bookkeeping of a (post-step) state."""
+        x = state["plant_state"]
+        y = flight_outputs(x)
+        flight = {k: y[:, i : i + 1] for i, k in enumerate(OUTPUTS)}
+        target = state["target"]
+        failure = reason != int(T.Termination.NONE)
+        terms = T.reward_terms(
+            x[:, 3:6], flight["alpha"], flight["beta"], flight["mu"], target, state["surfaces"],
+            action, prev_action, self._u_max, failure)
+        cond = T.in_recovered_condition(terms, self.recovery)
+        t, h = state["time"], flight["h"]
+        cond_time = torch.where(cond, state["cond_time"] + self.control_period,
+                                torch.zeros_like(t))
+        entering = cond & (state["cond_time"] <= 0)
+        cond_start_t = torch.where(entering, t, state["cond_start_t"])
+        cond_start_h = torch.where(entering, h, state["cond_start_h"])
+        newly = (cond_time >= self.recovery.hold_s - 1e-6) & ~state["recovered"]
+        h0 = state["h_handover"]
+        state.update({
+            "observation": torch.cat((y[:, :8], target), -1),
+            "flight": flight, "reward_terms": terms,
+            "applied_action": action, "cond_time": cond_time,
+            "cond_start_t": cond_start_t, "cond_start_h": cond_start_h,
+            "recovered": state["recovered"] | newly,
+            "time_to_recover": torch.where(newly, cond_start_t, state["time_to_recover"]),
+            "altitude_lost": torch.where(newly, h0 - cond_start_h, state["altitude_lost"]),
+            "altitude_loss": h0 - h, "termination_reason": reason,
+        })
+        return state

@@ -1,0 +1,125 @@
+"""Reward terms, recovery bookkeeping and termination predicates of the spin-recovery task.
+
+Every function is pure and batched over the leading dims; shapes are ``(..., 1)`` as TorchRL
+expects for per-env scalars. The terms are the raw ingredients of the paper's reward (section
+IV-A); how they are weighted is the business of the reward transforms
+(:mod:`harv_torchrl.envs.transforms`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import torch
+
+from ..dynamics import DEG
+
+#: Names of the reward terms the env emits under ``("reward_terms", name)``.
+TERM_NAMES: tuple[str, ...] = (
+    "rate_sq",        # |omega|^2, (rad/s)^2
+    "rate_norm",      # |omega|_2, rad/s (the phase indicator by default)
+    "rate_max",       # max(|p|, |q|, |r|), rad/s (the alternative phase indicator)
+    "coupling",       # |pq| + |qr| + |pr|, (rad/s)^2
+    "alpha_err",      # e_alpha = alpha - alpha_d, rad
+    "beta_err",       # e_beta = beta - beta_d, rad
+    "mu_err",         # e_mu = wrap(mu - mu_d), rad
+    "alpha_err_q",    # e_alpha * q, rad^2/s
+    "action_energy",  # sum_i (u_i / u_max_i)^2 over the applied surfaces, dimensionless
+    "action_rate",    # sum_i ((a_i - a_prev_i) / u_max_i)^2 between control steps
+    "failure",        # 1 where the step ended the episode by leaving the envelope
+)
+
+
+class Termination(IntEnum):
+    """Why a sub-environment terminated (``"termination_reason"``)."""
+
+    NONE = 0
+    ALPHA_ENVELOPE = 1  # alpha outside the aero data, [-14, 90] deg
+    AIRSPEED = 2  # V outside [v_min, v_max]
+    GROUND = 3  # altitude below zero
+    NUMERICAL = 4  # the integrated state became non-finite
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Where the model is valid; leaving it terminates the episode (MODEL.md section 1)."""
+
+    alpha_min: float = -14.0 * DEG
+    alpha_max: float = 90.0 * DEG
+    v_min: float = 60.0  # ft/s; below it the rate non-dimensionalisation is meaningless
+    v_max: float = 1_500.0  # ft/s; the paper's observation bound is 2,000
+    h_min: float = 0.0  # ft, ground
+
+
+@dataclass(frozen=True)
+class RecoveryCriteria:
+    """The recovered condition, which must hold for ``hold_s`` seconds to count."""
+
+    rate: float = 0.17  # rad/s, |omega|_2 (the paper's phase threshold)
+    alpha: float = 2.0 * DEG  # |alpha - alpha_d|
+    beta: float = 2.0 * DEG  # |beta - beta_d|
+    mu: float = 5.0 * DEG  # |wrap(mu - mu_d)|
+    hold_s: float = 2.0
+
+
+def wrap_angle(x: torch.Tensor) -> torch.Tensor:
+    """Wrap to [-pi, pi)."""
+    return torch.remainder(x + math.pi, 2 * math.pi) - math.pi
+
+
+def reward_terms(
+    omega: torch.Tensor, alpha: torch.Tensor, beta: torch.Tensor, mu: torch.Tensor,
+    target: torch.Tensor, surfaces: torch.Tensor, action: torch.Tensor,
+    prev_action: torch.Tensor, u_max: torch.Tensor, failure: torch.Tensor,
+) -> dict[str, torch.Tensor]:
+    """All :data:`TERM_NAMES` as ``(..., 1)`` tensors.
+
+    Args: omega ``(..., 3)`` rad/s; alpha, beta, mu ``(..., 1)`` rad; target ``(..., 3)``
+    [alpha_d, beta_d, mu_d]; surfaces (applied), action and prev_action (commanded) ``(..., 3)``
+    rad; u_max ``(3,)`` the largest deflection magnitude per surface; failure ``(..., 1)`` bool.
+    """
+    p, q, r = omega.split(1, dim=-1)
+    e_a = alpha - target[..., 0:1]
+    rate_sq = (omega**2).sum(-1, keepdim=True)
+    return {
+        "rate_sq": rate_sq,
+        "rate_norm": torch.sqrt(rate_sq),
+        "rate_max": omega.abs().amax(-1, keepdim=True),
+        "coupling": (p * q).abs() + (q * r).abs() + (p * r).abs(),
+        "alpha_err": e_a,
+        "beta_err": beta - target[..., 1:2],
+        "mu_err": wrap_angle(mu - target[..., 2:3]),
+        "alpha_err_q": e_a * q,
+        "action_energy": ((surfaces / u_max) ** 2).sum(-1, keepdim=True),
+        "action_rate": (((action - prev_action) / u_max) ** 2).sum(-1, keepdim=True),
+        "failure": failure.to(omega.dtype),
+    }
+
+
+def termination(
+    V: torch.Tensor, alpha: torch.Tensor, h: torch.Tensor, finite: torch.Tensor,
+    envelope: Envelope,
+) -> torch.Tensor:
+    """:class:`Termination` code ``(..., 1)`` int64; the first matching reason wins."""
+    reason = torch.zeros_like(V, dtype=torch.int64)
+    checks = (
+        (~finite, Termination.NUMERICAL),
+        ((alpha < envelope.alpha_min) | (alpha > envelope.alpha_max), Termination.ALPHA_ENVELOPE),
+        ((V < envelope.v_min) | (V > envelope.v_max), Termination.AIRSPEED),
+        (h < envelope.h_min, Termination.GROUND),
+    )
+    for hit, code in reversed(checks):
+        reason = torch.where(hit, torch.full_like(reason, int(code)), reason)
+    return reason
+
+
+def in_recovered_condition(terms: dict[str, torch.Tensor], crit: RecoveryCriteria) -> torch.Tensor:
+    """``(..., 1)`` bool: rates low and alpha, beta, mu within tolerance of their targets."""
+    return (
+        (terms["rate_norm"] < crit.rate)
+        & (terms["alpha_err"].abs() < crit.alpha)
+        & (terms["beta_err"].abs() < crit.beta)
+        & (terms["mu_err"].abs() < crit.mu)
+    )

@@ -1,0 +1,36 @@
+"""TorchRL transforms: the paper's reward, potential-based shaping, action-rate penalty,
+observation normalisation, and the named reward configurations of ``conf/reward/``."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from torchrl.envs.transforms import Compose, Transform
+
+from .normalization import load_norm_state, norm_state, observation_norm
+from .rewards import ActionRatePenalty, PotentialShaping, TwoPhaseReward
+
+RewardName = Literal["pbrs", "two_phase", "pbrs_smooth"]
+REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
+
+
+def reward_transforms(
+    name: RewardName = "pbrs", *, gamma: float = 0.99, two_phase: dict | None = None,
+    shaping: dict | None = None, action_rate: dict | None = None,
+) -> Compose:
+    """The transforms of a named reward: ``pbrs`` (paper: two-phase + shaping), ``two_phase``
+    (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights."""
+    if name not in REWARDS:
+        raise ValueError(f"unknown reward {name!r}; choose one of {REWARDS}")
+    parts: list[Transform] = [TwoPhaseReward(**(two_phase or {}))]
+    if name in ("pbrs", "pbrs_smooth"):
+        parts.append(PotentialShaping(gamma=gamma, **(shaping or {})))
+    if name == "pbrs_smooth":
+        parts.append(ActionRatePenalty(**(action_rate or {})))
+    return Compose(*parts)
+
+
+__all__ = [
+    "REWARDS", "ActionRatePenalty", "PotentialShaping", "TwoPhaseReward", "load_norm_state",
+    "norm_state", "observation_norm", "reward_transforms",
+]

@@ -1,0 +1,176 @@
+"""The paper's reward (section IV-A) as TorchRL transforms over the env's named reward terms.
+
+Each transform *adds* its part to ``"reward"`` (the env contributes the failure penalty), so they
+compose in any order, and writes its part under ``("reward_parts", name)`` for logging:
+
+- :class:`TwoPhaseReward` -- phase 1 while the rate indicator is at or above ``threshold``::
+
+      r1 = -|w|^2 - w_p1 (|pq| + |qr| + |pr|)
+
+  phase 2 below it::
+
+      r2 = -e_a^2 - w_p21 e_a q - w_p22 (|w|^2 + |pq| + |qr| + |pr|)
+           + 5 [|e_a| < 0.017] + 3 [|e_b| < 0.017] + 3 [|e_mu| < 0.017] - w_u sum_i (u_i/u_max_i)^2
+
+- :class:`PotentialShaping` -- ``Gamma * sigma(s') - sigma(s)`` with
+  ``sigma = -e_a^2 - w_p21 |w|^2`` (Ng, Harada & Russell 1999), Gamma the PPO discount.
+- :class:`ActionRatePenalty` -- ``-w * sum_i ((a_i - a_prev_i)/u_max_i)^2``, the paper's proposed
+  fix for chattering (section V).
+
+Choices where the paper is ambiguous (each configurable):
+
+- *Rate indicator*: the paper writes "[p, q, r] > 0.17 rad/s"; we use the 2-norm |w| by default
+  (``indicator="rate_norm"``) or the largest component (``"rate_max"``).
+- *Bonuses and action penalty* apply in phase 2 only, as MODEL.md reads the paper
+  (``bonus_in_phase1=False``). The action term uses surface deflections normalised by each
+  surface's largest deflection (so neutral costs nothing and each axis costs at most 1).
+- *Terminal potential*: sigma(s') is taken as 0 when s' is terminal (``terminal_potential="zero"``),
+  which keeps the optimal policy of the episodic task unchanged; at truncation sigma(s') is kept,
+  since the flight would go on. ``"last"`` uses sigma(s') everywhere.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+
+def _term(name: str) -> tuple[str, str]:
+    return ("reward_terms", name)
+
+
+class _AdditiveReward(Transform):
+    """Adds ``self.part(next_td)`` to ``"reward"`` and records it under ``("reward_parts", ..)``."""
+
+    part_name: str = "part"
+
+    def __init__(self, in_keys) -> None:
+        super().__init__(in_keys=in_keys, out_keys=["reward"])
+
+    def part(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> torch.Tensor:
+        raise NotImplementedError
+
+    def _add(self, tensordict, next_tensordict):
+        value = self.part(tensordict, next_tensordict)
+        next_tensordict.set(("reward_parts", self.part_name), value)
+        reward = next_tensordict.get("reward", None)
+        next_tensordict.set("reward", value if reward is None else reward + value)
+        return next_tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase):
+        return self._add(tensordict, next_tensordict)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        # Offline use (replay buffers): only what ``next`` holds is available.
+        return self._add(None, next_tensordict)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Apply to a transition ``td`` with a ``"next"`` entry (e.g. collected data)."""
+        self._add(tensordict, tensordict.get("next"))
+        return tensordict
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec.shape
+        ref = observation_spec[self.in_keys[0]]
+        leaf = Unbounded(shape=ref.shape, device=ref.device, dtype=ref.dtype)
+        if "reward_parts" not in observation_spec.keys():
+            observation_spec["reward_parts"] = Composite(shape=shape,
+                                                         device=observation_spec.device)
+        observation_spec["reward_parts", self.part_name] = leaf
+        return observation_spec
+
+    def _reset(self, tensordict, tensordict_reset):
+        ref = tensordict_reset.get(self.in_keys[0])
+        tensordict_reset.set(("reward_parts", self.part_name), torch.zeros_like(ref))
+        return tensordict_reset
+
+
+class TwoPhaseReward(_AdditiveReward):
+    """The paper's two-phase reward (module docstring); weights are the paper's defaults."""
+
+    part_name = "two_phase"
+
+    def __init__(
+        self, *, w_p1: float = 0.3, w_p21: float = 0.3, w_p22: float = 0.05,
+        threshold: float = 0.17, indicator: Literal["rate_norm", "rate_max"] = "rate_norm",
+        bonus_tol: float = 0.017, bonus_alpha: float = 5.0, bonus_beta: float = 3.0,
+        bonus_mu: float = 3.0, w_action: float = 1.0, bonus_in_phase1: bool = False,
+    ) -> None:
+        if indicator not in ("rate_norm", "rate_max"):
+            raise ValueError(f"indicator={indicator!r} is not one of ('rate_norm', 'rate_max')")
+        if threshold <= 0:
+            raise ValueError(f"threshold must be > 0 rad/s, got {threshold}")
+        names = ("rate_sq", "coupling", "alpha_err", "beta_err", "mu_err", "alpha_err_q",
+                 "action_energy", indicator)
+        super().__init__([_term(n) for n in names])
+        self.w_p1, self.w_p21, self.w_p22 = w_p1, w_p21, w_p22
+        self.threshold, self.indicator, self.bonus_tol = threshold, indicator, bonus_tol
+        self.bonus_alpha, self.bonus_beta, self.bonus_mu = bonus_alpha, bonus_beta, bonus_mu
+        self.w_action, self.bonus_in_phase1 = w_action, bonus_in_phase1
+
+    def part(self, tensordict, next_tensordict):
+        t = {k[-1]: next_tensordict.get(k) for k in self.in_keys}
+        e_a = t["alpha_err"]
+        r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
+        r2 = (-e_a**2 - self.w_p21 * t["alpha_err_q"]
+              - self.w_p22 * (t["rate_sq"] + t["coupling"]))
+        tol = self.bonus_tol
+        extra = (self.bonus_alpha * (e_a.abs() < tol) + self.bonus_beta * (t["beta_err"].abs() < tol)
+                 + self.bonus_mu * (t["mu_err"].abs() < tol) - self.w_action * t["action_energy"])
+        phase2 = t[self.indicator] < self.threshold
+        if self.bonus_in_phase1:
+            return torch.where(phase2, r2, r1) + extra
+        return torch.where(phase2, r2 + extra, r1)
+
+
+class PotentialShaping(_AdditiveReward):
+    """``Gamma * sigma(s') - sigma(s)``, ``sigma = -e_a^2 - w_p21 |w|^2`` (module docstring).
+
+    Needs s and s': on a live env it reads ``reward_terms`` of the root (s) and ``next`` (s');
+    on collected data use :meth:`forward` on transitions.
+    """
+
+    part_name = "shaping"
+
+    def __init__(self, *, gamma: float = 0.99, w_p21: float = 0.3,
+                 terminal_potential: Literal["zero", "last"] = "zero") -> None:
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        if terminal_potential not in ("zero", "last"):
+            raise ValueError(f"terminal_potential={terminal_potential!r} is not one of "
+                             "('zero', 'last')")
+        super().__init__([_term("alpha_err"), _term("rate_sq")])
+        self.gamma, self.w_p21, self.terminal_potential = gamma, w_p21, terminal_potential
+
+    def potential(self, td: TensorDictBase) -> torch.Tensor:
+        """sigma of the state whose reward terms ``td`` holds, ``(..., 1)``."""
+        return -td.get(_term("alpha_err")) ** 2 - self.w_p21 * td.get(_term("rate_sq"))
+
+    def part(self, tensordict, next_tensordict):
+        if tensordict is None:
+            raise RuntimeError("PotentialShaping needs the transition's state s: call it on a "
+                               "tensordict with a 'next' entry (forward) or inside an env")
+        sigma_next = self.potential(next_tensordict)
+        if self.terminal_potential == "zero":
+            terminated = next_tensordict.get("terminated")
+            sigma_next = torch.where(terminated, torch.zeros_like(sigma_next), sigma_next)
+        return self.gamma * sigma_next - self.potential(tensordict)
+
+
+class ActionRatePenalty(_AdditiveReward):
+    """``-weight * sum_i ((a_i - a_prev_i) / u_max_i)^2`` (paper section V's proposed fix)."""
+
+    part_name = "action_rate"
+
+    def __init__(self, *, weight: float = 1.0) -> None:
+        if weight < 0:
+            raise ValueError(f"weight must be >= 0, got {weight}")
+        super().__init__([_term("action_rate")])
+        self.weight = weight
+
+    def part(self, tensordict, next_tensordict):
+        return -self.weight * next_tensordict.get(_term("action_rate"))
