@@ -119,8 +119,10 @@ class TwoPhaseReward(_AdditiveReward):
         r2 = (-e_a**2 - self.w_p21 * t["alpha_err_q"]
               - self.w_p22 * (t["rate_sq"] + t["coupling"]))
         tol = self.bonus_tol
-        extra = (self.bonus_alpha * (e_a.abs() < tol) + self.bonus_beta * (t["beta_err"].abs() < tol)
-                 + self.bonus_mu * (t["mu_err"].abs() < tol) - self.w_action * t["action_energy"])
+        extra = (self.bonus_alpha * (e_a.abs() < tol)
+                 + self.bonus_beta * (t["beta_err"].abs() < tol)
+                 + self.bonus_mu * (t["mu_err"].abs() < tol)
+                 - self.w_action * t["action_energy"])
         phase2 = t[self.indicator] < self.threshold
         if self.bonus_in_phase1:
             return torch.where(phase2, r2, r1) + extra
