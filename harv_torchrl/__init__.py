@@ -10,3 +10,16 @@ Layers, bottom up:
 from __future__ import annotations
 
 __version__ = "0.1.0"
+
+
+def _register_gymnasium() -> None:
+    try:
+        import gymnasium
+    except ImportError:  # the Gymnasium twin is optional
+        return
+    if "harv_torchrl/HarvSpin-v0" not in gymnasium.registry:
+        gymnasium.register(id="harv_torchrl/HarvSpin-v0",
+                           entry_point="harv_torchrl.envs.gym_env:HarvSpinGymEnv")
+
+
+_register_gymnasium()

@@ -1,0 +1,32 @@
+# python train.py [group=option ...] [key=value ...]   (see README "Training")
+defaults:
+  - env: spin
+  - reward: pbrs
+  - net: 256x128
+  - algo: ppo
+  - logger: tensorboard
+  - _self_
+
+seed: 0
+device: cpu          # cpu | cuda | cuda:N
+threads: 1           # torch CPU threads; 1 is fastest on a shared 2-core machine
+progress: true       # tqdm progress bar
+resume: null         # a run directory or checkpoint.pt to continue from
+
+eval:
+  every: 25          # iterations between deterministic seed-spin evaluations
+  seconds: 90        # flight time after handover in the evaluation
+checkpoint:
+  every: 10          # iterations between checkpoints (a crash loses at most this many)
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, progress, threads]

@@ -1,0 +1,5 @@
+# The paper's network: [256, 128] Tanh, actor and critic (any WIDTHxWIDTH... spec also works: net=400x300).
+hidden: [256, 128]
+activation: tanh
+init_log_std: -0.5
+scale_lb: 1.0e-4

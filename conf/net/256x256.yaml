@@ -1,0 +1,5 @@
+# Actor and critic MLPs of hidden widths [256, 256] (any WIDTHxWIDTH... spec also works: net=400x300).
+hidden: [256, 256]
+activation: tanh
+init_log_std: -0.5
+scale_lb: 1.0e-4

@@ -1,0 +1,89 @@
+"""``gymnasium.make("harv_torchrl/HarvSpin-v0")``: one aircraft, numpy in and out.
+
+A thin wrapper over :class:`~harv_torchrl.envs.HarvSpinEnv` with ``num_envs=1`` and the same reward
+transforms, so the dynamics, rewards and terminations are those of the TorchRL env (no second
+implementation). This is the paper's setup (one Gym env stepped from Python, e.g. by
+Stable-Baselines3).
+
+Spaces: observation ``Box(-inf, inf, (11,))`` float32 -- [V, alpha, beta, p, q, r, mu, gamma,
+alpha_d, beta_d, mu_d], whose physical ranges are paper Table 1 (unbounded here because the
+terminal observation may lie just outside them); action ``Box(low, high, (3,))`` float32 --
+[de, da, dr] in rad with the paper's limits (outside values are clipped).
+``info`` carries ``termination_reason``, ``recovered``, ``time``, ``altitude_loss``,
+``time_to_recover``, ``altitude_lost`` and each reward part.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import step_mdp
+
+from ..transforms import reward_transforms
+from .spin_env import HarvSpinEnv
+from .terms import Termination
+
+ENV_ID = "harv_torchrl/HarvSpin-v0"
+
+
+class HarvSpinGymEnv(gym.Env):
+    """Gymnasium twin of :class:`HarvSpinEnv`; keyword arguments go to ``HarvSpinEnv`` except
+    ``reward`` (a ``conf/reward`` name), ``gamma`` (the shaping discount) and ``threads``."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, *, reward: str = "pbrs", gamma: float = 0.99, threads: int | None = 1,
+                 **env_kwargs: Any) -> None:
+        if threads is not None:
+            torch.set_num_threads(threads)
+        env_kwargs.setdefault("seed", 0)
+        base = HarvSpinEnv(num_envs=1, device="cpu", **env_kwargs)
+        self._env = TransformedEnv(base, reward_transforms(reward, gamma=gamma))
+        lo, hi = base.action_spec.space.low[0], base.action_spec.space.high[0]
+        self.action_space = gym.spaces.Box(lo.numpy(), hi.numpy(), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(11,), dtype=np.float32)
+        self._td: TensorDict | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._env.set_seed(seed)
+        self._td = self._env.reset()
+        return self._obs(self._td), self._info(self._td)
+
+    def step(self, action):
+        if self._td is None:
+            raise RuntimeError("call reset() before step()")
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, 3))
+        self._td.set("action", a)
+        out = self._env.step(self._td)
+        nxt = out["next"]
+        reward = float(nxt["reward"])
+        terminated, truncated = bool(nxt["terminated"]), bool(nxt["truncated"])
+        info = self._info(nxt)
+        self._td = step_mdp(out, keep_other=True)
+        return self._obs(nxt), reward, terminated, truncated, info
+
+    @staticmethod
+    def _obs(td) -> np.ndarray:
+        return td["observation"][0].detach().numpy().astype(np.float32)
+
+    @staticmethod
+    def _info(td) -> dict[str, Any]:
+        info = {
+            "termination_reason": Termination(int(td["termination_reason"])).name.lower(),
+            "recovered": bool(td["recovered"]),
+            "time": float(td["time"]), "altitude_loss": float(td["altitude_loss"]),
+            "time_to_recover": float(td["time_to_recover"]),
+            "altitude_lost": float(td["altitude_lost"]),
+            "applied_action": td["applied_action"][0].detach().numpy(),
+        }
+        if "reward_parts" in td.keys():
+            info.update({f"reward/{k}": float(v) for k, v in td["reward_parts"].items()})
+        return info
+

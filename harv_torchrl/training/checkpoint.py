@@ -1,0 +1,61 @@
+"""Atomic checkpoints: written to a temporary file, fsync'ed, then renamed over the target, so
+a crash or Ctrl-C mid-write leaves the previous checkpoint intact."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+
+CHECKPOINT_NAME = "checkpoint.pt"
+POLICY_NAME = "policy.pt"
+FORMAT = "harv_torchrl/checkpoint-v1"
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that is missing, unreadable or not ours."""
+
+
+def atomic_save(obj: Any, path: str | Path) -> Path:
+    """``torch.save`` to ``path`` atomically (same-directory temp file + ``os.replace``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            torch.save(obj, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def resolve(path: str | Path, name: str = CHECKPOINT_NAME) -> Path:
+    """A checkpoint file from a file path or a run directory holding ``name``."""
+    p = Path(path).expanduser()
+    if p.is_dir():
+        cand = p / name
+        if not cand.exists():
+            raise CheckpointError(f"no {name} in run directory {str(p)!r}")
+        return cand
+    if not p.exists():
+        raise CheckpointError(f"checkpoint {str(p)!r} does not exist")
+    return p
+
+
+def load(path: str | Path, name: str = CHECKPOINT_NAME) -> dict:
+    """Load and check a checkpoint written by this project."""
+    p = resolve(path, name)
+    try:
+        obj = torch.load(p, map_location="cpu", weights_only=False)
+    except Exception as err:  # truncated, not a torch file, ...
+        raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or unreadable: "
+                              f"{type(err).__name__}: {err}") from None
+    if not isinstance(obj, dict) or obj.get("format") != FORMAT:
+        raise CheckpointError(f"{str(p)!r} is not a harv_torchrl checkpoint")
+    return obj

@@ -1,0 +1,82 @@
+"""The exported policy: ``policy.pt`` + ``config.yaml`` in a run directory, loadable by path alone.
+
+``policy.pt`` holds the actor's weights, the net and env configs it was built from, and the
+frozen observation-normalisation statistics; :func:`load_policy` rebuilds the deterministic
+policy as a TensorDict module reading the *raw* ``"observation"``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.envs.transforms import VecNormV2
+
+from . import checkpoint as ckpt
+from .errors import ConfigError
+
+
+def find_obs_norm(env) -> VecNormV2 | None:
+    """The ``VecNormV2`` inside a transformed env, if any."""
+    transform = getattr(env, "transform", None)
+    if transform is None:
+        return None
+    for t in transform.modules():
+        if isinstance(t, VecNormV2):
+            return t
+    return None
+
+
+class _Normalize(torch.nn.Module):
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer("loc", loc)
+        self.register_buffer("scale", scale)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.loc) / self.scale
+
+
+def export_policy(run_dir: Path, actor, env, cfg_yaml: str, net_cfg: dict, env_cfg: dict,
+                  frames: int) -> Path:
+    """Write ``policy.pt`` (atomic) and ``config.yaml`` into ``run_dir``."""
+    norm = find_obs_norm(env)
+    loc = scale = None
+    if norm is not None and norm.initialized:
+        loc = norm.loc["observation"].detach().clone()
+        scale = norm.scale["observation"].detach().clone()
+    obj = {"format": ckpt.FORMAT, "kind": "policy", "actor": actor.state_dict(),
+           "net_cfg": net_cfg, "env_cfg": env_cfg, "obs_loc": loc, "obs_scale": scale,
+           "frames": frames}
+    path = ckpt.atomic_save(obj, Path(run_dir) / ckpt.POLICY_NAME)
+    (Path(run_dir) / "config.yaml").write_text(cfg_yaml)
+    return path
+
+
+def load_policy(path: str | Path, *, device: str = "cpu"):
+    """Deterministic-capable actor reading the raw observation, from a run dir or ``policy.pt``.
+
+    Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor).
+    Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
+    """
+    from ..envs import HarvSpinEnv
+    from .builders import make_actor_critic
+
+    obj = ckpt.load(path, ckpt.POLICY_NAME)
+    if obj.get("kind") != "policy":
+        raise ckpt.CheckpointError(f"{str(path)!r} holds a training checkpoint, not a policy")
+    probe = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0, device=device)
+    try:
+        actor, _ = make_actor_critic(obj["net_cfg"], probe, obs_key="observation_norm")
+    except ConfigError as err:
+        raise ckpt.CheckpointError(f"policy {str(path)!r} has a bad net config: {err}") from None
+    actor.load_state_dict(obj["actor"])
+    n = probe.observation_spec["observation"].shape[-1]
+    loc = obj["obs_loc"] if obj["obs_loc"] is not None else torch.zeros(n)
+    scale = obj["obs_scale"] if obj["obs_scale"] is not None else torch.ones(n)
+    norm = TensorDictModule(_Normalize(loc.to(device), scale.to(device)),
+                            in_keys=["observation"], out_keys=["observation_norm"])
+    policy = TensorDictSequential(norm, actor)
+    return policy, {"frames": obj["frames"], "env_cfg": obj["env_cfg"],
+                    "net_cfg": obj["net_cfg"]}

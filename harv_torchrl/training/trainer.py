@@ -1,0 +1,262 @@
+"""The PPO training loop: TorchRL Collector -> GAE -> ClipPPOLoss minibatch epochs -> Adam.
+
+Logging (TensorBoard tags): ``train/episode_return``, ``train/episode_length``,
+``train/recovery_rate``, ``train/altitude_lost_ft``, ``train/time_to_recover_s``,
+``reward/<term>`` (per-step means of every env reward term and transform part),
+``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}``,
+``charts/{lr,fps,frames}``, ``eval/<metric>`` and the ``eval/figure`` image.
+Checkpoints every ``checkpoint.every`` iterations, on SIGINT/SIGTERM and at the end.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from ..plotting import twelve_panel
+from . import checkpoint as ckpt
+from .builders import (
+    make_actor_critic,
+    make_collector,
+    make_env,
+    make_loss,
+    make_optimizer,
+    validate_algo,
+)
+from .errors import require
+from .evaluation import episode_metrics, rollout, seed_eval_env, to_trajectory
+from .logging import RunLogger
+from .policy_io import export_policy, find_obs_norm
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM set a flag; the loop checkpoints and exits after the current iteration.
+    A second signal interrupts at once (the last checkpoint is still intact)."""
+
+    def __init__(self) -> None:
+        self.stop = False
+        self._old = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread (e.g. a joblib worker thread)
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        if self.stop:
+            raise KeyboardInterrupt
+        self.stop = True
+        tqdm.write(f"signal {signum}: checkpointing after this iteration (again to abort)")
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _episode_stats(batch) -> dict[str, float]:
+    nxt = batch["next"]
+    done = nxt["done"].squeeze(-1)
+    out: dict[str, float] = {}
+    for k in nxt["reward_terms"].keys():
+        out[f"reward/{k}"] = float(nxt["reward_terms", k].mean())
+    if "reward_parts" in nxt.keys():
+        for k in nxt["reward_parts"].keys():
+            out[f"reward/part_{k}"] = float(nxt["reward_parts", k].mean())
+    out["reward/total"] = float(nxt["reward"].mean())
+    if done.any():
+        rec = nxt["recovered"].squeeze(-1)[done]
+        out["train/episode_return"] = float(nxt["episode_reward"].squeeze(-1)[done].mean())
+        out["train/episode_length"] = float(nxt["step_count"].squeeze(-1)[done].float().mean())
+        out["train/recovery_rate"] = float(rec.float().mean())
+        out["train/failure_rate"] = float(nxt["terminated"].squeeze(-1)[done].float().mean())
+        out["train/episodes"] = float(done.sum())
+        if rec.any():
+            out["train/altitude_lost_ft"] = float(nxt["altitude_lost"].squeeze(-1)[done][rec]
+                                                  .mean())
+            out["train/time_to_recover_s"] = float(nxt["time_to_recover"].squeeze(-1)[done][rec]
+                                                   .mean())
+    return out
+
+
+def _explained_variance(batch) -> float:
+    y, v = batch["value_target"], batch["state_value"]
+    var = y.var()
+    return float(1 - (y - v).var() / var) if var > 0 else float("nan")
+
+
+class Trainer:
+    """Owns the pipeline for one run; ``fit()`` trains and returns the final eval metrics."""
+
+    def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
+        self.cfg = cfg
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        require(cfg.threads >= 1, f"threads must be >= 1, got {cfg.threads}")
+        require(cfg.device in ("cpu", "cuda") or str(cfg.device).startswith("cuda:"),
+                f"device {cfg.device!r} is not cpu or cuda[:N]")
+        if str(cfg.device).startswith("cuda") and not torch.cuda.is_available():
+            raise RuntimeError(f"device={cfg.device} requested but CUDA is not available")
+        torch.set_num_threads(int(cfg.threads))
+        torch.manual_seed(int(cfg.seed))
+        self.algo = validate_algo(cfg.algo)
+        self.device = str(cfg.device)
+        self.env = make_env(cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device,
+                            seed=int(cfg.seed))
+        self.actor, self.critic = make_actor_critic(cfg.net, self.env)
+        self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
+        self.optim = make_optimizer(self.loss, self.algo)
+        self.frames, self.iteration = 0, 0
+        self.obs_norm = find_obs_norm(self.env)
+        if cfg.get("resume"):
+            self._restore(cfg.resume)
+
+    # ---------------------------------------------------------------- state
+    def state(self) -> dict:
+        return {
+            "format": ckpt.FORMAT, "kind": "training", "frames": self.frames,
+            "iteration": self.iteration, "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(), "optimizer": self.optim.state_dict(),
+            "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
+            "torch_rng": torch.get_rng_state(), "env_rng": self.env.base_env.rng.get_state(),
+            "config": OmegaConf.to_yaml(self.cfg),
+        }
+
+    def save(self) -> Path:
+        return ckpt.atomic_save(self.state(), self.run_dir / ckpt.CHECKPOINT_NAME)
+
+    def _restore(self, path) -> None:
+        obj = ckpt.load(path)
+        if obj.get("kind") != "training":
+            raise ckpt.CheckpointError(f"{str(path)!r} is a policy export, not a training "
+                                       "checkpoint")
+        self.actor.load_state_dict(obj["actor"])
+        self.critic.load_state_dict(obj["critic"])
+        self.optim.load_state_dict(obj["optimizer"])
+        if self.obs_norm is not None and obj["obs_norm"] is not None:
+            self.obs_norm.load_state_dict(obj["obs_norm"])
+        torch.set_rng_state(obj["torch_rng"])
+        self.env.base_env.rng.set_state(obj["env_rng"])
+        self.frames, self.iteration = int(obj["frames"]), int(obj["iteration"])
+
+    # ---------------------------------------------------------------- eval
+    def evaluate(self, tag: str = "eval") -> dict[str, float]:
+        """Deterministic seed-spin evaluation; writes ``<tag>_figure.png`` into the run dir."""
+        from torchrl.envs import Compose, TransformedEnv
+
+        base = seed_eval_env(self.cfg.env, seconds=float(self.cfg.eval.seconds),
+                             device=self.device)
+        parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
+        env = TransformedEnv(base, Compose(*parts))
+        td = rollout(env, self.actor)
+        metrics = episode_metrics(td)
+        path = self.run_dir / f"{tag}_figure.png"
+        twelve_panel({"PPO": to_trajectory(td, handover=base_hold(self.cfg))}, path,
+                     title=f"Seed spin recovery after {self.frames:,} frames",
+                     targets={"alpha": 0.3, "beta": 0.0, "mu": 0.0})
+        return metrics | {"figure": str(path)}
+
+    # ---------------------------------------------------------------- loop
+    def fit(self) -> dict[str, float]:
+        a = self.algo
+        total = int(a["total_frames"])
+        logger = RunLogger(self.cfg.logger.backend, self.run_dir)
+        remaining = total - self.frames
+        metrics: dict[str, float] = {}
+        if remaining > 0:
+            collector = make_collector(self.env, self.actor, a, total_frames=remaining,
+                                       device=self.device)
+            bar = tqdm(total=total, initial=self.frames, unit="frame", dynamic_ncols=True,
+                       disable=not self.cfg.progress)
+            with _StopFlag() as flag:
+                t_last = time.perf_counter()
+                for batch in collector:
+                    stats = self._update(batch)
+                    self.frames += batch.numel()
+                    self.iteration += 1
+                    now = time.perf_counter()
+                    stats["charts/fps"] = batch.numel() / max(now - t_last, 1e-9)
+                    stats["charts/frames"] = self.frames
+                    t_last = now
+                    logger.scalars(stats, self.frames)
+                    bar.update(batch.numel())
+                    bar.set_postfix(fps=f"{stats['charts/fps']:.0f}",
+                                    rec=f"{stats.get('train/recovery_rate', float('nan')):.2f}",
+                                    ret=f"{stats.get('train/episode_return', float('nan')):.0f}")
+                    if self.iteration % int(self.cfg.checkpoint.every) == 0:
+                        self.save()
+                    if self.iteration % int(self.cfg.eval.every) == 0:
+                        metrics = self._log_eval(logger)
+                    if flag.stop:
+                        break
+            bar.close()
+            collector.shutdown()
+        self.save()
+        metrics = self._log_eval(logger)
+        export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
+                      OmegaConf.to_container(self.cfg.net, resolve=True),
+                      OmegaConf.to_container(self.cfg.env, resolve=True), self.frames)
+        logger.close()
+        return metrics
+
+    def _log_eval(self, logger: RunLogger) -> dict[str, float]:
+        m = self.evaluate()
+        logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"},
+                       self.frames)
+        logger.image("eval/figure", m["figure"], self.frames)
+        return m
+
+    def _lr(self) -> float:
+        a = self.algo
+        if a["lr_schedule"] == "linear":
+            return a["lr"] * max(1.0 - self.frames / float(a["total_frames"]), 0.0)
+        return a["lr"]
+
+    def _update(self, batch) -> dict[str, float]:
+        a = self.algo
+        stats = _episode_stats(batch)
+        with torch.no_grad():
+            self.gae(batch)
+        stats["losses/explained_variance"] = _explained_variance(batch)
+        flat = batch.reshape(-1)
+        lr = self._lr()
+        for group in self.optim.param_groups:
+            group["lr"] = lr
+        sums: dict[str, float] = {}
+        count = 0
+        mb = int(a["minibatch_size"])
+        for _ in range(int(a["epochs"])):
+            for idx in torch.randperm(flat.numel(), device=flat.device).split(mb):
+                out = self.loss(flat[idx])
+                loss = out["loss_objective"] + out["loss_critic"]
+                if "loss_entropy" in out.keys():
+                    loss = loss + out["loss_entropy"]
+                self.optim.zero_grad(set_to_none=True)
+                loss.backward()
+                gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(),
+                                                    float(a["max_grad_norm"]))
+                self.optim.step()
+                count += 1
+                for key, name in (("loss_objective", "policy"), ("loss_critic", "value"),
+                                  ("entropy", "entropy"), ("kl_approx", "approx_kl"),
+                                  ("clip_fraction", "clipfrac")):
+                    if key in out.keys():
+                        sums[name] = sums.get(name, 0.0) + float(out[key].mean())
+                sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(gn)
+        stats.update({f"losses/{k}": v / count for k, v in sums.items()})
+        stats["charts/lr"] = lr
+        if not math.isfinite(stats.get("losses/value", 0.0)):
+            raise FloatingPointError("value loss became non-finite; lower algo.lr")
+        return stats
+
+
+def base_hold(cfg) -> float:
+    return float(cfg.env.get("hold_seconds", 30.0))

@@ -1,0 +1,39 @@
+"""Train a PPO spin-recovery policy: ``python train.py reward=pbrs net=256x128``.
+
+Configuration: ``conf/`` (Hydra). Sweeps: ``python train.py -m net=64x64,256x128 seed=0,1,2``.
+The builders live in ``harv_torchrl.training``; this file is only the entry point.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from harv_torchrl.training import ConfigError, run
+from harv_torchrl.training.checkpoint import CheckpointError
+from harv_torchrl.training.overrides import preprocess
+
+CONF = Path(__file__).resolve().parent / "conf"
+
+
+@hydra.main(config_path="conf", config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    try:
+        metrics = run(cfg, HydraConfig.get().runtime.output_dir)
+    except (ConfigError, CheckpointError) as err:
+        print(f"train.py: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    return float(metrics.get("altitude_lost_ft", float("nan")))
+
+
+if __name__ == "__main__":
+    try:
+        sys.argv[1:] = preprocess(sys.argv[1:], CONF, Path("outputs/.generated_conf"))
+    except ValueError as err:
+        print(f"train.py: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    main()
