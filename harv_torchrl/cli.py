@@ -89,6 +89,16 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_summarize(args) -> int:
+    from .training.summarize import collect, write
+
+    rows = collect(args.dir)
+    csv_path, md_path, md = write(rows, args.dir)
+    print(md, end="")
+    print(f"wrote {csv_path} and {md_path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="harv", description=__doc__)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
@@ -118,6 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default="outputs/simulate", help="output directory")
     sim.add_argument("--json", action="store_true", help="print a JSON summary")
     sim.set_defaults(func=_cmd_simulate)
+
+    summ = sub.add_parser("summarize", help="table of a Hydra multirun's runs and metrics")
+    summ.add_argument("dir", help="multirun directory (or any folder of run directories)")
+    summ.set_defaults(func=_cmd_summarize)
     return parser
 
 

@@ -30,6 +30,7 @@ rollout with gradients enabled is differentiable end to end.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Literal
 
 import torch
@@ -183,6 +184,10 @@ class HarvSpinEnv(EnvBase):
         self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(),
                                    shape=(N,))
 
+    def _periods(self, seconds: float) -> int:
+        """Control periods needed to cover ``seconds`` (the first whole count reaching it)."""
+        return math.ceil(seconds / self.control_period - 1e-6)
+
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
         self.rng.manual_seed(int(seed) if seed is not None else 0)
@@ -280,16 +285,19 @@ class HarvSpinEnv(EnvBase):
         finite = torch.isfinite(x).all(-1, keepdim=True)
         x = torch.where(finite, x, x0)
 
+        # Time is kept on the grid of whole control periods: float32 time summed step by step
+        # drifts (20,000 steps of 0.01 s add up to 199.97 s), which shifted truncation.
+        periods = torch.round(tensordict["time"] / self.control_period) + 1
         state = tensordict.select("target", "h_handover", "cond_time", "cond_start_t",
                                   "cond_start_h", "time_to_recover", "altitude_lost",
                                   "recovered", "params").clone(False)
         state.update({"plant_state": x, "surfaces": surfaces, "prev_action": cmd,
-                      "time": tensordict["time"] + self.control_period})
+                      "time": periods * self.control_period})
         wind = flight_outputs(x)
         reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
         out = self._observe(state, cmd, tensordict["prev_action"], reason)
         terminated = reason != int(T.Termination.NONE)
-        truncated = (state["time"] >= self.max_seconds - 1e-6) & ~terminated
+        truncated = (periods >= self._periods(self.max_seconds)) & ~terminated
         out.update({
             "reward": -self.failure_penalty * terminated.to(self.dtype),
             "done": terminated | truncated, "terminated": terminated, "truncated": truncated,
@@ -309,12 +317,12 @@ class HarvSpinEnv(EnvBase):
             action, prev_action, self._u_max, failure)
         cond = T.in_recovered_condition(terms, self.recovery)
         t, h = state["time"], flight["h"]
-        cond_time = torch.where(cond, state["cond_time"] + self.control_period,
-                                torch.zeros_like(t))
+        held = torch.round(state["cond_time"] / self.control_period) + 1  # periods, this one too
+        cond_time = torch.where(cond, held * self.control_period, torch.zeros_like(t))
         entering = cond & (state["cond_time"] <= 0)
         cond_start_t = torch.where(entering, t, state["cond_start_t"])
         cond_start_h = torch.where(entering, h, state["cond_start_h"])
-        newly = (cond_time >= self.recovery.hold_s - 1e-6) & ~state["recovered"]
+        newly = cond & (held >= self._periods(self.recovery.hold_s)) & ~state["recovered"]
         h0 = state["h_handover"]
         state.update({
             "observation": torch.cat((y[:, :8], target), -1),

@@ -101,9 +101,11 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
                    activation_class=ACTIVATIONS[act], device=dev)
 
     policy_net = mlp(n_act)
-    with torch.no_grad():  # small initial means: start near neutral surfaces
+    low, high = spec.space.low, spec.space.high
+    neutral = ((torch.zeros_like(low) - (low + high) / 2) / ((high - low) / 2)).clamp(-0.99, 0.99)
+    with torch.no_grad():  # the initial mean action is neutral surfaces, not mid-range
         policy_net[-1].weight.mul_(0.01)
-        policy_net[-1].bias.zero_()
+        policy_net[-1].bias.copy_(torch.atanh(neutral))
     body = nn.Sequential(policy_net, AddStateIndependentNormalScale(
         n_act, scale_lb=float(net.get("scale_lb", 1e-4)),
         init_value=float(net.get("init_log_std", 0.0)), device=dev))
@@ -155,7 +157,8 @@ def make_collector(env, actor, algo: Mapping, *, total_frames: int | None = None
         raise ConfigError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
     return Collector(env, actor, frames_per_batch=fpb,
                      total_frames=int(total_frames if total_frames is not None
-                                      else a["total_frames"]), device=device)
+                                      else a["total_frames"]), device=device,
+                     auto_register_policy_transforms=False)
 
 
 def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:

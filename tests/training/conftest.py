@@ -1,0 +1,31 @@
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: Overrides that make a run take seconds: 4 aircraft, 2 batches of 64 frames, 2 s evaluation.
+TINY = [
+    "env.num_envs=4", "env.bank_size=2", "algo.frames_per_batch=64", "algo.minibatch_size=32",
+    "algo.total_frames=128", "algo.epochs=2", "eval.seconds=2", "eval.every=1",
+    "checkpoint.every=1", "progress=false", "threads=1",
+]
+
+
+def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subprocess.CompletedProcess:
+    env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory) -> Path:
+    run_dir = tmp_path_factory.mktemp("tiny_run")
+    proc = run_train([*TINY, f"hydra.run.dir={run_dir}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return run_dir

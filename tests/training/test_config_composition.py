@@ -1,0 +1,67 @@
+"""Hydra composes every option of every group, and each builder instantiates from it."""
+
+from __future__ import annotations
+
+import pytest
+from hydra import compose, initialize_config_dir
+from torchrl.objectives import ClipPPOLoss
+
+from harv_torchrl.training.builders import (
+    make_actor_critic,
+    make_collector,
+    make_env,
+    make_loss,
+    make_optimizer,
+)
+from harv_torchrl.training.overrides import GROUPS, options
+
+from .conftest import ROOT
+
+CONF = ROOT / "conf"
+
+
+def _compose(overrides):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def test_every_group_has_the_promised_options():
+    assert set(options(CONF, "env")) >= {"spin", "upset"}
+    assert set(options(CONF, "reward")) == {"pbrs", "two_phase", "pbrs_smooth"}
+    assert set(options(CONF, "net")) >= {"64x64", "256x128", "256x256"}
+    assert options(CONF, "algo") == ["ppo"]
+    assert set(options(CONF, "logger")) == {"tensorboard", "csv", "none"}
+
+
+def test_defaults_are_the_papers_choices():
+    cfg = _compose([])
+    assert cfg.reward.name == "pbrs" and list(cfg.net.hidden) == [256, 128]
+    assert cfg.net.activation == "tanh" and cfg.algo.gamma == 0.99
+    assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
+
+
+@pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(CONF, g)])
+def test_each_option_composes_and_builds(group, option):
+    cfg = _compose([f"{group}={option}", "env.num_envs=2", "env.bank_size=2",
+                    "algo.frames_per_batch=8", "algo.minibatch_size=4", "algo.total_frames=8"])
+    assert cfg[group] is not None
+    env = make_env(cfg.env, cfg.reward, gamma=cfg.algo.gamma, seed=0)
+    actor, critic = make_actor_critic(cfg.net, env)
+    loss, gae = make_loss(cfg.algo, actor, critic)
+    assert isinstance(loss, ClipPPOLoss)
+    make_optimizer(loss, cfg.algo)
+    collector = make_collector(env, actor, cfg.algo)
+    batch = next(iter(collector))
+    collector.shutdown()
+    assert batch.numel() == 8
+    gae(batch)
+    out = loss(batch.reshape(-1))
+    assert out["loss_objective"].isfinite() and out["loss_critic"].isfinite()
+    # The reward option swaps transforms, never physics: the parts present follow the name.
+    parts = set(batch["next", "reward_parts"].keys())
+    expect = {"pbrs": {"two_phase", "shaping"}, "two_phase": {"two_phase"},
+              "pbrs_smooth": {"two_phase", "shaping", "action_rate"}}[cfg.reward.name]
+    assert parts == expect
+    if group == "net":
+        widths = [m.out_features for m in actor.module[0].module[0] if hasattr(m, "out_features")]
+        assert widths[:-1] == list(cfg.net.hidden)

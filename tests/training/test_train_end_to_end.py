@@ -1,0 +1,103 @@
+"""A tiny ``train.py`` run, resume, a two-job multirun and bad overrides, as a user runs them."""
+
+from __future__ import annotations
+
+import glob
+import json
+
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from harv_torchrl.cli import main as harv
+from harv_torchrl.training.checkpoint import load
+
+from .conftest import TINY, run_train
+
+EXPECTED_TAGS = {
+    "train/episode_return", "train/recovery_rate", "reward/rate_sq", "reward/alpha_err",
+    "reward/part_two_phase", "reward/part_shaping", "losses/approx_kl", "losses/clipfrac",
+    "losses/explained_variance", "losses/entropy", "losses/policy", "losses/value",
+    "losses/grad_norm", "charts/lr", "charts/fps", "eval/recovered", "eval/altitude_lost_ft",
+}
+
+
+def test_tiny_run_writes_events_checkpoint_figure_and_policy(tiny_run):
+    events = glob.glob(str(tiny_run / "tb" / "events.out.tfevents.*"))
+    assert events
+    ea = EventAccumulator(events[0])
+    ea.Reload()
+    missing = EXPECTED_TAGS - set(ea.Tags()["scalars"])
+    # train/* episode statistics need a finished episode; the tiny run has none.
+    assert missing <= {"train/episode_return", "train/recovery_rate"}, missing
+    assert "eval/figure" in ea.Tags()["images"]
+    ck = load(tiny_run)
+    assert ck["frames"] == 128 and ck["iteration"] == 2
+    assert (tiny_run / "eval_figure.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tiny_run / "policy.pt").exists() and (tiny_run / "config.yaml").exists()
+    metrics = json.loads((tiny_run / "metrics.json").read_text())
+    assert metrics["frames"] == 128 and "altitude_lost_ft" in metrics
+
+
+def test_resume_continues_from_saved_frames_with_the_same_optimizer_state(tiny_run, tmp_path):
+    before = load(tiny_run)
+    proc = run_train([*TINY, "algo.total_frames=192", f"resume={tiny_run}",
+                      f"hydra.run.dir={tmp_path}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    after = load(tmp_path)
+    assert after["frames"] == 192 and after["iteration"] == 3
+    # Adam's step count continued from the saved state: one more batch of 2 epochs x 2 minibatches.
+    steps_before = before["optimizer"]["state"][0]["step"]
+    assert after["optimizer"]["state"][0]["step"] == steps_before + 4
+    assert not torch.equal(next(iter(after["actor"].values())),
+                           next(iter(before["actor"].values())))
+
+
+def test_resume_from_a_missing_checkpoint_is_a_clear_error(tmp_path):
+    proc = run_train([*TINY, f"resume={tmp_path / 'nope'}", f"hydra.run.dir={tmp_path / 'r'}"])
+    assert proc.returncode == 2
+    assert "does not exist" in proc.stderr and proc.stderr.strip().count("\n") == 0
+
+
+def test_resume_from_a_corrupt_checkpoint_overwrites_nothing(tmp_path):
+    bad = tmp_path / "checkpoint.pt"
+    bad.write_bytes(b"not a checkpoint")
+    proc = run_train([*TINY, f"resume={bad}", f"hydra.run.dir={tmp_path}"])
+    assert proc.returncode == 2 and "corrupt" in proc.stderr
+    assert bad.read_bytes() == b"not a checkpoint"
+
+
+def test_two_job_multirun_completes_and_summarize_reads_it(tmp_path, capsys):
+    proc = run_train(["-m", *TINY, "algo.total_frames=64", "logger=none", "seed=0,1",
+                      f"hydra.sweep.dir={tmp_path}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert harv(["summarize", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "seed=0" in out and "seed=1" in out
+    rows = (tmp_path / "summary.csv").read_text().strip().splitlines()
+    assert len(rows) == 3  # header + two runs
+    assert (tmp_path / "summary.md").exists()
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("net=bogus", "'bogus'"),
+        ("reward=shiny", "'shiny'"),
+        ("algo.lr=-1", "algo.lr must be > 0, got -1"),
+        ("algo.frames_per_batch=63", "multiple of env.num_envs=4"),
+    ],
+)
+def test_bad_override_exits_non_zero_with_one_line_naming_it(override, needle, tmp_path):
+    proc = run_train([*TINY, override, f"hydra.run.dir={tmp_path}"])
+    assert proc.returncode != 0
+    err = proc.stderr.strip()
+    assert needle in err and err.count("\n") == 0, err
+
+
+def test_free_form_net_spec_builds_that_network(tmp_path):
+    proc = run_train([*TINY, "net=48x24", "algo.total_frames=64", "logger=none",
+                      f"hydra.run.dir={tmp_path}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    weights = [v.shape for k, v in load(tmp_path)["actor"].items() if k.endswith("weight")]
+    assert [s[0] for s in weights[:2]] == [48, 24]
