@@ -18,9 +18,11 @@ from pathlib import Path
 
 import torch
 
+from .analysis.trim import SEED_S0
 from .dynamics import DEG, default_params, plant_step, state_derivative, wind_to_body
+from .scenario import SEED_ALTITUDE_FT
 
-SEED_SPIN = (0.186 * 1116, 1.2375, 0.0382, -0.6163, 0.1784, -1.4645, -1.3508, -1.5075, 0.0, 15000.0)
+SEED_SPIN = (*SEED_S0, 0.0, SEED_ALTITUDE_FT)  # wind state [V .. gamma, chi, h]
 Fn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
