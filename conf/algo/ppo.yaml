@@ -1,14 +1,14 @@
 # PPO (TorchRL Collector + GAE + ClipPPOLoss). lr and gamma are the paper's.
-lr: 5.0e-5
+lr: 3.0e-4                    # the paper's 5e-5 is algo=ppo_paper
 lr_schedule: constant        # constant | linear
 gamma: 0.99
 gae_lambda: 0.95
 clip_epsilon: 0.2
-epochs: 10
-minibatch_size: 1024
+epochs: 5
+minibatch_size: 4096
 entropy_coeff: 0.0
 critic_coeff: 0.5
 loss_critic_type: smooth_l1
 max_grad_norm: 0.5
-frames_per_batch: 4096       # a multiple of env.num_envs
-total_frames: 2000000
+frames_per_batch: 32768      # a multiple of env.num_envs (32 steps of 1024 aircraft)
+total_frames: 10000000

@@ -1,11 +1,11 @@
 # The paper's scenario: handover after the 30 s pro-spin hold (HarvSpinEnv keyword arguments).
 name: spin
-num_envs: 64
+num_envs: 1024                # aircraft stepped in one batch
 reset_mode: spin
 target_alpha: null            # null: sample alpha_d in target_alpha_range each episode (paper)
 target_alpha_range: [-0.0873, 0.6981]   # rad, [-5, 40] deg
-control_period: 0.05          # s between actions (5 integrator steps of 0.01 s)
-max_seconds: 60.0             # training episodes; the env default (paper) is 200 s
+control_period: 0.1           # s between actions (10 integrator steps of 0.01 s)
+max_seconds: 30.0             # training episodes (evaluation flies eval.seconds); env default 200 s
 failure_penalty: 1000.0
 actuator: ideal               # ideal | rate_limited
 integrator: rk4
@@ -14,3 +14,4 @@ bank_size: 64
 bank_noise: 1.0
 hold_seconds: 30.0
 thrust: 1000.0                # lbf, idle
+compile_plant: true           # torch.compile the plant step (one-off compile, then ~8x faster)

@@ -25,7 +25,9 @@ def interpolate_table(alpha: torch.Tensor, params: HarvParams) -> torch.Tensor:
     step = params.alpha_deg[1] - params.alpha_deg[0]
     x = (alpha * RAD2DEG - a0) / step
     n = params.table.shape[-2]
-    i = torch.floor(x.detach()).clamp(0, n - 2).long()
+    # A NaN alpha (a diverged state) picks row 0 instead of an invalid index; the caller sees
+    # the NaN in the result and terminates that aircraft.
+    i = torch.nan_to_num(torch.floor(x.detach()), nan=0.0).clamp(0, n - 2).long()
     f = (x - i.to(x.dtype)).clamp(0.0, 1.0).unsqueeze(-1)
     lo = params.table[i]
     hi = params.table[i + 1]

@@ -92,6 +92,8 @@ class HarvSpinEnv(EnvBase):
         thrust: constant engine thrust, lbf.
         dtype, device, seed: tensor dtype (float32 default), device, RNG seed.
         validate_actions: raise on non-finite actions (one host sync per step).
+        compile_plant: integrate with a ``torch.compile``-d plant step (compiled on the first step,
+            tens of seconds on a CPU; falls back to eager with a warning if compilation fails).
     """
 
     metadata = {"render_modes": []}
@@ -109,7 +111,7 @@ class HarvSpinEnv(EnvBase):
         hold_seconds: float = 30.0, recovery: T.RecoveryCriteria = T.RecoveryCriteria(),
         envelope: T.Envelope = T.Envelope(), thrust: float = IDLE_THRUST_LBF,
         dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
-        seed: int | None = None, validate_actions: bool = True,
+        seed: int | None = None, validate_actions: bool = True, compile_plant: bool = False,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -148,6 +150,8 @@ class HarvSpinEnv(EnvBase):
             noise = tuple(v * bank_noise for v in S0_NOISE_STD)
             self._bank = spin_bank(bank_size, hold=hold_seconds, dt=dt, noise=noise,
                                    dtype=dtype, device=dev)
+        self._plant_step = plant_step
+        self._compile_pending = compile_plant
         self._make_specs()
         self.set_seed(seed if seed is not None else int(torch.empty((), dtype=torch.int64)
                                                           .random_().item()))
@@ -242,7 +246,7 @@ class HarvSpinEnv(EnvBase):
         fresh = TensorDict({
             "plant_state": x, "surfaces": surfaces, "prev_action": surfaces.clone(),
             "target": self._sample_target(N), "time": zero, "h_handover": h0,
-            "cond_time": zero.clone(), "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
+            "cond_time": zero - 1, "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
             "time_to_recover": zero - 1, "altitude_lost": zero - 1,
             "recovered": torch.zeros(N, 1, dtype=torch.bool, device=self.device),
             "params": self._sample_params(N),
@@ -280,8 +284,7 @@ class HarvSpinEnv(EnvBase):
                 surfaces = cmd
             else:
                 surfaces = rate_limited(surfaces, cmd, self._rate, self.dt, self._lo, self._hi)
-            x = plant_step(x, torch.cat((surfaces, thrust), -1), params, self.dt,
-                           method=self.integrator)
+            x = self._step_plant(x, torch.cat((surfaces, thrust), -1), params)
         finite = torch.isfinite(x).all(-1, keepdim=True)
         x = torch.where(finite, x, x0)
 
@@ -304,6 +307,20 @@ class HarvSpinEnv(EnvBase):
         })
         return out
 
+    def _step_plant(self, x: torch.Tensor, u: torch.Tensor, params) -> torch.Tensor:
+        if self._compile_pending:
+            self._compile_pending = False
+            compiled = torch.compile(plant_step, dynamic=False)
+            try:
+                out = compiled(x, u, params, self.dt, method=self.integrator)
+            except Exception as err:  # no C++ compiler, unsupported backend, ...
+                warnings.warn(f"torch.compile of the plant step failed ({type(err).__name__}: "
+                              f"{err}); integrating eagerly", stacklevel=2)
+            else:
+                self._plant_step = compiled
+                return out
+        return self._plant_step(x, u, params, self.dt, method=self.integrator)
+
     def _observe(self, state: TensorDictBase, action: torch.Tensor, prev_action: torch.Tensor,
                  reason: torch.Tensor) -> TensorDictBase:
         """Outputs, reward terms and recovery bookkeeping of a (post-step) state."""
@@ -317,9 +334,12 @@ class HarvSpinEnv(EnvBase):
             action, prev_action, self._u_max, failure)
         cond = T.in_recovered_condition(terms, self.recovery)
         t, h = state["time"], flight["h"]
-        held = torch.round(state["cond_time"] / self.control_period) + 1  # periods, this one too
-        cond_time = torch.where(cond, held * self.control_period, torch.zeros_like(t))
-        entering = cond & (state["cond_time"] <= 0)
+        # cond_time: seconds the condition has held (0 at its first sample), -1 outside it.
+        prev = state["cond_time"]
+        held = torch.where(prev >= 0, torch.round(prev / self.control_period) + 1,
+                           torch.zeros_like(prev))
+        cond_time = torch.where(cond, held * self.control_period, -torch.ones_like(t))
+        entering = cond & (prev < 0)
         cond_start_t = torch.where(entering, t, state["cond_start_t"])
         cond_start_h = torch.where(entering, h, state["cond_start_h"])
         newly = cond & (held >= self._periods(self.recovery.hold_s)) & ~state["recovered"]

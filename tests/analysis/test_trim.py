@@ -8,8 +8,13 @@ import pytest
 import torch
 
 from harv_torchrl.analysis import TrimError, linearize, spin_equilibrium, trim_level
-from harv_torchrl.dynamics import DEG, default_params, state_derivative, wind_to_body
-from harv_torchrl.dynamics import wind_axis_derivatives
+from harv_torchrl.dynamics import (
+    DEG,
+    default_params,
+    state_derivative,
+    wind_axis_derivatives,
+    wind_to_body,
+)
 from harv_torchrl.dynamics.atmosphere import density
 
 

@@ -1,0 +1,107 @@
+"""Determinism and partial-reset contracts of ``HarvSpinEnv``.
+
+Every draw goes through the env's own ``torch.Generator``, so the seed alone fixes the initial
+states, targets and parameters; given the same actions the whole trajectory is then identical.
+A reset with a ``"_reset"`` mask re-draws only the masked aircraft: the others keep flying.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs.utils import step_mdp
+
+from harv_torchrl.envs import HarvSpinEnv
+
+N = 3
+STEPS = 6
+STATE_KEYS = ("plant_state", "surfaces", "prev_action", "target", "time", "h_handover",
+              "cond_time", "recovered", "observation", ("params", "mass"), ("params", "thrust"))
+
+
+def fixed_actions(steps: int, n: int, seed: int = 0) -> list[torch.Tensor]:
+    """Commands uniform in [-0.6, 0.6] rad: inside and beyond the surface limits."""
+    g = torch.Generator().manual_seed(seed)
+    return [1.2 * torch.rand(n, 3, generator=g) - 0.6 for _ in range(steps)]
+
+
+def trajectory(env: HarvSpinEnv, actions: list[torch.Tensor]):
+    """The stacked ``next`` tensordicts of stepping ``env`` from a reset with ``actions``."""
+    td = env.reset()
+    out = [td.clone()]
+    for a in actions:
+        td["action"] = a
+        td = env.step(td)
+        out.append(td["next"].clone())
+        td = step_mdp(td)
+    return out
+
+
+def upset_env(seed: int, **kw) -> HarvSpinEnv:
+    return HarvSpinEnv(num_envs=N, reset_mode="upset", target_alpha=None, seed=seed,
+                       param_spread={"coef": 0.1, "mass": 0.05}, **kw)
+
+
+def test_same_seed_and_actions_give_identical_trajectories():
+    actions = fixed_actions(STEPS, N)
+    first = trajectory(upset_env(7), actions)
+    reseeded = upset_env(99)
+    reseeded.set_seed(7)  # set_seed on a used env restarts the same stream
+    for other in (trajectory(upset_env(7), actions), trajectory(reseeded, actions)):
+        for a, b in zip(first, other):
+            for key in STATE_KEYS + (("reward_terms", "rate_sq"), "applied_action"):
+                assert torch.equal(a[key], b[key]), key
+
+
+def test_different_seeds_give_different_initial_states():
+    a, b = upset_env(7).reset(), upset_env(8).reset()
+    # each row's state, target and parameters are continuous draws: all differ
+    for key in ("plant_state", "target", ("params", "coef_scale")):
+        assert (a[key] != b[key]).any(-1).all(), key
+
+
+@pytest.mark.parametrize("select_reset_only", [False, True],
+                         ids=["full_state_given", "reset_keys_only"])
+def test_partial_reset_redraws_only_masked_envs(select_reset_only):
+    env = HarvSpinEnv(num_envs=4, reset_mode="upset", seed=1)
+    td = env.reset()
+    for a in fixed_actions(3, 4):
+        td["action"] = a
+        td = step_mdp(env.step(td))
+    before = td.clone()
+    mask = torch.tensor([[True], [False], [True], [False]])
+    td["_reset"] = mask
+    # select_reset_only=True is how rollouts and collectors call it (state keys stripped)
+    after = env.reset(td, select_reset_only=select_reset_only)
+
+    kept, redrawn = [1, 3], [0, 2]
+    for key in STATE_KEYS:
+        assert torch.equal(after[key][kept], before[key][kept]), key
+    assert (after["time"][redrawn] == 0).all()
+    assert (after["plant_state"][redrawn] != before["plant_state"][redrawn]).any(-1).all()
+    assert (before["time"][kept] > 0).all() and not after["done"].any()
+
+
+def test_collector_resets_only_the_envs_whose_episode_ended():
+    # Default upsets with random commands: some aircraft leave the alpha envelope within 2 s,
+    # others do not (seed 3 ends rows 1 and 3 near steps 18-20).
+    env = HarvSpinEnv(num_envs=4, reset_mode="upset", seed=3)
+    with torch.random.fork_rng():
+        torch.manual_seed(0)  # the random policy draws from the global generator
+        collector = Collector(env, policy=None, frames_per_batch=4 * 40, total_frames=4 * 40)
+        batch = next(iter(collector))
+        collector.shutdown()
+
+    assert batch.shape == torch.Size([4, 40])  # (env, time)
+    done = batch["next", "done"][..., 0]
+    partial = done[:, :-1].any(0) & ~done[:, :-1].all(0)
+    assert partial.any(), "no step where some but not all episodes ended"
+    for t in partial.nonzero().flatten().tolist():
+        ended, going = done[:, t], ~done[:, t]
+        # ended envs restart at time 0; the others continue from their own next state
+        assert (batch["time"][ended, t + 1] == 0).all()
+        assert torch.equal(batch["plant_state"][going, t + 1],
+                           batch["next", "plant_state"][going, t])
+        torch.testing.assert_close(batch["time"][going, t + 1],
+                                   batch["next", "time"][going, t])
