@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: Overrides that make a run take seconds: 4 aircraft, 2 batches of 64 frames, 2 s evaluation.
 TINY = [
-    "env.num_envs=4", "env.bank_size=2", "env.compile_plant=false", "algo.frames_per_batch=64", "algo.minibatch_size=32",
+    "env.num_envs=4", "env.bank_size=2", "env.compile_plant=false", "algo.frames_per_batch=64",
+    "algo.minibatch_size=32",
     "algo.total_frames=128", "algo.epochs=2", "eval.seconds=2", "eval.every=1",
     "checkpoint.every=1", "progress=false", "threads=1",
 ]

@@ -42,8 +42,9 @@ def test_defaults_are_the_papers_choices():
 
 @pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(CONF, g)])
 def test_each_option_composes_and_builds(group, option):
-    cfg = _compose([f"{group}={option}", "env.num_envs=2", "env.bank_size=2", "env.compile_plant=false",
-                    "algo.frames_per_batch=8", "algo.minibatch_size=4", "algo.total_frames=8"])
+    cfg = _compose([f"{group}={option}", "env.num_envs=2", "env.bank_size=2",
+                    "env.compile_plant=false", "algo.frames_per_batch=8", "algo.minibatch_size=4",
+                    "algo.total_frames=8"])
     assert cfg[group] is not None
     env = make_env(cfg.env, cfg.reward, gamma=cfg.algo.gamma, seed=0)
     actor, critic = make_actor_critic(cfg.net, env)
