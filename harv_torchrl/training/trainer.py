@@ -2,6 +2,7 @@
 
 Logging (TensorBoard tags): ``train/episode_return``, ``train/episode_length``,
 ``train/recovery_rate``, ``train/altitude_lost_ft``, ``train/time_to_recover_s``,
+``train/ended_<reason>`` (fraction of finished episodes per termination reason),
 ``reward/<term>`` (per-step means of every env reward term and transform part),
 ``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}``,
 ``charts/{lr,fps,frames}``, ``eval/<metric>`` and the ``eval/figure`` image.
@@ -19,6 +20,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from ..envs import Termination
 from ..plotting import twelve_panel
 from . import checkpoint as ckpt
 from .builders import (
@@ -79,6 +81,11 @@ def _episode_stats(batch) -> dict[str, float]:
         out["train/recovery_rate"] = float(rec.float().mean())
         out["train/failure_rate"] = float(nxt["terminated"].squeeze(-1)[done].float().mean())
         out["train/episodes"] = float(done.sum())
+        reasons = nxt["termination_reason"].squeeze(-1)[done]
+        for reason in Termination:
+            if reason is not Termination.NONE:
+                out[f"train/ended_{reason.name.lower()}"] = float((reasons == reason).float()
+                                                                 .mean())
         if rec.any():
             out["train/altitude_lost_ft"] = float(nxt["altitude_lost"].squeeze(-1)[done][rec]
                                                   .mean())
