@@ -101,3 +101,21 @@ def test_free_form_net_spec_builds_that_network(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     weights = [v.shape for k, v in load(tmp_path)["actor"].items() if k.endswith("weight")]
     assert [s[0] for s in weights[:2]] == [48, 24]
+
+
+def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    proc = run_train(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY,
+                      "algo.total_frames=64", "logger=none", "seed=3,4",
+                      f"hydra.sweep.dir={tmp_path}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    done = sorted(p.parent.name for p in tmp_path.rglob("metrics.json"))
+    assert len(done) == 2 and all("seed=" in d for d in done)
+
+
+def test_slurm_launcher_config_composes(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    proc = run_train(["hydra/launcher=slurm", "--cfg", "hydra", "--package",
+                      "hydra.launcher"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "SlurmLauncher" in proc.stdout and "timeout_min: 240" in proc.stdout
