@@ -31,7 +31,7 @@ from .builders import (
     make_optimizer,
     validate_algo,
 )
-from .errors import require
+from .errors import ConfigError, require
 from .evaluation import episode_metrics, rollout, seed_eval_env, to_trajectory
 from .logging import RunLogger
 from .policy_io import export_policy, find_obs_norm
@@ -111,7 +111,8 @@ class Trainer:
         require(cfg.device in ("cpu", "cuda") or str(cfg.device).startswith("cuda:"),
                 f"device {cfg.device!r} is not cpu or cuda[:N]")
         if str(cfg.device).startswith("cuda") and not torch.cuda.is_available():
-            raise RuntimeError(f"device={cfg.device} requested but CUDA is not available")
+            raise ConfigError(f"device={cfg.device} requested but CUDA is not available "
+                              "(torch.cuda.is_available() is False); use device=cpu")
         torch.set_num_threads(int(cfg.threads))
         torch.manual_seed(int(cfg.seed))
         self.algo = validate_algo(cfg.algo)
