@@ -119,3 +119,57 @@ def test_slurm_launcher_config_composes(tmp_path):
                       "hydra.launcher"])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "SlurmLauncher" in proc.stdout and "timeout_min: 240" in proc.stdout
+
+
+def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from .conftest import ROOT
+
+    args = [*TINY, "algo.total_frames=64000", "checkpoint.every=1000", "eval.every=1000",
+            "logger=none", f"hydra.run.dir={tmp_path}"]
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
+                            env=os.environ | {"PYTHONWARNINGS": "ignore"},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Wait until training is under way (the Hydra log file exists and some time has passed).
+    deadline = time.time() + 120
+    while time.time() < deadline and not (tmp_path / "train.log").exists():
+        time.sleep(0.5)
+    time.sleep(8)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err[-2000:]
+    ck = load(tmp_path)
+    # Stopped early: some batches done, far fewer than asked; the policy was exported too.
+    assert 0 < ck["frames"] < 64000 and ck["frames"] % 64 == 0
+    assert (tmp_path / "policy.pt").exists()
+
+
+def test_exported_policy_loads_by_path_and_acts_within_bounds(tiny_run):
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from harv_torchrl.envs import HarvSpinEnv
+    from harv_torchrl.training.policy_io import load_policy
+
+    policy, info = load_policy(tiny_run)
+    assert info["frames"] == 128 and info["net_cfg"]["hidden"] == [256, 128]
+    env = HarvSpinEnv(num_envs=3, reset_mode="upset", seed=1)
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        a1 = policy(td.clone())["action"]
+        a2 = policy(td.clone())["action"]
+    assert torch.equal(a1, a2)  # deterministic mode
+    low, high = env.action_spec.space.low, env.action_spec.space.high
+    assert ((a1 >= low) & (a1 <= high)).all()
+
+
+def test_loading_a_missing_policy_is_a_clear_error(tmp_path):
+    from harv_torchrl.training.checkpoint import CheckpointError
+    from harv_torchrl.training.policy_io import load_policy
+
+    with pytest.raises(CheckpointError, match="no policy.pt"):
+        load_policy(tmp_path)
