@@ -6,7 +6,7 @@ gae_lambda: 0.95
 clip_epsilon: 0.2
 epochs: 5
 minibatch_size: 4096
-entropy_coeff: 0.0
+entropy_coeff: 0.001
 critic_coeff: 0.5
 loss_critic_type: smooth_l1
 max_grad_norm: 0.5

@@ -132,6 +132,10 @@ class TwoPhaseReward(_AdditiveReward):
 class PotentialShaping(_AdditiveReward):
     """``Gamma * sigma(s') - sigma(s)``, ``sigma = -e_a^2 - w_p21 |w|^2`` (module docstring).
 
+    ``scale`` multiplies the potential (paper: 1). Any potential leaves the optimal policy
+    unchanged (Ng et al. 1999, Theorem 1), so ``scale`` tunes how strongly the shaping guides
+    learning toward the alpha target and low rates without changing the task.
+
     Needs s and s': on a live env it reads ``reward_terms`` of the root (s) and ``next`` (s');
     on collected data use :meth:`forward` on transitions.
     """
@@ -139,18 +143,23 @@ class PotentialShaping(_AdditiveReward):
     part_name = "shaping"
 
     def __init__(self, *, gamma: float = 0.99, w_p21: float = 0.3,
-                 terminal_potential: Literal["zero", "last"] = "zero") -> None:
+                 terminal_potential: Literal["zero", "last"] = "zero",
+                 scale: float = 1.0) -> None:
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
         if terminal_potential not in ("zero", "last"):
             raise ValueError(f"terminal_potential={terminal_potential!r} is not one of "
                              "('zero', 'last')")
+        if scale <= 0:
+            raise ValueError(f"scale must be > 0, got {scale}")
         super().__init__([_term("alpha_err"), _term("rate_sq")])
         self.gamma, self.w_p21, self.terminal_potential = gamma, w_p21, terminal_potential
+        self.scale = scale
 
     def potential(self, td: TensorDictBase) -> torch.Tensor:
-        """sigma of the state whose reward terms ``td`` holds, ``(..., 1)``."""
-        return -td.get(_term("alpha_err")) ** 2 - self.w_p21 * td.get(_term("rate_sq"))
+        """``scale * sigma`` of the state whose reward terms ``td`` holds, ``(..., 1)``."""
+        return self.scale * (-td.get(_term("alpha_err")) ** 2
+                             - self.w_p21 * td.get(_term("rate_sq")))
 
     def part(self, tensordict, next_tensordict):
         if tensordict is None:

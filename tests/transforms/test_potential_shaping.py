@@ -42,6 +42,13 @@ def test_shaping_is_discounted_potential_difference():
     assert shaping(PotentialShaping(gamma=0.99)) == pytest.approx(0.1816)
 
 
+def test_scale_multiplies_the_potential_and_the_shaping_term():
+    # scale 10: 0.99 * (10 * -0.16) - 10 * (-0.34) = -1.584 + 3.4 = 1.816
+    assert shaping(PotentialShaping(gamma=0.99, scale=10.0)) == pytest.approx(1.816)
+    with pytest.raises(ValueError, match="scale must be > 0, got 0"):
+        PotentialShaping(scale=0)
+
+
 def test_terminal_step_uses_zero_potential():
     # s' terminal: 0.99 * 0 - (-0.34) = 0.34; with terminal_potential="last" sigma(s') is kept.
     assert shaping(PotentialShaping(gamma=0.99), terminated=True) == pytest.approx(0.34)
