@@ -15,3 +15,4 @@ bank_noise: 1.0
 hold_seconds: 30.0
 thrust: 1000.0                # lbf, idle
 compile_plant: true           # torch.compile the plant step (one-off compile, then ~8x faster)
+stagger_start: true            # desynchronise the N episodes (first episode random length)

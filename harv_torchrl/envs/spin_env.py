@@ -93,6 +93,11 @@ class HarvSpinEnv(EnvBase):
         thrust: constant engine thrust, lbf.
         dtype, device, seed: tensor dtype (float32 default), device, RNG seed.
         validate_actions: raise on non-finite actions (one host sync per step).
+        stagger_start: give each aircraft's *first* episode a random length, uniform in
+            [1, max_seconds / control_period] control periods, so that the N episodes do not
+            start and end in lockstep (training: each collected batch then mixes all phases of
+            the recovery). Later episodes last ``max_seconds``. ``"time_limit"`` holds the
+            current episode's limit in control periods.
         compile_plant: integrate with a ``torch.compile``-d plant step (compiled on the first step,
             tens of seconds on a CPU; falls back to eager with a warning if compilation fails).
     """
@@ -113,6 +118,7 @@ class HarvSpinEnv(EnvBase):
         envelope: T.Envelope = T.Envelope(), thrust: float = IDLE_THRUST_LBF,
         dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
         seed: int | None = None, validate_actions: bool = True, compile_plant: bool = False,
+        stagger_start: bool = False,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -152,6 +158,7 @@ class HarvSpinEnv(EnvBase):
             self._bank = spin_bank(bank_size, hold=hold_seconds, dt=dt, noise=noise,
                                    dtype=dtype, device=dev)
         self._plant_step = plant_step
+        self._stagger_pending = stagger_start
         self._compile_pending = compile_plant
         self._make_specs()
         self.set_seed(seed if seed is not None else int(torch.empty((), dtype=torch.int64)
@@ -173,7 +180,7 @@ class HarvSpinEnv(EnvBase):
             target=vec(3), time=scalar.clone(), h_handover=scalar.clone(),
             cond_time=scalar.clone(), cond_start_t=scalar.clone(), cond_start_h=scalar.clone(),
             altitude_loss=scalar.clone(), time_to_recover=scalar.clone(),
-            altitude_lost=scalar.clone(),
+            altitude_lost=scalar.clone(), time_limit=scalar.clone(),
             recovered=Categorical(2, shape=(N, 1), dtype=torch.bool, device=dev),
             termination_reason=Categorical(len(T.Termination), shape=(N, 1), dtype=torch.int64,
                                            device=dev),
@@ -250,6 +257,7 @@ class HarvSpinEnv(EnvBase):
             "cond_time": zero - 1, "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
             "time_to_recover": zero - 1, "altitude_lost": zero - 1,
             "recovered": torch.zeros(N, 1, dtype=torch.bool, device=self.device),
+            "time_limit": self._time_limits(N),
             "params": self._sample_params(N),
         }, batch_size=(N,), device=self.device)
         if tensordict is not None and "_reset" in tensordict.keys():
@@ -264,6 +272,15 @@ class HarvSpinEnv(EnvBase):
         return out
 
     # ------------------------------------------------------------------ step
+    def _time_limits(self, N: int) -> torch.Tensor:
+        full = self._periods(self.max_seconds)
+        limit = torch.full((N, 1), float(full), dtype=self.dtype, device=self.device)
+        if self._stagger_pending:
+            self._stagger_pending = False
+            limit = torch.randint(1, full + 1, (N, 1), generator=self.rng, device=self.device
+                                  ).to(self.dtype)
+        return limit
+
     def _plant_params(self, params: TensorDictBase):
         return dataclasses.replace(
             self._params, mass=params["mass"], Ixx=params["Ixx"], Iyy=params["Iyy"],
@@ -294,14 +311,14 @@ class HarvSpinEnv(EnvBase):
         periods = torch.round(tensordict["time"] / self.control_period) + 1
         state = tensordict.select("target", "h_handover", "cond_time", "cond_start_t",
                                   "cond_start_h", "time_to_recover", "altitude_lost",
-                                  "recovered", "params").clone(False)
+                                  "recovered", "time_limit", "params").clone(False)
         state.update({"plant_state": x, "surfaces": surfaces, "prev_action": cmd,
                       "time": periods * self.control_period})
         wind = flight_outputs(x)
         reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
         out = self._observe(state, cmd, tensordict["prev_action"], reason)
         terminated = reason != int(T.Termination.NONE)
-        truncated = (periods >= self._periods(self.max_seconds)) & ~terminated
+        truncated = (periods >= state["time_limit"]) & ~terminated
         out.update({
             "reward": -self.failure_penalty * terminated.to(self.dtype),
             "done": terminated | truncated, "terminated": terminated, "truncated": truncated,

@@ -181,3 +181,28 @@ def test_episode_lasts_exactly_max_seconds_over_control_period_steps():
     assert roll["next", "truncated"][0, -1].item()
     assert not roll["next", "done"][0, :-1].any()
     assert roll["next", "time"][0, -1].item() == pytest.approx(2.0, abs=1e-6)
+
+
+def test_stagger_start_gives_first_episodes_random_lengths_then_full_ones():
+    # 0.5 s episodes of 0.1 s periods: first limits uniform in 1..5 periods, later ones all 5.
+    from harv_torchrl.envs import UpsetDistribution
+
+    level = dict(V=400.0, alpha=5 * DEG, beta=0.0, p=0.0, q=0.0, r=0.0, mu=0.0, gamma=0.0,
+                 h=10_000.0)
+    env = HarvSpinEnv(num_envs=64, reset_mode="upset", seed=3, control_period=0.1, dt=0.01,
+                      max_seconds=0.5, stagger_start=True,
+                      upsets=UpsetDistribution(**{k: (v, v) for k, v in level.items()}))
+    td = env.reset()
+    first = td["time_limit"].flatten()
+    assert set(first.tolist()) <= {1.0, 2.0, 3.0, 4.0, 5.0} and len(set(first.tolist())) > 1
+    ends = []
+    for _ in range(5):
+        td["action"] = torch.zeros(64, 3)
+        td = env.step(td)
+        assert not td["next", "terminated"].any()  # benign level flight
+        ends.append(td["next", "truncated"].flatten())
+        td = step_mdp(td)
+    ended_at = torch.stack(ends).float().argmax(0) + 1  # the step at which each was truncated
+    assert torch.equal(ended_at.float(), first)
+    fresh = env.reset(td.set("_reset", torch.ones(64, 1, dtype=torch.bool)))
+    assert (fresh["time_limit"] == 5).all()
