@@ -5,7 +5,7 @@ reset_mode: spin
 target_alpha: null            # null: sample alpha_d in target_alpha_range each episode (paper)
 target_alpha_range: [-0.0873, 0.6981]   # rad, [-5, 40] deg
 control_period: 0.1           # s between actions (10 integrator steps of 0.01 s)
-max_seconds: 30.0             # training episodes (evaluation flies eval.seconds); env default 200 s
+max_seconds: 60.0             # training episodes (evaluation flies eval.seconds); env default 200 s
 failure_penalty: 1000.0
 actuator: ideal               # ideal | rate_limited
 integrator: rk4

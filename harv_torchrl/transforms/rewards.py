@@ -132,9 +132,11 @@ class TwoPhaseReward(_AdditiveReward):
 class PotentialShaping(_AdditiveReward):
     """``Gamma * sigma(s') - sigma(s)``, ``sigma = -e_a^2 - w_p21 |w|^2`` (module docstring).
 
-    ``scale`` multiplies the potential (paper: 1). Any potential leaves the optimal policy
-    unchanged (Ng et al. 1999, Theorem 1), so ``scale`` tunes how strongly the shaping guides
-    learning toward the alpha target and low rates without changing the task.
+    ``scale`` multiplies the potential (paper: 1); ``w_beta`` and ``w_mu`` add
+    ``-w_beta e_b^2 - w_mu e_mu^2`` to it (paper: 0 -- its reward rewards sideslip and bank only
+    through the 1-deg bonuses). Any potential leaves the optimal policy unchanged (Ng et al.
+    1999, Theorem 1), so these tune how strongly the shaping guides learning toward the targets
+    without changing the task.
 
     Needs s and s': on a live env it reads ``reward_terms`` of the root (s) and ``next`` (s');
     on collected data use :meth:`forward` on transitions.
@@ -144,7 +146,7 @@ class PotentialShaping(_AdditiveReward):
 
     def __init__(self, *, gamma: float = 0.99, w_p21: float = 0.3,
                  terminal_potential: Literal["zero", "last"] = "zero",
-                 scale: float = 1.0) -> None:
+                 scale: float = 1.0, w_beta: float = 0.0, w_mu: float = 0.0) -> None:
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
         if terminal_potential not in ("zero", "last"):
@@ -152,14 +154,19 @@ class PotentialShaping(_AdditiveReward):
                              "('zero', 'last')")
         if scale <= 0:
             raise ValueError(f"scale must be > 0, got {scale}")
-        super().__init__([_term("alpha_err"), _term("rate_sq")])
+        super().__init__([_term("alpha_err"), _term("rate_sq"), _term("beta_err"),
+                          _term("mu_err")])
         self.gamma, self.w_p21, self.terminal_potential = gamma, w_p21, terminal_potential
-        self.scale = scale
+        self.scale, self.w_beta, self.w_mu = scale, w_beta, w_mu
 
     def potential(self, td: TensorDictBase) -> torch.Tensor:
         """``scale * sigma`` of the state whose reward terms ``td`` holds, ``(..., 1)``."""
-        return self.scale * (-td.get(_term("alpha_err")) ** 2
-                             - self.w_p21 * td.get(_term("rate_sq")))
+        sigma = -td.get(_term("alpha_err")) ** 2 - self.w_p21 * td.get(_term("rate_sq"))
+        if self.w_beta:
+            sigma = sigma - self.w_beta * td.get(_term("beta_err")) ** 2
+        if self.w_mu:
+            sigma = sigma - self.w_mu * td.get(_term("mu_err")) ** 2
+        return self.scale * sigma
 
     def part(self, tensordict, next_tensordict):
         if tensordict is None:

@@ -49,6 +49,16 @@ def test_scale_multiplies_the_potential_and_the_shaping_term():
         PotentialShaping(scale=0)
 
 
+def test_beta_and_mu_weights_extend_the_potential():
+    # sigma = -e_a^2 - 0.3 |w|^2 - 2 e_b^2 - 1 e_mu^2
+    # s : e_b = 0.1, e_mu = 0.2 -> -0.34 - 0.02 - 0.04 = -0.40
+    # s': e_b = 0.0, e_mu = 0.1 -> -0.16 - 0.00 - 0.01 = -0.17
+    # 0.99 * -0.17 - (-0.40) = -0.1683 + 0.40 = 0.2317
+    td = transition(S_NEXT | dict(mu_err=0.1), S | dict(beta_err=0.1, mu_err=0.2))
+    PotentialShaping(gamma=0.99, w_beta=2.0, w_mu=1.0)(td)
+    assert td["next", "reward_parts", "shaping"].item() == pytest.approx(0.2317)
+
+
 def test_terminal_step_uses_zero_potential():
     # s' terminal: 0.99 * 0 - (-0.34) = 0.34; with terminal_potential="last" sigma(s') is kept.
     assert shaping(PotentialShaping(gamma=0.99), terminated=True) == pytest.approx(0.34)
