@@ -14,7 +14,7 @@ progress: true       # tqdm progress bar
 resume: null         # a run directory or checkpoint.pt to continue from
 
 eval:
-  every: 25          # iterations between deterministic seed-spin evaluations
+  every: 15          # iterations between deterministic seed-spin evaluations
   seconds: 90        # flight time after handover in the evaluation
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)

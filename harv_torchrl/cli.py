@@ -1,4 +1,5 @@
-"""The ``harv`` command line: trim, spin equilibria and open-loop simulation of the seed spin.
+"""The ``harv`` command line: trim, spin equilibria, open-loop simulation of the seed spin, and
+the recovery benchmark (``harv evaluate``).
 
 Degrees at this edge (surface options), radians and feet everywhere inside.
 """
@@ -14,6 +15,7 @@ from pathlib import Path
 import torch
 
 from .dynamics import DEG, IDLE_THRUST_LBF, RAD2DEG
+from .evaluation.command import add_evaluate_parser
 
 
 def _finite(text: str) -> float:
@@ -128,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default="outputs/simulate", help="output directory")
     sim.add_argument("--json", action="store_true", help="print a JSON summary")
     sim.set_defaults(func=_cmd_simulate)
+
+    add_evaluate_parser(sub, _finite)
 
     summ = sub.add_parser("summarize", help="table of a Hydra multirun's runs and metrics")
     summ.add_argument("dir", help="multirun directory (or any folder of run directories)")

@@ -65,8 +65,8 @@ class SlidingModeController(torch.nn.Module):
     """
 
     def __init__(self, *, k_alpha: float = 1.5, k_beta: float = 1.0, k_mu: float = 1.0,
-                 rate_limit: float = 0.6, spin_rate: float = 0.5, lam: float = 2.0,
-                 K: float = 1.0, phi: float = 0.1, damping: float = 0.05) -> None:
+                 rate_limit: float = 0.6, spin_rate: float = 0.8, lam: float = 2.0,
+                 K: float = 1.0, phi: float = 0.1, damping: float = 0.001) -> None:
         super().__init__()
         for name, v in dict(k_alpha=k_alpha, k_beta=k_beta, k_mu=k_mu, rate_limit=rate_limit,
                             spin_rate=spin_rate, phi=phi).items():
