@@ -8,12 +8,9 @@ far below any physical effect.
 
 from __future__ import annotations
 
-import math
-
 import torch
 
 from harv_torchrl.dynamics import (
-    DEG,
     body_to_wind,
     default_params,
     flight_outputs,
@@ -22,25 +19,13 @@ from harv_torchrl.dynamics import (
     wind_to_body,
 )
 
+from ._states import random_wind_states
+
 PARAMS = default_params()
 
 
 def random_batch(n: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
-    g = torch.Generator().manual_seed(seed)
-
-    def uniform(lo, hi):
-        return lo + (hi - lo) * torch.rand(n, generator=g, dtype=torch.float64)
-
-    xw = torch.stack(
-        (uniform(150.0, 800.0), uniform(-14.0, 90.0) * DEG, uniform(-40.0, 40.0) * DEG,
-         uniform(-2.0, 2.0), uniform(-2.0, 2.0), uniform(-2.0, 2.0),
-         uniform(-math.pi, math.pi), uniform(-80.0, 80.0) * DEG, uniform(-math.pi, math.pi),
-         uniform(2_000.0, 40_000.0)), dim=-1,
-    )
-    u = torch.stack(
-        (uniform(-25.0, 10.0) * DEG, uniform(-25.0, 25.0) * DEG, uniform(-30.0, 30.0) * DEG,
-         uniform(0.0, 15_000.0)), dim=-1,
-    )
+    xw, u = random_wind_states(n, seed, max_beta_deg=40.0)
     return wind_to_body(xw), u
 
 

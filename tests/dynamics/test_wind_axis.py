@@ -27,6 +27,8 @@ from harv_torchrl.dynamics import (
 )
 from harv_torchrl.dynamics import quaternion as quat_
 
+from ._states import random_wind_states as _random_wind_states
+
 # torch's first forward-mode call loads its jvp decompositions through torch.jit.script, which
 # warns that TorchScript is deprecated; that is torch's own business, not the plant's.
 pytestmark = pytest.mark.filterwarnings(
@@ -39,22 +41,7 @@ N = 64
 
 def random_wind_states(n: int = N, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     """Non-singular wind states (|beta| < 60 deg, |gamma| < 80 deg) and controls, float64."""
-    g = torch.Generator().manual_seed(seed)
-
-    def uniform(lo, hi):
-        return lo + (hi - lo) * torch.rand(n, generator=g, dtype=torch.float64)
-
-    xw = torch.stack(
-        (uniform(150.0, 800.0), uniform(-14.0, 90.0) * DEG, uniform(-60.0, 60.0) * DEG,
-         uniform(-2.0, 2.0), uniform(-2.0, 2.0), uniform(-2.0, 2.0),
-         uniform(-math.pi, math.pi), uniform(-80.0, 80.0) * DEG, uniform(-math.pi, math.pi),
-         uniform(2_000.0, 40_000.0)), dim=-1,
-    )
-    u = torch.stack(
-        (uniform(-25.0, 10.0) * DEG, uniform(-25.0, 25.0) * DEG, uniform(-30.0, 30.0) * DEG,
-         uniform(0.0, 15_000.0)), dim=-1,
-    )
-    return xw, u
+    return _random_wind_states(n, seed)
 
 
 def test_wind_to_body_and_back_is_the_identity():
