@@ -1,7 +1,7 @@
 # PPO (TorchRL Collector + GAE + ClipPPOLoss). lr and gamma are the paper's.
 lr: 3.0e-4                    # the paper's 5e-5 is algo=ppo_paper
-lr_schedule: constant        # constant | linear
-gamma: 0.99
+lr_schedule: linear          # constant | linear (to zero at total_frames)
+gamma: 0.995                  # 20 s horizon at 0.1 s control steps (paper: 0.99 at 0.01 s)
 gae_lambda: 0.95
 clip_epsilon: 0.2
 epochs: 5

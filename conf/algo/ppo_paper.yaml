@@ -4,5 +4,7 @@ defaults:
   - ppo
   - _self_
 lr: 5.0e-5
+gamma: 0.99
+lr_schedule: constant
 entropy_coeff: 0.0
 epochs: 10

@@ -39,8 +39,8 @@ class _Normalize(torch.nn.Module):
 
 
 def export_policy(run_dir: Path, actor, env, cfg_yaml: str, net_cfg: dict, env_cfg: dict,
-                  frames: int) -> Path:
-    """Write ``policy.pt`` (atomic) and ``config.yaml`` into ``run_dir``."""
+                  frames: int, *, name: str = ckpt.POLICY_NAME) -> Path:
+    """Write ``name`` (default ``policy.pt``, atomic) and ``config.yaml`` into ``run_dir``."""
     norm = find_obs_norm(env)
     loc = scale = None
     if norm is not None and norm.initialized:
@@ -49,13 +49,14 @@ def export_policy(run_dir: Path, actor, env, cfg_yaml: str, net_cfg: dict, env_c
     obj = {"format": ckpt.FORMAT, "kind": "policy", "actor": actor.state_dict(),
            "net_cfg": net_cfg, "env_cfg": env_cfg, "obs_loc": loc, "obs_scale": scale,
            "frames": frames}
-    path = ckpt.atomic_save(obj, Path(run_dir) / ckpt.POLICY_NAME)
+    path = ckpt.atomic_save(obj, Path(run_dir) / name)
     (Path(run_dir) / "config.yaml").write_text(cfg_yaml)
     return path
 
 
-def load_policy(path: str | Path, *, device: str = "cpu"):
-    """Deterministic-capable actor reading the raw observation, from a run dir or ``policy.pt``.
+def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLICY_NAME):
+    """Deterministic-capable actor reading the raw observation, from a run dir (its ``name``,
+    ``policy.pt`` by default; ``best_policy.pt`` for the best evaluation) or a file.
 
     Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor).
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
@@ -63,7 +64,7 @@ def load_policy(path: str | Path, *, device: str = "cpu"):
     from ..envs import HarvSpinEnv
     from .builders import make_actor_critic
 
-    obj = ckpt.load(path, ckpt.POLICY_NAME)
+    obj = ckpt.load(path, name)
     if obj.get("kind") != "policy":
         raise ckpt.CheckpointError(f"{str(path)!r} holds a training checkpoint, not a policy")
     probe = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0, device=device)

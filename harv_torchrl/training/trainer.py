@@ -6,11 +6,14 @@ Logging (TensorBoard tags): ``train/episode_return``, ``train/episode_length``,
 ``reward/<term>`` (per-step means of every env reward term and transform part),
 ``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}``,
 ``charts/{lr,fps,frames}``, ``eval/<metric>`` and the ``eval/figure`` image.
-Checkpoints every ``checkpoint.every`` iterations, on SIGINT/SIGTERM and at the end.
+Checkpoints every ``checkpoint.every`` iterations, on SIGINT/SIGTERM and at the end. The policy of
+the best seed-spin evaluation so far is kept as ``best_policy.pt`` (with ``best_metrics.json``);
+note that it is selected on the evaluation scenario itself.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import time
@@ -123,6 +126,7 @@ class Trainer:
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
         self.frames, self.iteration = 0, 0
+        self.best_score: tuple | None = None
         self.obs_norm = find_obs_norm(self.env)
         if cfg.get("resume"):
             self._restore(cfg.resume)
@@ -217,6 +221,15 @@ class Trainer:
 
     def _log_eval(self, logger: RunLogger) -> dict[str, float]:
         m = self.evaluate()
+        score = _eval_score(m)
+        if self.best_score is None or score > self.best_score:
+            self.best_score = score
+            export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
+                          OmegaConf.to_container(self.cfg.net, resolve=True),
+                          OmegaConf.to_container(self.cfg.env, resolve=True), self.frames,
+                          name=BEST_POLICY_NAME)
+            (self.run_dir / "best_metrics.json").write_text(
+                json.dumps(m | {"frames": self.frames}, indent=2))
         logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"},
                        self.frames)
         logger.image("eval/figure", m["figure"], self.frames)
@@ -264,6 +277,17 @@ class Trainer:
         if not math.isfinite(stats.get("losses/value", 0.0)):
             raise FloatingPointError("value loss became non-finite; lower algo.lr")
         return stats
+
+
+BEST_POLICY_NAME = "best_policy.pt"
+
+
+def _eval_score(m: dict) -> tuple:
+    """Order of evaluations for ``best_policy.pt``: recovered first, then less altitude lost;
+    unrecovered ones by their minimum altitude (ground impact last)."""
+    if m["recovered"]:
+        return (1, -m["altitude_lost_ft"])
+    return (0, m["min_altitude_ft"])
 
 
 def base_hold(cfg) -> float:

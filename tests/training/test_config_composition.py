@@ -36,7 +36,9 @@ def test_every_group_has_the_promised_options():
 def test_defaults_are_the_papers_choices():
     cfg = _compose([])
     assert cfg.reward.name == "pbrs" and list(cfg.net.hidden) == [256, 128]
-    assert cfg.net.activation == "tanh" and cfg.algo.gamma == 0.99
+    assert cfg.net.activation == "tanh" and cfg.algo.gamma == 0.995
+    paper = _compose(["algo=ppo_paper"]).algo
+    assert paper.lr == 5e-5 and paper.gamma == 0.99  # the paper's PPO settings
     assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
 
 
