@@ -4,7 +4,8 @@ angular acceleration as a function of the surfaces.
 The env carries the per-aircraft parameters under ``("params", ...)`` (mass, inertias, thrust,
 ``coef_scale``); :func:`plant_params` rebuilds the :class:`~harv_torchrl.dynamics.HarvParams`
 the env integrates with, so a controller that "knows the model" knows each aircraft's own model
-(the robustness study perturbs it; see :mod:`harv_torchrl.evaluation.monte_carlo`).
+(the robustness study perturbs it; see :mod:`harv_torchrl.evaluation.scenarios`), while
+:func:`nominal_params` is the design model a controller would really have.
 """
 
 from __future__ import annotations
@@ -21,6 +22,11 @@ from ..dynamics import HarvParams, default_params, state_derivative
 @lru_cache(maxsize=8)
 def _base(dtype: torch.dtype, device: str) -> HarvParams:
     return default_params(dtype=dtype, device=device)
+
+
+def nominal_params(x: torch.Tensor) -> HarvParams:
+    """The nominal airframe in the dtype and device of ``x``."""
+    return _base(x.dtype, str(x.device))
 
 
 def plant_params(td: TensorDictBase) -> HarvParams:

@@ -24,6 +24,11 @@ Structure (two-time-scale, as in high-alpha dynamic-inversion and sliding-mode f
    where the effectiveness vanishes (high alpha, low dynamic pressure) the command stays bounded
    instead of blowing up; the result is saturated to the position limits.
 
+The model inside the controller is the *nominal* airframe by default (``model="nominal"``): in
+the robustness study the true aircraft's derivatives, mass and inertia differ from it by up to
++/-20 %, and the controller does not know by how much. ``model="aircraft"`` reads each aircraft's
+own parameters from the tensordict instead (a perfect-model upper bound).
+
 Gains are keyword arguments (``SlidingModeController(**cfg)`` takes a Hydra/dict config) and
 default to values tuned on the seed spin (see README "Results").
 
@@ -38,12 +43,13 @@ Control* 108, 1986.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import torch
 from tensordict import TensorDictBase
 
 from ..dynamics import surface_bounds
-from ._plant import plant_params, rate_dynamics, thrust
+from ._plant import nominal_params, plant_params, rate_dynamics, thrust
 
 
 def _wrap(x: torch.Tensor) -> torch.Tensor:
@@ -62,12 +68,18 @@ class SlidingModeController(torch.nn.Module):
         K: switching gain, rad/s^2 (per axis, broadcast).
         phi: boundary-layer width, rad/s.
         damping: Tikhonov damping of the pseudo-inverse, (rad/s^2)^2 on normalised surfaces.
+        model: ``"nominal"`` (the design model) or ``"aircraft"`` (each aircraft's true params).
     """
 
     def __init__(self, *, k_alpha: float = 1.5, k_beta: float = 1.0, k_mu: float = 1.0,
                  rate_limit: float = 0.6, spin_rate: float = 0.8, lam: float = 2.0,
-                 K: float = 1.0, phi: float = 0.1, damping: float = 0.001) -> None:
+                 K: float = 1.0, phi: float = 0.1, damping: float = 0.001,
+                 model: Literal["nominal", "aircraft"] = "nominal") -> None:
         super().__init__()
+        if model not in ("nominal", "aircraft"):
+            raise ValueError(f"SlidingModeController: model={model!r} is not one of "
+                             f"('nominal', 'aircraft')")
+        self.model = model
         for name, v in dict(k_alpha=k_alpha, k_beta=k_beta, k_mu=k_mu, rate_limit=rate_limit,
                             spin_rate=spin_rate, phi=phi).items():
             if not v > 0:
@@ -102,7 +114,8 @@ class SlidingModeController(torch.nn.Module):
         lo, hi = surface_bounds(dtype=x.dtype, device=x.device)
         scale = torch.maximum(lo.abs(), hi.abs())
         with torch.enable_grad():
-            f, G, xdot = rate_dynamics(x.detach(), u0.detach(), thrust(td), plant_params(td))
+            params = plant_params(td) if self.model == "aircraft" else nominal_params(x)
+            f, G, xdot = rate_dynamics(x.detach(), u0.detach(), thrust(td), params)
         f, G, xdot = f.detach(), G.detach(), xdot.detach()
         s = x[:, 3:6] - self.rate_command(obs, x, xdot)
         s_dot = -self.lam * s - self.K * (s / self.phi).clamp(-1, 1)
