@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -228,8 +229,10 @@ class Trainer:
                           OmegaConf.to_container(self.cfg.net, resolve=True),
                           OmegaConf.to_container(self.cfg.env, resolve=True), self.frames,
                           name=BEST_POLICY_NAME)
+            best_fig = self.run_dir / "best_eval_figure.png"
+            shutil.copyfile(m["figure"], best_fig)
             (self.run_dir / "best_metrics.json").write_text(
-                json.dumps(m | {"frames": self.frames}, indent=2))
+                json.dumps(m | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
         logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"},
                        self.frames)
         logger.image("eval/figure", m["figure"], self.frames)

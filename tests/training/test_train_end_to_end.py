@@ -38,6 +38,7 @@ def test_tiny_run_writes_events_checkpoint_figure_and_policy(tiny_run):
     # The best evaluation's policy is kept beside the final one, with its metrics.
     best = json.loads((tiny_run / "best_metrics.json").read_text())
     assert (tiny_run / "best_policy.pt").exists() and best["frames"] in (64, 128)
+    assert (tiny_run / "best_eval_figure.png").read_bytes()[:4] == b"\x89PNG"
     metrics = json.loads((tiny_run / "metrics.json").read_text())
     assert metrics["frames"] == 128 and "altitude_lost_ft" in metrics
 
