@@ -18,3 +18,20 @@ def single_intra_op_thread():
     """Pin one thread for the whole session (a test or plugin may have changed it since import)."""
     torch.set_num_threads(1)
     yield
+
+
+@pytest.fixture
+def tiny_policy_dir(tmp_path):
+    """A run directory holding a freshly initialised, untrained 8x8 actor exported as
+    ``policy.pt`` (+ ``config.yaml``), for tests that need an ``rl=<path>`` controller."""
+    from harv_torchrl.envs import HarvSpinEnv
+    from harv_torchrl.training.builders import make_actor_critic
+    from harv_torchrl.training.policy_io import export_policy
+
+    net = {"hidden": [8, 8], "activation": "tanh"}
+    env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
+    actor, _ = make_actor_critic(net, env, obs_key="observation_norm")
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    export_policy(run_dir, actor, env, "net:\n  hidden: [8, 8]\n", net, {}, 0)
+    return run_dir

@@ -1,0 +1,55 @@
+"""Recovery controllers on one interface: batched policy modules (tensordict in, ``"action"``
+(N, 3) rad out) usable as the ``policy`` of ``HarvSpinEnv.rollout``.
+
+:func:`make_controller` parses a spec: ``smc``, ``pare``, ``neutral``, ``prospin`` or
+``rl=<run dir | policy.pt>``. Gains of ``smc`` and ``pare`` are constructor keyword arguments
+(``make_controller("smc", **cfg)`` with a Hydra/dict config).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+from .fixed import FixedSurfaces, neutral, pro_spin
+from .pare import PareController
+from .rl import RLController
+from .sliding_mode import SlidingModeController
+
+_FACTORIES: dict[str, Callable[..., torch.nn.Module]] = {
+    "smc": SlidingModeController, "pare": PareController, "neutral": neutral,
+    "prospin": pro_spin,
+}
+#: Names :func:`make_controller` accepts (``rl`` needs ``=<path>``).
+CONTROLLER_NAMES: tuple[str, ...] = (*_FACTORIES, "rl=<path>")
+
+
+def make_controller(spec: str, **kwargs) -> torch.nn.Module:
+    """The controller named by ``spec`` (keyword arguments go to its constructor).
+
+    Raises ``ValueError`` naming the bad spec and the allowed ones; ``CheckpointError`` when an
+    ``rl=`` path does not hold a policy.
+    """
+    name, sep, arg = str(spec).strip().partition("=")
+    if name == "rl":
+        if not sep or not arg:
+            raise ValueError(f"controller {spec!r}: rl needs a path, rl=<run dir | policy.pt>")
+        return RLController(path=arg, **kwargs)
+    if sep or name not in _FACTORIES:
+        raise ValueError(f"unknown controller {spec!r}; choose from {', '.join(CONTROLLER_NAMES)}")
+    return _FACTORIES[name](**kwargs)
+
+
+def parse_controllers(text: str) -> list[str]:
+    """``"smc,pare,rl=runs/a"`` -> ``["smc", "pare", "rl=runs/a"]`` (empty items rejected)."""
+    specs = [s.strip() for s in str(text).split(",")]
+    if not specs or any(not s for s in specs):
+        raise ValueError(f"--controllers {text!r} has an empty item; e.g. smc,pare,rl=<run dir>")
+    return specs
+
+
+__all__ = [
+    "CONTROLLER_NAMES", "FixedSurfaces", "PareController", "RLController",
+    "SlidingModeController", "make_controller", "parse_controllers",
+]

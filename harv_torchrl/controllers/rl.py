@@ -1,0 +1,30 @@
+"""The trained PPO policy as a controller: its deterministic (TanhNormal mode) action."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ..training.policy_io import load_policy
+
+
+class RLController(torch.nn.Module):
+    """Policy loaded from a run directory or ``policy.pt`` (:func:`load_policy`); reads the raw
+    ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad, always in deterministic mode.
+
+    Raises :class:`~harv_torchrl.training.checkpoint.CheckpointError` for a missing or bad path.
+    """
+
+    def __init__(self, *, path: str | Path, device: str = "cpu") -> None:
+        super().__init__()
+        self.path = str(path)
+        self.policy, self.info = load_policy(path, device=device)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            out = self.policy(td.select("observation").clone(False))
+        td.set("action", out["action"].to(td["observation"].dtype))
+        return td

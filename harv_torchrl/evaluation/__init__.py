@@ -1,0 +1,15 @@
+"""The recovery benchmark: metrics, closed-loop simulation, the paper's figures, Monte-Carlo and
+robustness studies, and the ``harv evaluate`` report (:func:`run_evaluation`)."""
+
+from __future__ import annotations
+
+from .metrics import METRIC_KEYS, normal_load_factor, recovered_condition, trajectory_metrics
+from .report import run_evaluation, summarize_batch
+from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, monte_carlo_env, seed_env
+from .simulate import Record, simulate
+
+__all__ = [
+    "EVAL_UPSETS", "METRIC_KEYS", "ROBUST_SPREAD", "Record", "monte_carlo_env",
+    "normal_load_factor", "recovered_condition", "run_evaluation", "seed_env", "simulate",
+    "summarize_batch", "trajectory_metrics",
+]

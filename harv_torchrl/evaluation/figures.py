@@ -1,0 +1,79 @@
+"""The paper's figures 3-6 (one PNG each, every controller overlaid) and the Monte-Carlo
+success map."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import torch  # noqa: E402
+
+from ..dynamics import RAD2DEG  # noqa: E402
+from ..plotting import PANELS, twelve_panel  # noqa: E402
+from ..scenario import Trajectory  # noqa: E402
+
+#: Paper figure number -> the three panels it shows.
+PAPER_FIGURES: dict[int, tuple[str, str, str]] = {
+    3: ("V", "alpha", "beta"), 4: ("p", "q", "r"), 5: ("mu", "gamma", "h"), 6: ("de", "da", "dr"),
+}
+_LABELS = dict(PANELS)
+
+
+def paper_figures(trajectories: Mapping[str, Trajectory], out_dir: str | Path, *,
+                  targets: Mapping[str, float] | None = None) -> list[Path]:
+    """Write ``fig3_V_alpha_beta.png`` ... ``fig6_de_da_dr.png`` and ``twelve_panel.png``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for num, names in PAPER_FIGURES.items():
+        fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+        for name, ax in zip(names, axes):
+            for tag, tr in trajectories.items():
+                ax.plot(tr.t.numpy(), tr.column(name).numpy(), label=tag, lw=1.1)
+            if targets and name in targets:
+                ax.axhline(targets[name], color="k", ls="--", lw=0.8)
+            ax.set_ylabel(_LABELS[name])
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        axes[-1].set_xlabel("time (s); handover from the pro-spin hold at 30 s")
+        fig.suptitle(f"Paper figure {num}: {', '.join(names)}")
+        fig.tight_layout()
+        path = out / f"fig{num}_{'_'.join(names)}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    path = out / "twelve_panel.png"
+    twelve_panel(trajectories, path, targets=targets,
+                 title="Seed spin: 30 s pro-spin hold, then each controller")
+    return [*paths, path]
+
+
+def success_map(initial: torch.Tensor, recovered: Mapping[str, torch.Tensor],
+                path: str | Path, *, title: str = "") -> Path:
+    """Scatter of initial alpha (deg) vs initial yaw rate r (rad/s), green = recovered, one
+    panel per controller. ``initial`` ``(N, 13)`` outputs at the start; ``recovered`` ``(N,)``."""
+    names = list(recovered)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4), squeeze=False,
+                             sharey=True)
+    alpha = (initial[:, 1] * RAD2DEG).numpy()
+    r = initial[:, 5].numpy()
+    for ax, name in zip(axes[0], names):
+        ok = recovered[name].numpy()
+        ax.scatter(alpha[~ok], r[~ok], s=6, c="tab:red", label="not recovered")
+        ax.scatter(alpha[ok], r[ok], s=6, c="tab:green", label="recovered")
+        ax.set_title(f"{name}: {ok.mean() * 100:.1f} % recovered")
+        ax.set_xlabel("initial alpha (deg)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("initial yaw rate r (rad/s)")
+    axes[0, 0].legend(fontsize=8, loc="upper right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,122 @@
+"""Recovery metrics of simulated trajectories: pure, batched functions of tensors.
+
+Inputs share a time axis of T samples, the first one at handover, with any leading batch dims:
+``t`` ``(T,)`` s; ``outputs`` ``(..., T, 13)`` plant outputs in the layout of
+:data:`~harv_torchrl.dynamics.state.OUTPUTS` (ft/s, rad, rad/s, ft); ``surfaces`` ``(..., T, 3)``
+rad; ``target`` ``(..., 3)`` [alpha_d, beta_d, mu_d] rad; ``alive`` ``(..., T)`` bool, False from
+the sample after the episode ended (ground impact, envelope exit), so nothing after it counts.
+
+Definitions (the env's bookkeeping, :mod:`harv_torchrl.envs.terms`, written on whole arrays):
+
+- recovered condition at sample k: |omega| < 0.17 rad/s, |alpha - alpha_d| < 2 deg,
+  |beta - beta_d| < 2 deg, |wrap(mu - mu_d)| < 5 deg (:class:`RecoveryCriteria`);
+- ``recovered``: the condition holds at every sample k..k+n with n = round(hold_s / dt), all alive;
+  the first such k is the recovery sample k*;
+- ``time_to_recover_s`` = t[k*] - t[0]; ``altitude_lost_ft`` = h[0] - h[k*] (NaN if not recovered:
+  the aircraft may keep gliding down at idle thrust after k*, which does not count);
+- ``min_altitude_ft``, ``peak_rate_rad_s`` (max |omega|_2), ``peak_load_factor_g`` (max normal
+  load factor n_z, see :func:`normal_load_factor`) over the alive samples;
+- ``control_effort`` = sum_k |u_k|^2 (t[k+1] - t[k]) over alive intervals (rad^2 s, left Riemann
+  sum of the integral of u^2);
+- ``control_total_variation`` = sum_k sum_i |u_{k+1,i} - u_{k,i}| over alive intervals (rad), the
+  chattering measure;
+- ``final_*``: errors at the last alive sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from ..dynamics import HarvParams, aero, density
+from ..dynamics.frames import air_data
+from ..dynamics.state import OUTPUTS
+from ..envs.terms import RecoveryCriteria, wrap_angle
+
+_I = {k: i for i, k in enumerate(OUTPUTS)}
+
+METRIC_KEYS: tuple[str, ...] = (
+    "recovered", "time_to_recover_s", "altitude_lost_ft", "min_altitude_ft", "peak_rate_rad_s",
+    "peak_load_factor_g", "control_effort", "control_total_variation", "final_alpha_err_rad",
+    "final_beta_err_rad", "final_mu_err_rad", "final_rate_rad_s",
+)
+
+
+def normal_load_factor(x: torch.Tensor, surfaces: torch.Tensor, params: HarvParams,
+                       ) -> torch.Tensor:
+    """n_z (g) of body states ``(..., 13)``: the aerodynamic force along body -z over weight,
+    ``n_z = (L cos(alpha) + D sin(alpha)) / (m g)`` (thrust is along body x and adds nothing);
+    1 in level flight, positive pulling up."""
+    V, alpha, beta = air_data(x[..., 0:3])
+    qbar = 0.5 * density(x[..., 12]) * V**2
+    c = aero.coefficients(alpha, beta, V, x[..., 3:6], surfaces, params)
+    f = aero.loads(c, alpha, qbar, params)
+    return (f.L * torch.cos(alpha) + f.D * torch.sin(alpha)) / (params.mass * params.g)
+
+
+def recovered_condition(outputs: torch.Tensor, target: torch.Tensor,
+                        criteria: RecoveryCriteria = RecoveryCriteria()) -> torch.Tensor:
+    """``(..., T)`` bool: the recovered condition at every sample."""
+    rate = outputs[..., 3:6].norm(dim=-1)
+    tgt = target.unsqueeze(-2)
+    return ((rate < criteria.rate)
+            & ((outputs[..., _I["alpha"]] - tgt[..., 0]).abs() < criteria.alpha)
+            & ((outputs[..., _I["beta"]] - tgt[..., 1]).abs() < criteria.beta)
+            & (wrap_angle(outputs[..., _I["mu"]] - tgt[..., 2]).abs() < criteria.mu))
+
+
+def recovery_index(cond: torch.Tensor, hold_samples: int) -> torch.Tensor:
+    """``(...)`` int64: first k with ``cond[..., k : k + hold_samples + 1]`` all True, else -1."""
+    T = cond.shape[-1]
+    w = hold_samples + 1
+    if T < w:
+        return torch.full(cond.shape[:-1], -1, dtype=torch.int64, device=cond.device)
+    held = cond.unfold(-1, w, 1).all(-1)  # (..., T - w + 1)
+    first = held.to(torch.int64).argmax(-1)
+    return torch.where(held.any(-1), first, torch.full_like(first, -1))
+
+
+def trajectory_metrics(
+    t: torch.Tensor, outputs: torch.Tensor, surfaces: torch.Tensor, target: torch.Tensor, *,
+    alive: torch.Tensor | None = None, load_factor: torch.Tensor | None = None,
+    criteria: RecoveryCriteria = RecoveryCriteria(),
+) -> dict[str, torch.Tensor]:
+    """Every :data:`METRIC_KEYS` entry as a ``(...)`` tensor (``recovered`` bool, others float;
+    NaN where undefined). ``load_factor`` ``(..., T)`` g, NaN metric if not given."""
+    batch = outputs.shape[:-2]
+    if alive is None:
+        alive = torch.ones(outputs.shape[:-1], dtype=torch.bool, device=outputs.device)
+    dt = float(t[1] - t[0]) if t.numel() > 1 else 1.0
+    cond = recovered_condition(outputs, target, criteria) & alive
+    k = recovery_index(cond, round(criteria.hold_s / dt))
+    rec = k >= 0
+    kc = k.clamp_min(0).unsqueeze(-1)
+    h = outputs[..., _I["h"]]
+    nan = torch.full(batch, math.nan, dtype=outputs.dtype, device=outputs.device)
+    t_rec = torch.where(rec, t.to(outputs.dtype)[kc.squeeze(-1)] - t[0], nan)
+    h_rec = torch.where(rec, h[..., 0] - h.gather(-1, kc).squeeze(-1), nan)
+
+    inf = torch.tensor(math.inf, dtype=outputs.dtype, device=outputs.device)
+    rate = outputs[..., 3:6].norm(dim=-1)
+    both = alive[..., 1:] & alive[..., :-1]
+    du = (surfaces[..., 1:, :] - surfaces[..., :-1, :]).abs().sum(-1)
+    effort = (surfaces[..., :-1, :] ** 2).sum(-1) * (t[1:] - t[:-1]).to(outputs.dtype)
+    last = (alive.to(torch.int64).cumsum(-1).argmax(-1, keepdim=True))
+    final = outputs.gather(-2, last.unsqueeze(-1).expand(*batch, 1, outputs.shape[-1]))
+    final = final.squeeze(-2)
+    nz = (torch.where(alive, load_factor, -inf).amax(-1) if load_factor is not None else nan)
+    return {
+        "recovered": rec,
+        "time_to_recover_s": t_rec,
+        "altitude_lost_ft": h_rec,
+        "min_altitude_ft": torch.where(alive, h, inf).amin(-1),
+        "peak_rate_rad_s": torch.where(alive, rate, -inf).amax(-1),
+        "peak_load_factor_g": nz,
+        "control_effort": torch.where(both, effort, 0.0).sum(-1),
+        "control_total_variation": torch.where(both, du, 0.0).sum(-1),
+        "final_alpha_err_rad": final[..., _I["alpha"]] - target[..., 0],
+        "final_beta_err_rad": final[..., _I["beta"]] - target[..., 1],
+        "final_mu_err_rad": wrap_angle(final[..., _I["mu"]] - target[..., 2]),
+        "final_rate_rad_s": final[..., 3:6].norm(dim=-1),
+    }

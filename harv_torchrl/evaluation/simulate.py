@@ -1,0 +1,111 @@
+"""Closed-loop simulation of any controller in a :class:`HarvSpinEnv`, recording what the metrics
+and figures need (not whole tensordicts: a 1,000-aircraft, 90 s run stays ~100 MB).
+
+The loop steps the env with the policy's action and never resets: an aircraft whose episode ended
+(ground, envelope) is marked dead from the next sample on and its later samples are masked out
+(``alive``), the others fly on. It stops at ``seconds`` or, with ``stop_when_settled``, once every
+aircraft has either ended or latched the env's ``recovered`` flag.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ..dynamics.state import OUTPUTS
+from ..envs import HarvSpinEnv
+from ..scenario import Trajectory
+from .metrics import normal_load_factor, trajectory_metrics
+
+Policy = Callable[[TensorDictBase], TensorDictBase]
+
+
+@dataclass
+class Record:
+    """Time histories of N aircraft: ``t`` ``(T,)`` s since handover, ``outputs`` ``(N, T, 13)``,
+    ``surfaces`` ``(N, T, 3)`` rad (applied), ``load_factor`` ``(N, T)`` g, ``alive`` ``(N, T)``,
+    ``target`` ``(N, 3)`` rad, ``initial`` ``(N, 13)`` outputs at handover, ``thrust`` ``(N,)``,
+    the env's own bookkeeping at the end, ``env_time_to_recover`` and ``env_altitude_lost``
+    ``(N,)`` (-1 if not recovered), for cross-checks, and ``end_reason`` ``(N,)`` int64, the
+    :class:`~harv_torchrl.envs.terms.Termination` code of the step that ended each episode
+    (0 if it never ended)."""
+
+    t: torch.Tensor
+    outputs: torch.Tensor
+    surfaces: torch.Tensor
+    load_factor: torch.Tensor
+    alive: torch.Tensor
+    target: torch.Tensor
+    initial: torch.Tensor
+    thrust: torch.Tensor
+    env_time_to_recover: torch.Tensor
+    env_altitude_lost: torch.Tensor
+    end_reason: torch.Tensor
+
+    def metrics(self) -> dict[str, torch.Tensor]:
+        """:func:`trajectory_metrics` of every aircraft, ``(N,)`` tensors."""
+        return trajectory_metrics(self.t, self.outputs, self.surfaces, self.target,
+                                  alive=self.alive, load_factor=self.load_factor)
+
+    def trajectory(self, i: int = 0, *, handover: float = 30.0) -> Trajectory:
+        """Aircraft ``i`` (alive samples) as a :class:`Trajectory` with the hold's time offset."""
+        n = int(self.alive[i].sum())
+        thrust = self.thrust[i].expand(n, 1)
+        return Trajectory((self.t[:n] + handover).double(), self.outputs[i, :n].double(),
+                          torch.cat((self.surfaces[i, :n], thrust), -1).double(),
+                          handover=handover)
+
+
+def _sample(td: TensorDictBase, env: HarvSpinEnv):
+    y = torch.cat([td["flight", k] for k in OUTPUTS], -1)
+    nz = normal_load_factor(td["plant_state"], td["surfaces"], env._plant_params(td["params"]))
+    return y, td["surfaces"], nz
+
+
+def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
+             stop_when_settled: bool = False, progress: bool = False, desc: str = "") -> Record:
+    """Reset ``env`` and fly ``policy`` for ``seconds`` (default ``env.max_seconds``)."""
+    seconds = env.max_seconds if seconds is None else seconds
+    steps = round(seconds / env.control_period)
+    ys, us, nzs, alives, ts = [], [], [], [], []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, desc=desc or "simulate", unit="step", leave=False)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        alive = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
+        seen = alive.clone()  # rows whose current sample was reached while still flying
+        end_reason = torch.zeros(env.num_envs, dtype=torch.int64, device=env.device)
+        target, initial = td["target"].clone(), torch.cat([td["flight", k] for k in OUTPUTS], -1)
+        thrust = td["params", "thrust"].clone()
+        for k in range(steps + 1):
+            y, u, nz = _sample(td, env)
+            ys.append(y), us.append(u), nzs.append(nz), alives.append(seen)
+            ts.append(k * env.control_period)
+            if k == steps:
+                break
+            td = env.step(policy(td))["next"]
+            seen = alive.clone()
+            ended = alive & td["terminated"].squeeze(-1)
+            end_reason = torch.where(ended, td["termination_reason"].squeeze(-1), end_reason)
+            alive = alive & ~td["done"].squeeze(-1)
+            if stop_when_settled and ((~alive) | td["recovered"].squeeze(-1)).all():
+                y, u, nz = _sample(td, env)
+                ys.append(y), us.append(u), nzs.append(nz), alives.append(seen)
+                ts.append((k + 1) * env.control_period)
+                break
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    # A row that ended keeps the sample on which it ended (``seen``), so ground impact appears
+    # in the figures; everything after it is masked.
+    return Record(torch.tensor(ts, dtype=torch.float64), torch.stack(ys, 1), torch.stack(us, 1),
+                  torch.stack(nzs, 1), torch.stack(alives, 1), target, initial, thrust,
+                  td["time_to_recover"].squeeze(-1), td["altitude_lost"].squeeze(-1), end_reason)
