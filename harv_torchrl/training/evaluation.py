@@ -25,8 +25,11 @@ def seed_eval_env(env_cfg: Mapping | None = None, *, seconds: float = 60.0,
     """One aircraft, the seed handover, alpha_d = 0.3, ``seconds`` of flight."""
     from .builders import make_base_env
 
+    # Training-only options are switched off: a staggered first episode would truncate the
+    # evaluation at a random time; compiling the plant for one aircraft costs more than it saves.
     kwargs = dict(reset_mode="spin", bank_size=1, bank_noise=0.0, handover_noise=0.0,
-                  target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1)
+                  target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1,
+                  stagger_start=False, compile_plant=False)
     return make_base_env(env_cfg or {}, device=device, seed=0, **(kwargs | overrides))
 
 
