@@ -22,6 +22,8 @@ class RLController(torch.nn.Module):
         super().__init__()
         self.path = str(path)
         self.policy, self.info = load_policy(path, device=device)
+        # Act at the rate it was trained at (the evaluation env reads this).
+        self.control_period = (self.info.get("env_cfg") or {}).get("control_period")
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         with set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -24,7 +24,7 @@ from ..envs.terms import Termination
 from ..training.evaluation import EVAL_TARGET_ALPHA
 from .figures import paper_figures, success_map
 from .metrics import METRIC_KEYS
-from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, monte_carlo_env, seed_env
+from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, control_period_of, monte_carlo_env, seed_env
 from .simulate import simulate
 
 PERCENTILES: tuple[int, ...] = (50, 90, 95)
@@ -130,7 +130,8 @@ def _monte_carlo(controllers: dict, n: int, *, seed: int, seconds: float, robust
     tag = "robustness" if robust else "monte_carlo"
     summary, recovered, initial = {}, {}, None
     for name, ctrl in controllers.items():
-        env = monte_carlo_env(n, seed=seed, seconds=seconds, robust=robust)
+        env = monte_carlo_env(n, seed=seed, seconds=seconds, robust=robust,
+                              control_period=control_period_of(ctrl))
         rec = simulate(env, ctrl, stop_when_settled=True, progress=progress,
                        desc=f"{tag} {name}")
         m = rec.metrics()
@@ -174,7 +175,8 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
 
     rows, trajs = {}, {}
     for name, ctrl in built.items():
-        rec = simulate(seed_env(seconds=seconds), ctrl, progress=progress, desc=f"seed {name}")
+        env = seed_env(seconds=seconds, control_period=control_period_of(ctrl))
+        rec = simulate(env, ctrl, progress=progress, desc=f"seed {name}")
         rows[name] = _row(rec.metrics())
         trajs[name] = rec.trajectory(0)
     figs = paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0})

@@ -39,15 +39,27 @@ def disjoint_from_training(dist: UpsetDistribution = EVAL_UPSETS,
     return bool(((a[:, 0] >= b[:, 1]) | (a[:, 1] <= b[:, 0])).any())
 
 
-def seed_env(*, seconds: float = 90.0, actuator: str = "ideal") -> HarvSpinEnv:
+#: Control period of controllers that do not declare one (s); a controller's own
+#: ``control_period`` attribute (e.g. the RL policy's training rate) takes precedence.
+DEFAULT_CONTROL_PERIOD: float = 0.05
+
+
+def control_period_of(controller) -> float:
+    """The period (s) at which ``controller`` is meant to act."""
+    return float(getattr(controller, "control_period", None) or DEFAULT_CONTROL_PERIOD)
+
+
+def seed_env(*, seconds: float = 90.0, actuator: str = "ideal",
+             control_period: float = DEFAULT_CONTROL_PERIOD) -> HarvSpinEnv:
     """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight."""
     return HarvSpinEnv(num_envs=1, reset_mode="spin", bank_size=1, bank_noise=0.0,
                        handover_noise=0.0, target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds,
-                       actuator=actuator, seed=0)
+                       actuator=actuator, seed=0, control_period=control_period)
 
 
 def monte_carlo_env(n: int, *, seed: int = 0, seconds: float = 90.0, robust: bool = False,
-                    upsets: UpsetDistribution = EVAL_UPSETS) -> HarvSpinEnv:
+                    upsets: UpsetDistribution = EVAL_UPSETS,
+                    control_period: float = DEFAULT_CONTROL_PERIOD) -> HarvSpinEnv:
     """``n`` aircraft drawn from ``upsets`` with generator seed ``seed`` (same seed, same upsets,
     same perturbations: every controller meets the same aircraft)."""
     if n < 1:
@@ -55,4 +67,5 @@ def monte_carlo_env(n: int, *, seed: int = 0, seconds: float = 90.0, robust: boo
     return HarvSpinEnv(num_envs=n, reset_mode="upset", upsets=upsets,
                        target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds,
                        param_spread=ROBUST_SPREAD if robust else None,
-                       actuator="rate_limited" if robust else "ideal", seed=seed)
+                       actuator="rate_limited" if robust else "ideal", seed=seed,
+                       control_period=control_period)

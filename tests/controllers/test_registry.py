@@ -69,3 +69,16 @@ def test_parse_controllers_splits_and_rejects_empty_items():
     with pytest.raises(ValueError, match="empty item"):
         parse_controllers("smc,,pare")
     assert "rl=<path>" in CONTROLLER_NAMES
+
+
+def test_rl_controller_acts_at_its_training_control_period(tmp_path):
+    from harv_torchrl.evaluation.scenarios import DEFAULT_CONTROL_PERIOD, control_period_of
+    from harv_torchrl.training.builders import make_actor_critic
+    from harv_torchrl.training.policy_io import export_policy
+
+    env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
+    net = {"hidden": [8], "activation": "tanh"}
+    actor, _ = make_actor_critic(net, env, obs_key="observation_norm")
+    export_policy(tmp_path, actor, env, "", net, {"control_period": 0.1}, 0)
+    assert control_period_of(make_controller(f"rl={tmp_path}")) == 0.1
+    assert control_period_of(make_controller("pare")) == DEFAULT_CONTROL_PERIOD
