@@ -316,7 +316,7 @@ class HarvSpinEnv(EnvBase):
                       "time": periods * self.control_period})
         wind = flight_outputs(x)
         reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
-        out = self._observe(state, cmd, tensordict["prev_action"], reason)
+        out = self._observe(state, cmd, tensordict["prev_action"], reason, wind)
         terminated = reason != int(T.Termination.NONE)
         truncated = (periods >= state["time_limit"]) & ~terminated
         out.update({
@@ -340,10 +340,11 @@ class HarvSpinEnv(EnvBase):
         return self._plant_step(x, u, params, self.dt, method=self.integrator)
 
     def _observe(self, state: TensorDictBase, action: torch.Tensor, prev_action: torch.Tensor,
-                 reason: torch.Tensor) -> TensorDictBase:
-        """Outputs, reward terms and recovery bookkeeping of a (post-step) state."""
+                 reason: torch.Tensor, y: torch.Tensor | None = None) -> TensorDictBase:
+        """Outputs, reward terms and recovery bookkeeping of a (post-step) state; ``y`` is
+        ``flight_outputs(plant_state)`` when the caller already has it."""
         x = state["plant_state"]
-        y = flight_outputs(x)
+        y = flight_outputs(x) if y is None else y
         flight = {k: y[:, i : i + 1] for i, k in enumerate(OUTPUTS)}
         target = state["target"]
         failure = reason != int(T.Termination.NONE)
