@@ -20,7 +20,7 @@ from __future__ import annotations
 from ..dynamics import DEG
 from ..envs import HarvSpinEnv
 from ..envs.initial_conditions import UpsetDistribution
-from ..training.evaluation import EVAL_TARGET_ALPHA
+from ..training.evaluation import EVAL_TARGET_ALPHA, seed_eval_env
 
 EVAL_UPSETS = UpsetDistribution(
     V=(150.0, 450.0), alpha=(25.0 * DEG, 88.0 * DEG), beta=(-20.0 * DEG, 20.0 * DEG),
@@ -51,10 +51,9 @@ def control_period_of(controller) -> float:
 
 def seed_env(*, seconds: float = 90.0, actuator: str = "ideal",
              control_period: float = DEFAULT_CONTROL_PERIOD) -> HarvSpinEnv:
-    """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight."""
-    return HarvSpinEnv(num_envs=1, reset_mode="spin", bank_size=1, bank_noise=0.0,
-                       handover_noise=0.0, target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds,
-                       actuator=actuator, seed=0, control_period=control_period)
+    """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight
+    (the same env as the trainer's periodic evaluation, :func:`seed_eval_env`)."""
+    return seed_eval_env(seconds=seconds, actuator=actuator, control_period=control_period)
 
 
 def monte_carlo_env(n: int, *, seed: int = 0, seconds: float = 90.0, robust: bool = False,
