@@ -7,6 +7,9 @@ target_alpha_range: [-0.0873, 0.6981]   # rad, [-5, 40] deg
 control_period: 0.1           # s between actions (10 integrator steps of 0.01 s)
 max_seconds: 60.0             # training episodes (evaluation flies eval.seconds); env default 200 s
 failure_penalty: 1000.0
+ground: truncate_recovered    # terminate | truncate | truncate_recovered: ground impact is a
+                              # failure only before recovery (the trimmed glide reaches the ground
+                              # anyway); evaluation always terminates there
 actuator: ideal               # ideal | rate_limited
 integrator: rk4
 handover_noise: 0.5           # x S0_NOISE_STD on the handover state

@@ -18,6 +18,14 @@ outside [60, 1500] ft/s, altitude below 0, or a non-finite state (``numerical``:
 its last finite state so the others are unaffected). Truncation: ``max_seconds`` of flight after
 handover (default 200 s, the paper's 20,000 steps).
 
+The ground. Trimmed flight at alpha_d with idle thrust is a glide that reaches the ground in any
+case, and altitude is not observed (paper Table 1). ``ground="terminate"`` (default) makes every
+ground impact a failure, which in training punishes the goal itself (policies learn to fly below
+alpha_d, where the glide is flatter). ``"truncate"`` ends the episode there without a penalty
+(``termination_reason`` still ``GROUND``), which removes the reason to pull out of the dive at
+all. ``"truncate_recovered"`` (training default) is a failure only before the recovered latch: a
+crash during the recovery costs the failure penalty, the glide after it does not.
+
 Recovery bookkeeping: ``"recovered"`` latches once the recovered condition
 (:class:`~harv_torchrl.envs.terms.RecoveryCriteria`) has held for ``hold_s``;
 ``"time_to_recover"`` and ``"altitude_lost"`` then give the time since handover and the altitude
@@ -98,6 +106,9 @@ class HarvSpinEnv(EnvBase):
             start and end in lockstep (training: each collected batch then mixes all phases of
             the recovery). Later episodes last ``max_seconds``. ``"time_limit"`` holds the
             current episode's limit in control periods.
+        ground: ``"terminate"`` (ground impact is a failure), ``"truncate"`` (it ends the
+            episode without a penalty) or ``"truncate_recovered"`` (a failure unless the
+            aircraft had already recovered); see the module docstring.
         compile_plant: integrate with a ``torch.compile``-d plant step (compiled on the first step,
             tens of seconds on a CPU; falls back to eager with a warning if compilation fails).
     """
@@ -119,12 +130,14 @@ class HarvSpinEnv(EnvBase):
         dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
         seed: int | None = None, validate_actions: bool = True, compile_plant: bool = False,
         stagger_start: bool = False,
+        ground: Literal["terminate", "truncate", "truncate_recovered"] = "terminate",
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.reset_mode = _choice("reset_mode", reset_mode, ("spin", "upset"))
         self.actuator = _choice("actuator", actuator, ("ideal", "rate_limited"))
         self.integrator = _choice("integrator", integrator, ("rk4", "euler"))
+        self.ground = _choice("ground", ground, ("terminate", "truncate", "truncate_recovered"))
         substeps = control_period / dt
         if dt <= 0 or control_period <= 0 or abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(f"control_period={control_period} must be a positive multiple of "
@@ -316,14 +329,27 @@ class HarvSpinEnv(EnvBase):
                       "time": periods * self.control_period})
         wind = flight_outputs(x)
         reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
-        out = self._observe(state, cmd, tensordict["prev_action"], reason, wind)
-        terminated = reason != int(T.Termination.NONE)
-        truncated = (periods >= state["time_limit"]) & ~terminated
+        terminated = self._is_failure(reason, tensordict["recovered"])
+        out = self._observe(state, cmd, tensordict["prev_action"], reason, wind,
+                            failure=terminated)
+        truncated = ((periods >= state["time_limit"]) | (reason != int(T.Termination.NONE))
+                     ) & ~terminated
         out.update({
             "reward": -self.failure_penalty * terminated.to(self.dtype),
             "done": terminated | truncated, "terminated": terminated, "truncated": truncated,
         })
         return out
+
+    def _is_failure(self, reason: torch.Tensor, recovered: torch.Tensor) -> torch.Tensor:
+        """Which episode ends are failures (the others truncate); ``recovered`` is the latch
+        before this step."""
+        failure = reason != int(T.Termination.NONE)
+        ground = reason == int(T.Termination.GROUND)
+        if self.ground == "truncate":
+            failure = failure & ~ground
+        elif self.ground == "truncate_recovered":
+            failure = failure & ~(ground & recovered)
+        return failure
 
     def _step_plant(self, x: torch.Tensor, u: torch.Tensor, params) -> torch.Tensor:
         if self._compile_pending:
@@ -340,14 +366,17 @@ class HarvSpinEnv(EnvBase):
         return self._plant_step(x, u, params, self.dt, method=self.integrator)
 
     def _observe(self, state: TensorDictBase, action: torch.Tensor, prev_action: torch.Tensor,
-                 reason: torch.Tensor, y: torch.Tensor | None = None) -> TensorDictBase:
+                 reason: torch.Tensor, y: torch.Tensor | None = None,
+                 failure: torch.Tensor | None = None) -> TensorDictBase:
         """Outputs, reward terms and recovery bookkeeping of a (post-step) state; ``y`` is
-        ``flight_outputs(plant_state)`` when the caller already has it."""
+        ``flight_outputs(plant_state)`` when the caller already has it, ``failure`` whether the
+        step failed (default: any termination reason)."""
         x = state["plant_state"]
         y = flight_outputs(x) if y is None else y
         flight = {k: y[:, i : i + 1] for i, k in enumerate(OUTPUTS)}
         target = state["target"]
-        failure = reason != int(T.Termination.NONE)
+        if failure is None:
+            failure = reason != int(T.Termination.NONE)
         terms = T.reward_terms(
             x[:, 3:6], flight["alpha"], flight["beta"], flight["mu"], target, state["surfaces"],
             action, prev_action, self._u_max, failure)

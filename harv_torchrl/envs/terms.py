@@ -33,7 +33,8 @@ TERM_NAMES: tuple[str, ...] = (
 
 
 class Termination(IntEnum):
-    """Why a sub-environment terminated (``"termination_reason"``)."""
+    """Why a sub-environment's episode ended early (``"termination_reason"``); all are failures
+    except ``GROUND`` under ``HarvSpinEnv(ground="truncate")``."""
 
     NONE = 0
     ALPHA_ENVELOPE = 1  # alpha outside the aero data, [-14, 90] deg

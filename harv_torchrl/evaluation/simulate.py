@@ -92,8 +92,9 @@ def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
                 break
             td = env.step(policy(td))["next"]
             seen = alive.clone()
-            ended = alive & td["terminated"].squeeze(-1)
-            end_reason = torch.where(ended, td["termination_reason"].squeeze(-1), end_reason)
+            reason = td["termination_reason"].squeeze(-1)
+            ended = alive & td["done"].squeeze(-1) & (reason != 0)
+            end_reason = torch.where(ended, reason, end_reason)
             alive = alive & ~td["done"].squeeze(-1)
             if stop_when_settled and ((~alive) | td["recovered"].squeeze(-1)).all():
                 y, u, nz = _sample(td, env)

@@ -27,9 +27,10 @@ def seed_eval_env(env_cfg: Mapping | None = None, *, seconds: float = 60.0,
 
     # Training-only options are switched off: a staggered first episode would truncate the
     # evaluation at a random time; compiling the plant for one aircraft costs more than it saves.
+    # The evaluation judges against the real ground whatever the training env did with it.
     kwargs = dict(reset_mode="spin", bank_size=1, bank_noise=0.0, handover_noise=0.0,
                   target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1,
-                  stagger_start=False, compile_plant=False)
+                  stagger_start=False, compile_plant=False, ground="terminate")
     return make_base_env(env_cfg or {}, device=device, seed=0, **(kwargs | overrides))
 
 

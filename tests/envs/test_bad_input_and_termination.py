@@ -154,6 +154,53 @@ def test_leaving_the_envelope_terminates_with_reason_and_failure_penalty(start, 
     assert nxt["reward_terms", "failure"].item() == 1.0
 
 
+def _end_of(mode: str, start: dict, *, recovered: bool = False):
+    """(reason, terminated, truncated, reward, failure term) of the step that ends a flight
+    from ``start``; ``recovered`` pre-sets the recovered latch."""
+    from harv_torchrl.envs import UpsetDistribution
+
+    state = dict(V=300.0, alpha=10 * DEG, beta=0.0, p=0.0, q=0.0, r=0.0, mu=0.0, gamma=0.0,
+                 h=10_000.0) | start
+    env = HarvSpinEnv(num_envs=1, reset_mode="upset", ground=mode, seed=0,
+                      upsets=UpsetDistribution(**{k: (v, v) for k, v in state.items()}))
+    td = env.reset()
+    td["recovered"] = torch.tensor([[recovered]])
+    for _ in range(4):
+        nxt = step_once(env, ZERO, td)
+        if nxt["done"].any():
+            break
+        td = nxt
+    return (Termination(nxt["termination_reason"].item()), nxt["terminated"].item(),
+            nxt["truncated"].item(), nxt["reward"].item(), nxt["reward_terms", "failure"].item())
+
+
+GROUND_HIT = dict(h=5.0, gamma=-30 * DEG)  # as the "ground" case above
+FAIL_GROUND = (Termination.GROUND, True, False, -1000.0, 1.0)
+CUT_GROUND = (Termination.GROUND, False, True, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(("mode", "recovered", "expected"), [
+    ("terminate", False, FAIL_GROUND), ("terminate", True, FAIL_GROUND),
+    ("truncate", False, CUT_GROUND), ("truncate", True, CUT_GROUND),
+    ("truncate_recovered", False, FAIL_GROUND), ("truncate_recovered", True, CUT_GROUND),
+])
+def test_ground_modes_decide_whether_impact_is_a_failure(mode, recovered, expected):
+    assert _end_of(mode, GROUND_HIT, recovered=recovered) == expected
+
+
+@pytest.mark.parametrize("mode", ["truncate", "truncate_recovered"])
+def test_ground_modes_leave_other_envelope_exits_failures(mode):
+    # alpha 89 deg pitching up leaves the alpha envelope, recovered or not
+    assert _end_of(mode, dict(alpha=89 * DEG, q=2.0), recovered=True) == (
+        Termination.ALPHA_ENVELOPE, True, False, -1000.0, 1.0)
+
+
+def test_unknown_ground_mode_is_rejected_naming_the_choices():
+    with pytest.raises(ValueError, match=r"ground='bounce' is not one of \('terminate', "
+                                         r"'truncate', 'truncate_recovered'\)"):
+        HarvSpinEnv(ground="bounce")
+
+
 def test_max_seconds_truncates_without_terminating():
     # 0.2 s at 0.05 s per step: steps 1-3 go on, step 4 truncates.
     env = HarvSpinEnv(num_envs=2, reset_mode="upset", upsets=at_state(), max_seconds=0.2, seed=0)
