@@ -16,6 +16,7 @@ resume: null         # a run directory or checkpoint.pt to continue from
 eval:
   every: 15          # iterations between deterministic seed-spin evaluations
   seconds: 90        # flight time after handover in the evaluation
+  stop_when_recovered: false   # end training at the first evaluation that recovers
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)
 

@@ -5,10 +5,12 @@ Logging (TensorBoard tags): ``train/episode_return``, ``train/episode_length``,
 ``train/ended_<reason>`` (fraction of finished episodes per termination reason),
 ``reward/<term>`` (per-step means of every env reward term and transform part),
 ``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}``,
-``charts/{lr,fps,frames}``, ``eval/<metric>`` and the ``eval/figure`` image.
+``charts/{lr,fps,frames}``, ``eval/<metric>`` and the ``eval/figure`` image; where the wall time
+goes: ``time/{collect,update,eval}_s`` per iteration (seconds) and ``time/elapsed_s``.
 Checkpoints every ``checkpoint.every`` iterations, on SIGINT/SIGTERM and at the end. The policy of
 the best seed-spin evaluation so far is kept as ``best_policy.pt`` (with ``best_metrics.json``);
-note that it is selected on the evaluation scenario itself.
+note that it is selected on the evaluation scenario itself. ``eval.stop_when_recovered`` ends
+training at the first evaluation that recovers (time-to-solution benchmarks).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import math
 import shutil
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -128,6 +131,9 @@ class Trainer:
         self.optim = make_optimizer(self.loss, self.algo)
         self.frames, self.iteration = 0, 0
         self.best_score: tuple | None = None
+        self.history: list[dict[str, float]] = []  # each iteration's logged scalars
+        self._eval_base = None
+        self._eval_frames = -1
         self.obs_norm = find_obs_norm(self.env)
         if cfg.get("resume"):
             self._restore(cfg.resume)
@@ -165,8 +171,11 @@ class Trainer:
         """Deterministic seed-spin evaluation; writes ``<tag>_figure.png`` into the run dir."""
         from torchrl.envs import Compose, TransformedEnv
 
-        base = seed_eval_env(self.cfg.env, seconds=float(self.cfg.eval.seconds),
-                             device=self.device)
+        if self._eval_base is None:  # built once: a compiled plant step is compiled once
+            self._eval_base = seed_eval_env(
+                self.cfg.env, seconds=float(self.cfg.eval.seconds), device=self.device,
+                compile_plant=bool(self.cfg.env.get("compile_plant", False)))
+        base = self._eval_base
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         env = TransformedEnv(base, Compose(*parts))
         td = rollout(env, self.actor)
@@ -178,7 +187,10 @@ class Trainer:
         return metrics | {"figure": str(path)}
 
     # ---------------------------------------------------------------- loop
-    def fit(self) -> dict[str, float]:
+    def fit(self, callback: Callable[[dict[str, float]], None] | None = None
+            ) -> dict[str, float]:
+        """Train to ``algo.total_frames`` (or a stop); ``callback(stats)`` after each
+        iteration gets that iteration's scalars (with ``eval/recovered`` when it evaluated)."""
         a = self.algo
         total = int(a["total_frames"])
         logger = RunLogger(self.cfg.logger.backend, self.run_dir)
@@ -189,31 +201,43 @@ class Trainer:
                                        device=self.device)
             bar = tqdm(total=total, initial=self.frames, unit="frame", dynamic_ncols=True,
                        disable=not self.cfg.progress)
+            stop_when_recovered = bool(self.cfg.eval.get("stop_when_recovered", False))
             with _StopFlag() as flag:
-                t_last = time.perf_counter()
+                t_start = t_last = time.perf_counter()
                 for batch in collector:
+                    t_collected = time.perf_counter()
                     stats = self._update(batch)
                     self.frames += batch.numel()
                     self.iteration += 1
                     now = time.perf_counter()
                     stats["charts/fps"] = batch.numel() / max(now - t_last, 1e-9)
                     stats["charts/frames"] = self.frames
-                    t_last = now
+                    stats["time/collect_s"] = t_collected - t_last
+                    stats["time/update_s"] = now - t_collected
+                    evaluate = self.iteration % int(self.cfg.eval.every) == 0
+                    if evaluate:
+                        metrics = self._log_eval(logger)
+                        stats["time/eval_s"] = time.perf_counter() - now
+                    t_last = time.perf_counter()
+                    stats["time/elapsed_s"] = t_last - t_start
+                    self.history.append(stats | {"eval/recovered": float(metrics["recovered"])}
+                                        if evaluate else stats)
                     logger.scalars(stats, self.frames)
+                    if callback is not None:
+                        callback(self.history[-1])
                     bar.update(batch.numel())
                     bar.set_postfix(fps=f"{stats['charts/fps']:.0f}",
                                     rec=f"{stats.get('train/recovery_rate', float('nan')):.2f}",
                                     ret=f"{stats.get('train/episode_return', float('nan')):.0f}")
                     if self.iteration % int(self.cfg.checkpoint.every) == 0:
                         self.save()
-                    if self.iteration % int(self.cfg.eval.every) == 0:
-                        metrics = self._log_eval(logger)
-                    if flag.stop:
+                    if flag.stop or (evaluate and stop_when_recovered and metrics["recovered"]):
                         break
             bar.close()
             collector.shutdown()
         self.save()
-        metrics = self._log_eval(logger)
+        if self._eval_frames != self.frames:  # the final policy is evaluated once
+            metrics = self._log_eval(logger)
         export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
                       OmegaConf.to_container(self.cfg.net, resolve=True),
                       OmegaConf.to_container(self.cfg.env, resolve=True), self.frames)
@@ -222,6 +246,7 @@ class Trainer:
 
     def _log_eval(self, logger: RunLogger) -> dict[str, float]:
         m = self.evaluate()
+        self._eval_frames = self.frames
         score = _eval_score(m)
         if self.best_score is None or score > self.best_score:
             self.best_score = score
@@ -273,7 +298,7 @@ class Trainer:
                                   ("entropy", "entropy"), ("kl_approx", "approx_kl"),
                                   ("clip_fraction", "clipfrac")):
                     if key in out.keys():
-                        sums[name] = sums.get(name, 0.0) + float(out[key].mean())
+                        sums[name] = sums.get(name, 0.0) + float(out[key].detach().mean())
                 sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(gn)
         stats.update({f"losses/{k}": v / count for k, v in sums.items()})
         stats["charts/lr"] = lr

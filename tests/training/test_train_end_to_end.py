@@ -19,6 +19,7 @@ EXPECTED_TAGS = {
     "reward/part_two_phase", "reward/part_shaping", "losses/approx_kl", "losses/clipfrac",
     "losses/explained_variance", "losses/entropy", "losses/policy", "losses/value",
     "losses/grad_norm", "charts/lr", "charts/fps", "eval/recovered", "eval/altitude_lost_ft",
+    "time/collect_s", "time/update_s", "time/eval_s", "time/elapsed_s",
 }
 
 

@@ -1,0 +1,27 @@
+"""The Trainer from Python: per-iteration callback and history, timing breakdown."""
+
+from __future__ import annotations
+
+from hydra import compose, initialize_config_dir
+
+from harv_torchrl.training.trainer import Trainer
+
+from .conftest import ROOT, TINY
+
+
+def test_fit_calls_back_each_iteration_with_its_scalars_and_timings(tmp_path):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config",
+                      overrides=[*TINY, "algo.total_frames=192", "eval.every=2", "logger=none"])
+    seen = []
+    trainer = Trainer(cfg, tmp_path)
+    metrics = trainer.fit(callback=seen.append)
+    assert [s["charts/frames"] for s in seen] == [64, 128, 192]
+    assert seen == trainer.history
+    for s in seen:
+        assert s["time/collect_s"] > 0 and s["time/update_s"] > 0
+    # only the evaluating iteration has an eval time and the eval result
+    assert ["time/eval_s" in s for s in seen] == [False, True, False]
+    assert seen[1]["eval/recovered"] in (0.0, 1.0)
+    assert seen[-1]["time/elapsed_s"] >= seen[0]["time/elapsed_s"]
+    assert "recovered" in metrics and trainer.frames == 192
