@@ -1,6 +1,6 @@
-"""Throughput benchmarks: ``python -m harv_torchrl.bench <subcommand>``.
+"""``python -m harv_torchrl.bench plant``: the bare plant.
 
-``plant`` measures the batched plant on N aircraft from the seed spin state: derivative
+It measures the batched plant on N aircraft from the seed spin state: derivative
 evaluations per second (``N * state_derivative calls/s``) and RK4 steps per second
 (``N * plant_step calls/s``, dt = 0.01 s), eager and with ``torch.compile`` (``dynamic=False``,
 compiled once per N, compile time reported separately and excluded from the rates).
@@ -9,32 +9,18 @@ compiled once per N, compile time reported separately and excluded from the rate
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
-from .analysis.trim import SEED_S0
-from .dynamics import DEG, default_params, plant_step, state_derivative, wind_to_body
-from .scenario import SEED_ALTITUDE_FT
+from ..analysis.trim import SEED_S0
+from ..dynamics import DEG, default_params, plant_step, state_derivative, wind_to_body
+from ..scenario import SEED_ALTITUDE_FT
+from .common import calls_per_s, cpu_model, si
 
 SEED_SPIN = (*SEED_S0, 0.0, SEED_ALTITUDE_FT)  # wind state [V .. gamma, chi, h]
-Fn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-
-
-def cpu_model() -> str:
-    """CPU model name from ``/proc/cpuinfo``, else :func:`platform.processor`."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def spin_batch(n: int, dtype: torch.dtype, device: str) -> tuple[torch.Tensor, torch.Tensor]:
@@ -45,24 +31,6 @@ def spin_batch(n: int, dtype: torch.dtype, device: str) -> tuple[torch.Tensor, t
     x = wind_to_body(xw).to(dtype=dtype, device=device)
     u = torch.tensor([-25 * DEG, 0.0, 0.0, 1000.0], dtype=dtype, device=device).expand(n, 4)
     return x, u.contiguous()
-
-
-def calls_per_s(fn: Fn, x: torch.Tensor, u: torch.Tensor, seconds: float,
-                sync: Callable[[], None]) -> float:
-    """Calls per second of ``fn(x, u)``: warm-up, then doubling chunks until ``seconds``."""
-    for _ in range(3):
-        fn(x, u)
-    sync()
-    calls, chunk, elapsed = 0, 1, 0.0
-    while elapsed < seconds:
-        t0 = time.perf_counter()
-        for _ in range(chunk):
-            fn(x, u)
-        sync()
-        elapsed += time.perf_counter() - t0
-        calls += chunk
-        chunk *= 2
-    return calls / elapsed
 
 
 def bench_plant(args: argparse.Namespace) -> dict:
@@ -110,29 +78,20 @@ def bench_plant(args: argparse.Namespace) -> dict:
                              step_ms=1e3 / s, compile_s=compile_s))
     meta = dict(torch=torch.__version__, threads=torch.get_num_threads(), dtype=args.dtype,
                 device=torch.cuda.get_device_name() if cuda else "cpu", cpu=cpu_model(),
-                python=platform.python_version(), seconds=args.seconds, dt=0.01,
+                seconds=args.seconds, dt=0.01,
                 compile_note="compile rows: plant_step only, dynamic=False, compiled once per N",
                 notes=notes)
     return dict(meta=meta, rows=rows)
 
 
-def _si(v: float | None) -> str:
-    if v is None:
-        return "-"
-    for scale, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
-        if abs(v) >= scale:
-            return f"{v / scale:.2f}{suffix}"
-    return f"{v:.1f}"
-
-
-def render(result: dict, markdown: bool) -> str:
+def render_plant(result: dict, markdown: bool) -> str:
     """The header and table, as plain text or markdown."""
     m = result["meta"]
     head = [f"torch {m['torch']} | threads {m['threads']} | dtype {m['dtype']} | "
             f"device {m['device']} | CPU {m['cpu']}", f"{m['compile_note']}; RK4 dt={m['dt']} s"]
     head += [f"note: {n}" for n in m["notes"]]
     cols = ["N", "mode", "derivs/s", "RK4 steps/s", "ms/step call", "compile s"]
-    body = [[str(r["n"]), r["mode"], _si(r["deriv_per_s"]), _si(r["steps_per_s"]),
+    body = [[str(r["n"]), r["mode"], si(r["deriv_per_s"]), si(r["steps_per_s"]),
              f"{r['step_ms']:.3f}", "-" if r["compile_s"] is None else f"{r['compile_s']:.1f}"]
             for r in result["rows"]]
     if markdown:
@@ -144,14 +103,31 @@ def render(result: dict, markdown: bool) -> str:
     return "\n".join(head + ["", fmt.format(*cols)] + [fmt.format(*r) for r in body])
 
 
+
+
 def _ints(text: str) -> list[int]:
     return [int(t) for t in text.split(",") if t.strip()]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m harv_torchrl.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True)
+def run_plant(args: argparse.Namespace) -> None:
+    import json
+
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        raise SystemExit("error: --device cuda requested but CUDA is not available")
+    torch.set_num_threads(args.threads)
+    import torch._inductor.config as inductor_config
+
+    inductor_config.compile_threads = args.threads  # also keep compile workers to --threads
+    t0 = time.perf_counter()
+    result = bench_plant(args)
+    result["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
+    print(render_plant(result, args.markdown))
+    print(f"\ntotal {result['meta']['total_s']} s")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+
+
+def add_plant_parser(sub) -> None:
     p = sub.add_parser("plant", help="plant derivative / RK4 step throughput")
     p.add_argument("--sizes", type=_ints, default=[1, 64, 1024, 4096, 16384])
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
@@ -164,26 +140,4 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=float, default=0.5, help="min measuring time per cell")
     p.add_argument("--json", type=Path, help="also write the results here")
     p.add_argument("--markdown", action="store_true", help="print a markdown table")
-    p.set_defaults(func=bench_plant)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> None:
-    args = build_parser().parse_args(argv)
-    if args.device.startswith("cuda") and not torch.cuda.is_available():
-        raise SystemExit("error: --device cuda requested but CUDA is not available")
-    torch.set_num_threads(args.threads)
-    import torch._inductor.config as inductor_config
-
-    inductor_config.compile_threads = args.threads  # also keep compile workers to --threads
-    t0 = time.perf_counter()
-    result = args.func(args)
-    result["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
-    print(render(result, args.markdown))
-    print(f"\ntotal {result['meta']['total_s']} s")
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
-
-
-if __name__ == "__main__":
-    main()
+    p.set_defaults(func=run_plant)

@@ -1,0 +1,1 @@
+"""Throughput benchmarks; run ``python -m harv_torchrl.bench --help`` (see ``__main__``)."""

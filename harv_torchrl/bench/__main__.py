@@ -1,0 +1,284 @@
+"""Throughput benchmarks: ``python -m harv_torchrl.bench {plant,env,ppo,all}``.
+
+- ``plant``: the bare batched plant (derivatives and RK4 steps per second).
+- ``env``: ``HarvSpinEnv`` aircraft control steps per second for N aircraft, eager and with the
+  compiled plant, next to the Gymnasium twin (one aircraft, the paper's setup).
+- ``ppo``: end-to-end PPO frames per second of ``train.py``'s pipeline vs Stable-Baselines3 PPO on
+  the Gym twin (same network and comparable hyperparameters), the wall-clock time each takes to
+  reach the first policy that recovers from the seed spin, peak memory, and a profile of where a
+  collection step goes.
+- ``all``: ``env`` and ``ppo`` in one run, one report (``--plot`` draws steps/s vs N).
+
+Every measured cell runs in a fresh process (``_cell``), so peak memory and compile caches are
+that cell's own; all figures of one report come from the same run on the same machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .common import CellTimeout, machine, run_cell, si
+
+
+def _ints(text: str) -> list[int]:
+    try:
+        values = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma list of integers") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: sizes must be integers >= 1")
+    return values
+
+
+def _log(msg: str) -> None:
+    print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------- measure
+def measure_env(args) -> list[dict]:
+    common = dict(threads=args.threads, device=args.device, seconds=args.seconds,
+                  control_period=args.control_period, gamma=args.gamma)
+    _log("gym twin")
+    rows = [run_cell("gym", common)]
+    for n in args.sizes:
+        for compiled in (False, True) if not args.no_compile else (False,):
+            _log(f"env N={n} {'compiled' if compiled else 'eager'}")
+            rows.append(run_cell("env", common | dict(n=n, compiled=compiled)))
+    return rows
+
+
+def measure_ppo(args) -> dict:
+    common = dict(threads=args.threads, device=args.device, overrides=list(args.override),
+                  n_steps=args.sb3_n_steps)
+    out: dict = {}
+    _log(f"ppo ours: {args.iterations} batches")
+    out["ours"] = run_cell("ours", common | dict(mode="fps", iterations=args.iterations))
+    _log(f"ppo sb3: {args.sb3_iterations} rollouts of {args.sb3_n_steps} steps")
+    out["sb3"] = run_cell("sb3", common | dict(mode="fps", iterations=args.sb3_iterations))
+    _log("profile of a collection step")
+    out["profile"] = run_cell("profile", common | dict(seconds=args.seconds))
+    if args.budget > 0:
+        for name, every in (("ours", args.eval_every), ("sb3", 1)):
+            _log(f"first recovering policy, {name}, budget {args.budget:.0f} s")
+            try:
+                res = run_cell(name, common | dict(mode="first", eval_every=every),
+                               timeout=args.budget)
+            except CellTimeout as stop:
+                res = dict(stop.partial or {}, recovered=False, timed_out=True)
+            out[f"first_{name}"] = res
+    return out
+
+
+# ----------------------------------------------------------------------------- render
+def _table(cols: list[str], rows: list[list[str]], markdown: bool) -> list[str]:
+    if markdown:
+        return ["| " + " | ".join(cols) + " |", "|" + "---:|" * len(cols)] + [
+            "| " + " | ".join(r) + " |" for r in rows]
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+    fmt = "  ".join(f"{{:>{w}}}" for w in widths)
+    return [fmt.format(*cols)] + [fmt.format(*r) for r in rows]
+
+
+def _mb(v) -> str:
+    return "-" if v is None else f"{v:,.0f}"
+
+
+def render_env(rows: list[dict], markdown: bool) -> list[str]:
+    gym = next(r for r in rows if r["kind"] == "gym")["steps_per_s"]
+    body = [[str(r["n"]), r["mode"], si(r["steps_per_s"]), f"{r['steps_per_s'] / gym:,.0f}x",
+             f"{r['step_ms']:.2f}",
+             "-" if r["first_step_s"] is None else f"{r['first_step_s']:.1f}",
+             _mb(r["peak_rss_mb"])] for r in rows]
+    return _table(["N", "env", "aircraft steps/s", "vs gym twin", "ms/step call",
+                   "first step s", "peak RSS MiB"], body, markdown)
+
+
+def _first(res: dict | None) -> str:
+    if not res:
+        return "not measured"
+    frames = res.get("frames")
+    wall = res.get("wall_s")
+    if res.get("recovered"):
+        return f"{wall:,.0f} s ({si(frames)} frames)"
+    if wall is None:
+        return "not reached (no batch finished)"
+    return f"not reached in {wall:,.0f} s ({si(frames)} frames)"
+
+
+def render_ppo(ppo: dict, markdown: bool) -> list[str]:
+    ours, sb3 = ppo["ours"], ppo["sb3"]
+    body = []
+    for name, r, first in (("train.py (TorchRL)", ours, ppo.get("first_ours")),
+                           ("SB3 PPO + Gym twin", sb3, ppo.get("first_sb3"))):
+        body.append([name, f"{r['num_envs']:,}", f"{r['fps']:,.0f}",
+                     f"{r['fps'] / sb3['fps']:,.0f}x", f"{r['frames_per_batch']:,}",
+                     f"{r['collect_s']:.2f}", f"{r['update_s']:.2f}",
+                     "-" if r["first_iteration_s"] is None else f"{r['first_iteration_s']:.0f}",
+                     _mb(r["peak_rss_mb"]), _first(first)])
+    lines = _table(["pipeline", "aircraft", "frames/s", "vs SB3", "frames/batch",
+                    "collect s/batch", "update s/batch", "first batch s", "peak RSS MiB",
+                    "first recovering policy"], body, markdown)
+    p = ppo.get("profile")
+    if p:
+        k = p["steps_per_batch"]
+        collect = ours["collect_s"]
+        plant, env, pol = (k * p["plant_ms"] / 1e3, k * p["env_step_ms"] / 1e3,
+                           k * p["policy_ms"] / 1e3)
+        lines += ["", f"Where one batch of train.py goes ({k} steps of N={p['n']}, "
+                      f"{p['substeps']} RK4 substeps each): plant {plant:.2f} s "
+                      f"({p['plant_ms']:.1f} ms/step), rest of the env step "
+                      f"{max(env - plant, 0.0):.2f} s, policy {pol:.2f} s, collector overhead "
+                      f"{max(collect - env - pol, 0.0):.2f} s; PPO update "
+                      f"{ours['update_s']:.2f} s."]
+        fo, fs = ppo.get("first_ours"), ppo.get("first_sb3")
+        if fo and fo.get("recovered") and fs and not fs.get("recovered") and fo.get("frames"):
+            hours = fo["frames"] / sb3["fps"] / 3600
+            lines.append(f"SB3 at its measured {sb3['fps']:.0f} frames/s would need "
+                         f"{hours:,.1f} h for the {si(fo['frames'])} frames train.py used "
+                         "(an extrapolation, not a measurement).")
+    return lines
+
+
+def render(result: dict, markdown: bool) -> str:
+    m = result["machine"]
+    head = [f"{m['cpu']} | {m['cores']} cores | torch {m['torch']} | threads {m['threads']} | "
+            f"device {m['device']} | load {m['load_1min']} at start | "
+            f"control period {result['control_period']} s"]
+    lines = [("- " if markdown else "") + h for h in head]
+    if "env" in result:
+        lines += ["", "Environment (aircraft control steps per second, random actions, "
+                      "resets included):", ""] + render_env(result["env"], markdown)
+    if "ppo" in result:
+        lines += ["", "PPO end to end (256x128 Tanh actor and critic):", ""]
+        lines += render_ppo(result["ppo"], markdown)
+    lines += ["", f"total {result['total_s']:.0f} s"]
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for mode, style in (("eager", "o-"), ("compile", "s-")):
+        pts = sorted((r["n"], r["steps_per_s"]) for r in rows if r["mode"] == mode)
+        if pts:
+            ax.plot(*zip(*pts), style, label=f"HarvSpinEnv, {mode}")
+    gym = next(r for r in rows if r["kind"] == "gym")["steps_per_s"]
+    ax.axhline(gym, color="k", ls="--", lw=1, label=f"Gym twin, 1 aircraft ({gym:.0f}/s)")
+    ax.axhline(100 * gym, color="gray", ls=":", lw=1, label="100x the Gym twin")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("aircraft N")
+    ax.set_ylabel("aircraft control steps per second")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- cli
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--threads", type=int, default=1, help="torch intra-op threads per cell")
+    p.add_argument("--device", default="cpu", help="cpu | cuda[:i]")
+    p.add_argument("--json", type=Path, help="also write the results here")
+    p.add_argument("--markdown", action="store_true", help="print markdown tables")
+
+
+def _add_env(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sizes", type=_ints, default=[1, 64, 1024, 4096, 16384])
+    p.add_argument("--no-compile", action="store_true", help="eager rows only")
+    p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
+    p.add_argument("--control-period", type=float, default=0.1,
+                   help="s per env step (conf/env/spin.yaml's default)")
+    p.add_argument("--gamma", type=float, default=0.995, help="the shaping discount")
+    p.add_argument("--plot", type=Path, help="write a PNG of steps/s vs N")
+
+
+def _add_ppo(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--iterations", type=int, default=6, help="train.py batches to time")
+    p.add_argument("--sb3-iterations", type=int, default=1, help="SB3 rollouts to time")
+    p.add_argument("--budget", type=float, default=900.0,
+                   help="wall-clock seconds each pipeline gets to reach a recovering policy "
+                        "(0 skips that measurement)")
+    p.add_argument("--eval-every", type=int, default=3,
+                   help="train.py batches between evaluations in the time-to-policy run")
+    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="Hydra overrides for train.py's side (e.g. env.num_envs=4096)")
+    p.add_argument("--sb3-n-steps", type=int, default=2048,
+                   help="SB3 steps per rollout (minibatch = 1/8 of it, as train.py's 8)")
+    if not any(a.dest == "seconds" for a in p._actions):
+        p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .plant import add_plant_parser
+
+    parser = argparse.ArgumentParser(prog="python -m harv_torchrl.bench", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_plant_parser(sub)
+    for name, helptext, adders in (
+            ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_env,)),
+            ("ppo", "train.py's PPO vs SB3: frames/s, time to a recovering policy",
+             (_add_ppo,)),
+            ("all", "env and ppo in one report", (_add_env, _add_ppo))):
+        p = sub.add_parser(name, help=helptext)
+        _add_common(p)
+        for add in adders:
+            add(p)
+    cell = sub.add_parser("_cell", help=argparse.SUPPRESS)
+    cell.add_argument("kind", choices=("env", "gym", "ours", "sb3", "profile"))
+    cell.add_argument("spec")
+    return parser
+
+
+def run_cell_here(kind: str, spec: str) -> None:
+    from . import envs, ppo
+
+    fn = {"env": envs.env_cell, "gym": envs.gym_cell, "ours": ppo.ours_cell,
+          "sb3": ppo.sb3_cell, "profile": ppo.profile_cell}[kind]
+    fn(json.loads(spec))
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    if args.command == "_cell":
+        run_cell_here(args.kind, args.spec)
+        return
+    if args.command == "plant":
+        args.func(args)
+        return
+    import torch
+
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        raise SystemExit("error: --device cuda requested but CUDA is not available")
+    if args.threads < 1:
+        raise SystemExit(f"error: --threads must be >= 1, got {args.threads}")
+    t0 = time.perf_counter()
+    result: dict = dict(machine=machine(args.threads, args.device),
+                        control_period=getattr(args, "control_period", 0.1))
+    if args.command in ("env", "all"):
+        result["env"] = measure_env(args)
+    if args.command in ("ppo", "all"):
+        result["ppo"] = measure_ppo(args)
+    result["total_s"] = time.perf_counter() - t0
+    print(render(result, args.markdown))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    if getattr(args, "plot", None) and "env" in result:
+        plot(result["env"], args.plot)
+        print(f"plot: {args.plot}")
+
+
+if __name__ == "__main__":
+    main()

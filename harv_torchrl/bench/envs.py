@@ -1,0 +1,71 @@
+"""Environment throughput cells: the batched ``HarvSpinEnv`` and its Gymnasium twin.
+
+Both fly the training task (``conf/env/spin.yaml``: spin handovers with noise, 60 s episodes,
+the ``pbrs`` reward transforms) at the same control period, with uniformly random actions, and
+reset finished episodes as they go (``step_and_maybe_reset``, what TorchRL's Collector calls; the
+twin resets when ``terminated or truncated``). Rates are aircraft control steps per second:
+``N * env steps/s`` (each control step integrates ``control_period / 0.01`` RK4 steps).
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from .common import emit, peak_cuda_mb, peak_rss_mb, rate
+
+TASK = dict(reset_mode="spin", max_seconds=60.0, handover_noise=0.5, bank_size=64)
+
+
+def env_cell(spec: dict) -> None:
+    from torchrl.envs import TransformedEnv
+
+    from ..envs import HarvSpinEnv
+    from ..transforms import reward_transforms
+
+    torch.set_num_threads(spec["threads"])
+    dev = spec["device"]
+    sync = torch.cuda.synchronize if dev.startswith("cuda") else (lambda: None)
+    base = HarvSpinEnv(num_envs=spec["n"], control_period=spec["control_period"],
+                       compile_plant=spec["compiled"], stagger_start=True, seed=0, device=dev,
+                       validate_actions=False, **TASK)
+    env = TransformedEnv(base, reward_transforms("pbrs", gamma=spec["gamma"]))
+    td = env.reset()
+    state = {"td": td}
+
+    def step():
+        td = state["td"].set("action", env.action_spec.rand())
+        _, state["td"] = env.step_and_maybe_reset(td)
+
+    with torch.no_grad():
+        t0 = time.perf_counter()
+        step()  # the first step compiles the plant when asked
+        sync()
+        first_s = time.perf_counter() - t0
+        calls = rate(step, spec["seconds"], sync)
+    emit(dict(kind="env", n=spec["n"], mode="compile" if spec["compiled"] else "eager",
+              steps_per_s=spec["n"] * calls, step_ms=1e3 / calls,
+              first_step_s=first_s, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=peak_cuda_mb(dev)))
+
+
+def gym_cell(spec: dict) -> None:
+    import gymnasium as gym
+
+    import harv_torchrl  # noqa: F401  (registers the env id)
+
+    from ..envs.gym_env import ENV_ID
+
+    env = gym.make(ENV_ID, control_period=spec["control_period"], gamma=spec["gamma"],
+                   threads=spec["threads"], **TASK)
+    env.action_space.seed(0)
+    env.reset(seed=0)
+
+    def step():
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+
+    calls = rate(step, spec["seconds"])
+    emit(dict(kind="gym", n=1, mode="gym twin", steps_per_s=calls, step_ms=1e3 / calls,
+              first_step_s=None, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None))

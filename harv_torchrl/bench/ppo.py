@@ -1,0 +1,213 @@
+"""End-to-end PPO cells: ``train.py``'s pipeline against Stable-Baselines3 PPO on the Gym twin.
+
+Ours: the :class:`~harv_torchrl.training.Trainer` on the composed default configuration
+(``conf/``: N = 1024 aircraft, 32,768 frames per batch, 5 epochs of 8 minibatches, 256x128 Tanh),
+with logging off. SB3: ``PPO("MlpPolicy")`` on one ``harv_torchrl/HarvSpin-v0`` env with the same
+network, control period, reward, discount, GAE lambda, clip, learning rate, entropy and critic
+coefficients, epochs and minibatches per batch (2,048 steps per rollout in 8 minibatches of 256),
+and ``VecNormalize`` observations (ours normalise with ``VecNormV2``).
+
+``fps`` cells train a fixed number of batches. ``first`` cells train until the deterministic
+seed-spin evaluation (the trainer's own, :func:`~harv_torchrl.training.evaluation.seed_eval_env`)
+first recovers; the parent process enforces the wall-clock budget.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from .common import emit, peak_cuda_mb, peak_rss_mb
+
+
+def conf_dir() -> Path:
+    """``conf/`` of the checkout this package runs from, else of the working directory."""
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
+        if (root / "conf" / "config.yaml").is_file():
+            return root / "conf"
+    raise FileNotFoundError("conf/config.yaml not found next to the package or in the working "
+                            "directory; run the benchmark from the repository root")
+
+
+def compose(overrides: list[str]):
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return hydra_compose(config_name="config", overrides=overrides)
+
+
+def ours_cell(spec: dict) -> None:
+    from ..training.trainer import Trainer
+
+    t_start = time.perf_counter()
+    first = spec["mode"] == "first"
+    common = ["logger=none", "progress=false", f"threads={spec['threads']}",
+              f"device={spec['device']}", "checkpoint.every=1000000"]
+    if first:
+        common += [f"eval.every={spec['eval_every']}", "eval.stop_when_recovered=true"]
+    else:
+        fpb = int(compose(list(spec.get("overrides", []))).algo.frames_per_batch)
+        common += ["eval.every=1000000", f"algo.total_frames={spec['iterations'] * fpb}"]
+    cfg = compose(common + list(spec.get("overrides", [])))
+    result: dict = {}
+
+    def report(stats: dict) -> None:
+        result.update(frames=int(stats["charts/frames"]),
+                      wall_s=time.perf_counter() - t_start)
+        if first:
+            emit(result, progress=True)
+
+    with tempfile.TemporaryDirectory() as run_dir:
+        trainer = Trainer(cfg, run_dir)
+        trainer.fit(callback=report)
+    hist = trainer.history
+    steady = hist[1:] or hist
+    per_iter = [h["time/collect_s"] + h["time/update_s"] for h in steady]
+    frames = int(cfg.algo.frames_per_batch)
+    result.update(
+        kind="ours", recovered=bool(hist and hist[-1].get("eval/recovered", 0.0)),
+        fps=frames * len(steady) / sum(per_iter),
+        first_iteration_s=hist[0]["time/collect_s"] + hist[0]["time/update_s"],
+        collect_s=sum(h["time/collect_s"] for h in steady) / len(steady),
+        update_s=sum(h["time/update_s"] for h in steady) / len(steady),
+        frames_per_batch=frames, num_envs=int(cfg.env.num_envs),
+        peak_rss_mb=peak_rss_mb(), peak_cuda_mb=peak_cuda_mb(spec["device"]))
+    if first:
+        # wall time and frames at the recovering evaluation (the final eval of fit() excluded)
+        rec = next((h for h in hist if h.get("eval/recovered")), None)
+        if rec is not None:
+            result.update(frames=int(rec["charts/frames"]))
+    emit(result)
+
+
+def _sb3_eval(model, venv, control_period: float, seconds: float) -> bool:
+    """The trainer's deterministic seed-spin evaluation, flown by the SB3 policy."""
+    import numpy as np
+
+    from ..training.evaluation import episode_metrics, rollout, seed_eval_env
+
+    env = seed_eval_env({"control_period": control_period}, seconds=seconds)
+
+    def policy(td):
+        obs = venv.normalize_obs(td["observation"].numpy().astype(np.float32))
+        action, _ = model.predict(obs, deterministic=True)
+        return td.set("action", torch.as_tensor(action, dtype=td["observation"].dtype))
+
+    return episode_metrics(rollout(env, policy))["recovered"]
+
+
+def sb3_cell(spec: dict) -> None:
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import harv_torchrl  # noqa: F401  (registers the env id)
+
+    from ..envs.gym_env import ENV_ID
+    from .envs import TASK
+
+    t_start = time.perf_counter()
+    torch.set_num_threads(spec["threads"])
+    cfg = compose(list(spec.get("overrides", [])))
+    a, cp = cfg.algo, float(cfg.env.control_period)
+    n_steps = int(spec.get("n_steps", 2048))
+    # as many minibatches per epoch as train.py's batch has
+    n_mb = max(int(a.frames_per_batch) // int(a.minibatch_size), 1)
+    first = spec["mode"] == "first"
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make(
+        ENV_ID, control_period=cp, gamma=float(a.gamma), threads=spec["threads"], **TASK)]),
+        norm_obs=True, norm_reward=False, gamma=float(a.gamma))
+    model = PPO(
+        "MlpPolicy", venv, n_steps=n_steps, batch_size=max(n_steps // n_mb, 1),
+        n_epochs=int(a.epochs),
+        learning_rate=float(a.lr), gamma=float(a.gamma), gae_lambda=float(a.gae_lambda),
+        clip_range=float(a.clip_epsilon), ent_coef=float(a.entropy_coeff),
+        vf_coef=float(a.critic_coeff), max_grad_norm=float(a.max_grad_norm),
+        policy_kwargs=dict(net_arch=dict(pi=[256, 128], vf=[256, 128]),
+                           activation_fn=torch.nn.Tanh),
+        device=spec["device"], seed=0, verbose=0)
+    times = {"collect": [], "update": []}
+    result: dict = {"recovered": False}
+
+    class Clock(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            now = time.perf_counter()
+            if hasattr(self, "t_end"):
+                times["update"].append(now - self.t_end)
+            self.t_start = now
+
+        def _on_rollout_end(self) -> None:
+            self.t_end = time.perf_counter()
+            times["collect"].append(self.t_end - self.t_start)
+            result.update(frames=self.num_timesteps, wall_s=self.t_end - t_start)
+            if first:
+                n = len(times["collect"])
+                if n % spec["eval_every"] == 0 and _sb3_eval(model, venv, cp,
+                                                             float(cfg.eval.seconds)):
+                    result.update(recovered=True, wall_s=time.perf_counter() - t_start)
+                    self.stop = True
+                emit(result, progress=True)
+
+        def _on_step(self) -> bool:
+            return not getattr(self, "stop", False)
+
+    iterations = 10**9 if first else spec["iterations"]
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=iterations * n_steps, callback=Clock())
+    learn_s = time.perf_counter() - t0
+    rollouts = len(times["collect"])
+    collect = sum(times["collect"])
+    result.update(kind="sb3", fps=rollouts * n_steps / learn_s,
+                  collect_s=collect / rollouts, update_s=(learn_s - collect) / rollouts,
+                  frames_per_batch=n_steps, num_envs=1, first_iteration_s=None,
+                  peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None)
+    emit(result)
+
+
+def profile_cell(spec: dict) -> None:
+    """Where one collection step of the default pipeline goes: the plant's RK4 substeps alone,
+    the whole env step (plant + outputs, reward terms, transforms, resets) and the policy."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from ..training.builders import make_actor_critic, make_env
+    from .common import rate
+
+    torch.set_num_threads(spec["threads"])
+    cfg = compose([f"device={spec['device']}"] + list(spec.get("overrides", [])))
+    dev = spec["device"]
+    sync = torch.cuda.synchronize if dev.startswith("cuda") else (lambda: None)
+    env = make_env(cfg.env, cfg.reward, gamma=float(cfg.algo.gamma), device=dev, seed=0)
+    actor, _ = make_actor_critic(cfg.net, env)
+    base = env.base_env
+    state = {"td": env.reset()}
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        def policy():
+            actor(state["td"])
+
+        def env_step():
+            td = actor(state["td"])
+            _, state["td"] = env.step_and_maybe_reset(td)
+
+        env_step()  # compiles the plant
+        td = state["td"]
+        x, surfaces = td["plant_state"], td["surfaces"]
+        u = torch.cat((surfaces, td["params", "thrust"].unsqueeze(-1)), -1)
+        params = base._plant_params(td["params"])
+
+        def plant():
+            y = x
+            for _ in range(base.substeps):
+                y = base._step_plant(y, u, params)
+
+        seconds = spec["seconds"]
+        plant_ms = 1e3 / rate(plant, seconds, sync)
+        policy_ms = 1e3 / rate(policy, seconds, sync)
+        step_ms = 1e3 / rate(env_step, seconds, sync)
+    emit(dict(kind="profile", n=base.num_envs, substeps=base.substeps, plant_ms=plant_ms,
+              policy_ms=policy_ms, env_step_ms=step_ms - policy_ms,
+              steps_per_batch=int(cfg.algo.frames_per_batch) // base.num_envs))

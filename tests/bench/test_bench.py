@@ -1,0 +1,81 @@
+"""The benchmark harness: real cells in fresh processes, the report's arithmetic, bad input.
+
+Speeds are measured by ``python -m harv_torchrl.bench``, never asserted here; these tests check
+that a cell measures the real env and that the report derives its ratios from what was measured.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from harv_torchrl.bench import __main__ as bench
+from harv_torchrl.bench.common import run_cell
+
+
+def test_env_cell_runs_the_real_env_in_a_fresh_process_and_reports_memory():
+    spec = dict(threads=1, device="cpu", seconds=0.05, control_period=0.1, gamma=0.995, n=3,
+                compiled=False)
+    row = run_cell("env", spec)
+    assert row["kind"] == "env" and row["n"] == 3 and row["mode"] == "eager"
+    # N aircraft per call: the aircraft rate is N times the call rate
+    assert row["steps_per_s"] == pytest.approx(3 * 1e3 / row["step_ms"], rel=1e-6)
+    assert row["peak_rss_mb"] > 50  # torch alone is more than this
+
+
+def test_gym_cell_steps_the_registered_twin():
+    row = run_cell("gym", dict(threads=1, device="cpu", seconds=0.05, control_period=0.1,
+                               gamma=0.995))
+    assert row["kind"] == "gym" and row["n"] == 1 and row["steps_per_s"] > 0
+
+
+def _rows():
+    return [dict(kind="gym", n=1, mode="gym twin", steps_per_s=20.0, step_ms=50.0,
+                 first_step_s=None, peak_rss_mb=300.0),
+            dict(kind="env", n=4096, mode="compile", steps_per_s=40_000.0, step_ms=102.4,
+                 first_step_s=41.0, peak_rss_mb=900.0)]
+
+
+def test_env_table_ratios_are_against_the_gym_twin_row():
+    lines = bench.render_env(_rows(), markdown=True)
+    assert lines[0].startswith("| N | env |")
+    assert "| 4096 | compile | 40.00k | 2,000x |" in lines[-1]
+
+
+def test_ppo_report_ratio_profile_and_extrapolation_come_from_the_measured_cells():
+    ours = dict(num_envs=1024, fps=9000.0, frames_per_batch=32768, collect_s=2.0,
+                update_s=1.5, first_iteration_s=60.0, peak_rss_mb=1500.0)
+    sb3 = dict(num_envs=1, fps=15.0, frames_per_batch=2048, collect_s=130.0, update_s=5.0,
+               first_iteration_s=None, peak_rss_mb=400.0)
+    profile = dict(n=1024, substeps=10, plant_ms=40.0, policy_ms=5.0, env_step_ms=50.0,
+                   steps_per_batch=32)
+    ppo = dict(ours=ours, sb3=sb3, profile=profile,
+               first_ours=dict(recovered=True, wall_s=300.0, frames=1_800_000),
+               first_sb3=dict(recovered=False, wall_s=900.0, frames=12_288, timed_out=True))
+    text = "\n".join(bench.render_ppo(ppo, markdown=False))
+    assert "600x" in text  # 9000 / 15
+    assert "300 s (1.80M frames)" in text and "not reached in 900 s (12.29k frames)" in text
+    # 32 steps: plant 1.28 s, rest of the env step 0.32 s, policy 0.16 s, the rest of 2.0 s
+    assert "plant 1.28 s" in text and "rest of the env step 0.32 s" in text
+    assert "policy 0.16 s, collector overhead 0.24 s" in text
+    assert "33.3 h" in text  # 1.8M frames at 15 frames/s
+
+
+def test_plot_writes_a_png(tmp_path):
+    out = tmp_path / "fig" / "steps.png"
+    bench.plot(_rows(), out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["env", "--sizes", "0,64"], "'0,64': sizes must be integers >= 1"),
+    (["env", "--sizes", "a"], "'a' is not a comma list of integers"),
+    (["env", "--threads", "0"], "--threads must be >= 1, got 0"),
+])
+def test_bad_arguments_exit_non_zero_naming_the_value(argv, message):
+    proc = subprocess.run([sys.executable, "-m", "harv_torchrl.bench", *argv],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0
+    assert message in proc.stderr
