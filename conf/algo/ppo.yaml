@@ -12,3 +12,5 @@ loss_critic_type: smooth_l1
 max_grad_norm: 0.5
 frames_per_batch: 32768      # a multiple of env.num_envs (32 steps of 1024 aircraft)
 total_frames: 10000000
+critic_input: privileged      # observation | privileged: the critic also sees altitude and the
+                              # recovered latch (which decide ground failures); the policy never

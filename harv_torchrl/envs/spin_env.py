@@ -8,6 +8,9 @@ it ideally or through the rate-limited actuator. Thrust is constant (idle by def
 
 Observation (paper eq. (19), Table 1): ``[V, alpha, beta, p, q, r, mu, gamma, alpha_d, beta_d,
 mu_d]`` (ft/s, rad, rad/s). Every plant output is also under ``("flight", name)``.
+``"privileged"`` appends altitude (ft) and the recovered latch (0/1): state the policy is not
+given but a critic may use (an asymmetric actor-critic), since the ground and the latch decide
+how an episode ends.
 
 Reward. The env's own ``"reward"`` is ``-failure_penalty`` on the step that leaves the envelope
 and 0 otherwise; the paper's terms are emitted under ``("reward_terms", name)``
@@ -66,6 +69,10 @@ from . import terms as T
 from .initial_conditions import S0_NOISE_STD, UpsetDistribution, sample_upsets, spin_bank
 
 ResetMode = Literal["spin", "upset"]
+#: ``compile_plant`` values: off, on (inductor's default mode) or a ``torch.compile`` mode
+#: ("reduce-overhead" adds CUDA graphs on a GPU).
+COMPILE_MODES = (False, True, "default", "reduce-overhead", "max-autotune",
+                 "max-autotune-no-cudagraphs")
 Actuator = Literal["ideal", "rate_limited"]
 _OBS = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")
 _PARAM_KEYS = ("mass", "Ixx", "Iyy", "Izz", "Ixz", "thrust", "coef_scale")
@@ -110,7 +117,9 @@ class HarvSpinEnv(EnvBase):
             episode without a penalty) or ``"truncate_recovered"`` (a failure unless the
             aircraft had already recovered); see the module docstring.
         compile_plant: integrate with a ``torch.compile``-d plant step (compiled on the first step,
-            tens of seconds on a CPU; falls back to eager with a warning if compilation fails).
+            tens of seconds on a CPU; falls back to eager with a warning if compilation fails):
+            ``True`` or a ``torch.compile`` mode (:data:`COMPILE_MODES`; on a GPU
+            ``"reduce-overhead"`` replays the step as a CUDA graph).
     """
 
     metadata = {"render_modes": []}
@@ -128,7 +137,8 @@ class HarvSpinEnv(EnvBase):
         hold_seconds: float = 30.0, recovery: T.RecoveryCriteria = T.RecoveryCriteria(),
         envelope: T.Envelope = T.Envelope(), thrust: float = IDLE_THRUST_LBF,
         dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
-        seed: int | None = None, validate_actions: bool = True, compile_plant: bool = False,
+        seed: int | None = None, validate_actions: bool = True,
+        compile_plant: bool | str = False,
         stagger_start: bool = False,
         ground: Literal["terminate", "truncate", "truncate_recovered"] = "terminate",
     ) -> None:
@@ -172,7 +182,10 @@ class HarvSpinEnv(EnvBase):
                                    dtype=dtype, device=dev)
         self._plant_step = plant_step
         self._stagger_pending = stagger_start
-        self._compile_pending = compile_plant
+        if compile_plant not in COMPILE_MODES:
+            raise ValueError(f"compile_plant={compile_plant!r} is not one of {COMPILE_MODES}")
+        self._compile_pending = bool(compile_plant)
+        self._compile_mode = compile_plant
         self._make_specs()
         self.set_seed(seed if seed is not None else int(torch.empty((), dtype=torch.int64)
                                                           .random_().item()))
@@ -186,7 +199,7 @@ class HarvSpinEnv(EnvBase):
 
         scalar = vec(1)
         self.observation_spec = Composite(
-            observation=vec(11),
+            observation=vec(11), privileged=vec(13),
             flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
             reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
             plant_state=vec(13), surfaces=vec(3), prev_action=vec(3), applied_action=vec(3),
@@ -354,7 +367,8 @@ class HarvSpinEnv(EnvBase):
     def _step_plant(self, x: torch.Tensor, u: torch.Tensor, params) -> torch.Tensor:
         if self._compile_pending:
             self._compile_pending = False
-            compiled = torch.compile(plant_step, dynamic=False)
+            mode = None if self._compile_mode in (True, "default") else self._compile_mode
+            compiled = torch.compile(plant_step, dynamic=False, mode=mode)
             try:
                 out = compiled(x, u, params, self.dt, method=self.integrator)
             except Exception as err:  # no C++ compiler, unsupported backend, ...
@@ -392,12 +406,14 @@ class HarvSpinEnv(EnvBase):
         cond_start_h = torch.where(entering, h, state["cond_start_h"])
         newly = cond & (held >= self._periods(self.recovery.hold_s)) & ~state["recovered"]
         h0 = state["h_handover"]
+        recovered = state["recovered"] | newly
         state.update({
             "observation": torch.cat((y[:, :8], target), -1),
+            "privileged": torch.cat((y[:, :8], target, h, recovered.to(h.dtype)), -1),
             "flight": flight, "reward_terms": terms,
             "applied_action": action, "cond_time": cond_time,
             "cond_start_t": cond_start_t, "cond_start_h": cond_start_h,
-            "recovered": state["recovered"] | newly,
+            "recovered": recovered,
             "time_to_recover": torch.where(newly, cond_start_t, state["time_to_recover"]),
             "altitude_lost": torch.where(newly, h0 - cond_start_h, state["altitude_lost"]),
             "altitude_loss": h0 - h, "termination_reason": reason,

@@ -78,10 +78,16 @@ def make_env(env_cfg: Mapping, reward_cfg: Mapping, *, gamma: float, device: str
     return TransformedEnv(base, Compose(*parts))
 
 
+CRITIC_INPUTS = ("observation", "privileged")
+
+
 def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
+                      critic_key: str | None = None,
                       ) -> tuple[ProbabilisticActor, ValueOperator]:
     """Actor: MLP -> loc, state-independent scale (lower-bounded, as TorchRL's PPO recipes) ->
-    TanhNormal within the action bounds. Critic: MLP -> state value. Both read ``obs_key``."""
+    TanhNormal within the action bounds; reads ``obs_key``. Critic: MLP -> state value; reads
+    ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and the recovered latch,
+    which the policy does not see)."""
     net = _plain(net_cfg)
     hidden = net.get("hidden")
     if isinstance(hidden, str):
@@ -96,8 +102,15 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
     n_act = spec.shape[-1]
     dev = env.device
 
-    def mlp(out):
-        return MLP(in_features=n_obs, out_features=out, num_cells=list(hidden),
+    if critic_key is None:
+        critic_key = obs_key
+    else:
+        require(critic_key in env.observation_spec.keys(),
+                f"critic input {critic_key!r} is not an env output; choose one of "
+                f"{', '.join(CRITIC_INPUTS)}")
+
+    def mlp(out, n_in=n_obs):
+        return MLP(in_features=n_in, out_features=out, num_cells=list(hidden),
                    activation_class=ACTIVATIONS[act], device=dev)
 
     policy_net = mlp(n_act)
@@ -114,7 +127,8 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
         in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
         distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
         return_log_prob=True)
-    critic = ValueOperator(mlp(1), in_keys=[obs_key])
+    n_critic = n_obs if critic_key == obs_key else env.observation_spec[critic_key].shape[-1]
+    critic = ValueOperator(mlp(1, n_critic), in_keys=[critic_key])
     return actor, critic
 
 
@@ -133,6 +147,9 @@ def validate_algo(algo: Mapping) -> dict:
             f"{a['frames_per_batch']}")
     require(a["lr_schedule"] in ("constant", "linear"),
             f"unknown algo.lr_schedule {a['lr_schedule']!r}; choose constant or linear")
+    require(a.get("critic_input", "observation") in CRITIC_INPUTS,
+            f"unknown algo.critic_input {a.get('critic_input')!r}; choose one of "
+            f"{', '.join(CRITIC_INPUTS)}")
     return a
 
 

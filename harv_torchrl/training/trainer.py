@@ -126,7 +126,8 @@ class Trainer:
         self.device = str(cfg.device)
         self.env = make_env(cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device,
                             seed=int(cfg.seed))
-        self.actor, self.critic = make_actor_critic(cfg.net, self.env)
+        self.actor, self.critic = make_actor_critic(
+            cfg.net, self.env, critic_key=self.algo.get("critic_input", "observation"))
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
         self.frames, self.iteration = 0, 0
@@ -275,7 +276,10 @@ class Trainer:
         with torch.no_grad():
             self.gae(batch)
         stats["losses/explained_variance"] = _explained_variance(batch)
-        flat = batch.reshape(-1)
+        # Only what the loss reads: indexing all ~116 leaves of the batch per minibatch cost a
+        # quarter of the update (14 ms of 56 ms per 4,096-frame minibatch on one CPU thread).
+        keys = list(dict.fromkeys([*self.loss.in_keys, "advantage", "value_target"]))
+        flat = batch.select(*keys, strict=False).reshape(-1)
         lr = self._lr()
         for group in self.optim.param_groups:
             group["lr"] = lr

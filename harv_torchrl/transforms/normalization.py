@@ -8,10 +8,11 @@ import torch
 from torchrl.envs.transforms import VecNormV2
 
 
-def observation_norm(*, decay: float = 0.99999, eps: float = 1e-4) -> VecNormV2:
-    """Running mean/std normalisation of ``"observation"`` in place, statistics pooled over the
-    batch of aircraft (``reduce_batch_dims=True``)."""
-    return VecNormV2(in_keys=["observation"], out_keys=["observation"], decay=decay, eps=eps,
+def observation_norm(*, decay: float = 0.99999, eps: float = 1e-4,
+                     keys: tuple[str, ...] = ("observation", "privileged")) -> VecNormV2:
+    """Running mean/std normalisation of ``keys`` in place (each with its own statistics),
+    pooled over the batch of aircraft (``reduce_batch_dims=True``)."""
+    return VecNormV2(in_keys=list(keys), out_keys=list(keys), decay=decay, eps=eps,
                      reduce_batch_dims=True)
 
 
