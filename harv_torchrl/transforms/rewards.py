@@ -9,8 +9,11 @@ compose in any order, and writes its part under ``("reward_parts", name)`` for l
 
   phase 2 below it::
 
-      r2 = -e_a^2 - w_p21 e_a q - w_p22 (|w|^2 + |pq| + |qr| + |pr|)
+      r2 = -w_alpha e_a^2 - w_p21 e_a q - w_p22 (|w|^2 + |pq| + |qr| + |pr|)
            + 5 [|e_a| < 0.017] + 3 [|e_b| < 0.017] + 3 [|e_mu| < 0.017] - w_u sum_i (u_i/u_max_i)^2
+           - w_beta e_b^2 - w_mu e_mu^2
+
+  (paper: w_alpha = 1, w_beta = w_mu = 0).
 
 - :class:`PotentialShaping` -- ``Gamma * sigma(s') - sigma(s)`` with
   ``sigma = -e_a^2 - w_p21 |w|^2`` (Ng, Harada & Russell 1999), Gamma the PPO discount.
@@ -99,6 +102,7 @@ class TwoPhaseReward(_AdditiveReward):
         threshold: float = 0.17, indicator: Literal["rate_norm", "rate_max"] = "rate_norm",
         bonus_tol: float = 0.017, bonus_alpha: float = 5.0, bonus_beta: float = 3.0,
         bonus_mu: float = 3.0, w_action: float = 1.0, bonus_in_phase1: bool = False,
+        w_alpha: float = 1.0, w_beta: float = 0.0, w_mu: float = 0.0,
     ) -> None:
         if indicator not in ("rate_norm", "rate_max"):
             raise ValueError(f"indicator={indicator!r} is not one of ('rate_norm', 'rate_max')")
@@ -111,13 +115,18 @@ class TwoPhaseReward(_AdditiveReward):
         self.threshold, self.indicator, self.bonus_tol = threshold, indicator, bonus_tol
         self.bonus_alpha, self.bonus_beta, self.bonus_mu = bonus_alpha, bonus_beta, bonus_mu
         self.w_action, self.bonus_in_phase1 = w_action, bonus_in_phase1
+        for name, w in (("w_alpha", w_alpha), ("w_beta", w_beta), ("w_mu", w_mu)):
+            if w < 0:
+                raise ValueError(f"{name} must be >= 0, got {w}")
+        self.w_alpha, self.w_beta, self.w_mu = w_alpha, w_beta, w_mu
 
     def part(self, tensordict, next_tensordict):
         t = {k[-1]: next_tensordict.get(k) for k in self.in_keys}
         e_a = t["alpha_err"]
         r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
-        r2 = (-e_a**2 - self.w_p21 * t["alpha_err_q"]
-              - self.w_p22 * (t["rate_sq"] + t["coupling"]))
+        r2 = (-self.w_alpha * e_a**2 - self.w_p21 * t["alpha_err_q"]
+              - self.w_p22 * (t["rate_sq"] + t["coupling"])
+              - self.w_beta * t["beta_err"] ** 2 - self.w_mu * t["mu_err"] ** 2)
         tol = self.bonus_tol
         extra = (self.bonus_alpha * (e_a.abs() < tol)
                  + self.bonus_beta * (t["beta_err"].abs() < tol)

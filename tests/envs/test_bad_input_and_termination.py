@@ -253,3 +253,9 @@ def test_stagger_start_gives_first_episodes_random_lengths_then_full_ones():
     assert torch.equal(ended_at.float(), first)
     fresh = env.reset(td.set("_reset", torch.ones(64, 1, dtype=torch.bool)))
     assert (fresh["time_limit"] == 5).all()
+
+
+def test_unknown_compile_mode_is_rejected_naming_the_choices():
+    with pytest.raises(ValueError, match=r"compile_plant='fast' is not one of \(False, True, "
+                                         r"'default', 'reduce-overhead'"):
+        HarvSpinEnv(compile_plant="fast")

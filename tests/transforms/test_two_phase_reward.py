@@ -84,6 +84,15 @@ def test_phase2_action_energy_penalty(w_action, expected):
     assert nxt["reward"].item() == pytest.approx(expected)
 
 
+def test_phase2_tracking_weights_scale_the_quadratic_errors():
+    # w_alpha = 10: -10 * 0.0025 instead of -0.0025; w_beta = 4, w_mu = 2 add -4 * 0.0025 and
+    # -2 * 0.0025: CALM_R2 - 9 * 0.0025 - 0.01 - 0.005 = -0.0409
+    reward = TwoPhaseReward(w_alpha=10.0, w_beta=4.0, w_mu=2.0)
+    assert two_phase(CALM, reward)["reward"].item() == pytest.approx(-0.0409)
+    # phase 1 is unchanged by them
+    assert two_phase(SPIN, reward)["reward"].item() == pytest.approx(-0.28)
+
+
 def test_phase_switches_below_threshold_exactly_at_0p17():
     # float64 so 0.17 is the threshold itself; |w|^2 = 0.0289, coupling 0.01.
     at = dict(rate_norm=0.17, rate_sq=0.0289, coupling=0.01, alpha_err=0.05, alpha_err_q=0.001,
@@ -150,6 +159,7 @@ def test_named_reward_configurations():
     (lambda: PotentialShaping(gamma=1.5), "gamma must be in (0, 1], got 1.5"),
     (lambda: PotentialShaping(terminal_potential="none"), "terminal_potential='none'"),
     (lambda: ActionRatePenalty(weight=-1.0), "weight must be >= 0, got -1.0"),
+    (lambda: TwoPhaseReward(w_mu=-2.0), "w_mu must be >= 0, got -2.0"),
 ])
 def test_bad_hyperparameters_are_rejected_by_name(build, named):
     with pytest.raises(ValueError, match=re.escape(named)):
