@@ -26,6 +26,9 @@ def test_spin_env_rollouts_match_declared_specs(spin_env_factory, num_envs):
     flight = torch.cat([td["flight", k] for k in ("V", "alpha", "beta", "p", "q", "r", "mu",
                                                    "gamma")], -1)
     torch.testing.assert_close(td["observation"], torch.cat((flight, td["target"]), -1))
+    # the critic's input adds altitude and the recovered latch to the observation
+    torch.testing.assert_close(td["privileged"], torch.cat(
+        (td["observation"], td["flight", "h"], td["recovered"].float()), -1))
     # handover after the pro-spin hold: stabilator still at -25 deg, well below the 15,000 ft s0
     expected = torch.tensor(PRO_SPIN_SURFACES).expand(num_envs, 3)
     torch.testing.assert_close(td["surfaces"], expected)

@@ -49,9 +49,12 @@ def test_each_option_composes_and_builds(group, option):
                     "algo.total_frames=8"])
     assert cfg[group] is not None
     env = make_env(cfg.env, cfg.reward, gamma=cfg.algo.gamma, seed=0)
-    actor, critic = make_actor_critic(cfg.net, env)
+    actor, critic = make_actor_critic(cfg.net, env, critic_key=cfg.algo.critic_input)
     loss, gae = make_loss(cfg.algo, actor, critic)
     assert isinstance(loss, ClipPPOLoss)
+    # the default critic reads the privileged input (observation + altitude + latch)
+    assert critic.in_keys == [cfg.algo.critic_input] == ["privileged"]
+    assert critic.module[0].in_features == 13 and actor.in_keys == ["observation"]
     make_optimizer(loss, cfg.algo)
     collector = make_collector(env, actor, cfg.algo)
     batch = next(iter(collector))

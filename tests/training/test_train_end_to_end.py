@@ -91,6 +91,7 @@ def test_two_job_multirun_completes_and_summarize_reads_it(tmp_path, capsys):
         ("reward=shiny", "'shiny'"),
         ("algo.lr=-1", "algo.lr must be > 0, got -1"),
         ("algo.frames_per_batch=63", "multiple of env.num_envs=4"),
+        ("algo.critic_input=oracle", "unknown algo.critic_input 'oracle'"),
     ],
 )
 def test_bad_override_exits_non_zero_with_one_line_naming_it(override, needle, tmp_path):
