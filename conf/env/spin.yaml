@@ -17,5 +17,7 @@ bank_size: 64
 bank_noise: 1.0
 hold_seconds: 30.0
 thrust: 1000.0                # lbf, idle
-compile_plant: true           # torch.compile the plant step (one-off compile, then ~8x faster)
+compile_plant: true           # torch.compile the plant step (one-off compile, then ~8x faster);
+                              # or a mode: reduce-overhead (CUDA graphs on a GPU), max-autotune
+validate_actions: false       # true: raise on non-finite actions (a host sync every step)
 stagger_start: true            # desynchronise the N episodes (first episode random length)

@@ -27,7 +27,7 @@ def _compose(overrides):
 
 def test_every_group_has_the_promised_options():
     assert set(options(CONF, "env")) >= {"spin", "upset"}
-    assert set(options(CONF, "reward")) == {"pbrs", "two_phase", "pbrs_smooth"}
+    assert set(options(CONF, "reward")) == {"pbrs", "two_phase", "pbrs_smooth", "paper"}
     assert set(options(CONF, "net")) >= {"64x64", "256x128", "256x256"}
     assert options(CONF, "algo") == ["ppo", "ppo_paper"]
     assert set(options(CONF, "logger")) == {"tensorboard", "csv", "none"}
@@ -39,6 +39,10 @@ def test_defaults_are_the_papers_choices():
     assert cfg.net.activation == "tanh" and cfg.algo.gamma == 0.995
     paper = _compose(["algo=ppo_paper"]).algo
     assert paper.lr == 5e-5 and paper.gamma == 0.99  # the paper's PPO settings
+    printed = _compose(["reward=paper"]).reward  # the paper's reward weights exactly
+    assert (printed.two_phase.w_alpha, printed.two_phase.w_beta, printed.two_phase.w_mu) == (
+        1.0, 0.0, 0.0)
+    assert (printed.shaping.scale, printed.shaping.w_beta, printed.shaping.w_mu) == (1.0, 0, 0)
     assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
 
 
