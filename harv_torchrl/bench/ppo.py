@@ -104,6 +104,7 @@ def sb3_cell(spec: dict) -> None:
     import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import harv_torchrl  # noqa: F401  (registers the env id)
@@ -131,6 +132,7 @@ def sb3_cell(spec: dict) -> None:
         policy_kwargs=dict(net_arch=dict(pi=[256, 128], vf=[256, 128]),
                            activation_fn=torch.nn.Tanh),
         device=spec["device"], seed=0, verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> dir in /tmp
     times = {"collect": [], "update": []}
     result: dict = {"recovered": False}
 

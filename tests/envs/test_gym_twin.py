@@ -67,6 +67,9 @@ def test_stable_baselines3_ppo_trains_on_gym_twin(spin_env_factory):
     env = gymnasium.make(ENV_ID, bank_size=BANK_SIZE, control_period=0.01, max_seconds=2.0)
     model = sb3.PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0,
                     device="cpu")
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> dir in /tmp
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(2048)
 
