@@ -8,6 +8,7 @@
   reach the first policy that recovers from the seed spin, peak memory, and a profile of where a
   collection step goes.
 - ``all``: ``env`` and ``ppo`` in one run, one report (``--plot`` draws steps/s vs N).
+- ``report FILE``: print a ``--json`` result again (e.g. as ``--markdown``).
 
 Every measured cell runs in a fresh process (``_cell``), so peak memory and compile caches are
 that cell's own; all figures of one report come from the same run on the same machine.
@@ -68,7 +69,8 @@ def measure_ppo(args) -> dict:
                 res = run_cell(name, common | dict(mode="first", eval_every=every),
                                timeout=args.budget)
             except CellTimeout as stop:
-                res = dict(stop.partial or {}, recovered=False, timed_out=True)
+                res = dict(stop.partial or {}, recovered=False, timed_out=True,
+                           budget_s=args.budget)
             out[f"first_{name}"] = res
     return out
 
@@ -106,6 +108,10 @@ def _first(res: dict | None) -> str:
         return f"{wall:,.0f} s ({si(frames)} frames)"
     if wall is None:
         return "not reached (no batch finished)"
+    if res.get("timed_out"):
+        budget = res.get("budget_s")
+        within = f" of {budget:,.0f} s" if budget else ""
+        return f"not reached: budget{within} ran out ({si(frames)} frames by {wall:,.0f} s)"
     return f"not reached in {wall:,.0f} s ({si(frames)} frames)"
 
 
@@ -174,6 +180,8 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.axhline(gym, color="k", ls="--", lw=1, label=f"Gym twin, 1 aircraft ({gym:.0f}/s)")
     ax.axhline(100 * gym, color="gray", ls=":", lw=1, label="100x the Gym twin")
     ax.set_xscale("log", base=2)
+    sizes = sorted({r["n"] for r in rows})
+    ax.set_xticks(sizes, [f"{n:,}" for n in sizes])
     ax.set_yscale("log")
     ax.set_xlabel("aircraft N")
     ax.set_ylabel("aircraft control steps per second")
@@ -235,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
         _add_common(p)
         for add in adders:
             add(p)
+    rep = sub.add_parser("report", help="print a saved --json result again")
+    rep.add_argument("path", type=Path)
+    rep.add_argument("--markdown", action="store_true", help="print markdown tables")
+    rep.add_argument("--plot", type=Path, help="write a PNG of steps/s vs N")
     cell = sub.add_parser("_cell", help=argparse.SUPPRESS)
     cell.add_argument("kind", choices=("env", "gym", "ours", "sb3", "profile"))
     cell.add_argument("spec")
@@ -256,6 +268,16 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.command == "plant":
         args.func(args)
+        return
+    if args.command == "report":
+        try:
+            result = json.loads(args.path.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise SystemExit(f"error: cannot read a benchmark result from {args.path}: {err}"
+                             ) from None
+        print(render(result, args.markdown))
+        if args.plot and "env" in result:
+            plot(result["env"], args.plot)
         return
     import torch
 

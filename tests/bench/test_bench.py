@@ -53,14 +53,29 @@ def test_ppo_report_ratio_profile_and_extrapolation_come_from_the_measured_cells
                    steps_per_batch=32)
     ppo = dict(ours=ours, sb3=sb3, profile=profile,
                first_ours=dict(recovered=True, wall_s=300.0, frames=1_800_000),
-               first_sb3=dict(recovered=False, wall_s=900.0, frames=12_288, timed_out=True))
+               first_sb3=dict(recovered=False, wall_s=870.0, frames=12_288, timed_out=True,
+                              budget_s=900.0))
     text = "\n".join(bench.render_ppo(ppo, markdown=False))
     assert "600x" in text  # 9000 / 15
-    assert "300 s (1.80M frames)" in text and "not reached in 900 s (12.29k frames)" in text
+    assert "300 s (1.80M frames)" in text
+    assert "not reached: budget of 900 s ran out (12.29k frames by 870 s)" in text
     # 32 steps: plant 1.28 s, rest of the env step 0.32 s, policy 0.16 s, the rest of 2.0 s
     assert "plant 1.28 s" in text and "rest of the env step 0.32 s" in text
     assert "policy 0.16 s, collector overhead 0.24 s" in text
     assert "33.3 h" in text  # 1.8M frames at 15 frames/s
+
+
+def test_report_reprints_a_saved_result(tmp_path):
+    import json
+
+    saved = tmp_path / "bench.json"
+    saved.write_text(json.dumps(dict(machine=dict(cpu="x", cores=2, threads=1, device="cpu",
+                                                  torch="2", python="3", load_1min=0.1),
+                                     control_period=0.1, env=_rows(), total_s=1.0)))
+    proc = subprocess.run([sys.executable, "-m", "harv_torchrl.bench", "report", str(saved),
+                           "--markdown"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "| 4096 | compile | 40.00k | 2,000x |" in proc.stdout
 
 
 def test_plot_writes_a_png(tmp_path):
