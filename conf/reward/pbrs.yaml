@@ -3,8 +3,9 @@
 name: pbrs
 two_phase: {w_p1: 0.3, w_p21: 0.3, w_p22: 0.05, threshold: 0.17, indicator: rate_norm,
             bonus_tol: 0.017, bonus_alpha: 5.0, bonus_beta: 3.0, bonus_mu: 3.0, w_action: 1.0,
-            w_alpha: 10.0, w_beta: 10.0, w_mu: 3.0}
+            w_alpha: 30.0, w_beta: 10.0, w_mu: 3.0}
 # w_alpha, w_beta, w_mu: phase-2 quadratic tracking weights (paper: 1, 0, 0). At the paper's
-# weights the policy ignored alpha_d (it flew alpha 0.12-0.16 rad for every alpha_d in 0-0.6).
+# weights the policy ignored alpha_d (it flew alpha 0.12-0.16 rad for every alpha_d in 0-0.6);
+# at w_alpha 10 it followed alpha_d but biased toward mid-range; 30 settles it (README).
 # scale, w_beta, w_mu: the paper has 1, 0, 0 (potential-based, so the optimal policy is unchanged)
 shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 1.0}
