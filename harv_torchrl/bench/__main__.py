@@ -22,17 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import CellTimeout, machine, run_cell, si
-
-
-def _ints(text: str) -> list[int]:
-    try:
-        values = [int(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma list of integers") from None
-    if not values or min(values) < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: sizes must be integers >= 1")
-    return values
+from .common import CellTimeout, machine, run_cell, si, sizes_arg
 
 
 def _log(msg: str) -> None:
@@ -202,7 +192,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 
 def _add_env(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--sizes", type=_ints, default=[1, 64, 1024, 4096, 16384])
+    p.add_argument("--sizes", type=sizes_arg, default=[1, 64, 1024, 4096, 16384])
     p.add_argument("--no-compile", action="store_true", help="eager rows only")
     p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
     p.add_argument("--control-period", type=float, default=0.1,

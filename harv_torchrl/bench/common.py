@@ -40,6 +40,19 @@ def machine(threads: int, device: str = "cpu") -> dict:
                 load_1min=round(load, 2))
 
 
+def sizes_arg(text: str) -> list[int]:
+    """``"1,64,1024"`` -> ``[1, 64, 1024]`` (argparse type); integers >= 1 only."""
+    import argparse
+
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma list of integers") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: sizes must be integers >= 1")
+    return values
+
+
 def rate(fn: Callable[[], object], seconds: float, sync: Callable[[], None] = lambda: None,
          warmup: int = 3) -> float:
     """Calls per second of ``fn()``: ``warmup`` calls, then doubling chunks until ``seconds``."""

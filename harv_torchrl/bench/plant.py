@@ -18,7 +18,7 @@ import torch
 from ..analysis.trim import SEED_S0
 from ..dynamics import DEG, default_params, plant_step, state_derivative, wind_to_body
 from ..scenario import SEED_ALTITUDE_FT
-from .common import calls_per_s, cpu_model, si
+from .common import calls_per_s, cpu_model, si, sizes_arg
 
 SEED_SPIN = (*SEED_S0, 0.0, SEED_ALTITUDE_FT)  # wind state [V .. gamma, chi, h]
 
@@ -46,7 +46,7 @@ def bench_plant(args: argparse.Namespace) -> dict:
     def step(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         return plant_step(x, u, params, 0.01)
 
-    compile_sizes = args.sizes if args.compile_sizes == "all" else _ints(args.compile_sizes)
+    compile_sizes = args.sizes if args.compile_sizes == "all" else sizes_arg(args.compile_sizes)
     rows: list[dict] = []
     notes: list[str] = []
     can_compile = not args.no_compile
@@ -105,10 +105,6 @@ def render_plant(result: dict, markdown: bool) -> str:
 
 
 
-def _ints(text: str) -> list[int]:
-    return [int(t) for t in text.split(",") if t.strip()]
-
-
 def run_plant(args: argparse.Namespace) -> None:
     import json
 
@@ -129,7 +125,7 @@ def run_plant(args: argparse.Namespace) -> None:
 
 def add_plant_parser(sub) -> None:
     p = sub.add_parser("plant", help="plant derivative / RK4 step throughput")
-    p.add_argument("--sizes", type=_ints, default=[1, 64, 1024, 4096, 16384])
+    p.add_argument("--sizes", type=sizes_arg, default=[1, 64, 1024, 4096, 16384])
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     p.add_argument("--dtype", choices=("float32", "float64"), default="float32")
     p.add_argument("--device", default="cpu", help="cpu | cuda[:i]")

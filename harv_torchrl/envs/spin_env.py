@@ -69,11 +69,13 @@ from . import terms as T
 from .initial_conditions import S0_NOISE_STD, UpsetDistribution, sample_upsets, spin_bank
 
 ResetMode = Literal["spin", "upset"]
+Actuator = Literal["ideal", "rate_limited"]
+GroundMode = Literal["terminate", "truncate", "truncate_recovered"]
+GROUND_MODES: tuple[str, ...] = ("terminate", "truncate", "truncate_recovered")
 #: ``compile_plant`` values: off, on (inductor's default mode) or a ``torch.compile`` mode
 #: ("reduce-overhead" adds CUDA graphs on a GPU).
 COMPILE_MODES = (False, True, "default", "reduce-overhead", "max-autotune",
                  "max-autotune-no-cudagraphs")
-Actuator = Literal["ideal", "rate_limited"]
 _OBS = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")
 _PARAM_KEYS = ("mass", "Ixx", "Iyy", "Izz", "Ixz", "thrust", "coef_scale")
 
@@ -140,14 +142,14 @@ class HarvSpinEnv(EnvBase):
         seed: int | None = None, validate_actions: bool = True,
         compile_plant: bool | str = False,
         stagger_start: bool = False,
-        ground: Literal["terminate", "truncate", "truncate_recovered"] = "terminate",
+        ground: GroundMode = "terminate",
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.reset_mode = _choice("reset_mode", reset_mode, ("spin", "upset"))
         self.actuator = _choice("actuator", actuator, ("ideal", "rate_limited"))
         self.integrator = _choice("integrator", integrator, ("rk4", "euler"))
-        self.ground = _choice("ground", ground, ("terminate", "truncate", "truncate_recovered"))
+        self.ground = _choice("ground", ground, GROUND_MODES)
         substeps = control_period / dt
         if dt <= 0 or control_period <= 0 or abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(f"control_period={control_period} must be a positive multiple of "
@@ -407,9 +409,10 @@ class HarvSpinEnv(EnvBase):
         newly = cond & (held >= self._periods(self.recovery.hold_s)) & ~state["recovered"]
         h0 = state["h_handover"]
         recovered = state["recovered"] | newly
+        obs = torch.cat((y[:, :8], target), -1)
         state.update({
-            "observation": torch.cat((y[:, :8], target), -1),
-            "privileged": torch.cat((y[:, :8], target, h, recovered.to(h.dtype)), -1),
+            "observation": obs,
+            "privileged": torch.cat((obs, h, recovered.to(h.dtype)), -1),
             "flight": flight, "reward_terms": terms,
             "applied_action": action, "cond_time": cond_time,
             "cond_start_t": cond_start_t, "cond_start_h": cond_start_h,

@@ -34,7 +34,7 @@ TERM_NAMES: tuple[str, ...] = (
 
 class Termination(IntEnum):
     """Why a sub-environment's episode ended early (``"termination_reason"``); all are failures
-    except ``GROUND`` under ``HarvSpinEnv(ground="truncate")``."""
+    except ``GROUND`` when ``HarvSpinEnv(ground=...)`` truncates there."""
 
     NONE = 0
     ALPHA_ENVELOPE = 1  # alpha outside the aero data, [-14, 90] deg

@@ -26,7 +26,8 @@ def seed_eval_env(env_cfg: Mapping | None = None, *, seconds: float = 60.0,
     from .builders import make_base_env
 
     # Training-only options are switched off: a staggered first episode would truncate the
-    # evaluation at a random time; compiling the plant for one aircraft costs more than it saves.
+    # evaluation at a random time; compiling the plant costs more than one evaluation saves (the
+    # trainer, which evaluates its env every few iterations, passes compile_plant through).
     # The evaluation judges against the real ground whatever the training env did with it.
     kwargs = dict(reset_mode="spin", bank_size=1, bank_noise=0.0, handover_noise=0.0,
                   target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1,

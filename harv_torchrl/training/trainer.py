@@ -172,10 +172,10 @@ class Trainer:
         """Deterministic seed-spin evaluation; writes ``<tag>_figure.png`` into the run dir."""
         from torchrl.envs import Compose, TransformedEnv
 
-        if self._eval_base is None:  # built once: a compiled plant step is compiled once
+        if self._eval_base is None:  # built once, so a compiled plant is compiled once
             self._eval_base = seed_eval_env(
                 self.cfg.env, seconds=float(self.cfg.eval.seconds), device=self.device,
-                compile_plant=bool(self.cfg.env.get("compile_plant", False)))
+                compile_plant=self.cfg.env.get("compile_plant", False))
         base = self._eval_base
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         env = TransformedEnv(base, Compose(*parts))
