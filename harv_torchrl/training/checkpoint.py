@@ -1,9 +1,16 @@
 """Atomic checkpoints: written to a temporary file, fsync'ed, then renamed over the target, so
-a crash or Ctrl-C mid-write leaves the previous checkpoint intact."""
+a crash or Ctrl-C mid-write leaves the previous checkpoint intact.
+
+Loading is data, not code: every file is read with ``torch.load(weights_only=True)``, PyTorch's
+restricted unpickler (tensors, containers, numbers and strings only). A file whose pickle needs
+anything else (a class, a function, e.g. a planted ``os.system``) is refused with a
+:class:`CheckpointError` naming the file and the global it asked for; nothing in it runs.
+"""
 
 from __future__ import annotations
 
 import os
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +59,14 @@ def load(path: str | Path, name: str = CHECKPOINT_NAME) -> dict:
     """Load and check a checkpoint written by this project."""
     p = resolve(path, name)
     try:
-        obj = torch.load(p, map_location="cpu", weights_only=False)
+        obj = torch.load(p, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:  # the restricted unpickler met a non-data global
+        first = str(err).strip().splitlines()
+        why = next((ln.strip() for ln in first if "GLOBAL" in ln or "global" in ln),
+                   first[0] if first else "")
+        raise CheckpointError(f"refusing to load {str(p)!r}: it is not plain data (tensors, "
+                              f"numbers, strings, containers) and loading it could run code; "
+                              f"{why}") from None
     except Exception as err:  # truncated, not a torch file, ...
         raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or unreadable: "
                               f"{type(err).__name__}: {err}") from None
