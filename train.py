@@ -13,8 +13,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from harv_torchrl.training import ConfigError, run
-from harv_torchrl.training.checkpoint import CheckpointError
+from harv_torchrl.training import main_entry
 from harv_torchrl.training.overrides import preprocess
 
 CONF = Path(__file__).resolve().parent / "conf"
@@ -22,11 +21,9 @@ CONF = Path(__file__).resolve().parent / "conf"
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
-    try:
-        metrics = run(cfg, HydraConfig.get().runtime.output_dir)
-    except (ConfigError, CheckpointError) as err:
-        print(f"train.py: error: {err}", file=sys.stderr)
-        sys.exit(2)
+    code, metrics = main_entry(cfg, HydraConfig.get().runtime.output_dir)
+    if code:
+        sys.exit(code)
     return float(metrics.get("altitude_lost_ft", float("nan")))
 
 

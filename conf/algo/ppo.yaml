@@ -14,3 +14,5 @@ frames_per_batch: 32768      # a multiple of env.num_envs (32 steps of 1024 airc
 total_frames: 10000000
 critic_input: privileged      # observation | privileged: the critic also sees altitude and the
                               # recovered latch (which decide ground failures); the policy never
+teacher: null                 # a warm start from a controller (algo=ppo_teacher): DAgger, then PPO
+critic_warmup_iters: 0        # PPO iterations that fit only the critic after a teacher warm start

@@ -9,3 +9,6 @@ two_phase: {w_p1: 0.3, w_p21: 0.3, w_p22: 0.05, threshold: 0.17, indicator: rate
 # at w_alpha 10 it followed alpha_d but biased toward mid-range; 30 settles it (README).
 # scale, w_beta, w_mu: the paper has 1, 0, 0 (potential-based, so the optimal policy is unchanged)
 shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 1.0}
+# altitude: AltitudePenalty, -weight * max(sink rate ft/s, 0) before the recovered latch (not in
+# the paper, whose reward never sees altitude); null turns it off
+altitude: {weight: 0.005, until_recovered: true}

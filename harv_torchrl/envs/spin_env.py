@@ -1,6 +1,9 @@
 """``HarvSpinEnv``: N F/A-18 HARV aircraft in one TorchRL ``EnvBase`` (paper section IV).
 
-Task. After the pro-spin hold (reset mode ``spin``) or from a random upset (``upset``), the
+Task. After the pro-spin hold (reset mode ``spin``), from a departure flown into by the plant
+(``departure``, :mod:`~harv_torchrl.envs.departures`), from a random upset (``upset``), from a
+per-aircraft mixture of the three (``mixed``, weights ``mixture``) or from given states
+(``states``: row i of ``initial_states`` for aircraft i, the benchmark's fixed sets), the
 policy commands the surfaces a = [de, da, dr] (rad, bounds of paper Table 1; actions outside are
 clipped, and the clipped command is logged as ``"applied_action"``). Each control step integrates
 ``control_period / dt`` plant steps of dt = 0.01 s (RK4) with the command held; surfaces follow
@@ -11,6 +14,11 @@ mu_d]`` (ft/s, rad, rad/s). Every plant output is also under ``("flight", name)`
 ``"privileged"`` appends altitude (ft) and the recovered latch (0/1): state the policy is not
 given but a critic may use (an asymmetric actor-critic), since the ground and the latch decide
 how an episode ends.
+
+Domain randomisation (all off by default): ``param_spread`` (per-aircraft aerodynamic, mass
+and inertia factors), ``actuator="rate_limited"``, ``obs_noise`` (Gaussian noise on the policy's
+observation, a multiple of :data:`OBS_NOISE_STD`; the ``privileged`` critic input stays clean)
+and ``action_delay=1`` (each command takes effect one control period late).
 
 Reward. The env's own ``"reward"`` is ``-failure_penalty`` on the step that leaves the envelope
 and 0 otherwise; the paper's terms are emitted under ``("reward_terms", name)``
@@ -66,9 +74,17 @@ from ..dynamics.params import column_names
 from ..dynamics.state import OUTPUTS
 from ..scenario import PRO_SPIN_SURFACES
 from . import terms as T
+from .departures import DepartureDistribution, departure_bank
 from .initial_conditions import S0_NOISE_STD, UpsetDistribution, sample_upsets, spin_bank
 
-ResetMode = Literal["spin", "upset"]
+ResetMode = Literal["spin", "upset", "departure", "mixed", "states"]
+RESET_MODES: tuple[str, ...] = ("spin", "upset", "departure", "mixed", "states")
+#: Sources a ``mixed`` reset draws from.
+MIXTURE_SOURCES: tuple[str, ...] = ("spin", "departure", "upset")
+#: One standard deviation of the observation noise (``obs_noise=1``) on V (ft/s), alpha, beta
+#: (rad), p, q, r (rad/s), mu, gamma (rad): air-data and inertial sensor grade.
+OBS_NOISE_STD: tuple[float, ...] = (2.0, 0.5 * math.pi / 180, 0.5 * math.pi / 180, 0.01, 0.01,
+                                    0.01, 1.0 * math.pi / 180, 0.5 * math.pi / 180)
 Actuator = Literal["ideal", "rate_limited"]
 GroundMode = Literal["terminate", "truncate", "truncate_recovered"]
 GROUND_MODES: tuple[str, ...] = ("terminate", "truncate", "truncate_recovered")
@@ -91,7 +107,8 @@ class HarvSpinEnv(EnvBase):
 
     Keyword Args:
         num_envs: number of aircraft N (batch size ``(N,)``).
-        reset_mode: ``"spin"`` (seed scenario handover) or ``"upset"`` (random upsets).
+        reset_mode: ``"spin"`` (seed scenario handover), ``"departure"`` (a bank of departures),
+            ``"upset"`` (random box upsets), ``"mixed"`` or ``"states"`` (module docstring).
         target_alpha: fixed alpha_d in rad (0.3 is the paper's evaluation) or ``None`` to sample
             it uniformly in ``target_alpha_range`` (rad; paper: [-5, 40] deg) at each reset.
         control_period: seconds between actions (a multiple of ``dt``).
@@ -102,7 +119,15 @@ class HarvSpinEnv(EnvBase):
             multiple of ``S0_NOISE_STD`` (0 = the exact bank state).
         bank_size, bank_noise: rows of the precomputed handover bank and the s0 noise they were
             started from (row 0 is always the noise-free seed handover).
-        upsets: the :class:`UpsetDistribution` of mode ``upset``.
+        upsets: the :class:`UpsetDistribution` of mode ``upset`` (or a dict of its fields).
+        departures: the :class:`DepartureDistribution` of mode ``departure`` (or a dict).
+        departure_bank_size, departure_seed: rows of the departure bank and its generator seed
+            (training uses seed 0; the benchmark's held-out sets use other seeds).
+        mixture: weights of ``{"spin", "departure", "upset"}`` for mode ``mixed`` (normalised).
+        initial_states: ``(num_envs, 13)`` body states of mode ``states``;
+            ``initial_surfaces`` ``(num_envs, 3)`` the surfaces they start with (default 0).
+        obs_noise: observation noise, a multiple of :data:`OBS_NOISE_STD` (0 = none).
+        action_delay: 0, or 1 to apply each command one control period late.
         param_spread: relative half-width of per-aircraft uniform perturbations,
             ``{"coef": .., "mass": .., "inertia": ..}`` (robustness studies; default none).
         hold_seconds: pro-spin hold before handover (paper: 30 s).
@@ -135,7 +160,12 @@ class HarvSpinEnv(EnvBase):
         failure_penalty: float = 1000.0, actuator: Actuator = "ideal",
         integrator: Literal["rk4", "euler"] = "rk4", handover_noise: float = 0.0,
         bank_size: int = 64, bank_noise: float = 1.0,
-        upsets: UpsetDistribution = UpsetDistribution(), param_spread: dict | None = None,
+        upsets: UpsetDistribution | dict = UpsetDistribution(), param_spread: dict | None = None,
+        departures: DepartureDistribution | dict = DepartureDistribution(),
+        departure_bank_size: int = 2048, departure_seed: int = 0,
+        mixture: dict | None = None, initial_states: torch.Tensor | None = None,
+        initial_surfaces: torch.Tensor | None = None, obs_noise: float = 0.0,
+        action_delay: int = 0,
         hold_seconds: float = 30.0, recovery: T.RecoveryCriteria = T.RecoveryCriteria(),
         envelope: T.Envelope = T.Envelope(), thrust: float = IDLE_THRUST_LBF,
         dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
@@ -146,7 +176,7 @@ class HarvSpinEnv(EnvBase):
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        self.reset_mode = _choice("reset_mode", reset_mode, ("spin", "upset"))
+        self.reset_mode = _choice("reset_mode", reset_mode, RESET_MODES)
         self.actuator = _choice("actuator", actuator, ("ideal", "rate_limited"))
         self.integrator = _choice("integrator", integrator, ("rk4", "euler"))
         self.ground = _choice("ground", ground, GROUND_MODES)
@@ -156,6 +186,27 @@ class HarvSpinEnv(EnvBase):
                              f"dt={dt}")
         if max_seconds <= 0:
             raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
+        if action_delay not in (0, 1):
+            raise ValueError(f"action_delay must be 0 or 1 control periods, got {action_delay}")
+        if not (obs_noise >= 0 and math.isfinite(obs_noise)):
+            raise ValueError(f"obs_noise must be a finite number >= 0, got {obs_noise}")
+        if isinstance(upsets, dict) or hasattr(upsets, "keys"):
+            upsets = UpsetDistribution(**{k: tuple(v) for k, v in dict(upsets).items()})
+        departures = DepartureDistribution.from_config(departures)
+        weights = None
+        if reset_mode == "mixed":
+            mix = dict(mixture or {"spin": 1.0, "departure": 1.0, "upset": 1.0})
+            unknown = sorted(set(mix) - set(MIXTURE_SOURCES))
+            if unknown:
+                raise ValueError(f"mixture keys {unknown} are not among {MIXTURE_SOURCES}")
+            weights = [float(mix.get(k, 0.0)) for k in MIXTURE_SOURCES]
+            if any(not (w >= 0 and math.isfinite(w)) for w in weights) or sum(weights) <= 0:
+                raise ValueError(f"mixture weights must be >= 0 with a positive sum, got {mix}")
+        if reset_mode == "states":
+            if initial_states is None or tuple(initial_states.shape) != (num_envs, 13):
+                got = None if initial_states is None else tuple(initial_states.shape)
+                raise ValueError(f"reset_mode='states' needs initial_states of shape "
+                                 f"({num_envs}, 13) body states, got {got}")
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.num_envs, self.dtype = num_envs, dtype
         self.dt, self.substeps = dt, round(substeps)
@@ -164,6 +215,7 @@ class HarvSpinEnv(EnvBase):
         self.failure_penalty, self.handover_noise = failure_penalty, handover_noise
         self.upsets, self.recovery, self.envelope = upsets, recovery, envelope
         self.thrust, self.validate_actions = thrust, validate_actions
+        self.departures, self.obs_noise, self.action_delay = departures, obs_noise, action_delay
         spread = {"coef": 0.0, "mass": 0.0, "inertia": 0.0} | dict(param_spread or {})
         unknown = set(spread) - {"coef", "mass", "inertia"}
         if unknown:
@@ -177,11 +229,25 @@ class HarvSpinEnv(EnvBase):
         self._u_max = torch.maximum(self._lo.abs(), self._hi.abs())
         self._pro_spin = torch.tensor(PRO_SPIN_SURFACES, dtype=dtype, device=dev)
         self._noise_std = torch.tensor(S0_NOISE_STD, dtype=dtype, device=dev)
-        self._bank = None
-        if self.reset_mode == "spin":
+        self._obs_std = torch.tensor(OBS_NOISE_STD, dtype=dtype, device=dev)
+        self._bank = self._dep_bank = self._dep_surfaces = None
+        self._mix = (torch.tensor(weights, dtype=torch.float64, device=dev) / sum(weights)
+                     if weights is not None else None)
+        if self.reset_mode in ("spin", "mixed"):
             noise = tuple(v * bank_noise for v in S0_NOISE_STD)
             self._bank = spin_bank(bank_size, hold=hold_seconds, dt=dt, noise=noise,
                                    dtype=dtype, device=dev)
+        if self.reset_mode in ("departure", "mixed"):
+            x, u = departure_bank(departure_bank_size, departures, seed=departure_seed, dt=dt,
+                                  dtype=dtype, device=dev)
+            self._dep_bank, self._dep_surfaces = x, u[:, :3]
+        self._given = self._given_surfaces = None
+        if self.reset_mode == "states":
+            self._given = initial_states.to(dtype=dtype, device=dev)
+            self._given_surfaces = (torch.zeros(num_envs, 3, dtype=dtype, device=dev)
+                                    if initial_surfaces is None else
+                                    initial_surfaces.to(dtype=dtype, device=dev).expand(
+                                        num_envs, 3))
         self._plant_step = plant_step
         self._stagger_pending = stagger_start
         if compile_plant not in COMPILE_MODES:
@@ -205,6 +271,7 @@ class HarvSpinEnv(EnvBase):
             flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
             reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
             plant_state=vec(13), surfaces=vec(3), prev_action=vec(3), applied_action=vec(3),
+            pending_action=vec(3),
             target=vec(3), time=scalar.clone(), h_handover=scalar.clone(),
             cond_time=scalar.clone(), cond_start_t=scalar.clone(), cond_start_h=scalar.clone(),
             altitude_loss=scalar.clone(), time_to_recover=scalar.clone(),
@@ -249,11 +316,38 @@ class HarvSpinEnv(EnvBase):
             "coef_scale": spread(s["coef"], (N, len(column_names()))),
         }, batch_size=(N,), device=dev)
 
-    def _sample_state(self, N: int) -> torch.Tensor:
-        if self.reset_mode == "upset":
-            return sample_upsets(N, self.rng, self.upsets, dtype=self.dtype, device=self.device)
+    def _sample_state(self, N: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Initial body states ``(N, 13)`` and the surfaces they start with ``(N, 3)``."""
+        dev, dt = self.device, self.dtype
+        zeros = torch.zeros(N, 3, dtype=dt, device=dev)
+        mode = self.reset_mode
+        if mode == "states":
+            return self._given.clone(), self._given_surfaces.clone()
+        if mode == "upset":
+            return sample_upsets(N, self.rng, self.upsets, dtype=dt, device=dev), zeros
+        if mode == "departure":
+            return self._sample_departures(N)
+        if mode == "spin":
+            return self._sample_spin(N), self._pro_spin.expand(N, 3).clone()
+        src = torch.multinomial(self._mix, N, replacement=True, generator=self.rng)
+        x_s, x_d = self._sample_spin(N), self._sample_departures(N)
+        x_u = sample_upsets(N, self.rng, self.upsets, dtype=dt, device=dev)
+        pick = [(src == i)[:, None] for i in range(3)]
+        x = torch.where(pick[0], x_s, torch.where(pick[1], x_d[0], x_u))
+        u = torch.where(pick[0], self._pro_spin.expand(N, 3), torch.where(pick[1], x_d[1], zeros))
+        return x, u
+
+    def _sample_departures(self, N: int) -> tuple[torch.Tensor, torch.Tensor]:
+        idx = torch.randint(self._dep_bank.shape[0], (N,), generator=self.rng, device=self.device)
+        return self._perturb(self._dep_bank[idx]), self._dep_surfaces[idx]
+
+    def _sample_spin(self, N: int) -> torch.Tensor:
         idx = torch.randint(self._bank.shape[0], (N,), generator=self.rng, device=self.device)
-        x = self._bank[idx]
+        return self._perturb(self._bank[idx])
+
+    def _perturb(self, x: torch.Tensor) -> torch.Tensor:
+        """``handover_noise`` x :data:`S0_NOISE_STD` Gaussian noise on the wind-axis state."""
+        N = x.shape[0]
         if self.handover_noise > 0:
             xw = body_to_wind(x)
             eps = torch.randn(N, 8, generator=self.rng, device=self.device, dtype=self.dtype)
@@ -274,13 +368,12 @@ class HarvSpinEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         N = self.num_envs
-        x = self._sample_state(N)
-        surfaces = (self._pro_spin if self.reset_mode == "spin" else
-                    torch.zeros(3, dtype=self.dtype, device=self.device)).expand(N, 3).clone()
+        x, surfaces = self._sample_state(N)
         zero = torch.zeros(N, 1, dtype=self.dtype, device=self.device)
         h0 = x[:, 12:13]
         fresh = TensorDict({
             "plant_state": x, "surfaces": surfaces, "prev_action": surfaces.clone(),
+            "pending_action": surfaces.clone(),
             "target": self._sample_target(N), "time": zero, "h_handover": h0,
             "cond_time": zero - 1, "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
             "time_to_recover": zero - 1, "altitude_lost": zero - 1,
@@ -320,16 +413,22 @@ class HarvSpinEnv(EnvBase):
             bad = (~torch.isfinite(action).all(-1)).nonzero().flatten().tolist()
             raise ValueError(
                 f"action must be finite; got {action[bad].tolist()} at env indices {bad}")
+        if action.shape[-1:] != (3,) or action.shape[:-1] not in ((), self.batch_size):
+            raise ValueError(f"action must have shape ({self.num_envs}, 3) [de, da, dr] rad, "
+                             f"got {tuple(action.shape)}")
         cmd = saturate(action, self._lo, self._hi)
+        # With a one-period delay the plant flies the previous command; the new one waits.
+        acting = tensordict["pending_action"] if self.action_delay else cmd
         x0 = tensordict["plant_state"]
         params = self._plant_params(tensordict["params"])
         thrust = tensordict["params", "thrust"].unsqueeze(-1)
         surfaces, x = tensordict["surfaces"], x0
         for _ in range(self.substeps):
             if self.actuator == "ideal":
-                surfaces = cmd
+                surfaces = acting
             else:
-                surfaces = rate_limited(surfaces, cmd, self._rate, self.dt, self._lo, self._hi)
+                surfaces = rate_limited(surfaces, acting, self._rate, self.dt, self._lo,
+                                        self._hi)
             x = self._step_plant(x, torch.cat((surfaces, thrust), -1), params)
         finite = torch.isfinite(x).all(-1, keepdim=True)
         x = torch.where(finite, x, x0)
@@ -341,7 +440,7 @@ class HarvSpinEnv(EnvBase):
                                   "cond_start_h", "time_to_recover", "altitude_lost",
                                   "recovered", "time_limit", "params").clone(False)
         state.update({"plant_state": x, "surfaces": surfaces, "prev_action": cmd,
-                      "time": periods * self.control_period})
+                      "pending_action": cmd, "time": periods * self.control_period})
         wind = flight_outputs(x)
         reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
         terminated = self._is_failure(reason, tensordict["recovered"])
@@ -395,7 +494,8 @@ class HarvSpinEnv(EnvBase):
             failure = reason != int(T.Termination.NONE)
         terms = T.reward_terms(
             x[:, 3:6], flight["alpha"], flight["beta"], flight["mu"], target, state["surfaces"],
-            action, prev_action, self._u_max, failure)
+            action, prev_action, self._u_max, failure,
+            sink_rate=-flight["V"] * torch.sin(flight["gamma"]))
         cond = T.in_recovered_condition(terms, self.recovery)
         t, h = state["time"], flight["h"]
         # cond_time: seconds the condition has held (0 at its first sample), -1 outside it.
@@ -409,10 +509,15 @@ class HarvSpinEnv(EnvBase):
         newly = cond & (held >= self._periods(self.recovery.hold_s)) & ~state["recovered"]
         h0 = state["h_handover"]
         recovered = state["recovered"] | newly
-        obs = torch.cat((y[:, :8], target), -1)
+        clean = torch.cat((y[:, :8], target), -1)
+        obs = clean
+        if self.obs_noise > 0:
+            eps = torch.randn(y.shape[0], 8, generator=self.rng, device=self.device,
+                              dtype=self.dtype)
+            obs = torch.cat((y[:, :8] + self.obs_noise * self._obs_std * eps, target), -1)
         state.update({
             "observation": obs,
-            "privileged": torch.cat((obs, h, recovered.to(h.dtype)), -1),
+            "privileged": torch.cat((clean, h, recovered.to(h.dtype)), -1),
             "flight": flight, "reward_terms": terms,
             "applied_action": action, "cond_time": cond_time,
             "cond_start_t": cond_start_t, "cond_start_h": cond_start_h,

@@ -29,6 +29,7 @@ TERM_NAMES: tuple[str, ...] = (
     "action_energy",  # sum_i (u_i / u_max_i)^2 over the applied surfaces, dimensionless
     "action_rate",    # sum_i ((a_i - a_prev_i) / u_max_i)^2 between control steps
     "failure",        # 1 where the step ended the episode by leaving the envelope
+    "sink_rate",      # -dh/dt = -V sin(gamma), ft/s (positive while descending)
 )
 
 
@@ -74,12 +75,14 @@ def reward_terms(
     omega: torch.Tensor, alpha: torch.Tensor, beta: torch.Tensor, mu: torch.Tensor,
     target: torch.Tensor, surfaces: torch.Tensor, action: torch.Tensor,
     prev_action: torch.Tensor, u_max: torch.Tensor, failure: torch.Tensor,
+    sink_rate: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """All :data:`TERM_NAMES` as ``(..., 1)`` tensors.
 
     Args: omega ``(..., 3)`` rad/s; alpha, beta, mu ``(..., 1)`` rad; target ``(..., 3)``
     [alpha_d, beta_d, mu_d]; surfaces (applied), action and prev_action (commanded) ``(..., 3)``
-    rad; u_max ``(3,)`` the largest deflection magnitude per surface; failure ``(..., 1)`` bool.
+    rad; u_max ``(3,)`` the largest deflection magnitude per surface; failure ``(..., 1)`` bool;
+    sink_rate ``(..., 1)`` ft/s (zero when not given).
     """
     p, q, r = omega.split(1, dim=-1)
     e_a = alpha - target[..., 0:1]
@@ -96,6 +99,7 @@ def reward_terms(
         "action_energy": ((surfaces / u_max) ** 2).sum(-1, keepdim=True),
         "action_rate": (((action - prev_action) / u_max) ** 2).sum(-1, keepdim=True),
         "failure": failure.to(omega.dtype),
+        "sink_rate": torch.zeros_like(alpha) if sink_rate is None else sink_rate,
     }
 
 

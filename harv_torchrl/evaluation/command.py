@@ -20,13 +20,30 @@ def add_evaluate_parser(sub, finite: Callable[[str], float]) -> argparse.Argumen
                     help="aircraft of held-out upsets (0 = off; the README uses 1000)")
     ev.add_argument("--mc-seconds", type=finite, default=None,
                     help="flight per Monte-Carlo aircraft, s (default: --seconds)")
-    ev.add_argument("--seed", type=int, default=0, help="Monte-Carlo seed")
+    ev.add_argument("--scenario", default=None,
+                    help="comma list of seed (the seed spin, figures), departures, spins, box: "
+                         "held-out sets training never draws from (default: seed, or nothing "
+                         "else with --initial-states)")
+    ev.add_argument("-n", "--aircraft", type=int, default=1000,
+                    help="aircraft per batch scenario (departures, spins, box); default 1000")
+    ev.add_argument("--initial-states", default=None, metavar="FILE",
+                    help="also fly these states: .csv/.npy/.pt rows of wind-axis "
+                         "[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma rad, h ft]")
+    ev.add_argument("--seed", type=int, default=0, help="seed of the batch scenarios' draws")
     ev.add_argument("--robustness", action="store_true",
-                    help="also the Monte-Carlo with +/-20%% derivatives, mass, inertia and "
-                         "rate-limited actuators")
+                    help="also fly every batch scenario with +/-20%% derivatives, mass, inertia "
+                         "and rate-limited actuators (alone: the box, 1,000 aircraft)")
     ev.add_argument("--no-progress", action="store_true", help="no progress bars")
     ev.set_defaults(func=run_evaluate_command)
     return ev
+
+
+def _scenarios(args: argparse.Namespace) -> list[str]:
+    from .report import parse_scenarios
+
+    if args.scenario is None:
+        return [] if args.initial_states else ["seed"]
+    return parse_scenarios(args.scenario)
 
 
 def run_evaluate_command(args: argparse.Namespace) -> int:
@@ -40,18 +57,24 @@ def run_evaluate_command(args: argparse.Namespace) -> int:
         result = run_evaluation(parse_controllers(args.controllers), args.out,
                                 seconds=args.seconds, monte_carlo=args.monte_carlo,
                                 seed=args.seed, robustness=args.robustness,
-                                mc_seconds=args.mc_seconds, progress=not args.no_progress)
+                                mc_seconds=args.mc_seconds, progress=not args.no_progress,
+                                scenarios=_scenarios(args), n=args.aircraft,
+                                initial_states=args.initial_states)
     except CheckpointError as err:
         raise ValueError(str(err)) from None
-    for name, row in result["seed"].items():
+    for name, row in result.get("seed", {}).items():
         if row["recovered"]:
             line = (f"recovered in {row['time_to_recover_s']:.2f} s, "
                     f"{row['altitude_lost_ft']:,.0f} ft lost")
         else:
             line = f"not recovered (min altitude {row['min_altitude_ft']:,.0f} ft)"
         print(f"{name:>12}: {line}")
-    for tag in ("monte_carlo", "robustness"):
-        for name, s in result.get(tag, {}).get("controllers", {}).items():
-            print(f"{tag} {name}: {s['success_rate'] * 100:.1f} % of {s['n']} recovered")
+    for tag, summary in result.items():
+        if tag == "seed":
+            continue
+        for name, s in summary["controllers"].items():
+            p50 = s["altitude_lost_ft"]["p50"]
+            lost = f", altitude lost p50 {p50:,.0f} ft" if p50 is not None else ""
+            print(f"{tag} {name}: {s['success_rate'] * 100:.1f} % of {s['n']} recovered{lost}")
     print(f"wrote {Path(args.out) / 'index.md'}")
     return 0

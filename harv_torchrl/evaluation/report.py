@@ -6,13 +6,17 @@ Layout of ``out``::
     index.md                       figures and tables, embedded
     metrics.{md,csv,json}          seed spin, one row / JSON object per controller
     fig3_V_alpha_beta.png ... fig6_de_da_dr.png, twelve_panel.png
-    monte_carlo.{md,json}, success_map.png                         (--monte-carlo N)
-    robustness.{md,json}, success_map_robust.png                   (--robustness)
+    monte_carlo.{md,json}, success_map.png          box upsets (--monte-carlo N or --scenario box)
+    robustness.{md,json}, success_map_robust.png    the box with --robustness
+    <scenario>.{md,json}, success_map_<scenario>.png          --scenario departures|spins, or
+                                                    --initial-states FILE (scenario "states")
+    <scenario>_robust.{md,json}, success_map_<scenario>_robust.png   with --robustness
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -24,7 +28,18 @@ from ..envs.terms import Termination
 from ..training.evaluation import EVAL_TARGET_ALPHA
 from .figures import paper_figures, success_map
 from .metrics import METRIC_KEYS
-from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, control_period_of, monte_carlo_env, seed_env
+from .scenarios import (
+    EVAL_DEPARTURES,
+    EVAL_UPSETS,
+    ROBUST_SPREAD,
+    SCENARIOS,
+    SPINS,
+    control_period_of,
+    load_initial_states,
+    scenario_states,
+    seed_env,
+    states_env,
+)
 from .simulate import simulate
 
 PERCENTILES: tuple[int, ...] = (50, 90, 95)
@@ -114,55 +129,111 @@ def summarize_batch(metrics: dict[str, torch.Tensor],
 
 def _mc_markdown(summary: dict[str, dict], title: str) -> str:
     lines = [f"### {title}\n", "| controller | success | altitude lost p50 / p90 / p95 (ft) | "
-             "time to recover p50 / p90 / p95 (s) | failures |", "|---|---:|---:|---:|---|"]
+             "time to recover p50 / p90 / p95 (s) | peak n_z p50 / p90 (g) | failures |",
+             "|---|---:|---:|---:|---:|---|"]
     for name, s in summary.items():
-        a, t = s["altitude_lost_ft"], s["time_to_recover_s"]
+        a, t, g = s["altitude_lost_ft"], s["time_to_recover_s"], s["peak_load_factor_g"]
         lines.append(
             f"| {name} | {s['success_rate'] * 100:.1f} % ({s['recovered']}/{s['n']}) | "
             + " / ".join(_fmt(a[f'p{q}'], 0) for q in PERCENTILES) + " | "
             + " / ".join(_fmt(t[f'p{q}'], 1) for q in PERCENTILES) + " | "
+            + " / ".join(_fmt(g[f'p{q}'], 2) for q in (50, 90)) + " | "
             + (", ".join(f"{k} {v}" for k, v in s["failures"].items() if v) or "-") + " |")
     return "\n".join(lines) + "\n"
 
 
-def _monte_carlo(controllers: dict, n: int, *, seed: int, seconds: float, robust: bool,
-                 progress: bool, out: Path) -> tuple[dict, str]:
-    tag = "robustness" if robust else "monte_carlo"
+def _describe(name: str) -> tuple[str, dict]:
+    if name == "box":
+        return ("Monte-Carlo: held-out box upsets (EVAL_UPSETS)",
+                {"upsets": {k: list(v) for k, v in EVAL_UPSETS.__dict__.items()}})
+    if name == "departures":
+        return ("Held-out departures (EVAL_DEPARTURES)",
+                {"departures": dataclasses.asdict(EVAL_DEPARTURES)})
+    if name == "spins":
+        return "Held-out developed spins (SPINS)", {"departures": dataclasses.asdict(SPINS)}
+    return "Initial states from a file", {}
+
+
+def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.Tensor, *,
+           seed: int, seconds: float, robust: bool, progress: bool, out: Path,
+           source: str | None = None) -> tuple[dict, str]:
+    """Fly every controller from the same ``states`` and write ``<tag>.{json,md}`` + a map."""
+    stem = "monte_carlo" if name == "box" else name
+    tag = ("robustness" if name == "box" else f"{stem}_robust") if robust else stem
     summary, recovered, initial = {}, {}, None
-    for name, ctrl in controllers.items():
-        env = monte_carlo_env(n, seed=seed, seconds=seconds, robust=robust,
-                              control_period=control_period_of(ctrl))
+    n = states.shape[0]
+    for cname, ctrl in controllers.items():
+        env = states_env(states, surfaces, seconds=seconds, robust=robust, seed=seed,
+                         control_period=control_period_of(ctrl))
         rec = simulate(env, ctrl, stop_when_settled=True, progress=progress,
-                       desc=f"{tag} {name}")
+                       desc=f"{tag} {cname}")
         m = rec.metrics()
-        summary[name] = summarize_batch(m, rec.end_reason.cpu())
-        recovered[name] = m["recovered"].cpu()
+        summary[cname] = summarize_batch(m, rec.end_reason.cpu())
+        recovered[cname] = m["recovered"].cpu()
         initial = rec.initial.cpu()
-    title = ("Robustness: +/-20 % derivatives, mass, inertia; rate-limited actuators"
-             if robust else "Monte-Carlo: held-out upsets (EVAL_UPSETS)")
-    png = success_map(initial, recovered,
-                      out / ("success_map_robust.png" if robust else "success_map.png"),
-                      title=f"{title}, N = {n}, seed {seed}")
-    meta = {"n": n, "seed": seed, "seconds": seconds, "target_alpha_rad": EVAL_TARGET_ALPHA,
-            "upsets": {k: list(v) for k, v in EVAL_UPSETS.__dict__.items()},
+    title, what = _describe(name)
+    if robust:
+        title += "; +/-20 % derivatives, mass, inertia; rate-limited actuators"
+    png_name = ("success_map_robust.png" if robust else "success_map.png") if name == "box" \
+        else f"success_map_{tag}.png"
+    png = success_map(initial, recovered, out / png_name, title=f"{title}, N = {n}, seed {seed}")
+    meta = {"scenario": name, "n": n, "seed": seed, "seconds": seconds,
+            "target_alpha_rad": EVAL_TARGET_ALPHA, **what,
             "param_spread": ROBUST_SPREAD if robust else None,
             "actuator": "rate_limited" if robust else "ideal", "controllers": summary}
+    if source is not None:
+        meta["initial_states"] = source
     (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
     md = _mc_markdown(summary, title) + f"\n![{tag} success map]({png.name})\n"
     (out / f"{tag}.md").write_text(md)
     return meta, md
 
 
+def parse_scenarios(text: str) -> list[str]:
+    """``"seed,departures"`` -> ``["seed", "departures"]``; unknown names are an error."""
+    names = [s.strip() for s in str(text).split(",") if s.strip()]
+    bad = [s for s in names if s not in SCENARIOS]
+    if not names or bad:
+        raise ValueError(f"--scenario {text!r}: unknown {bad or 'empty'}; choose from "
+                         f"{', '.join(SCENARIOS)}")
+    return list(dict.fromkeys(names))
+
+
+#: Most aircraft one batch scenario flies (memory: a 90 s record is ~100 kB an aircraft).
+MAX_AIRCRAFT: int = 20_000
+#: Longest flight after handover, s.
+MAX_SECONDS: float = 600.0
+
+
 def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 90.0,
                    monte_carlo: int = 0, seed: int = 0, robustness: bool = False,
-                   mc_seconds: float | None = None, progress: bool = True) -> dict:
+                   mc_seconds: float | None = None, progress: bool = True,
+                   scenarios: list[str] | None = None, n: int = 1000,
+                   initial_states: str | Path | None = None) -> dict:
     """Build the controllers (bad names and paths fail here, before any flight), run them and
-    write the report into ``out``; returns ``{"seed": rows, "monte_carlo": .., "robustness": ..}``.
-    ``--robustness`` uses the Monte-Carlo size (``monte_carlo`` aircraft, or 1,000 if 0)."""
-    if seconds <= 0:
-        raise ValueError(f"--seconds must be > 0, got {seconds}")
-    if monte_carlo < 0:
-        raise ValueError(f"--monte-carlo must be >= 0, got {monte_carlo}")
+    write the report into ``out``.
+
+    ``scenarios`` (default ``["seed"]``, plus ``"box"`` when ``monte_carlo`` > 0): the seed
+    spin gives the figures and the per-controller table; each batch scenario (``departures``,
+    ``spins``, ``box``) flies ``n`` aircraft (``monte_carlo`` for ``box`` when given), and
+    ``initial_states`` a user file of states. ``robustness`` adds the robust variant of every
+    batch scenario (the box alone, with 1,000 aircraft, when no batch scenario is named).
+    Returns ``{"seed": rows, "<tag>": summary, ...}`` (tags as the files: ``monte_carlo``,
+    ``robustness``, ``departures``, ``departures_robust``, ..., ``states``)."""
+    if not 0 < seconds <= MAX_SECONDS:
+        raise ValueError(f"--seconds must be in (0, {MAX_SECONDS:g}], got {seconds}")
+    if mc_seconds is not None and not 0 < mc_seconds <= MAX_SECONDS:
+        raise ValueError(f"--mc-seconds must be in (0, {MAX_SECONDS:g}], got {mc_seconds}")
+    if not 0 <= monte_carlo <= MAX_AIRCRAFT:
+        raise ValueError(f"--monte-carlo must be in [0, {MAX_AIRCRAFT}], got {monte_carlo}")
+    if not 1 <= n <= MAX_AIRCRAFT:
+        raise ValueError(f"-n must be in [1, {MAX_AIRCRAFT}] aircraft, got {n}")
+    scenarios = list(["seed"] if scenarios is None else scenarios)
+    if not scenarios and initial_states is None and not monte_carlo and not robustness:
+        raise ValueError("nothing to evaluate: name a --scenario or --initial-states")
+    if monte_carlo and "box" not in scenarios:
+        scenarios.append("box")
+    user_states = load_initial_states(initial_states) if initial_states is not None else None
     if not controllers:
         raise ValueError("no controllers given; e.g. --controllers smc,pare")
     built = {spec: make_controller(spec) for spec in controllers}
@@ -173,33 +244,48 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
-    rows, trajs = {}, {}
-    for name, ctrl in built.items():
-        env = seed_env(seconds=seconds, control_period=control_period_of(ctrl))
-        rec = simulate(env, ctrl, progress=progress, desc=f"seed {name}")
-        rows[name] = _row(rec.metrics())
-        trajs[name] = rec.trajectory(0)
-    figs = paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0})
-    _write_seed_tables(rows, out)
-    result = {"seed": rows}
+    result: dict = {}
     sections = ["# Recovery benchmark\n",
-                f"Controllers: {', '.join(f'`{s}`' for s in controllers)}. Seed spin: s0 at "
-                f"15,000 ft, 30 s pro-spin hold, handover, alpha_d = {EVAL_TARGET_ALPHA} rad, "
-                f"{seconds:g} s after handover.\n", "## Seed spin metrics\n",
-                (out / "metrics.md").read_text(), "\n(also [metrics.csv](metrics.csv), "
-                "[metrics.json](metrics.json))\n", "## Figures (paper figures 3-6)\n"]
-    sections += [f"![{p.stem}]({p.name})\n" for p in figs]
+                f"Controllers: {', '.join(f'`{s}`' for s in controllers)}; alpha_d = "
+                f"{EVAL_TARGET_ALPHA} rad for every aircraft.\n"]
+    if "seed" in scenarios:
+        rows, trajs = {}, {}
+        for name, ctrl in built.items():
+            env = seed_env(seconds=seconds, control_period=control_period_of(ctrl))
+            rec = simulate(env, ctrl, progress=progress, desc=f"seed {name}")
+            rows[name] = _row(rec.metrics())
+            trajs[name] = rec.trajectory(0)
+        figs = paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0,
+                                                  "mu": 0.0})
+        _write_seed_tables(rows, out)
+        result["seed"] = rows
+        sections += [f"Seed spin: s0 at 15,000 ft, 30 s pro-spin hold, handover, "
+                     f"{seconds:g} s after handover.\n", "## Seed spin metrics\n",
+                     (out / "metrics.md").read_text(), "\n(also [metrics.csv](metrics.csv), "
+                     "[metrics.json](metrics.json))\n", "## Figures (paper figures 3-6)\n"]
+        sections += [f"![{p.stem}]({p.name})\n" for p in figs]
     mc_s = mc_seconds if mc_seconds is not None else seconds
-    if monte_carlo or robustness:
-        n = monte_carlo or 1000
-        sections.append("## Monte-Carlo generalisation\n")
-        if monte_carlo:
-            result["monte_carlo"], md = _monte_carlo(built, n, seed=seed, seconds=mc_s,
-                                                     robust=False, progress=progress, out=out)
-            sections.append(md)
-        if robustness:
-            result["robustness"], md = _monte_carlo(built, n, seed=seed, seconds=mc_s,
-                                                    robust=True, progress=progress, out=out)
+    batches = [s for s in scenarios if s != "seed"]
+    if robustness and not batches and user_states is None:
+        batches = ["box"]
+    jobs = []
+    for name in batches:
+        size = monte_carlo if (name == "box" and monte_carlo) else n
+        states, surfaces = scenario_states(name, size, seed=seed)
+        jobs.append((name, states, surfaces, None))
+    if user_states is not None:
+        jobs.append(("states", user_states, None, str(initial_states)))
+    if jobs:
+        sections.append("## Batch scenarios\n")
+    for name, states, surfaces, source in jobs:
+        # The box alone under --robustness (no --monte-carlo, no --scenario box) is the
+        # robust variant only, as before; every other scenario is flown nominal, then robust.
+        robust_only = name == "box" and not monte_carlo and "box" not in scenarios
+        for robust in ([True] if robust_only else [False, True] if robustness else [False]):
+            tag = ("robustness" if name == "box" else f"{name}_robust") if robust else \
+                ("monte_carlo" if name == "box" else name)
+            result[tag], md = _batch(built, name, states, surfaces, seed=seed, seconds=mc_s,
+                                     robust=robust, progress=progress, out=out, source=source)
             sections.append(md)
     (out / "index.md").write_text("\n".join(sections))
     return result

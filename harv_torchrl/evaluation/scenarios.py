@@ -1,4 +1,22 @@
-"""The evaluation scenarios: the paper's seed spin and the Monte-Carlo upsets.
+"""The evaluation scenarios: the paper's seed spin, held-out departures and developed spins, the
+Monte-Carlo box upsets, and any user file of initial states.
+
+Named scenarios (``harv evaluate --scenario seed,departures,spins,box``), each drawn with a seed
+and ranges that training never uses:
+
+- ``seed``: the paper's seed spin (one aircraft, figures and the per-controller table).
+- ``departures``: :data:`EVAL_DEPARTURES`, departures flown into by the plant
+  (:mod:`harv_torchrl.envs.departures`) from a *wider* entry box than training's (airspeed
+  180-650 vs 200-600 ft/s, altitude 10,000-32,000 vs 12,000-30,000 ft, hold 2-12 vs 2-10 s,
+  aft stick -25..-12 vs -25..-15 deg) and drawn with generator seed ``DEPARTURE_SEED + seed``
+  (training's bank uses seed 0 and the default distribution).
+- ``spins``: developed spins, :data:`~harv_torchrl.envs.departures.SPINS` (a 15-30 s full
+  pro-spin hold from a spin entry; only |omega| >= 1 rad/s at handover kept), generator seed
+  ``SPIN_SEED + seed``. Training never draws from this distribution at all.
+- ``box``: :data:`EVAL_UPSETS` below (the earlier Monte-Carlo; about half of it leaves the data
+  before any controller can act, so it measures the box more than the controllers).
+
+``--initial-states FILE`` flies a user's own set (:func:`load_initial_states`).
 
 - :func:`seed_env`: one aircraft, the noise-free seed handover (s0 at 15,000 ft, 30 s pro-spin
   hold), alpha_d = 0.3 rad, ideal actuators, nominal airframe.
@@ -17,10 +35,30 @@
 
 from __future__ import annotations
 
-from ..dynamics import DEG
+import dataclasses
+from pathlib import Path
+
+import torch
+
+from ..dynamics import DEG, wind_to_body
+from ..dynamics.frames import flight_outputs
 from ..envs import HarvSpinEnv
+from ..envs.departures import SPINS, DepartureDistribution, departure_bank
 from ..envs.initial_conditions import UpsetDistribution
+from ..envs.terms import Envelope
 from ..training.evaluation import EVAL_TARGET_ALPHA, seed_eval_env
+
+#: Held-out departures: a wider entry box than training's DepartureDistribution() defaults.
+EVAL_DEPARTURES = dataclasses.replace(
+    DepartureDistribution(), V=(180.0, 650.0), h=(10_000.0, 32_000.0), hold=(2.0, 12.0),
+    de_deg=(-25.0, -12.0))
+#: Generator seeds of the held-out sets (``+ --seed``); training's departure bank uses seed 0.
+DEPARTURE_SEED: int = 1_000_003
+SPIN_SEED: int = 2_000_003
+#: Named batch scenarios of ``harv evaluate --scenario`` (``seed`` is the single seed spin).
+SCENARIOS: tuple[str, ...] = ("seed", "departures", "spins", "box")
+#: Columns of an ``--initial-states`` file: wind-axis states, ft/s, rad, rad/s, ft.
+STATE_COLUMNS: tuple[str, ...] = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma", "h")
 
 EVAL_UPSETS = UpsetDistribution(
     V=(150.0, 450.0), alpha=(25.0 * DEG, 88.0 * DEG), beta=(-20.0 * DEG, 20.0 * DEG),
@@ -68,3 +106,139 @@ def monte_carlo_env(n: int, *, seed: int = 0, seconds: float = 90.0, robust: boo
                        param_spread=ROBUST_SPREAD if robust else None,
                        actuator="rate_limited" if robust else "ideal", seed=seed,
                        control_period=control_period)
+
+
+def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """``n`` body states ``(n, 13)`` float64 of a named batch scenario and the surfaces each
+    starts with ``(n, 3)`` (the held departure input; zeros for ``box``)."""
+    if name == "departures":
+        x, u = departure_bank(n, EVAL_DEPARTURES, seed=DEPARTURE_SEED + seed,
+                              dtype=torch.float64)
+        return x, u[:, :3]
+    if name == "spins":
+        x, u = departure_bank(n, SPINS, seed=SPIN_SEED + seed, dtype=torch.float64)
+        return x, u[:, :3]
+    if name == "box":
+        from ..envs.initial_conditions import sample_upsets
+
+        gen = torch.Generator().manual_seed(seed)
+        return sample_upsets(n, gen, EVAL_UPSETS, dtype=torch.float64), torch.zeros(n, 3,
+                                                                                   dtype=torch.float64)
+    raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS[1:])}")
+
+
+def states_env(states: torch.Tensor, surfaces: torch.Tensor | None = None, *,
+               seconds: float = 90.0, robust: bool = False,
+               control_period: float = DEFAULT_CONTROL_PERIOD, seed: int = 0) -> HarvSpinEnv:
+    """One aircraft per row of ``states`` (body, ``(n, 13)``), alpha_d = 0.3 rad, the ground
+    a failure; ``robust`` adds :data:`ROBUST_SPREAD` and rate-limited surfaces."""
+    return HarvSpinEnv(num_envs=states.shape[0], reset_mode="states", initial_states=states,
+                       initial_surfaces=surfaces, target_alpha=EVAL_TARGET_ALPHA,
+                       max_seconds=seconds, param_spread=ROBUST_SPREAD if robust else None,
+                       actuator="rate_limited" if robust else "ideal", seed=seed,
+                       control_period=control_period)
+
+
+def load_initial_states(path: str | Path) -> torch.Tensor:
+    """Body states ``(n, 13)`` float64 from a file of wind-axis rows :data:`STATE_COLUMNS`
+    ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma rad, h ft]`` (heading 0).
+
+    Formats: ``.csv`` (an optional header naming exactly those columns), ``.npy``, ``.pt`` (a
+    tensor, read with ``weights_only=True``). Raises ``ValueError`` naming the file and the bad
+    column or row: wrong column count, non-finite values, V outside [60, 1,500] ft/s, alpha
+    outside the data [-14, 90] deg, altitude outside [0, 60,000] ft.
+    """
+    import numpy as np
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"--initial-states {str(p)!r} does not exist")
+    suffix = p.suffix.lower()
+    try:
+        if suffix == ".csv":
+            lines = [ln for ln in p.read_text().splitlines() if ln.strip()]
+            if lines and not _is_number(lines[0].split(",")[0]):
+                header = tuple(c.strip() for c in lines[0].split(","))
+                if header != STATE_COLUMNS:
+                    raise ValueError(f"--initial-states {str(p)!r}: header {list(header)} is not "
+                                     f"{list(STATE_COLUMNS)}")
+                lines = lines[1:]
+            rows = []
+            for i, ln in enumerate(lines):
+                cells = ln.split(",")
+                try:
+                    rows.append([float(c) for c in cells])
+                except ValueError:
+                    raise ValueError(f"--initial-states {str(p)!r}: row {i} has a cell that is "
+                                     f"not a number: {ln!r}") from None
+                if len(cells) != len(STATE_COLUMNS):
+                    raise ValueError(f"--initial-states {str(p)!r}: row {i} has {len(cells)} "
+                                     f"columns, expected {len(STATE_COLUMNS)} "
+                                     f"({', '.join(STATE_COLUMNS)})")
+            data = torch.tensor(rows, dtype=torch.float64).reshape(-1, len(STATE_COLUMNS))
+        elif suffix == ".npy":
+            data = torch.from_numpy(np.load(p, allow_pickle=False)).double()
+        elif suffix == ".pt":
+            data = torch.load(p, map_location="cpu", weights_only=True)
+            if not isinstance(data, torch.Tensor):
+                raise ValueError(f"--initial-states {str(p)!r} holds a {type(data).__name__}, "
+                                 "not a tensor")
+            data = data.double()
+        else:
+            raise ValueError(f"--initial-states {str(p)!r}: unknown format {suffix!r}; use "
+                             ".csv, .npy or .pt")
+    except ValueError:
+        raise
+    except Exception as err:  # unreadable file
+        raise ValueError(f"--initial-states {str(p)!r} could not be read: "
+                         f"{type(err).__name__}: {err}") from None
+    if data.dim() != 2 or data.shape[1] != len(STATE_COLUMNS) or data.shape[0] == 0:
+        raise ValueError(f"--initial-states {str(p)!r}: shape {tuple(data.shape)}, expected "
+                         f"(n >= 1, {len(STATE_COLUMNS)}) columns {', '.join(STATE_COLUMNS)}")
+    env = Envelope()
+    checks = (("V", 60.0, 1_500.0), ("alpha", env.alpha_min, env.alpha_max),
+              ("h", 0.0, 60_000.0))
+    bad = ~torch.isfinite(data)
+    if bad.any():
+        i, j = (int(v) for v in bad.nonzero()[0])
+        raise ValueError(f"--initial-states {str(p)!r}: row {i} column {STATE_COLUMNS[j]} is "
+                         f"{float(data[i, j])}, not finite")
+    for col, lo, hi in checks:
+        j = STATE_COLUMNS.index(col)
+        out = (data[:, j] < lo) | (data[:, j] > hi)
+        if out.any():
+            i = int(out.nonzero()[0])
+            raise ValueError(f"--initial-states {str(p)!r}: row {i} column {col} = "
+                             f"{float(data[i, j]):g} is outside [{lo:g}, {hi:g}]"
+                             + (" rad" if col == "alpha" else ""))
+    xw = torch.cat((data[:, :8], torch.zeros_like(data[:, :1]), data[:, 8:]), -1)
+    return wind_to_body(xw)
+
+
+def save_initial_states(states: torch.Tensor, path: str | Path) -> Path:
+    """Write body states ``(n, 13)`` as an ``--initial-states`` file (by suffix: csv/npy/pt)."""
+    import numpy as np
+
+    y = flight_outputs(states.double())
+    cols = [0, 1, 2, 3, 4, 5, 6, 7, 12]
+    data = y[:, cols]
+    p = Path(path)
+    if p.suffix == ".csv":
+        lines = [",".join(STATE_COLUMNS)] + [",".join(repr(float(v)) for v in row)
+                                             for row in data.tolist()]
+        p.write_text("\n".join(lines) + "\n")
+    elif p.suffix == ".npy":
+        np.save(p, data.numpy())
+    elif p.suffix == ".pt":
+        torch.save(data, p)
+    else:
+        raise ValueError(f"unknown initial-states format {p.suffix!r}; use .csv, .npy or .pt")
+    return p
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

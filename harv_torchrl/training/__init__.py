@@ -11,7 +11,9 @@ from .errors import ConfigError
 def run(cfg, run_dir: str | Path) -> dict:
     """Train with the composed config ``cfg`` into ``run_dir``; writes ``metrics.json``."""
     from .trainer import Trainer
+    from .validate import validate_config
 
+    validate_config(cfg)
     trainer = Trainer(cfg, run_dir)
     metrics = trainer.fit()
     out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
@@ -19,4 +21,19 @@ def run(cfg, run_dir: str | Path) -> dict:
     return out
 
 
-__all__ = ["ConfigError", "run"]
+def main_entry(cfg, run_dir: str | Path, prog: str = "train.py") -> tuple[int, dict]:
+    """What ``train.py`` does with a composed config: :func:`run`, with every configuration or
+    checkpoint error printed as one line ``<prog>: error: ...`` on stderr; returns the exit code
+    (0, or 2 for bad input) and the metrics."""
+    import sys
+
+    from .checkpoint import CheckpointError
+
+    try:
+        return 0, run(cfg, run_dir)
+    except (ConfigError, CheckpointError) as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return 2, {}
+
+
+__all__ = ["ConfigError", "main_entry", "run"]

@@ -60,7 +60,7 @@ def make_base_env(env_cfg: Mapping, *, device: str = "cpu", seed: int = 0,
         kwargs["target_alpha_range"] = tuple(kwargs["target_alpha_range"])
     try:
         return HarvSpinEnv(device=device, seed=seed, **kwargs)
-    except TypeError as err:
+    except (TypeError, ValueError) as err:  # unknown keys; the env's own range checks
         raise ConfigError(f"env config: {err}") from None
 
 

@@ -42,6 +42,7 @@ from .errors import ConfigError, require
 from .evaluation import episode_metrics, rollout, seed_eval_env, to_trajectory
 from .logging import RunLogger
 from .policy_io import export_policy, find_obs_norm
+from .teacher import dagger, validate_teacher
 
 
 class _StopFlag:
@@ -136,6 +137,11 @@ class Trainer:
         self._eval_base = None
         self._eval_frames = -1
         self.obs_norm = find_obs_norm(self.env)
+        self.teacher = validate_teacher(self.algo.get("teacher"))
+        self.teacher_stats: dict = {}
+        self.critic_warmup = int(self.algo.get("critic_warmup_iters", 0) or 0)
+        require(self.critic_warmup >= 0, f"algo.critic_warmup_iters must be >= 0, got "
+                                         f"{self.critic_warmup}")
         if cfg.get("resume"):
             self._restore(cfg.resume)
 
@@ -158,9 +164,18 @@ class Trainer:
         if obj.get("kind") != "training":
             raise ckpt.CheckpointError(f"{str(path)!r} is a policy export, not a training "
                                        "checkpoint")
-        self.actor.load_state_dict(obj["actor"])
-        self.critic.load_state_dict(obj["critic"])
-        self.optim.load_state_dict(obj["optimizer"])
+        try:
+            self.actor.load_state_dict(obj["actor"])
+            self.critic.load_state_dict(obj["critic"])
+            self.optim.load_state_dict(obj["optimizer"])
+        except (RuntimeError, ValueError, KeyError) as err:
+            first = str(err).strip().splitlines()
+            detail = next((ln.strip() for ln in first if "size mismatch" in ln),
+                          first[0] if first else type(err).__name__)
+            raise ckpt.CheckpointError(
+                f"checkpoint {str(path)!r} does not fit this run's networks (net.hidden="
+                f"{list(self.cfg.net.hidden)}, critic_input={self.algo.get('critic_input')}): "
+                f"{detail}; resume with the net it was trained with") from None
         if self.obs_norm is not None and obj["obs_norm"] is not None:
             self.obs_norm.load_state_dict(obj["obs_norm"])
         torch.set_rng_state(obj["torch_rng"])
@@ -197,6 +212,13 @@ class Trainer:
         logger = RunLogger(self.cfg.logger.backend, self.run_dir)
         remaining = total - self.frames
         metrics: dict[str, float] = {}
+        if self.teacher is not None and self.frames == 0 and self.iteration == 0 and remaining > 0:
+            t0 = time.perf_counter()
+            self.teacher_stats = dagger(self.env, self.actor, self.obs_norm, self.teacher,
+                                        log=logger.scalars, seed=int(self.cfg.seed))
+            tqdm.write(f"teacher {self.teacher['name']}: {self.teacher_stats['teacher/frames']:,}"
+                       f" frames, imitation loss {self.teacher_stats['teacher/imitation_loss']:.4f}"
+                       f", {time.perf_counter() - t0:.0f} s")
         if remaining > 0:
             collector = make_collector(self.env, self.actor, a, total_frames=remaining,
                                        device=self.device)
@@ -286,12 +308,19 @@ class Trainer:
         sums: dict[str, float] = {}
         count = 0
         mb = int(a["minibatch_size"])
+        # After a teacher's warm start the critic knows nothing of the imitation's values: the
+        # first critic_warmup_iters iterations fit only the critic, so the first policy
+        # gradients do not follow random advantages away from the imitation.
+        critic_only = self.teacher is not None and self.iteration < self.critic_warmup
+        stats["losses/critic_only"] = float(critic_only)
         for _ in range(int(a["epochs"])):
             for idx in torch.randperm(flat.numel(), device=flat.device).split(mb):
                 out = self.loss(flat[idx])
-                loss = out["loss_objective"] + out["loss_critic"]
-                if "loss_entropy" in out.keys():
-                    loss = loss + out["loss_entropy"]
+                loss = out["loss_critic"]
+                if not critic_only:
+                    loss = loss + out["loss_objective"]
+                    if "loss_entropy" in out.keys():
+                        loss = loss + out["loss_entropy"]
                 self.optim.zero_grad(set_to_none=True)
                 loss.backward()
                 gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(),

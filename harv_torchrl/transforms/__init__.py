@@ -8,7 +8,7 @@ from typing import Literal
 from torchrl.envs.transforms import Compose, Transform
 
 from .normalization import load_norm_state, norm_state, observation_norm
-from .rewards import ActionRatePenalty, PotentialShaping, TwoPhaseReward
+from .rewards import ActionRatePenalty, AltitudePenalty, PotentialShaping, TwoPhaseReward
 
 RewardName = Literal["pbrs", "two_phase", "pbrs_smooth"]
 REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
@@ -16,10 +16,11 @@ REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
 
 def reward_transforms(
     name: RewardName = "pbrs", *, gamma: float = 0.99, two_phase: dict | None = None,
-    shaping: dict | None = None, action_rate: dict | None = None,
+    shaping: dict | None = None, action_rate: dict | None = None, altitude: dict | None = None,
 ) -> Compose:
     """The transforms of a named reward: ``pbrs`` (paper: two-phase + shaping), ``two_phase``
-    (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights."""
+    (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights;
+    ``altitude`` (a dict, default none) appends :class:`AltitudePenalty` to any of them."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}; choose one of {REWARDS}")
     parts: list[Transform] = [TwoPhaseReward(**(two_phase or {}))]
@@ -27,10 +28,12 @@ def reward_transforms(
         parts.append(PotentialShaping(gamma=gamma, **(shaping or {})))
     if name == "pbrs_smooth":
         parts.append(ActionRatePenalty(**(action_rate or {})))
+    if altitude is not None:
+        parts.append(AltitudePenalty(**altitude))
     return Compose(*parts)
 
 
 __all__ = [
-    "REWARDS", "ActionRatePenalty", "PotentialShaping", "TwoPhaseReward", "load_norm_state",
-    "norm_state", "observation_norm", "reward_transforms",
+    "REWARDS", "ActionRatePenalty", "AltitudePenalty", "PotentialShaping", "TwoPhaseReward",
+    "load_norm_state", "norm_state", "observation_norm", "reward_transforms",
 ]

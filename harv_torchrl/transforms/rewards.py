@@ -19,6 +19,12 @@ compose in any order, and writes its part under ``("reward_parts", name)`` for l
   ``sigma = -e_a^2 - w_p21 |w|^2`` (Ng, Harada & Russell 1999), Gamma the PPO discount.
 - :class:`ActionRatePenalty` -- ``-w * sum_i ((a_i - a_prev_i)/u_max_i)^2``, the paper's proposed
   fix for chattering (section V).
+- :class:`AltitudePenalty` -- ``-w * max(sink_rate, 0)`` until the recovered latch (beyond the
+  paper, whose reward never sees altitude): summed over a recovery it is ``w / control_period``
+  times the altitude lost before recovery, the benchmark's figure of merit. Unlike a potential
+  on altitude (which, being potential-based, could not change what the optimal policy trades
+  away), it is a real cost, so it does change the task: it prices altitude against the rate and
+  tracking terms.
 
 Choices where the paper is ambiguous (each configurable):
 
@@ -201,3 +207,23 @@ class ActionRatePenalty(_AdditiveReward):
 
     def part(self, tensordict, next_tensordict):
         return -self.weight * next_tensordict.get(_term("action_rate"))
+
+
+class AltitudePenalty(_AdditiveReward):
+    """``-weight * max(sink_rate, 0)`` (sink rate in ft/s, the env's ``sink_rate`` term) on every
+    step before the recovered latch (``until_recovered``; after it the idle glide is free, as the
+    benchmark measures altitude lost only up to recovery) or on every step."""
+
+    part_name = "altitude"
+
+    def __init__(self, *, weight: float = 0.005, until_recovered: bool = True) -> None:
+        if not weight >= 0:
+            raise ValueError(f"altitude weight must be >= 0, got {weight}")
+        super().__init__([_term("sink_rate")])
+        self.weight, self.until_recovered = weight, until_recovered
+
+    def part(self, tensordict, next_tensordict):
+        sink = next_tensordict.get(_term("sink_rate")).clamp_min(0.0)
+        if self.until_recovered:
+            sink = torch.where(next_tensordict.get("recovered"), torch.zeros_like(sink), sink)
+        return -self.weight * sink

@@ -1,0 +1,146 @@
+"""A teacher's warm start for PPO: DAgger (Ross, Gordon & Bagnell, AISTATS 2011) from a
+model-based controller on the training env, before the first PPO batch.
+
+Why: PPO from scratch has to discover, from the reward alone, that an upset is recovered by
+arresting the rotation first and then pulling to alpha_d; on the mixed training distribution
+that took millions of frames of crashes. A sliding-mode controller on the same plant already
+knows how (README: it recovers the held-out departures), so the policy starts as its imitation
+and PPO then improves on it against the reward (which, unlike the SMC, prices altitude).
+
+The loop (``algo.teacher``): for ``iterations`` rounds, the training env is flown for ``steps``
+control periods (all ``num_envs`` aircraft, auto-reset) by a mixture: each aircraft, each step,
+applies the teacher's action with probability beta (1 in the first round, linearly down to
+``beta_end``) and the student's deterministic action otherwise; every visited state is labelled
+with the teacher's action. The student (the PPO actor's mean) is then fit on everything
+gathered so far (mean squared error in surface travel units, Adam, ``epochs`` passes), so it
+learns what to do in the states *its own* mistakes lead to, not only on the teacher's
+trajectories. The observation normaliser's statistics are gathered on these flights too.
+
+Afterwards the actor's exploration scale is set to ``init_std`` (pre-tanh), so PPO starts near
+the imitation instead of from the initial unit-variance policy, and the trainer updates only the
+critic for ``algo.critic_warmup_iters`` PPO iterations (its values are those of the imitation).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+from tensordict.nn import AddStateIndependentNormalScale
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ..controllers import make_controller
+from ..dynamics.state import OUTPUTS
+from .errors import ConfigError, require
+
+TEACHERS: tuple[str, ...] = ("smc", "pare")
+
+
+def validate_teacher(cfg) -> dict | None:
+    """The ``algo.teacher`` node as a dict (``None`` when off), checked."""
+    if cfg is None:
+        return None
+    t = dict(cfg)
+    if t.get("name") in (None, "none", False):
+        return None
+    require(t["name"] in TEACHERS, f"unknown algo.teacher.name {t['name']!r}; choose one of "
+                                   f"{', '.join(TEACHERS)} or null")
+    for key in ("iterations", "steps", "epochs", "minibatch_size", "max_samples"):
+        require(isinstance(t.get(key), int) and t[key] >= 1,
+                f"algo.teacher.{key} must be an integer >= 1, got {t.get(key)!r}")
+    require(0 <= float(t["beta_end"]) <= 1,
+            f"algo.teacher.beta_end must be in [0, 1], got {t['beta_end']}")
+    require(float(t["lr"]) > 0, f"algo.teacher.lr must be > 0, got {t['lr']}")
+    require(float(t["init_std"]) > 0, f"algo.teacher.init_std must be > 0, got {t['init_std']}")
+    return t
+
+
+def _policy_net(actor):
+    """The MLP producing the TanhNormal ``loc`` inside the ``ProbabilisticActor``."""
+    body = actor.module[0].module
+    return body[0], body[1]
+
+
+def _mean_action(actor, obs_norm: torch.Tensor) -> torch.Tensor:
+    """The actor's deterministic action for normalised observations (differentiable)."""
+    net, _ = _policy_net(actor)
+    loc = net(obs_norm)
+    spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
+    low, high = spec.space.low, spec.space.high
+    return low + (high - low) * (torch.tanh(loc) + 1) / 2
+
+
+def _normalize(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
+    if obs_norm_module is None or not obs_norm_module.initialized:
+        return obs
+    return (obs - obs_norm_module.loc["observation"]) / obs_norm_module.scale["observation"]
+
+
+def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0) -> dict:
+    """Run the warm start on ``env`` (the training ``TransformedEnv``); returns statistics
+    (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions)."""
+    teacher = make_controller(cfg["name"])
+    spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
+    low, high = spec.space.low, spec.space.high
+    half = (high - low) / 2
+    net, scale_module = _policy_net(actor)
+    opt = torch.optim.Adam(net.parameters(), lr=float(cfg["lr"]))
+    gen = torch.Generator(device=env.device).manual_seed(seed + 12345)
+    n_iter, steps = int(cfg["iterations"]), int(cfg["steps"])
+    beta_end = float(cfg["beta_end"])
+    obs_buf: list[torch.Tensor] = []
+    act_buf: list[torch.Tensor] = []
+    frames, t0 = 0, time.perf_counter()
+    stats: dict = {}
+    td = env.reset()
+    for it in range(n_iter):
+        beta = 1.0 - (1.0 - beta_end) * it / max(n_iter - 1, 1)
+        teacher_steps = 0.0
+        with torch.no_grad():
+            for _ in range(steps):
+                # The env's normaliser rewrites "observation" in place: the teacher reads the
+                # raw one, rebuilt from the flight outputs and the target.
+                raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)
+                a_t = teacher(td.clone(False).set("observation", raw))["action"]
+                with set_exploration_type(ExplorationType.DETERMINISTIC):
+                    a_s = _mean_action(actor, td["observation"])
+                use_t = torch.rand(a_t.shape[0], 1, generator=gen, device=a_t.device) < beta
+                teacher_steps += float(use_t.float().mean())
+                obs_buf.append(raw)
+                act_buf.append(a_t.clone())
+                td.set("action", torch.where(use_t, a_t, a_s))
+                _, td = env.step_and_maybe_reset(td)
+                frames += a_t.shape[0]
+        obs = torch.cat(obs_buf)
+        act = torch.cat(act_buf)
+        if obs.shape[0] > int(cfg["max_samples"]):  # keep the most recent
+            keep = int(cfg["max_samples"])
+            obs, act = obs[-keep:], act[-keep:]
+            obs_buf, act_buf = [obs], [act]
+        x = _normalize(obs_norm_module, obs)
+        total, count = 0.0, 0
+        for _ in range(int(cfg["epochs"])):
+            for idx in torch.randperm(x.shape[0], device=x.device).split(
+                    int(cfg["minibatch_size"])):
+                pred = _mean_action(actor, x[idx])
+                loss = (((pred - act[idx]) / half) ** 2).mean()
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+                opt.step()
+                total, count = total + float(loss), count + 1
+        stats = {"teacher/imitation_loss": total / max(count, 1), "teacher/beta": beta,
+                 "teacher/teacher_share": teacher_steps / steps, "teacher/frames": frames,
+                 "teacher/samples": x.shape[0], "teacher/iteration": it + 1,
+                 "teacher/elapsed_s": time.perf_counter() - t0}
+        if not math.isfinite(stats["teacher/imitation_loss"]):
+            raise FloatingPointError("imitation loss became non-finite; lower algo.teacher.lr")
+        if log is not None:
+            log(stats, frames)
+    with torch.no_grad():
+        if not isinstance(scale_module, AddStateIndependentNormalScale):  # pragma: no cover
+            raise ConfigError("the actor has no state-independent scale to set")
+        for p in scale_module.parameters():
+            p.fill_(math.log(float(cfg["init_std"])))
+    return stats
