@@ -17,6 +17,10 @@ eval:
   every: 15          # iterations between deterministic seed-spin evaluations
   seconds: 90        # flight time after handover in the evaluation
   stop_when_recovered: false   # end training at the first evaluation that recovers
+  validation:        # held-out-by-seed departures of the training distribution (TensorBoard
+    n: 64            # eval/validation_*; best_policy.pt is chosen on them); 0 = off
+    every: 30        # iterations between validations
+    seconds: 60      # flight per aircraft (each stops once recovered)
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)
 
@@ -30,4 +34,6 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [resume, progress, threads]
+        # plumbing that does not change the result; keeps sweep directory names < 255 bytes
+        exclude_keys: [resume, progress, threads, checkpoint.every, eval.every, eval.seconds,
+                       eval.validation.n, eval.validation.every, eval.validation.seconds]

@@ -7,7 +7,8 @@ import json
 from pathlib import Path
 
 COLUMNS = ("recovered", "time_to_recover_s", "altitude_lost_ft", "min_altitude_ft",
-           "peak_rate_rad_s", "final_alpha_err_rad", "frames")
+           "peak_rate_rad_s", "final_alpha_err_rad", "validation_success_rate",
+           "validation_altitude_lost_p50_ft", "frames")
 
 
 def _overrides(run: Path) -> str:

@@ -129,7 +129,7 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0) -
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
                 opt.step()
-                total, count = total + float(loss), count + 1
+                total, count = total + float(loss.detach()), count + 1
         stats = {"teacher/imitation_loss": total / max(count, 1), "teacher/beta": beta,
                  "teacher/teacher_share": teacher_steps / steps, "teacher/frames": frames,
                  "teacher/samples": x.shape[0], "teacher/iteration": it + 1,

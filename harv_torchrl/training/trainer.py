@@ -133,6 +133,12 @@ class Trainer:
         self.optim = make_optimizer(self.loss, self.algo)
         self.frames, self.iteration = 0, 0
         self.best_score: tuple | None = None
+        self._val_base = None
+        val = cfg.eval.get("validation") or {}
+        self.val_n, self.val_every = int(val.get("n", 0) or 0), int(val.get("every", 1) or 1)
+        require(self.val_n >= 0 and self.val_every >= 1,
+                f"eval.validation.n must be >= 0 and every >= 1, got {self.val_n}, "
+                f"{self.val_every}")
         self.history: list[dict[str, float]] = []  # each iteration's logged scalars
         self._eval_base = None
         self._eval_frames = -1
@@ -202,6 +208,35 @@ class Trainer:
                      targets={"alpha": 0.3, "beta": 0.0, "mu": 0.0})
         return metrics | {"figure": str(path)}
 
+    def validate(self) -> dict[str, float]:
+        """Deterministic flights of ``eval.validation.n`` departures of the *training*
+        distribution drawn with :data:`VALIDATION_SEED` (neither the training bank's seed nor
+        the benchmark's), nominal plant, alpha_d = 0.3 rad, ground a failure, up to
+        ``eval.validation.seconds`` (60) each:
+        the generalisation signal during training, and what ``best_policy.pt`` is chosen by."""
+        from torchrl.envs import Compose, TransformedEnv
+
+        from ..envs.departures import DepartureDistribution, departure_bank
+        from ..evaluation.report import summarize_batch
+        from ..evaluation.scenarios import states_env
+        from ..evaluation.simulate import simulate
+
+        if self._val_base is None:
+            n = int(self.cfg.eval.validation.n)
+            dist = DepartureDistribution.from_config(self.cfg.env.get("departures") or {})
+            x, u = departure_bank(n, dist, seed=VALIDATION_SEED, dtype=torch.float32)
+            self._val_base = states_env(x, u[:, :3],
+                                        seconds=float(self.cfg.eval.validation.get("seconds", 60)),
+                                        control_period=float(self.cfg.env.control_period))
+        parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
+        rec = simulate(TransformedEnv(self._val_base, Compose(*parts)), self.actor,
+                       stop_when_settled=True)
+        s = summarize_batch(rec.metrics(), rec.end_reason)
+        p50 = s["altitude_lost_ft"]["p50"]
+        return {"success_rate": s["success_rate"],
+                "altitude_lost_p50_ft": p50 if p50 is not None else float("nan"),
+                "time_to_recover_p50_s": s["time_to_recover_s"]["p50"] or float("nan")}
+
     # ---------------------------------------------------------------- loop
     def fit(self, callback: Callable[[dict[str, float]], None] | None = None
             ) -> dict[str, float]:
@@ -238,8 +273,10 @@ class Trainer:
                     stats["time/collect_s"] = t_collected - t_last
                     stats["time/update_s"] = now - t_collected
                     evaluate = self.iteration % int(self.cfg.eval.every) == 0
-                    if evaluate:
-                        metrics = self._log_eval(logger)
+                    validate = self.val_n > 0 and self.iteration % self.val_every == 0
+                    if evaluate or validate:
+                        metrics = self._log_eval(logger, seed_spin=evaluate or not metrics,
+                                                 validation=validate, last=metrics)
                         stats["time/eval_s"] = time.perf_counter() - now
                     t_last = time.perf_counter()
                     stats["time/elapsed_s"] = t_last - t_start
@@ -260,30 +297,38 @@ class Trainer:
             collector.shutdown()
         self.save()
         if self._eval_frames != self.frames:  # the final policy is evaluated once
-            metrics = self._log_eval(logger)
+            metrics = self._log_eval(logger, validation=self.val_n > 0)
         export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
                       OmegaConf.to_container(self.cfg.net, resolve=True),
                       OmegaConf.to_container(self.cfg.env, resolve=True), self.frames)
         logger.close()
         return metrics
 
-    def _log_eval(self, logger: RunLogger) -> dict[str, float]:
-        m = self.evaluate()
+    def _log_eval(self, logger: RunLogger, *, seed_spin: bool = True, validation: bool = False,
+                  last: dict | None = None) -> dict[str, float]:
+        """Seed-spin evaluation and/or validation; logs ``eval/*`` and keeps the best policy
+        (chosen on validation when it is on, else on the seed spin)."""
+        m = self.evaluate() if seed_spin else {
+            k: v for k, v in (last or {}).items() if not k.startswith("validation_")}
+        if validation:
+            m |= {f"validation_{k}": v for k, v in self.validate().items()}
         self._eval_frames = self.frames
-        score = _eval_score(m)
-        if self.best_score is None or score > self.best_score:
-            self.best_score = score
-            export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
-                          OmegaConf.to_container(self.cfg.net, resolve=True),
-                          OmegaConf.to_container(self.cfg.env, resolve=True), self.frames,
-                          name=BEST_POLICY_NAME)
-            best_fig = self.run_dir / "best_eval_figure.png"
-            shutil.copyfile(m["figure"], best_fig)
-            (self.run_dir / "best_metrics.json").write_text(
-                json.dumps(m | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
-        logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"},
-                       self.frames)
-        logger.image("eval/figure", m["figure"], self.frames)
+        if self.val_n == 0 or validation:
+            score = _eval_score(m)
+            if self.best_score is None or score > self.best_score:
+                self.best_score = score
+                export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
+                              OmegaConf.to_container(self.cfg.net, resolve=True),
+                              OmegaConf.to_container(self.cfg.env, resolve=True), self.frames,
+                              name=BEST_POLICY_NAME)
+                best_fig = self.run_dir / "best_eval_figure.png"
+                shutil.copyfile(m["figure"], best_fig)
+                (self.run_dir / "best_metrics.json").write_text(
+                    json.dumps(m | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
+        logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"
+                        and (seed_spin or k.startswith("validation_"))}, self.frames)
+        if seed_spin:
+            logger.image("eval/figure", m["figure"], self.frames)
         return m
 
     def _lr(self) -> float:
@@ -343,9 +388,17 @@ class Trainer:
 BEST_POLICY_NAME = "best_policy.pt"
 
 
+#: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).
+VALIDATION_SEED: int = 500_009
+
+
 def _eval_score(m: dict) -> tuple:
-    """Order of evaluations for ``best_policy.pt``: recovered first, then less altitude lost;
-    unrecovered ones by their minimum altitude (ground impact last)."""
+    """Order of evaluations for ``best_policy.pt``: with validation, the validation success
+    rate, then less median altitude lost; without, the seed spin: recovered first, then less
+    altitude lost; unrecovered ones by their minimum altitude (ground impact last)."""
+    if "validation_success_rate" in m:
+        p50 = m["validation_altitude_lost_p50_ft"]
+        return (2, m["validation_success_rate"], -p50 if math.isfinite(p50) else -math.inf)
     if m["recovered"]:
         return (1, -m["altitude_lost_ft"])
     return (0, m["min_altitude_ft"])

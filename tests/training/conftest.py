@@ -14,6 +14,7 @@ TINY = [
     "env.num_envs=4", "env.bank_size=2", "env.compile_plant=false", "algo.frames_per_batch=64",
     "algo.minibatch_size=32",
     "algo.total_frames=128", "algo.epochs=2", "eval.seconds=2", "eval.every=1",
+    "eval.validation.n=2", "eval.validation.every=2", "eval.validation.seconds=2",
     "checkpoint.every=1", "progress=false", "threads=1",
 ]
 

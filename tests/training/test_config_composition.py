@@ -26,10 +26,10 @@ def _compose(overrides):
 
 
 def test_every_group_has_the_promised_options():
-    assert set(options(CONF, "env")) >= {"spin", "upset"}
+    assert set(options(CONF, "env")) >= {"spin", "upset", "departure", "mixed"}
     assert set(options(CONF, "reward")) == {"pbrs", "two_phase", "pbrs_smooth", "paper"}
     assert set(options(CONF, "net")) >= {"64x64", "256x128", "256x256"}
-    assert options(CONF, "algo") == ["ppo", "ppo_paper"]
+    assert options(CONF, "algo") == ["ppo", "ppo_paper", "ppo_teacher"]
     assert set(options(CONF, "logger")) == {"tensorboard", "csv", "none"}
 
 
@@ -43,6 +43,7 @@ def test_defaults_are_the_papers_choices():
     assert (printed.two_phase.w_alpha, printed.two_phase.w_beta, printed.two_phase.w_mu) == (
         1.0, 0.0, 0.0)
     assert (printed.shaping.scale, printed.shaping.w_beta, printed.shaping.w_mu) == (1.0, 0, 0)
+    assert printed.altitude is None  # the paper's reward never sees altitude
     assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
 
 
@@ -50,7 +51,7 @@ def test_defaults_are_the_papers_choices():
 def test_each_option_composes_and_builds(group, option):
     cfg = _compose([f"{group}={option}", "env.num_envs=2", "env.bank_size=2",
                     "env.compile_plant=false", "algo.frames_per_batch=8", "algo.minibatch_size=4",
-                    "algo.total_frames=8"])
+                    "algo.total_frames=8", "++env.departure_bank_size=16"])
     assert cfg[group] is not None
     env = make_env(cfg.env, cfg.reward, gamma=cfg.algo.gamma, seed=0)
     actor, critic = make_actor_critic(cfg.net, env, critic_key=cfg.algo.critic_input)
@@ -71,7 +72,10 @@ def test_each_option_composes_and_builds(group, option):
     parts = set(batch["next", "reward_parts"].keys())
     expect = {"pbrs": {"two_phase", "shaping"}, "two_phase": {"two_phase"},
               "pbrs_smooth": {"two_phase", "shaping", "action_rate"}}[cfg.reward.name]
+    if cfg.reward.get("altitude") is not None:
+        expect = expect | {"altitude"}
     assert parts == expect
+    assert ("altitude" in parts) == (option != "paper" or group != "reward")
     if group == "net":
         widths = [m.out_features for m in actor.module[0].module[0] if hasattr(m, "out_features")]
         assert widths[:-1] == list(cfg.net.hidden)

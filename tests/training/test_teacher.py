@@ -1,0 +1,74 @@
+"""The DAgger warm start: after it the actor imitates the sliding-mode controller, its exploration
+scale is ``init_std``, and the first ``critic_warmup_iters`` PPO iterations move only the
+critic."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from harv_torchrl.controllers import make_controller
+from harv_torchrl.dynamics.state import OUTPUTS
+from harv_torchrl.training.errors import ConfigError
+from harv_torchrl.training.teacher import _mean_action
+from harv_torchrl.training.trainer import Trainer
+
+from .conftest import ROOT, TINY
+
+TEACHER = ["algo=ppo_teacher", "env.num_envs=16", "algo.frames_per_batch=64",
+           "algo.total_frames=192", "algo.teacher.iterations=3", "algo.teacher.steps=12",
+           "algo.teacher.minibatch_size=64", "algo.teacher.epochs=8",
+           "algo.critic_warmup_iters=2", "eval.every=100", "eval.validation.n=0", "logger=none"]
+
+
+def _cfg(extra=()):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=[*TINY, *TEACHER, *extra])
+
+
+def _teacher_gap(trainer, td) -> float:
+    raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)
+    smc = make_controller("smc")(td.clone(False).set("observation", raw))["action"]
+    with torch.no_grad():
+        mine = _mean_action(trainer.actor, td["observation"])
+    return float(((mine - smc) ** 2).mean())
+
+
+def test_warm_start_imitates_the_teacher_then_warms_up_the_critic_alone(tmp_path):
+    trainer = Trainer(_cfg(), tmp_path)
+    probe = trainer.env.reset()
+    before = _teacher_gap(trainer, probe)
+    snapshots = []
+
+    def snap(stats):
+        snapshots.append(({k: v.clone() for k, v in trainer.actor.state_dict().items()},
+                          {k: v.clone() for k, v in trainer.critic.state_dict().items()},
+                          stats["losses/critic_only"]))
+
+    trainer.fit(callback=snap)
+    assert trainer.teacher_stats["teacher/frames"] == 3 * 12 * 16
+    after = _teacher_gap(trainer, trainer.env.reset())
+    assert after < 0.5 * before, (before, after)
+    # the exploration scale was reset to init_std (pre-tanh)
+    scale = [v for k, v in trainer.actor.state_dict().items() if "scale" in k][0]
+    # iterations 1-2 fit only the critic: the actor is the warm start's; iteration 3 moves it
+    assert [s[2] for s in snapshots] == [1.0, 1.0, 0.0]
+    (a1, c1, _), (a2, c2, _), (a3, _, _) = snapshots
+    assert all(torch.equal(a1[k], a2[k]) for k in a1)
+    assert not all(torch.equal(c1[k], c2[k]) for k in c1)
+    assert not all(torch.equal(a2[k], a3[k]) for k in a2)
+    assert torch.allclose(next(v for k, v in a1.items() if "scale" in k),
+                          torch.full_like(scale, math.log(0.2)))
+
+
+@pytest.mark.parametrize("override, match", [
+    ("algo.teacher.name=lqr", "unknown algo.teacher.name 'lqr'"),
+    ("algo.teacher.iterations=0", "algo.teacher.iterations must be an integer >= 1, got 0"),
+    ("algo.teacher.beta_end=2", r"algo.teacher.beta_end must be in \[0, 1\], got 2"),
+])
+def test_bad_teacher_settings_are_named(tmp_path, override, match):
+    with pytest.raises(ConfigError, match=match):
+        Trainer(_cfg([override]), tmp_path)
