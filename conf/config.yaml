@@ -1,9 +1,9 @@
 # python train.py [group=option ...] [key=value ...]   (see README "Training")
 defaults:
-  - env: spin
+  - env: mixed          # the generalist: seed spins + departures + box upsets, randomised
   - reward: pbrs
   - net: 256x128
-  - algo: ppo
+  - algo: ppo_teacher   # DAgger warm start from the SMC, then PPO; algo=ppo is pure PPO
   - logger: tensorboard
   - _self_
 
@@ -19,7 +19,7 @@ eval:
   stop_when_recovered: false   # end training at the first evaluation that recovers
   validation:        # held-out-by-seed departures of the training distribution (TensorBoard
     n: 64            # eval/validation_*; best_policy.pt is chosen on them); 0 = off
-    every: 30        # iterations between validations
+    every: 40        # iterations between validations
     seconds: 60      # flight per aircraft (each stops once recovered)
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)
@@ -29,11 +29,9 @@ hydra:
     dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    subdir: ${hydra.job.num}_${harv_short:${hydra.job.override_dirname}}   # long lists: head+hash
   job:
     chdir: false
     config:
       override_dirname:
-        # plumbing that does not change the result; keeps sweep directory names < 255 bytes
-        exclude_keys: [resume, progress, threads, checkpoint.every, eval.every, eval.seconds,
-                       eval.validation.n, eval.validation.every, eval.validation.seconds]
+        exclude_keys: [resume, progress, threads]   # plumbing that does not change the result

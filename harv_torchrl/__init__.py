@@ -23,3 +23,26 @@ def _register_gymnasium() -> None:
 
 
 _register_gymnasium()
+
+
+def _short_name(text: str, limit: int = 200) -> str:
+    """``text`` if it is at most ``limit`` characters, else its head and a hash: a sweep's
+    ``override_dirname`` with many overrides would exceed the 255-byte file-name limit."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    import hashlib
+
+    return f"{text[: limit - 9]}_{hashlib.sha1(text.encode()).hexdigest()[:8]}"
+
+
+def _register_resolvers() -> None:
+    try:
+        from omegaconf import OmegaConf
+    except ImportError:  # pragma: no cover
+        return
+    if not OmegaConf.has_resolver("harv_short"):
+        OmegaConf.register_new_resolver("harv_short", _short_name)
+
+
+_register_resolvers()

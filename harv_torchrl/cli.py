@@ -62,16 +62,22 @@ def _cmd_trim(args) -> int:
     return 0
 
 
+#: Longest ``harv simulate`` flight (hold + controlled), s; the flight also ends at the ground.
+SIMULATE_MAX_SECONDS: float = 3_600.0
+
+
 def _cmd_simulate(args) -> int:
     from .plotting import twelve_panel
     from .scenario import fixed, seed_scenario
 
-    if args.seconds <= 0:
-        raise ValueError(f"--seconds must be > 0, got {args.seconds}")
-    if args.hold < 0:
-        raise ValueError(f"--hold must be >= 0, got {args.hold}")
+    if not 0 < args.seconds <= SIMULATE_MAX_SECONDS:
+        raise ValueError(f"--seconds must be in (0, {SIMULATE_MAX_SECONDS:g}], got "
+                         f"{args.seconds:g}")
+    if not 0 <= args.hold <= SIMULATE_MAX_SECONDS:
+        raise ValueError(f"--hold must be in [0, {SIMULATE_MAX_SECONDS:g}], got {args.hold:g}")
     surfaces = (args.de * DEG, args.da * DEG, args.dr * DEG)
-    traj = seed_scenario(fixed(surfaces), args.seconds, hold=args.hold)
+    # The flight stops at ground impact: a long --seconds costs only the flight that exists.
+    traj = seed_scenario(fixed(surfaces), args.seconds, hold=args.hold, stop_at_ground=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = traj.to_csv(out / "trajectory.csv")

@@ -88,10 +88,11 @@ def fixed(surfaces: tuple[float, float, float]) -> Controller:
 def simulate(
     x0: torch.Tensor, controller: Controller, seconds: float, *, dt: float = DT,
     params: HarvParams | None = None, thrust: float = IDLE_THRUST_LBF, hold: float = 0.0,
-    record_every: int = 1,
+    record_every: int = 1, stop_at_ground: bool = False,
 ) -> Trajectory:
     """Integrate from body state ``x0`` (``(..., 13)``), pro-spin for ``hold`` s, then
-    ``controller`` for ``seconds`` s. Surface commands are saturated to the paper's limits."""
+    ``controller`` for ``seconds`` s. Surface commands are saturated to the paper's limits.
+    ``stop_at_ground``: end at the first sample where every aircraft is below 0 ft."""
     params = params or default_params(dtype=x0.dtype, device=x0.device)
     lo, hi = surface_bounds(dtype=x0.dtype, device=x0.device)
     pro_spin = fixed(PRO_SPIN_SURFACES)
@@ -103,10 +104,14 @@ def simulate(
         t = k * dt
         surfaces = pro_spin(t, x) if t < hold - 1e-9 else controller(t, x)
         u = torch.cat((saturate(surfaces, lo, hi), T), -1)
-        if k % record_every == 0:
-            ts.append(t)
-            ys.append(flight_outputs(x))
-            us.append(u)
+        if k % record_every == 0 or stop_at_ground:
+            y = flight_outputs(x)
+            if k % record_every == 0 or (y[..., 12] < 0).all():
+                ts.append(t)
+                ys.append(y)
+                us.append(u)
+            if stop_at_ground and (y[..., 12] < 0).all():
+                break
         if k < n:
             x = plant_step(x, u, params, dt)
     return Trajectory(torch.tensor(ts, dtype=x0.dtype), torch.stack(ys), torch.stack(us),
@@ -115,8 +120,8 @@ def simulate(
 
 def seed_scenario(
     controller: Controller, seconds: float, *, hold: float = HOLD_SECONDS, dt: float = DT,
-    dtype: torch.dtype = torch.float64, record_every: int = 1,
+    dtype: torch.dtype = torch.float64, record_every: int = 1, stop_at_ground: bool = False,
 ) -> Trajectory:
     """The paper's scenario: s0 at 15,000 ft, ``hold`` s pro-spin, then ``controller``."""
     return simulate(seed_state(dtype=dtype), controller, seconds, dt=dt, hold=hold,
-                    record_every=record_every)
+                    record_every=record_every, stop_at_ground=stop_at_ground)

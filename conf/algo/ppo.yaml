@@ -14,5 +14,17 @@ frames_per_batch: 32768      # a multiple of env.num_envs (32 steps of 1024 airc
 total_frames: 10000000
 critic_input: privileged      # observation | privileged: the critic also sees altitude and the
                               # recovered latch (which decide ground failures); the policy never
-teacher: null                 # a warm start from a controller (algo=ppo_teacher): DAgger, then PPO
-critic_warmup_iters: 0        # PPO iterations that fit only the critic after a teacher warm start
+# A warm start from a controller before PPO (DAgger, harv_torchrl.training.teacher): `iterations`
+# rounds of `steps` control periods of every training aircraft, the teacher's share beta from 1
+# down to beta_end, the actor's mean fit to the teacher's actions on everything visited.
+teacher:
+  name: null                  # smc | pare | null (pure PPO); algo=ppo_teacher sets smc
+  iterations: 8
+  steps: 64                   # control periods per round (x env.num_envs aircraft)
+  epochs: 4                   # passes over the aggregated data per round
+  minibatch_size: 4096
+  lr: 1.0e-3
+  beta_end: 0.0
+  init_std: 0.2               # the actor's exploration std (pre-tanh) after the warm start
+  max_samples: 1000000        # most recent labelled states kept
+critic_warmup_iters: 5        # PPO iterations that fit only the critic after a warm start

@@ -11,4 +11,4 @@ two_phase: {w_p1: 0.3, w_p21: 0.3, w_p22: 0.05, threshold: 0.17, indicator: rate
 shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 1.0}
 # altitude: AltitudePenalty, -weight * max(sink rate ft/s, 0) before the recovered latch (not in
 # the paper, whose reward never sees altitude); null turns it off
-altitude: {weight: 0.005, until_recovered: true}
+altitude: {weight: 0.02, until_recovered: true}

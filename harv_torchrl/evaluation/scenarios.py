@@ -129,14 +129,15 @@ def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, 
 
 def states_env(states: torch.Tensor, surfaces: torch.Tensor | None = None, *,
                seconds: float = 90.0, robust: bool = False,
-               control_period: float = DEFAULT_CONTROL_PERIOD, seed: int = 0) -> HarvSpinEnv:
+               control_period: float = DEFAULT_CONTROL_PERIOD, seed: int = 0,
+               compile_plant: bool | str = False) -> HarvSpinEnv:
     """One aircraft per row of ``states`` (body, ``(n, 13)``), alpha_d = 0.3 rad, the ground
     a failure; ``robust`` adds :data:`ROBUST_SPREAD` and rate-limited surfaces."""
     return HarvSpinEnv(num_envs=states.shape[0], reset_mode="states", initial_states=states,
                        initial_surfaces=surfaces, target_alpha=EVAL_TARGET_ALPHA,
                        max_seconds=seconds, param_spread=ROBUST_SPREAD if robust else None,
                        actuator="rate_limited" if robust else "ideal", seed=seed,
-                       control_period=control_period)
+                       control_period=control_period, compile_plant=compile_plant)
 
 
 def load_initial_states(path: str | Path) -> torch.Tensor:

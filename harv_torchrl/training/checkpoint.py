@@ -25,10 +25,38 @@ class CheckpointError(RuntimeError):
     """A checkpoint that is missing, unreadable or not ours."""
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | Path) -> list[Path]:
+    """Delete ``.<name>.tmp<pid>`` files next to ``path`` left by killed writers (their pid is
+    no longer running); returns what was removed."""
+    path = Path(path)
+    removed = []
+    for tmp in path.parent.glob(f".{path.name}.tmp*"):
+        suffix = tmp.name.rsplit(".tmp", 1)[-1]
+        if suffix.isdigit() and int(suffix) != os.getpid() and not _alive(int(suffix)):
+            try:
+                tmp.unlink()
+                removed.append(tmp)
+            except OSError:
+                pass
+    return removed
+
+
 def atomic_save(obj: Any, path: str | Path) -> Path:
-    """``torch.save`` to ``path`` atomically (same-directory temp file + ``os.replace``)."""
+    """``torch.save`` to ``path`` atomically (same-directory temp file + ``os.replace``); first
+    removes temporaries that a killed earlier writer left behind."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "wb") as fh:

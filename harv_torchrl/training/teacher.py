@@ -77,9 +77,12 @@ def _normalize(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
     return (obs - obs_norm_module.loc["observation"]) / obs_norm_module.scale["observation"]
 
 
-def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0) -> dict:
+def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
+           should_stop=None) -> dict:
     """Run the warm start on ``env`` (the training ``TransformedEnv``); returns statistics
-    (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions)."""
+    (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions).
+    ``should_stop()`` is polled every step (Ctrl-C): the warm start then ends after fitting
+    what it has gathered."""
     teacher = make_controller(cfg["name"])
     spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
     low, high = spec.space.low, spec.space.high
@@ -94,6 +97,7 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0) -
     frames, t0 = 0, time.perf_counter()
     stats: dict = {}
     td = env.reset()
+    stopped = False
     for it in range(n_iter):
         beta = 1.0 - (1.0 - beta_end) * it / max(n_iter - 1, 1)
         teacher_steps = 0.0
@@ -106,12 +110,15 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0) -
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     a_s = _mean_action(actor, td["observation"])
                 use_t = torch.rand(a_t.shape[0], 1, generator=gen, device=a_t.device) < beta
-                teacher_steps += float(use_t.float().mean())
+                teacher_steps += float(use_t.float().mean()) / steps
                 obs_buf.append(raw)
                 act_buf.append(a_t.clone())
                 td.set("action", torch.where(use_t, a_t, a_s))
                 _, td = env.step_and_maybe_reset(td)
                 frames += a_t.shape[0]
+                if should_stop is not None and should_stop():
+                    stopped = True
+                    break
         obs = torch.cat(obs_buf)
         act = torch.cat(act_buf)
         if obs.shape[0] > int(cfg["max_samples"]):  # keep the most recent
@@ -131,13 +138,15 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0) -
                 opt.step()
                 total, count = total + float(loss.detach()), count + 1
         stats = {"teacher/imitation_loss": total / max(count, 1), "teacher/beta": beta,
-                 "teacher/teacher_share": teacher_steps / steps, "teacher/frames": frames,
+                 "teacher/teacher_share": teacher_steps, "teacher/frames": frames,
                  "teacher/samples": x.shape[0], "teacher/iteration": it + 1,
                  "teacher/elapsed_s": time.perf_counter() - t0}
         if not math.isfinite(stats["teacher/imitation_loss"]):
             raise FloatingPointError("imitation loss became non-finite; lower algo.teacher.lr")
         if log is not None:
             log(stats, frames)
+        if stopped:
+            break
     with torch.no_grad():
         if not isinstance(scale_module, AddStateIndependentNormalScale):  # pragma: no cover
             raise ConfigError("the actor has no state-independent scale to set")

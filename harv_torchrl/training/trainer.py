@@ -227,7 +227,8 @@ class Trainer:
             x, u = departure_bank(n, dist, seed=VALIDATION_SEED, dtype=torch.float32)
             self._val_base = states_env(x, u[:, :3],
                                         seconds=float(self.cfg.eval.validation.get("seconds", 60)),
-                                        control_period=float(self.cfg.env.control_period))
+                                        control_period=float(self.cfg.env.control_period),
+                                        compile_plant=self.cfg.env.get("compile_plant", False))
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(TransformedEnv(self._val_base, Compose(*parts)), self.actor,
                        stop_when_settled=True)
@@ -247,20 +248,23 @@ class Trainer:
         logger = RunLogger(self.cfg.logger.backend, self.run_dir)
         remaining = total - self.frames
         metrics: dict[str, float] = {}
-        if self.teacher is not None and self.frames == 0 and self.iteration == 0 and remaining > 0:
-            t0 = time.perf_counter()
-            self.teacher_stats = dagger(self.env, self.actor, self.obs_norm, self.teacher,
-                                        log=logger.scalars, seed=int(self.cfg.seed))
-            tqdm.write(f"teacher {self.teacher['name']}: {self.teacher_stats['teacher/frames']:,}"
-                       f" frames, imitation loss {self.teacher_stats['teacher/imitation_loss']:.4f}"
-                       f", {time.perf_counter() - t0:.0f} s")
-        if remaining > 0:
-            collector = make_collector(self.env, self.actor, a, total_frames=remaining,
-                                       device=self.device)
-            bar = tqdm(total=total, initial=self.frames, unit="frame", dynamic_ncols=True,
-                       disable=not self.cfg.progress)
-            stop_when_recovered = bool(self.cfg.eval.get("stop_when_recovered", False))
-            with _StopFlag() as flag:
+        with _StopFlag() as flag:
+            if (self.teacher is not None and self.frames == 0 and self.iteration == 0
+                    and remaining > 0):
+                t0 = time.perf_counter()
+                self.teacher_stats = dagger(self.env, self.actor, self.obs_norm, self.teacher,
+                                            log=logger.scalars, seed=int(self.cfg.seed),
+                                            should_stop=lambda: flag.stop)
+                tqdm.write(f"teacher {self.teacher['name']}: "
+                           f"{self.teacher_stats['teacher/frames']:,} frames, imitation loss "
+                           f"{self.teacher_stats['teacher/imitation_loss']:.4f}, "
+                           f"{time.perf_counter() - t0:.0f} s")
+            if remaining > 0 and not flag.stop:
+                collector = make_collector(self.env, self.actor, a, total_frames=remaining,
+                                           device=self.device)
+                bar = tqdm(total=total, initial=self.frames, unit="frame", dynamic_ncols=True,
+                           disable=not self.cfg.progress)
+                stop_when_recovered = bool(self.cfg.eval.get("stop_when_recovered", False))
                 t_start = t_last = time.perf_counter()
                 for batch in collector:
                     t_collected = time.perf_counter()
@@ -293,8 +297,8 @@ class Trainer:
                         self.save()
                     if flag.stop or (evaluate and stop_when_recovered and metrics["recovered"]):
                         break
-            bar.close()
-            collector.shutdown()
+                bar.close()
+                collector.shutdown()
         self.save()
         if self._eval_frames != self.frames:  # the final policy is evaluated once
             metrics = self._log_eval(logger, validation=self.val_n > 0)

@@ -15,6 +15,8 @@ TINY = [
     "algo.minibatch_size=32",
     "algo.total_frames=128", "algo.epochs=2", "eval.seconds=2", "eval.every=1",
     "eval.validation.n=2", "eval.validation.every=2", "eval.validation.seconds=2",
+    "env.departure_bank_size=16", "algo.teacher.iterations=1", "algo.teacher.steps=4",
+    "algo.critic_warmup_iters=1",
     "checkpoint.every=1", "progress=false", "threads=1",
 ]
 

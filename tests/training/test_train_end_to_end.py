@@ -90,7 +90,7 @@ def test_two_job_multirun_completes_and_summarize_reads_it(tmp_path, capsys):
     [
         ("net=bogus", "'bogus'"),
         ("reward=shiny", "'shiny'"),
-        ("algo.lr=-1", "algo.lr must be > 0, got -1"),
+        ("algo.lr=-1", "algo.lr must be in (0, 1], got -1"),
         ("algo.frames_per_batch=63", "multiple of env.num_envs=4"),
         ("algo.critic_input=oracle", "unknown algo.critic_input 'oracle'"),
     ],
@@ -116,8 +116,13 @@ def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path):
                       "algo.total_frames=64", "logger=none", "seed=3,4",
                       f"hydra.sweep.dir={tmp_path}"])
     assert proc.returncode == 0, proc.stderr[-3000:]
-    done = sorted(p.parent.name for p in tmp_path.rglob("metrics.json"))
-    assert len(done) == 2 and all("seed=" in d for d in done)
+    done = sorted(p.parent for p in tmp_path.rglob("metrics.json"))
+    assert len(done) == 2
+    seeds = sorted(ln.strip() for d in done for ln in (d / ".hydra" / "overrides.yaml")
+                   .read_text().splitlines() if "seed=" in ln)
+    assert seeds == ["- seed=3", "- seed=4"]
+    # many overrides: the directory name is cut with a hash, never past the file-name limit
+    assert all(len(d.name) <= 210 for d in done)
 
 
 def test_slurm_launcher_config_composes(tmp_path):
