@@ -92,7 +92,8 @@ def test_diverging_dynamics_terminate_that_row_as_numerical_and_keep_its_last_st
 
 # ---------------------------------------------------------------------------- constructor
 @pytest.mark.parametrize(("kwargs", "named"), [
-    (dict(reset_mode="spinning"), "reset_mode='spinning' is not one of ('spin', 'upset', 'departure', 'mixed', 'states')"),
+    (dict(reset_mode="spinning"),
+     "reset_mode='spinning' is not one of ('spin', 'upset', 'departure', 'mixed', 'states')"),
     (dict(control_period=0.025), "control_period=0.025 must be a positive multiple of dt=0.01"),
     (dict(control_period=0.05, dt=0.02), "control_period=0.05"),
     (dict(actuator="servo"), "actuator='servo'"),
