@@ -107,6 +107,22 @@ def _cmd_summarize(args) -> int:
     return 0
 
 
+def _cmd_curves(args) -> int:
+    from .training.curves import DEFAULT_TAGS, plot_curves
+
+    runs = {}
+    for item in args.runs:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"run {item!r} is not NAME=RUN_DIR")
+        runs[name] = path
+    tags = tuple(t.strip() for t in args.tags.split(",") if t.strip()) if args.tags \
+        else DEFAULT_TAGS
+    png = plot_curves(runs, args.out, tags=tags, title=args.title)
+    print(f"wrote {png}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="harv", description=__doc__)
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
@@ -142,6 +158,13 @@ def build_parser() -> argparse.ArgumentParser:
     summ = sub.add_parser("summarize", help="table of a Hydra multirun's runs and metrics")
     summ.add_argument("dir", help="multirun directory (or any folder of run directories)")
     summ.set_defaults(func=_cmd_summarize)
+
+    cur = sub.add_parser("curves", help="training curves of runs side by side (PNG)")
+    cur.add_argument("runs", nargs="+", help="NAME=RUN_DIR (its tb/ events)")
+    cur.add_argument("--tags", default=None, help="comma list of scalar tags")
+    cur.add_argument("--out", default="outputs/curves.png", help="PNG path")
+    cur.add_argument("--title", default="", help="figure title")
+    cur.set_defaults(func=_cmd_curves)
     return parser
 
 

@@ -28,10 +28,13 @@ def seed_eval_env(env_cfg: Mapping | None = None, *, seconds: float = 60.0,
     # Training-only options are switched off: a staggered first episode would truncate the
     # evaluation at a random time; compiling the plant costs more than one evaluation saves (the
     # trainer, which evaluates its env every few iterations, passes compile_plant through).
-    # The evaluation judges against the real ground whatever the training env did with it.
+    # The evaluation judges against the real ground whatever the training env did with it, and
+    # flies the nominal aircraft: the training env's domain randomisation (parameter spread,
+    # rate limits, sensor noise, delay) is off, as in ``harv evaluate``'s seed spin.
     kwargs = dict(reset_mode="spin", bank_size=1, bank_noise=0.0, handover_noise=0.0,
                   target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1,
-                  stagger_start=False, compile_plant=False, ground="terminate")
+                  stagger_start=False, compile_plant=False, ground="terminate",
+                  param_spread=None, actuator="ideal", obs_noise=0.0, action_delay=0)
     return make_base_env(env_cfg or {}, device=device, seed=0, **(kwargs | overrides))
 
 

@@ -190,9 +190,14 @@ def test_loading_a_missing_policy_is_a_clear_error(tmp_path):
 def test_seed_evaluation_ignores_training_only_env_options():
     from harv_torchrl.training.evaluation import seed_eval_env
 
-    env = seed_eval_env({"stagger_start": True, "compile_plant": True, "max_seconds": 60.0},
+    env = seed_eval_env({"stagger_start": True, "compile_plant": True, "max_seconds": 60.0,
+                         "param_spread": {"coef": 0.2, "mass": 0.2, "inertia": 0.2},
+                         "actuator": "rate_limited", "obs_noise": 1.0, "action_delay": 1},
                         seconds=90.0)
     td = env.reset()
     # The full 90 s are flown (900 periods of 0.05 s by default), uncompiled, from the seed.
     assert td["time_limit"].item() == round(90.0 / env.control_period)
     assert env._plant_step.__name__ == "plant_step" and not env._compile_pending
+    # ... by the nominal aircraft, whatever the training env randomised
+    assert torch.equal(td["params", "coef_scale"], torch.ones_like(td["params", "coef_scale"]))
+    assert env.actuator == "ideal" and env.obs_noise == 0 and env.action_delay == 0

@@ -1,0 +1,62 @@
+"""``harv curves``: training curves of several runs side by side, read from their TensorBoard
+event files (one panel per tag, one line per run, x = frames)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DEFAULT_TAGS: tuple[str, ...] = ("train/recovery_rate", "train/altitude_lost_ft",
+                                 "eval/validation_success_rate",
+                                 "eval/validation_altitude_lost_p50_ft")
+
+
+def read_scalars(run_dir: str | Path, tags) -> dict[str, tuple[list[int], list[float]]]:
+    """``{tag: (steps, values)}`` of a run directory's ``tb/`` events (tags it lacks omitted)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    files = sorted(Path(run_dir).glob("tb/events.out.tfevents.*"))
+    if not files:
+        raise ValueError(f"no TensorBoard events under {str(Path(run_dir) / 'tb')!r}")
+    out: dict[str, tuple[list[int], list[float]]] = {}
+    for f in files:
+        ea = EventAccumulator(str(f), size_guidance={"scalars": 0})
+        ea.Reload()
+        for tag in tags:
+            if tag in ea.Tags()["scalars"]:
+                ev = ea.Scalars(tag)
+                steps, vals = out.setdefault(tag, ([], []))
+                steps += [e.step for e in ev]
+                vals += [e.value for e in ev]
+    return out
+
+
+def plot_curves(runs: dict[str, str | Path], path: str | Path, *,
+                tags=DEFAULT_TAGS, title: str = "") -> Path:
+    """One panel per tag, one line per run; writes ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = {name: read_scalars(d, tags) for name, d in runs.items()}
+    fig, axes = plt.subplots(1, len(tags), figsize=(4.6 * len(tags), 3.6), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, tag in zip(axes[0], tags):
+        for i, (name, scalars) in enumerate(data.items()):
+            if tag in scalars:
+                steps, vals = scalars[tag]
+                ax.plot([s / 1e6 for s in steps], vals, label=name, lw=1.2,
+                        color=colors[i % len(colors)],
+                        marker="o" if len(steps) < 20 else None, ms=3)
+        ax.set_title(tag, fontsize=10)
+        ax.set_xlabel("frames (millions)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
