@@ -75,12 +75,32 @@ def _cmd_simulate(args) -> int:
                          f"{args.seconds:g}")
     if not 0 <= args.hold <= SIMULATE_MAX_SECONDS:
         raise ValueError(f"--hold must be in [0, {SIMULATE_MAX_SECONDS:g}], got {args.hold:g}")
+    import csv
+
+    from tqdm import tqdm
+
+    from .scenario import DT, Trajectory
+
     surfaces = (args.de * DEG, args.da * DEG, args.dr * DEG)
-    # The flight stops at ground impact: a long --seconds costs only the flight that exists.
-    traj = seed_scenario(fixed(surfaces), args.seconds, hold=args.hold, stop_at_ground=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    csv_path = traj.to_csv(out / "trajectory.csv")
+    csv_path = out / "trajectory.csv"
+    # Every step is streamed to the CSV as it is integrated; the figure keeps every 10th
+    # sample (0.1 s). The flight stops at ground impact, so a long --seconds costs only the
+    # flight that exists.
+    total = round((args.hold + args.seconds) / DT)
+    with csv_path.open("w", newline="") as fh, tqdm(
+            total=total, unit="step", desc="simulate", disable=args.no_progress,
+            leave=False) as bar:
+        writer = csv.writer(fh)
+        writer.writerow(Trajectory.CSV_HEADER)
+
+        def stream(t, y, u):
+            writer.writerow([t, *y.tolist(), *u.tolist()])
+            bar.update(1)
+
+        traj = seed_scenario(fixed(surfaces), args.seconds, hold=args.hold,
+                             stop_at_ground=True, record_every=10, on_sample=stream)
     png_path = out / "trajectory.png"
     twelve_panel({f"de={args.de:g} da={args.da:g} dr={args.dr:g} deg": traj}, png_path,
                  title=f"Seed spin, {args.hold:g} s pro-spin hold, then fixed surfaces")
@@ -143,14 +163,17 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print JSON")
     trim.set_defaults(func=_cmd_trim)
 
-    sim = sub.add_parser("simulate", help="the seed spin scenario open loop: PNG + CSV")
-    sim.add_argument("--seconds", type=_finite, required=True, help="seconds after handover")
+    sim = sub.add_parser("simulate", help="the seed spin scenario open loop: PNG + CSV (every "
+                                          "0.01 s step, streamed; stops at the ground)")
+    sim.add_argument("--seconds", type=_finite, required=True,
+                     help=f"seconds after handover (at most {SIMULATE_MAX_SECONDS:g})")
     sim.add_argument("--hold", type=_finite, default=30.0, help="pro-spin hold, s (default 30)")
     sim.add_argument("--de", type=_finite, default=0.0, help="stabilator after handover, deg")
     sim.add_argument("--da", type=_finite, default=0.0, help="aileron after handover, deg")
     sim.add_argument("--dr", type=_finite, default=0.0, help="rudder after handover, deg")
     sim.add_argument("--out", default="outputs/simulate", help="output directory")
     sim.add_argument("--json", action="store_true", help="print a JSON summary")
+    sim.add_argument("--no-progress", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
 
     add_evaluate_parser(sub, _finite)

@@ -64,12 +64,14 @@ class Trajectory:
             return self.controls[..., controls.index(name)]
         raise KeyError(f"unknown column {name!r}; choose from {OUTPUTS + controls}")
 
+    CSV_HEADER = ("t_s", *OUTPUTS, "de", "da", "dr", "T")
+
     def to_csv(self, path: str | Path) -> Path:
         """Write one row per time step (single-aircraft trajectories)."""
         if self.outputs.dim() != 2:
             raise ValueError("to_csv writes one aircraft; index the batch first")
         path = Path(path)
-        header = ["t_s", *(f"{n}" for n in OUTPUTS), "de", "da", "dr", "T"]
+        header = list(self.CSV_HEADER)
         rows = torch.cat((self.t[:, None], self.outputs, self.controls), -1).tolist()
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
@@ -89,10 +91,13 @@ def simulate(
     x0: torch.Tensor, controller: Controller, seconds: float, *, dt: float = DT,
     params: HarvParams | None = None, thrust: float = IDLE_THRUST_LBF, hold: float = 0.0,
     record_every: int = 1, stop_at_ground: bool = False,
+    on_sample: Callable[[float, torch.Tensor, torch.Tensor], None] | None = None,
 ) -> Trajectory:
     """Integrate from body state ``x0`` (``(..., 13)``), pro-spin for ``hold`` s, then
     ``controller`` for ``seconds`` s. Surface commands are saturated to the paper's limits.
-    ``stop_at_ground``: end at the first sample where every aircraft is below 0 ft."""
+    ``stop_at_ground``: end at the first sample where every aircraft is below 0 ft.
+    ``on_sample(t, outputs, controls)`` is called at *every* step (e.g. to stream it to disk),
+    while the returned trajectory keeps every ``record_every``-th sample (and the last)."""
     params = params or default_params(dtype=x0.dtype, device=x0.device)
     lo, hi = surface_bounds(dtype=x0.dtype, device=x0.device)
     pro_spin = fixed(PRO_SPIN_SURFACES)
@@ -104,13 +109,16 @@ def simulate(
         t = k * dt
         surfaces = pro_spin(t, x) if t < hold - 1e-9 else controller(t, x)
         u = torch.cat((saturate(surfaces, lo, hi), T), -1)
-        if k % record_every == 0 or stop_at_ground:
+        if k % record_every == 0 or stop_at_ground or on_sample is not None:
             y = flight_outputs(x)
-            if k % record_every == 0 or (y[..., 12] < 0).all():
+            grounded = stop_at_ground and bool((y[..., 12] < 0).all())
+            if on_sample is not None:
+                on_sample(t, y, u)
+            if k % record_every == 0 or grounded or k == n:
                 ts.append(t)
                 ys.append(y)
                 us.append(u)
-            if stop_at_ground and (y[..., 12] < 0).all():
+            if grounded:
                 break
         if k < n:
             x = plant_step(x, u, params, dt)
@@ -121,7 +129,9 @@ def simulate(
 def seed_scenario(
     controller: Controller, seconds: float, *, hold: float = HOLD_SECONDS, dt: float = DT,
     dtype: torch.dtype = torch.float64, record_every: int = 1, stop_at_ground: bool = False,
+    on_sample=None,
 ) -> Trajectory:
     """The paper's scenario: s0 at 15,000 ft, ``hold`` s pro-spin, then ``controller``."""
     return simulate(seed_state(dtype=dtype), controller, seconds, dt=dt, hold=hold,
-                    record_every=record_every, stop_at_ground=stop_at_ground)
+                    record_every=record_every, stop_at_ground=stop_at_ground,
+                    on_sample=on_sample)

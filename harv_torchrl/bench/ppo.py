@@ -32,12 +32,18 @@ def conf_dir() -> Path:
                             "directory; run the benchmark from the repository root")
 
 
+#: The benchmark's task, whatever train.py's default: pure PPO on the seed spin (the task of the
+#: README's performance tables; the generalist's default adds a teacher warm start and a
+#: validation that would blur the frames-per-second figures). ``overrides`` come after it.
+BENCH_TASK: tuple[str, ...] = ("env=spin", "algo=ppo", "eval.validation.n=0")
+
+
 def compose(overrides: list[str]):
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
-        return hydra_compose(config_name="config", overrides=overrides)
+        return hydra_compose(config_name="config", overrides=[*BENCH_TASK, *overrides])
 
 
 def ours_cell(spec: dict) -> None:

@@ -17,7 +17,8 @@ def run(cfg, run_dir: str | Path) -> dict:
     trainer = Trainer(cfg, run_dir)
     metrics = trainer.fit()
     out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
-    (Path(run_dir) / "metrics.json").write_text(json.dumps(out, indent=2))
+    clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}
+    (Path(run_dir) / "metrics.json").write_text(json.dumps(clean, indent=2))  # NaN -> null
     return out
 
 

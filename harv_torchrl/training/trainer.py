@@ -327,8 +327,9 @@ class Trainer:
                               name=BEST_POLICY_NAME)
                 best_fig = self.run_dir / "best_eval_figure.png"
                 shutil.copyfile(m["figure"], best_fig)
+                best = {k: (None if isinstance(v, float) and v != v else v) for k, v in m.items()}
                 (self.run_dir / "best_metrics.json").write_text(
-                    json.dumps(m | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
+                    json.dumps(best | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
         logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"
                         and (seed_spin or k.startswith("validation_"))}, self.frames)
         if seed_spin:

@@ -63,3 +63,19 @@ def test_simulate_writes_png_and_csv_of_the_seed_scenario(tmp_path, capsys):
     assert float(rows[0]["de"]) == pytest.approx(-25 * 3.141592653589793 / 180)
     assert float(rows[-1]["de"]) == 0.0
     assert summary["final"]["t_s"] == pytest.approx(1.5)
+
+
+def test_simulate_stops_at_the_ground_and_bounds_the_flight(tmp_path, capsys):
+    from harv_torchrl.scenario import PRO_SPIN_SURFACES, fixed, seed_state, simulate
+
+    # s0 at 250 ft: an hour is asked for, the flight ends at the first sample below ground
+    seen = []
+    traj = simulate(seed_state(altitude=250.0), fixed(PRO_SPIN_SURFACES), 3_600.0,
+                    stop_at_ground=True, record_every=10,
+                    on_sample=lambda t, y, u: seen.append((t, float(y[12]))))
+    assert traj.outputs[-1, 12] < 0 <= traj.outputs[-2, 12]
+    assert float(traj.t[-1]) < 5.0 and seen[-1][1] < 0 <= seen[-2][1]
+    # on_sample saw every 0.01 s step, the trajectory every 10th (and the last)
+    assert len(seen) == round(seen[-1][0] / 0.01) + 1 and len(traj.t) < len(seen) / 5
+    assert main(["simulate", "--seconds", "1e9", "--out", str(tmp_path)]) == 2
+    assert "--seconds must be in (0, 3600], got 1e+09" in capsys.readouterr().err
