@@ -17,9 +17,10 @@ eval:
   every: 15          # iterations between deterministic seed-spin evaluations
   seconds: 90        # flight time after handover in the evaluation
   stop_when_recovered: false   # end training at the first evaluation that recovers
-  validation:        # held-out-by-seed departures of the training distribution (TensorBoard
-    n: 64            # eval/validation_*; best_policy.pt is chosen on them); 0 = off
-    every: 40        # iterations between validations
+  validation:        # a validation split of the training distribution by seed (TensorBoard
+    n: 64            # eval/validation_*; best_policy.pt is chosen on it): departures (0 = off)
+    spins: 16        # and noisy seed-spin handovers (never the exact seed spin)
+    every: 20        # iterations between validations
     seconds: 60      # flight per aircraft (each stops once recovered)
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)

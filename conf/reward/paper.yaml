@@ -6,3 +6,4 @@ defaults:
 two_phase: {w_alpha: 1.0, w_beta: 0.0, w_mu: 0.0}
 shaping: {scale: 1.0, w_beta: 0.0, w_mu: 0.0}
 altitude: null
+action_rate: null

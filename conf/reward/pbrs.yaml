@@ -12,3 +12,7 @@ shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 
 # altitude: AltitudePenalty, -weight * max(sink rate ft/s, 0) before the recovered latch (not in
 # the paper, whose reward never sees altitude); null turns it off
 altitude: {weight: 0.02, until_recovered: true}
+# action_rate: ActionRatePenalty, -weight * sum_i ((a_i - a_prev_i) / u_max_i)^2 (the paper's
+# proposed fix for chattering; reward=pbrs_smooth sets weight 1.0). Off by default: a run with
+# weight 0.1 collapsed after the warm start (README)
+action_rate: null

@@ -209,34 +209,56 @@ class Trainer:
         return metrics | {"figure": str(path)}
 
     def validate(self) -> dict[str, float]:
-        """Deterministic flights of ``eval.validation.n`` departures of the *training*
-        distribution drawn with :data:`VALIDATION_SEED` (neither the training bank's seed nor
-        the benchmark's), nominal plant, alpha_d = 0.3 rad, ground a failure, up to
-        ``eval.validation.seconds`` (60) each:
-        the generalisation signal during training, and what ``best_policy.pt`` is chosen by."""
+        """Deterministic flights of a validation split of the *training* distribution, drawn
+        with :data:`VALIDATION_SEED` (neither the training banks' seed nor the benchmark's):
+        ``eval.validation.n`` departures and ``eval.validation.spins`` spin handovers (rows
+        1.. of a spin bank of that seed: noisy s0 held pro-spin, never the exact seed spin),
+        nominal plant, alpha_d = 0.3 rad, ground a failure, up to ``eval.validation.seconds``
+        each. Logged as ``eval/validation_*``; ``best_policy.pt`` is chosen on it by success
+        rate, then by the mean log median altitude lost of the two groups."""
         from torchrl.envs import Compose, TransformedEnv
 
         from ..envs.departures import DepartureDistribution, departure_bank
+        from ..envs.initial_conditions import spin_bank
         from ..evaluation.report import summarize_batch
         from ..evaluation.scenarios import states_env
         from ..evaluation.simulate import simulate
 
+        val = self.cfg.eval.validation
+        n_dep, n_spin = int(val.n), int(val.get("spins", 0) or 0)
         if self._val_base is None:
-            n = int(self.cfg.eval.validation.n)
             dist = DepartureDistribution.from_config(self.cfg.env.get("departures") or {})
-            x, u = departure_bank(n, dist, seed=VALIDATION_SEED, dtype=torch.float32)
-            self._val_base = states_env(x, u[:, :3],
-                                        seconds=float(self.cfg.eval.validation.get("seconds", 60)),
+            x, u = departure_bank(n_dep, dist, seed=VALIDATION_SEED, dtype=torch.float32)
+            u = u[:, :3]
+            if n_spin:
+                from ..scenario import PRO_SPIN_SURFACES
+
+                spins = spin_bank(n_spin + 1, seed=VALIDATION_SEED,
+                                  hold=float(self.cfg.env.get("hold_seconds", 30.0)))[1:]
+                x = torch.cat((x, spins))
+                u = torch.cat((u, torch.tensor(PRO_SPIN_SURFACES).expand(n_spin, 3)))
+            self._val_base = states_env(x, u, seconds=float(val.get("seconds", 60)),
                                         control_period=float(self.cfg.env.control_period),
                                         compile_plant=self.cfg.env.get("compile_plant", False))
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(TransformedEnv(self._val_base, Compose(*parts)), self.actor,
                        stop_when_settled=True)
-        s = summarize_batch(rec.metrics(), rec.end_reason)
-        p50 = s["altitude_lost_ft"]["p50"]
-        return {"success_rate": s["success_rate"],
-                "altitude_lost_p50_ft": p50 if p50 is not None else float("nan"),
-                "time_to_recover_p50_s": s["time_to_recover_s"]["p50"] or float("nan")}
+        m = rec.metrics()
+        out = {"success_rate": float(m["recovered"].double().mean())}
+        groups = {"": slice(0, n_dep)} | ({"spins_": slice(n_dep, n_dep + n_spin)}
+                                          if n_spin else {})
+        logs = []
+        for prefix, rows in groups.items():
+            s = summarize_batch({k: v[rows] for k, v in m.items()}, rec.end_reason[rows])
+            p50 = s["altitude_lost_ft"]["p50"]
+            out[f"{prefix}success_rate" if prefix else "departures_success_rate"] = \
+                s["success_rate"]
+            out[f"{prefix}altitude_lost_p50_ft"] = p50 if p50 is not None else float("nan")
+            out[f"{prefix}time_to_recover_p50_s"] = (s["time_to_recover_s"]["p50"]
+                                                     or float("nan"))
+            logs.append(math.log(p50) if p50 else math.inf)
+        out["score"] = -sum(logs) / len(logs)
+        return out
 
     # ---------------------------------------------------------------- loop
     def fit(self, callback: Callable[[dict[str, float]], None] | None = None
@@ -400,10 +422,11 @@ VALIDATION_SEED: int = 500_009
 def _eval_score(m: dict) -> tuple:
     """Order of evaluations for ``best_policy.pt``: with validation, the validation success
     rate, then less median altitude lost; without, the seed spin: recovered first, then less
-    altitude lost; unrecovered ones by their minimum altitude (ground impact last)."""
+    altitude lost; unrecovered ones by their minimum altitude (ground impact last).
+    Validation: success rate, then ``validation_score`` (minus the mean log median altitude
+    lost of departures and spins, so a 10 % gain counts the same in either group)."""
     if "validation_success_rate" in m:
-        p50 = m["validation_altitude_lost_p50_ft"]
-        return (2, m["validation_success_rate"], -p50 if math.isfinite(p50) else -math.inf)
+        return (2, m["validation_success_rate"], m["validation_score"])
     if m["recovered"]:
         return (1, -m["altitude_lost_ft"])
     return (0, m["min_altitude_ft"])

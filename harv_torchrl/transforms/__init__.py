@@ -20,13 +20,14 @@ def reward_transforms(
 ) -> Compose:
     """The transforms of a named reward: ``pbrs`` (paper: two-phase + shaping), ``two_phase``
     (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights;
-    ``altitude`` (a dict, default none) appends :class:`AltitudePenalty` to any of them."""
+    ``altitude`` and ``action_rate`` (dicts, default none) append :class:`AltitudePenalty` and
+    :class:`ActionRatePenalty` to any of them."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}; choose one of {REWARDS}")
     parts: list[Transform] = [TwoPhaseReward(**(two_phase or {}))]
     if name in ("pbrs", "pbrs_smooth"):
         parts.append(PotentialShaping(gamma=gamma, **(shaping or {})))
-    if name == "pbrs_smooth":
+    if name == "pbrs_smooth" or action_rate is not None:
         parts.append(ActionRatePenalty(**(action_rate or {})))
     if altitude is not None:
         parts.append(AltitudePenalty(**altitude))

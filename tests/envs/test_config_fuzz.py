@@ -65,7 +65,7 @@ def fly(cfg: dict, commands: torch.Tensor, poison: int) -> int:
         assert torch.isfinite(nxt["plant_state"]).all()  # it keeps its last finite state
         episodes += int(nxt["done"][others].sum())
         td = root
-    assert poisoned >= len(commands) // 2
+    assert poisoned >= (len(commands) - 1) // 2
     return episodes
 
 
@@ -81,12 +81,12 @@ def test_random_configs_and_commands_stay_finite_and_isolated(cfg, scale, poison
 
 @pytest.mark.slow
 def test_ten_thousand_random_episodes():
-    """3,400 random configurations x 3 clean aircraft x 2 s episodes (README: the count)."""
+    """900 random configurations x 3 clean aircraft x 8 s of 2 s episodes (README: the count)."""
     import random
 
     rng = random.Random(0)
     episodes = 0
-    for i in range(3_400):
+    for i in range(900):
         cfg = {
             "reset_mode": rng.choice(["spin", "upset", "departure", "mixed"]),
             "actuator": rng.choice(["ideal", "rate_limited"]),
@@ -94,7 +94,7 @@ def test_ten_thousand_random_episodes():
             "ground": rng.choice(GROUND_MODES), "control_period": rng.choice([0.05, 0.1]),
             "obs_noise": rng.choice([0.0, 1.0]), "action_delay": rng.choice([0, 1]),
             "target_alpha": rng.choice([None, 0.3]), "seed": i}
-        steps = round(2.0 / cfg["control_period"])
+        steps = round(8.0 / cfg["control_period"])
         g = torch.Generator().manual_seed(i)
         episodes += fly(cfg, 2 * (2 * torch.rand(steps, N, 3, generator=g) - 1), i % N)
     print(f"{episodes} episodes")

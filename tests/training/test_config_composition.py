@@ -44,6 +44,7 @@ def test_defaults_are_the_papers_choices():
         1.0, 0.0, 0.0)
     assert (printed.shaping.scale, printed.shaping.w_beta, printed.shaping.w_mu) == (1.0, 0, 0)
     assert printed.altitude is None  # the paper's reward never sees altitude
+    assert printed.action_rate is None
     assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
 
 
@@ -72,10 +73,14 @@ def test_each_option_composes_and_builds(group, option):
     parts = set(batch["next", "reward_parts"].keys())
     expect = {"pbrs": {"two_phase", "shaping"}, "two_phase": {"two_phase"},
               "pbrs_smooth": {"two_phase", "shaping", "action_rate"}}[cfg.reward.name]
-    if cfg.reward.get("altitude") is not None:
-        expect = expect | {"altitude"}
+    for extra in ("altitude", "action_rate"):
+        if cfg.reward.get(extra) is not None:
+            expect = expect | {extra}
     assert parts == expect
-    assert ("altitude" in parts) == (option != "paper" or group != "reward")
+    # the paper's reward is exactly the paper's: no altitude term, no action-rate penalty
+    paper = group == "reward" and option == "paper"
+    smooth = group == "reward" and option == "pbrs_smooth"
+    assert ("altitude" in parts) == (not paper) and ("action_rate" in parts) == smooth
     if group == "net":
         widths = [m.out_features for m in actor.module[0].module[0] if hasattr(m, "out_features")]
         assert widths[:-1] == list(cfg.net.hidden)

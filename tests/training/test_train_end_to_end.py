@@ -21,6 +21,7 @@ EXPECTED_TAGS = {
     "losses/grad_norm", "charts/lr", "charts/fps", "eval/recovered", "eval/altitude_lost_ft",
     "time/collect_s", "time/update_s", "time/eval_s", "time/elapsed_s",
     "eval/validation_success_rate", "eval/validation_altitude_lost_p50_ft",
+    "eval/validation_spins_success_rate", "eval/validation_score", "reward/part_altitude",
 }
 
 

@@ -133,6 +133,7 @@ reward:
   altitude:
     weight: 0.02
     until_recovered: true
+  action_rate: null
 net:
   hidden:
   - 256
@@ -179,7 +180,8 @@ eval:
   stop_when_recovered: false
   validation:
     'n': 64
-    every: 40
+    spins: 16
+    every: 20
     seconds: 60
 checkpoint:
   every: 10
