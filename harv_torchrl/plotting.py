@@ -46,6 +46,12 @@ def twelve_panel(
         ax.set_xlabel("time (s)")
     if len(trajectories) > 1:
         axes[0, 0].legend(fontsize=8)
+    save_figure(fig, path, title=title)
+    return fig
+
+
+def save_figure(fig, path: str | Path, *, title: str = "") -> Path:
+    """Title, tight layout, write ``path`` (PNG, 110 dpi; parent folders made) and close."""
     if title:
         fig.suptitle(title)
     fig.tight_layout()
@@ -53,4 +59,4 @@ def twelve_panel(
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return fig
+    return path

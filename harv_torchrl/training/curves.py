@@ -33,10 +33,9 @@ def read_scalars(run_dir: str | Path, tags) -> dict[str, tuple[list[int], list[f
 def plot_curves(runs: dict[str, str | Path], path: str | Path, *,
                 tags=DEFAULT_TAGS, title: str = "") -> Path:
     """One panel per tag, one line per run; writes ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from ..plotting import save_figure
 
     data = {name: read_scalars(d, tags) for name, d in runs.items()}
     fig, axes = plt.subplots(1, len(tags), figsize=(4.6 * len(tags), 3.6), squeeze=False)
@@ -52,11 +51,4 @@ def plot_curves(runs: dict[str, str | Path], path: str | Path, *,
         ax.set_xlabel("frames (millions)")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, title=title)
