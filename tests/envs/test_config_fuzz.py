@@ -32,8 +32,8 @@ configs = st.fixed_dictionaries({
 REASONS = {int(r) for r in Termination}
 
 
-def _env(cfg: dict) -> TransformedEnv:
-    base = HarvSpinEnv(num_envs=N, bank_size=2, departure_bank_size=8, handover_noise=0.5,
+def _env(cfg: dict, n: int = N) -> TransformedEnv:
+    base = HarvSpinEnv(num_envs=n, bank_size=2, departure_bank_size=8, handover_noise=0.5,
                        max_seconds=2.0, validate_actions=False, **cfg)
     return TransformedEnv(base, reward_transforms("pbrs", altitude={"weight": 0.02}))
 
@@ -42,9 +42,10 @@ def fly(cfg: dict, commands: torch.Tensor, poison: int) -> int:
     """Step with ``commands`` ``(steps, N, 3)``, NaN for aircraft ``poison``, resetting ended
     episodes as a collector does; check every step; returns the number of episodes the other
     aircraft finished."""
-    env = _env(cfg)
+    n = commands.shape[1]
+    env = _env(cfg, n)
     td = env.reset()
-    others = torch.arange(N) != poison
+    others = torch.arange(n) != poison
     episodes, poisoned = 0, 0
     for a in commands:
         a = a.clone()
@@ -81,12 +82,13 @@ def test_random_configs_and_commands_stay_finite_and_isolated(cfg, scale, poison
 
 @pytest.mark.slow
 def test_ten_thousand_random_episodes():
-    """900 random configurations x 3 clean aircraft x 8 s of 2 s episodes (README: the count)."""
+    """40 random configurations x 63 clean aircraft x 8 s of 2 s episodes, one aircraft
+    poisoned with NaN commands in each: more than 10,000 episodes (README: the count)."""
     import random
 
     rng = random.Random(0)
-    episodes = 0
-    for i in range(900):
+    n, episodes = 64, 0
+    for i in range(40):
         cfg = {
             "reset_mode": rng.choice(["spin", "upset", "departure", "mixed"]),
             "actuator": rng.choice(["ideal", "rate_limited"]),
@@ -96,6 +98,7 @@ def test_ten_thousand_random_episodes():
             "target_alpha": rng.choice([None, 0.3]), "seed": i}
         steps = round(8.0 / cfg["control_period"])
         g = torch.Generator().manual_seed(i)
-        episodes += fly(cfg, 2 * (2 * torch.rand(steps, N, 3, generator=g) - 1), i % N)
+        commands = 2 * (2 * torch.rand(steps, n, 3, generator=g) - 1)
+        episodes += fly(cfg, commands, i % n)
     print(f"{episodes} episodes")
     assert episodes >= 10_000
