@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from .metrics import METRIC_KEYS, normal_load_factor, recovered_condition, trajectory_metrics
 from .report import run_evaluation, summarize_batch
-from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, monte_carlo_env, seed_env
+from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, scenario_states, seed_env, states_env
 from .simulate import Record, simulate
 
 __all__ = [
-    "EVAL_UPSETS", "METRIC_KEYS", "ROBUST_SPREAD", "Record", "monte_carlo_env",
+    "EVAL_UPSETS", "METRIC_KEYS", "ROBUST_SPREAD", "Record",
     "normal_load_factor", "recovered_condition", "run_evaluation", "seed_env", "simulate",
-    "summarize_batch", "trajectory_metrics",
+    "scenario_states", "states_env", "summarize_batch", "trajectory_metrics",
 ]

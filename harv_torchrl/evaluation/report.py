@@ -26,6 +26,7 @@ import torch
 from ..controllers import make_controller
 from ..envs.terms import Termination
 from ..training.evaluation import EVAL_TARGET_ALPHA
+from ..training.logging import json_safe
 from .figures import paper_figures, success_map
 from .metrics import METRIC_KEYS
 from .scenarios import (
@@ -43,12 +44,6 @@ from .scenarios import (
 from .simulate import simulate
 
 PERCENTILES: tuple[int, ...] = (50, 90, 95)
-
-
-def _clean(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def _row(metrics: dict[str, torch.Tensor], i: int = 0) -> dict:
@@ -70,12 +65,13 @@ def _fmt(v, digits: int = 2) -> str:
 def _write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
     keys = list(METRIC_KEYS)
     (out / "metrics.json").write_text(json.dumps(
-        {name: {k: _clean(v) for k, v in row.items()} for name, row in rows.items()}, indent=2))
+        {name: json_safe(row) for name, row in rows.items()}, indent=2))
     with (out / "metrics.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["controller", *keys])
         for name, row in rows.items():
-            w.writerow([name, *(_clean(row[k]) if row[k] is not None else "" for k in keys)])
+            safe = json_safe(row)
+            w.writerow([name, *(safe[k] if safe[k] is not None else "" for k in keys)])
     head = ("| controller | recovered | time to recover (s) | altitude lost (ft) | min altitude "
             "(ft) | peak \\|omega\\| (rad/s) | peak n_z (g) | effort (rad^2 s) | total variation "
             "(rad) | final alpha err (deg) | final beta (deg) | final mu err (deg) |\n"

@@ -27,10 +27,11 @@ and ranges that training never uses:
   and control power. It is also wider in the rotation it starts with (yaw rate +/-2.5 rad/s vs
   +/-2.0, roll rate +/-2.0 vs +/-1.5, alpha down to 25 deg), so part of it is a region no training
   state covered in any coordinate. Heading 0, at the origin; alpha_d = 0.3 rad for every aircraft.
-- :func:`monte_carlo_env`: N aircraft from :data:`EVAL_UPSETS` in one batched env; with
-  ``robust=True`` each aircraft's aerodynamic derivatives (all 33 columns independently), mass
-  and inertia are scaled by factors uniform in [0.8, 1.2] (:data:`ROBUST_SPREAD`) and the surfaces
-  follow the rate-limited actuator (HARV rates: 40, 100, 82 deg/s).
+- :func:`scenario_states` draws a batch scenario's states; :func:`states_env` flies them in one
+  batched env; with ``robust=True`` each aircraft's aerodynamic derivatives (all 33 columns
+  independently), mass and inertia are scaled by factors uniform in [0.8, 1.2]
+  (:data:`ROBUST_SPREAD`) and the surfaces follow the rate-limited actuator (HARV rates: 40,
+  100, 82 deg/s).
 """
 
 from __future__ import annotations
@@ -92,20 +93,6 @@ def seed_env(*, seconds: float = 90.0, actuator: str = "ideal",
     """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight
     (the same env as the trainer's periodic evaluation, :func:`seed_eval_env`)."""
     return seed_eval_env(seconds=seconds, actuator=actuator, control_period=control_period)
-
-
-def monte_carlo_env(n: int, *, seed: int = 0, seconds: float = 90.0, robust: bool = False,
-                    upsets: UpsetDistribution = EVAL_UPSETS,
-                    control_period: float = DEFAULT_CONTROL_PERIOD) -> HarvSpinEnv:
-    """``n`` aircraft drawn from ``upsets`` with generator seed ``seed`` (same seed, same upsets,
-    same perturbations: every controller meets the same aircraft)."""
-    if n < 1:
-        raise ValueError(f"--monte-carlo must be >= 1 aircraft, got {n}")
-    return HarvSpinEnv(num_envs=n, reset_mode="upset", upsets=upsets,
-                       target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds,
-                       param_spread=ROBUST_SPREAD if robust else None,
-                       actuator="rate_limited" if robust else "ideal", seed=seed,
-                       control_period=control_period)
 
 
 def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:

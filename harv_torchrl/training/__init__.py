@@ -17,8 +17,9 @@ def run(cfg, run_dir: str | Path) -> dict:
     trainer = Trainer(cfg, run_dir)
     metrics = trainer.fit()
     out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
-    clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}
-    (Path(run_dir) / "metrics.json").write_text(json.dumps(clean, indent=2))  # NaN -> null
+    from .logging import json_safe
+
+    (Path(run_dir) / "metrics.json").write_text(json.dumps(json_safe(out), indent=2))
     return out
 
 

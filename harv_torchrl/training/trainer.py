@@ -40,7 +40,7 @@ from .builders import (
 )
 from .errors import ConfigError, require
 from .evaluation import episode_metrics, rollout, seed_eval_env, to_trajectory
-from .logging import RunLogger
+from .logging import RunLogger, json_safe
 from .policy_io import export_policy, find_obs_norm
 from .teacher import dagger, validate_teacher
 
@@ -349,9 +349,8 @@ class Trainer:
                               name=BEST_POLICY_NAME)
                 best_fig = self.run_dir / "best_eval_figure.png"
                 shutil.copyfile(m["figure"], best_fig)
-                best = {k: (None if isinstance(v, float) and v != v else v) for k, v in m.items()}
-                (self.run_dir / "best_metrics.json").write_text(
-                    json.dumps(best | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
+                (self.run_dir / "best_metrics.json").write_text(json.dumps(
+                    json_safe(m) | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
         logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"
                         and (seed_spin or k.startswith("validation_"))}, self.frames)
         if seed_spin:
