@@ -17,6 +17,8 @@ bank_size: 64
 bank_noise: 1.0
 hold_seconds: 30.0
 thrust: 1000.0                # lbf, idle
+throttle: false               # true: the throttle (0 idle .. 1 military power) as a 4th action,
+                              # beyond the paper, which holds thrust at idle (README "Throttle")
 compile_plant: true           # torch.compile the plant step (one-off compile, then ~8x faster);
                               # or a mode: reduce-overhead (CUDA graphs on a GPU), max-autotune
 validate_actions: false       # true: raise on non-finite actions (a host sync every step)

@@ -8,12 +8,15 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ..training.builders import Stateful
 from ..training.policy_io import load_policy
 
 
 class RLController(torch.nn.Module):
     """Policy loaded from a run directory or ``policy.pt`` (:func:`load_policy`); reads the raw
-    ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad, always in deterministic mode.
+    ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad, always in deterministic mode. A
+    recurrent policy (``net.recurrent``) carries its hidden state itself (:class:`Stateful`:
+    zeroed on each aircraft's first step, where ``"time"`` is 0).
 
     Raises :class:`~harv_torchrl.training.checkpoint.CheckpointError` for a missing or bad path.
     """
@@ -21,12 +24,13 @@ class RLController(torch.nn.Module):
     def __init__(self, *, path: str | Path, device: str = "cpu") -> None:
         super().__init__()
         self.path = str(path)
-        self.policy, self.info = load_policy(path, device=device)
+        policy, self.info = load_policy(path, device=device)
+        self.policy = Stateful(policy)
         # Act at the rate it was trained at (the evaluation env reads this).
         self.control_period = (self.info.get("env_cfg") or {}).get("control_period")
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            out = self.policy(td.select("observation").clone(False))
+            out = self.policy(td.select("observation", "time", strict=False).clone(False))
         td.set("action", out["action"].to(td["observation"].dtype))
         return td

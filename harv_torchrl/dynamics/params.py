@@ -20,6 +20,15 @@ RAD2DEG: float = 180.0 / 3.141592653589793
 #: Default engine thrust in the spin scenario: flight idle, both F404 engines (documented
 #: assumption; the paper holds throttle constant and does not give the value).
 IDLE_THRUST_LBF: float = 1000.0
+#: Military (full dry) power, both engines, sea-level static: 2 x 10,700 lbf for the F404-GE-400
+#: (published engine rating). The throttle option (``HarvSpinEnv(throttle=True)``) lapses it with
+#: density, ``(rho / rho_0) ** 0.7``, a textbook turbofan approximation (an assumption, not NASA
+#: HARV data).
+MILITARY_THRUST_LBF: float = 21_400.0
+THRUST_LAPSE: float = 0.7
+#: Idle to military power, s (an F404 spools up in about 4 s; a rate limit on the throttle
+#: when ``actuator="rate_limited"``).
+SPOOL_SECONDS: float = 4.0
 
 
 @dataclass(frozen=True)

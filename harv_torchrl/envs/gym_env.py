@@ -46,7 +46,10 @@ class HarvSpinGymEnv(gym.Env):
         self._env = TransformedEnv(base, reward_transforms(reward, gamma=gamma))
         lo, hi = base.action_spec.space.low[0], base.action_spec.space.high[0]
         self.action_space = gym.spaces.Box(lo.numpy(), hi.numpy(), dtype=np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(11,), dtype=np.float32)
+        n_obs = base.observation_spec["observation"].shape[-1]  # 11, or 12 with the throttle
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n_obs,),
+                                                dtype=np.float32)
+        self._n_act = base.n_act
         self._td: TensorDict | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -59,7 +62,7 @@ class HarvSpinGymEnv(gym.Env):
     def step(self, action):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
-        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, 3))
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, self._n_act))
         self._td.set("action", a)
         out = self._env.step(self._td)
         nxt = out["next"]

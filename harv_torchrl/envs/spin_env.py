@@ -7,7 +7,11 @@ per-aircraft mixture of the three (``mixed``, weights ``mixture``) or from given
 policy commands the surfaces a = [de, da, dr] (rad, bounds of paper Table 1; actions outside are
 clipped, and the clipped command is logged as ``"applied_action"``). Each control step integrates
 ``control_period / dt`` plant steps of dt = 0.01 s (RK4) with the command held; surfaces follow
-it ideally or through the rate-limited actuator. Thrust is constant (idle by default).
+it ideally or through the rate-limited actuator. Thrust is constant (idle by default), as in the
+paper; with ``throttle=True`` a 4th action, the throttle in [0, 1], sets thrust from idle to
+military power (:data:`~harv_torchrl.dynamics.params.MILITARY_THRUST_LBF` lapsed with density;
+spooling over ``SPOOL_SECONDS`` with ``actuator="rate_limited"``), the applied throttle is
+``"throttle"`` and the policy observes it as a 12th entry.
 
 Observation (paper eq. (19), Table 1): ``[V, alpha, beta, p, q, r, mu, gamma, alpha_d, beta_d,
 mu_d]`` (ft/s, rad, rad/s). Every plant output is also under ``("flight", name)``.
@@ -60,8 +64,12 @@ from torchrl.envs import EnvBase
 
 from ..dynamics import (
     IDLE_THRUST_LBF,
+    MILITARY_THRUST_LBF,
+    SPOOL_SECONDS,
+    THRUST_LAPSE,
     body_to_wind,
     default_params,
+    density,
     flight_outputs,
     plant_step,
     rate_bounds,
@@ -127,6 +135,8 @@ class HarvSpinEnv(EnvBase):
         initial_states: ``(num_envs, 13)`` body states of mode ``states``;
             ``initial_surfaces`` ``(num_envs, 3)`` the surfaces they start with (default 0).
         obs_noise: observation noise, a multiple of :data:`OBS_NOISE_STD` (0 = none).
+        throttle: add the throttle (0 idle .. 1 military power) as a 4th action (module
+            docstring); ``max_thrust`` lbf at sea level.
         action_delay: 0, or 1 to apply each command one control period late.
         param_spread: relative half-width of per-aircraft uniform perturbations,
             ``{"coef": .., "mass": .., "inertia": ..}`` (robustness studies; default none).
@@ -165,7 +175,7 @@ class HarvSpinEnv(EnvBase):
         departure_bank_size: int = 2048, departure_seed: int = 0,
         mixture: dict | None = None, initial_states: torch.Tensor | None = None,
         initial_surfaces: torch.Tensor | None = None, obs_noise: float = 0.0,
-        action_delay: int = 0,
+        action_delay: int = 0, throttle: bool = False, max_thrust: float = MILITARY_THRUST_LBF,
         hold_seconds: float = 30.0, recovery: T.RecoveryCriteria = T.RecoveryCriteria(),
         envelope: T.Envelope = T.Envelope(), thrust: float = IDLE_THRUST_LBF,
         dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
@@ -188,6 +198,11 @@ class HarvSpinEnv(EnvBase):
             raise ValueError(f"max_seconds must be > 0, got {max_seconds}")
         if action_delay not in (0, 1):
             raise ValueError(f"action_delay must be 0 or 1 control periods, got {action_delay}")
+        if not isinstance(throttle, bool):
+            raise ValueError(f"throttle must be true or false, got {throttle!r}")
+        if not (max_thrust >= thrust and math.isfinite(max_thrust)):
+            raise ValueError(f"max_thrust={max_thrust} lbf must be finite and >= the idle "
+                             f"thrust {thrust} lbf")
         if not (obs_noise >= 0 and math.isfinite(obs_noise)):
             raise ValueError(f"obs_noise must be a finite number >= 0, got {obs_noise}")
         if isinstance(upsets, dict) or hasattr(upsets, "keys"):
@@ -216,6 +231,8 @@ class HarvSpinEnv(EnvBase):
         self.upsets, self.recovery, self.envelope = upsets, recovery, envelope
         self.thrust, self.validate_actions = thrust, validate_actions
         self.departures, self.obs_noise, self.action_delay = departures, obs_noise, action_delay
+        self.throttle, self.max_thrust = throttle, float(max_thrust)
+        self.n_act = 4 if throttle else 3
         spread = {"coef": 0.0, "mass": 0.0, "inertia": 0.0} | dict(param_spread or {})
         unknown = set(spread) - {"coef", "mass", "inertia"}
         if unknown:
@@ -266,8 +283,10 @@ class HarvSpinEnv(EnvBase):
             return Unbounded(shape=(N, n), dtype=dt, device=dev)
 
         scalar = vec(1)
+        n_obs = 12 if self.throttle else 11
         self.observation_spec = Composite(
-            observation=vec(11), privileged=vec(13),
+            observation=vec(n_obs), privileged=vec(n_obs + 2), throttle=scalar.clone(),
+            pending_throttle=scalar.clone(),
             flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
             reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
             plant_state=vec(13), surfaces=vec(3), prev_action=vec(3), applied_action=vec(3),
@@ -284,8 +303,12 @@ class HarvSpinEnv(EnvBase):
                               dtype=dt, device=dev) for k in _PARAM_KEYS}, shape=(N,)),
             shape=(N,),
         )
-        self.action_spec = Bounded(low=self._lo.expand(N, 3), high=self._hi.expand(N, 3),
-                                   shape=(N, 3), dtype=dt, device=dev)
+        lo, hi = self._lo, self._hi
+        if self.throttle:
+            lo, hi = torch.cat((lo, lo.new_zeros(1))), torch.cat((hi, hi.new_ones(1)))
+        n = self.n_act
+        self.action_spec = Bounded(low=lo.expand(N, n), high=hi.expand(N, n), shape=(N, n),
+                                   dtype=dt, device=dev)
         self.reward_spec = Unbounded(shape=(N, 1), dtype=dt, device=dev)
         flag = Categorical(2, shape=(N, 1), dtype=torch.bool, device=dev)
         self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(),
@@ -373,7 +396,8 @@ class HarvSpinEnv(EnvBase):
         h0 = x[:, 12:13]
         fresh = TensorDict({
             "plant_state": x, "surfaces": surfaces, "prev_action": surfaces.clone(),
-            "pending_action": surfaces.clone(),
+            "pending_action": surfaces.clone(), "throttle": zero.clone(),
+            "pending_throttle": zero.clone(),
             "target": self._sample_target(N), "time": zero, "h_handover": h0,
             "cond_time": zero - 1, "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
             "time_to_recover": zero - 1, "altitude_lost": zero - 1,
@@ -413,15 +437,20 @@ class HarvSpinEnv(EnvBase):
             bad = (~torch.isfinite(action).all(-1)).nonzero().flatten().tolist()
             raise ValueError(
                 f"action must be finite; got {action[bad].tolist()} at env indices {bad}")
-        if action.shape[-1:] != (3,) or action.shape[:-1] not in ((), self.batch_size):
-            raise ValueError(f"action must have shape ({self.num_envs}, 3) [de, da, dr] rad, "
+        if action.shape[-1:] != (self.n_act,) or action.shape[:-1] not in ((), self.batch_size):
+            names = "[de, da, dr, throttle]" if self.throttle else "[de, da, dr] rad"
+            raise ValueError(f"action must have shape ({self.num_envs}, {self.n_act}) {names}, "
                              f"got {tuple(action.shape)}")
-        cmd = saturate(action, self._lo, self._hi)
+        cmd = saturate(action[..., :3], self._lo, self._hi)
         # With a one-period delay the plant flies the previous command; the new one waits.
         acting = tensordict["pending_action"] if self.action_delay else cmd
         x0 = tensordict["plant_state"]
         params = self._plant_params(tensordict["params"])
-        thrust = tensordict["params", "thrust"].unsqueeze(-1)
+        idle = tensordict["params", "thrust"].unsqueeze(-1)
+        throttle = tensordict["throttle"]
+        if self.throttle:
+            thr_cmd = action[..., 3:4].nan_to_num(0.0).clamp(0.0, 1.0).expand_as(throttle)
+            thr_acting = tensordict["pending_throttle"] if self.action_delay else thr_cmd
         surfaces, x = tensordict["surfaces"], x0
         for _ in range(self.substeps):
             if self.actuator == "ideal":
@@ -429,6 +458,12 @@ class HarvSpinEnv(EnvBase):
             else:
                 surfaces = rate_limited(surfaces, acting, self._rate, self.dt, self._lo,
                                         self._hi)
+            thrust = idle
+            if self.throttle:
+                throttle = (thr_acting if self.actuator == "ideal" else throttle + (
+                    thr_acting - throttle).clamp(-self.dt / SPOOL_SECONDS,
+                                                 self.dt / SPOOL_SECONDS))
+                thrust = self._thrust(x[:, 12:13], idle, throttle)
             x = self._step_plant(x, torch.cat((surfaces, thrust), -1), params)
         finite = torch.isfinite(x).all(-1, keepdim=True)
         x = torch.where(finite, x, x0)
@@ -440,7 +475,9 @@ class HarvSpinEnv(EnvBase):
                                   "cond_start_h", "time_to_recover", "altitude_lost",
                                   "recovered", "time_limit", "params").clone(False)
         state.update({"plant_state": x, "surfaces": surfaces, "prev_action": cmd,
-                      "pending_action": cmd, "time": periods * self.control_period})
+                      "pending_action": cmd, "time": periods * self.control_period,
+                      "throttle": throttle,
+                      "pending_throttle": thr_cmd if self.throttle else throttle})
         wind = flight_outputs(x)
         reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
         terminated = self._is_failure(reason, tensordict["recovered"])
@@ -453,6 +490,14 @@ class HarvSpinEnv(EnvBase):
             "done": terminated | truncated, "terminated": terminated, "truncated": truncated,
         })
         return out
+
+    def _thrust(self, h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor
+                ) -> torch.Tensor:
+        """Thrust (lbf) at altitude ``h`` ft for a throttle in [0, 1]: idle plus that share of
+        the military power still available there (``max_thrust (rho / rho_0) ** 0.7``)."""
+        sigma = density(h) / density(torch.zeros_like(h))
+        available = (self.max_thrust * sigma**THRUST_LAPSE).clamp_min(idle)
+        return idle + throttle * (available - idle)
 
     def _is_failure(self, reason: torch.Tensor, recovered: torch.Tensor) -> torch.Tensor:
         """Which episode ends are failures (the others truncate); ``recovered`` is the latch
@@ -509,12 +554,14 @@ class HarvSpinEnv(EnvBase):
         newly = cond & (held >= self._periods(self.recovery.hold_s)) & ~state["recovered"]
         h0 = state["h_handover"]
         recovered = state["recovered"] | newly
-        clean = torch.cat((y[:, :8], target), -1)
+        extra = (state["throttle"],) if self.throttle else ()
+        clean = torch.cat((y[:, :8], target, *extra), -1)
         obs = clean
         if self.obs_noise > 0:
             eps = torch.randn(y.shape[0], 8, generator=self.rng, device=self.device,
                               dtype=self.dtype)
-            obs = torch.cat((y[:, :8] + self.obs_noise * self._obs_std * eps, target), -1)
+            obs = torch.cat((y[:, :8] + self.obs_noise * self._obs_std * eps, target, *extra),
+                            -1)
         state.update({
             "observation": obs,
             "privileged": torch.cat((clean, h, recovered.to(h.dtype)), -1),

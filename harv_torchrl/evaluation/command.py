@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -33,6 +34,10 @@ def add_evaluate_parser(sub, finite: Callable[[str], float]) -> argparse.Argumen
     ev.add_argument("--robustness", action="store_true",
                     help="also fly every batch scenario with +/-20%% derivatives, mass, inertia "
                          "and rate-limited actuators (alone: the box, 1,000 aircraft)")
+    ev.add_argument("--throttle", action="store_true",
+                    help="fly with the throttle (env.throttle): surface-only controllers go to "
+                         "military power once recovered; reports the bottom of the pull-out "
+                         "(on anyway for a policy trained with the throttle)")
     ev.add_argument("--no-progress", action="store_true", help="no progress bars")
     ev.set_defaults(func=run_evaluate_command)
     return ev
@@ -59,13 +64,15 @@ def run_evaluate_command(args: argparse.Namespace) -> int:
                                 seed=args.seed, robustness=args.robustness,
                                 mc_seconds=args.mc_seconds, progress=not args.no_progress,
                                 scenarios=_scenarios(args), n=args.aircraft,
-                                initial_states=args.initial_states)
+                                initial_states=args.initial_states, throttle=args.throttle)
     except CheckpointError as err:
         raise ValueError(str(err)) from None
     for name, row in result.get("seed", {}).items():
         if row["recovered"]:
             line = (f"recovered in {row['time_to_recover_s']:.2f} s, "
                     f"{row['altitude_lost_ft']:,.0f} ft lost")
+            if math.isfinite(row["pullout_altitude_lost_ft"]):
+                line += f", levelled off {row['pullout_altitude_lost_ft']:,.0f} ft below entry"
         else:
             line = f"not recovered (min altitude {row['min_altitude_ft']:,.0f} ft)"
         print(f"{name:>12}: {line}")
@@ -75,6 +82,9 @@ def run_evaluate_command(args: argparse.Namespace) -> int:
         for name, s in summary["controllers"].items():
             p50 = s["altitude_lost_ft"]["p50"]
             lost = f", altitude lost p50 {p50:,.0f} ft" if p50 is not None else ""
+            if s["levelled_off"]:
+                lost += (f", {s['levelled_off']} levelled off, bottom of pull-out p50 "
+                         f"{s['pullout_altitude_lost_ft']['p50']:,.0f} ft lost")
             print(f"{tag} {name}: {s['success_rate'] * 100:.1f} % of {s['n']} recovered{lost}")
     print(f"wrote {Path(args.out) / 'index.md'}")
     return 0

@@ -14,6 +14,10 @@ Definitions (the env's bookkeeping, :mod:`harv_torchrl.envs.terms`, written on w
   the first such k is the recovery sample k*;
 - ``time_to_recover_s`` = t[k*] - t[0]; ``altitude_lost_ft`` = h[0] - h[k*] (NaN if not recovered:
   the aircraft may keep gliding down at idle thrust after k*, which does not count);
+- ``pullout_altitude_lost_ft`` = h[0] - h[j], j the first sample from k* on where the flight path
+  stops descending (gamma >= 0): the altitude at the bottom of the pull-out (NaN if the aircraft
+  never levels off in the flight, as an idle-thrust glide never does; with the throttle option
+  it can);
 - ``min_altitude_ft``, ``peak_rate_rad_s`` (max |omega|_2), ``peak_load_factor_g`` (max normal
   load factor n_z, see :func:`normal_load_factor`) over the alive samples;
 - ``control_effort`` = sum_k |u_k|^2 (t[k+1] - t[k]) over alive intervals (rad^2 s, left Riemann
@@ -37,7 +41,8 @@ from ..envs.terms import RecoveryCriteria, wrap_angle
 _I = {k: i for i, k in enumerate(OUTPUTS)}
 
 METRIC_KEYS: tuple[str, ...] = (
-    "recovered", "time_to_recover_s", "altitude_lost_ft", "min_altitude_ft", "peak_rate_rad_s",
+    "recovered", "time_to_recover_s", "altitude_lost_ft", "pullout_altitude_lost_ft",
+    "min_altitude_ft", "peak_rate_rad_s",
     "peak_load_factor_g", "control_effort", "control_total_variation", "final_alpha_err_rad",
     "final_beta_err_rad", "final_mu_err_rad", "final_rate_rad_s",
 )
@@ -97,6 +102,12 @@ def trajectory_metrics(
     t_rec = torch.where(rec, t.to(outputs.dtype)[kc.squeeze(-1)] - t[0], nan)
     h_rec = torch.where(rec, h[..., 0] - h.gather(-1, kc).squeeze(-1), nan)
 
+    T = outputs.shape[-2]
+    after = torch.arange(T, device=outputs.device) >= kc
+    level = after & alive & (outputs[..., _I["gamma"]] >= 0) & rec.unsqueeze(-1)
+    j = level.to(torch.int64).argmax(-1, keepdim=True)
+    h_pull = torch.where(level.any(-1), h[..., 0] - h.gather(-1, j).squeeze(-1), nan)
+
     inf = torch.tensor(math.inf, dtype=outputs.dtype, device=outputs.device)
     rate = outputs[..., 3:6].norm(dim=-1)
     both = alive[..., 1:] & alive[..., :-1]
@@ -110,6 +121,7 @@ def trajectory_metrics(
         "recovered": rec,
         "time_to_recover_s": t_rec,
         "altitude_lost_ft": h_rec,
+        "pullout_altitude_lost_ft": h_pull,
         "min_altitude_ft": torch.where(alive, h, inf).amin(-1),
         "peak_rate_rad_s": torch.where(alive, rate, -inf).amax(-1),
         "peak_load_factor_g": nz,

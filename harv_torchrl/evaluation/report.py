@@ -24,6 +24,7 @@ from pathlib import Path
 import torch
 
 from ..controllers import make_controller
+from ..controllers.throttle import ThrottleProcedure
 from ..envs.terms import Termination
 from ..training.evaluation import EVAL_TARGET_ALPHA
 from ..training.logging import json_safe
@@ -40,6 +41,7 @@ from .scenarios import (
     scenario_states,
     seed_env,
     states_env,
+    throttle_of,
 )
 from .simulate import simulate
 
@@ -72,16 +74,18 @@ def _write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
         for name, row in rows.items():
             safe = json_safe(row)
             w.writerow([name, *(safe[k] if safe[k] is not None else "" for k in keys)])
-    head = ("| controller | recovered | time to recover (s) | altitude lost (ft) | min altitude "
-            "(ft) | peak \\|omega\\| (rad/s) | peak n_z (g) | effort (rad^2 s) | total variation "
+    head = ("| controller | recovered | time to recover (s) | altitude lost (ft) | bottom of "
+            "pull-out, altitude lost (ft) | min altitude (ft) | peak \\|omega\\| (rad/s) | "
+            "peak n_z (g) | effort (rad^2 s) | total variation "
             "(rad) | final alpha err (deg) | final beta (deg) | final mu err (deg) |\n"
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
     lines = []
     for name, r in rows.items():
         deg = 180 / math.pi
         lines.append(
             f"| {name} | {_fmt(r['recovered'])} | {_fmt(r['time_to_recover_s'])} | "
-            f"{_fmt(r['altitude_lost_ft'], 0)} | {_fmt(r['min_altitude_ft'], 0)} | "
+            f"{_fmt(r['altitude_lost_ft'], 0)} | {_fmt(r['pullout_altitude_lost_ft'], 0)} | "
+            f"{_fmt(r['min_altitude_ft'], 0)} | "
             f"{_fmt(r['peak_rate_rad_s'])} | {_fmt(r['peak_load_factor_g'])} | "
             f"{_fmt(r['control_effort'])} | {_fmt(r['control_total_variation'])} | "
             f"{_fmt(r['final_alpha_err_rad'] * deg)} | {_fmt(r['final_beta_err_rad'] * deg)} | "
@@ -116,6 +120,9 @@ def summarize_batch(metrics: dict[str, torch.Tensor],
         "n": int(rec.numel()), "recovered": int(rec.sum()),
         "success_rate": float(rec.double().mean()),
         "altitude_lost_ft": _percentiles(metrics["altitude_lost_ft"]),
+        # the bottom of the pull-out: over the aircraft that levelled off after recovering
+        "levelled_off": int(torch.isfinite(metrics["pullout_altitude_lost_ft"]).sum()),
+        "pullout_altitude_lost_ft": _percentiles(metrics["pullout_altitude_lost_ft"]),
         "time_to_recover_s": _percentiles(metrics["time_to_recover_s"]),
         "min_altitude_ft": _percentiles(metrics["min_altitude_ft"]),
         "peak_load_factor_g": _percentiles(metrics["peak_load_factor_g"]),
@@ -125,8 +132,9 @@ def summarize_batch(metrics: dict[str, torch.Tensor],
 
 def _mc_markdown(summary: dict[str, dict], title: str) -> str:
     lines = [f"### {title}\n", "| controller | success | altitude lost p50 / p90 / p95 (ft) | "
-             "time to recover p50 / p90 / p95 (s) | peak n_z p50 / p90 (g) | failures |",
-             "|---|---:|---:|---:|---:|---|"]
+             "time to recover p50 / p90 / p95 (s) | peak n_z p50 / p90 (g) | levelled off, "
+             "bottom of pull-out p50 / p90 (ft lost) | failures |",
+             "|---|---:|---:|---:|---:|---:|---|"]
     for name, s in summary.items():
         a, t, g = s["altitude_lost_ft"], s["time_to_recover_s"], s["peak_load_factor_g"]
         lines.append(
@@ -134,6 +142,9 @@ def _mc_markdown(summary: dict[str, dict], title: str) -> str:
             + " / ".join(_fmt(a[f'p{q}'], 0) for q in PERCENTILES) + " | "
             + " / ".join(_fmt(t[f'p{q}'], 1) for q in PERCENTILES) + " | "
             + " / ".join(_fmt(g[f'p{q}'], 2) for q in (50, 90)) + " | "
+            + f"{s['levelled_off']}: "
+            + " / ".join(_fmt(s["pullout_altitude_lost_ft"][f'p{q}'], 0) for q in (50, 90))
+            + " | "
             + (", ".join(f"{k} {v}" for k, v in s["failures"].items() if v) or "-") + " |")
     return "\n".join(lines) + "\n"
 
@@ -152,7 +163,7 @@ def _describe(name: str) -> tuple[str, dict]:
 
 def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.Tensor, *,
            seed: int, seconds: float, robust: bool, progress: bool, out: Path,
-           source: str | None = None) -> tuple[dict, str]:
+           source: str | None = None, throttle: bool = False) -> tuple[dict, str]:
     """Fly every controller from the same ``states`` and write ``<tag>.{json,md}`` + a map."""
     stem = "monte_carlo" if name == "box" else name
     tag = ("robustness" if name == "box" else f"{stem}_robust") if robust else stem
@@ -160,7 +171,7 @@ def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.T
     n = states.shape[0]
     for cname, ctrl in controllers.items():
         env = states_env(states, surfaces, seconds=seconds, robust=robust, seed=seed,
-                         control_period=control_period_of(ctrl))
+                         control_period=control_period_of(ctrl), throttle=throttle)
         rec = simulate(env, ctrl, stop_when_settled=True, progress=progress,
                        desc=f"{tag} {cname}")
         m = rec.metrics()
@@ -176,7 +187,8 @@ def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.T
     meta = {"scenario": name, "n": n, "seed": seed, "seconds": seconds,
             "target_alpha_rad": EVAL_TARGET_ALPHA, **what,
             "param_spread": ROBUST_SPREAD if robust else None,
-            "actuator": "rate_limited" if robust else "ideal", "controllers": summary}
+            "actuator": "rate_limited" if robust else "ideal", "throttle": throttle,
+            "controllers": summary}
     if source is not None:
         meta["initial_states"] = source
     (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
@@ -205,7 +217,7 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
                    monte_carlo: int = 0, seed: int = 0, robustness: bool = False,
                    mc_seconds: float | None = None, progress: bool = True,
                    scenarios: list[str] | None = None, n: int = 1000,
-                   initial_states: str | Path | None = None) -> dict:
+                   initial_states: str | Path | None = None, throttle: bool = False) -> dict:
     """Build the controllers (bad names and paths fail here, before any flight), run them and
     write the report into ``out``.
 
@@ -214,6 +226,9 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
     ``spins``, ``box``) flies ``n`` aircraft (``monte_carlo`` for ``box`` when given), and
     ``initial_states`` a user file of states. ``robustness`` adds the robust variant of every
     batch scenario (the box alone, with 1,000 aircraft, when no batch scenario is named).
+    ``throttle``: every aircraft has the throttle (``env.throttle``); controllers that command
+    surfaces only fly the recovery procedure's throttle (:class:`ThrottleProcedure`: idle, then
+    military power once recovered). It is on anyway when a policy was trained with it.
     Returns ``{"seed": rows, "<tag>": summary, ...}`` (tags as the files: ``monte_carlo``,
     ``robustness``, ``departures``, ``departures_robust``, ..., ``states``)."""
     if not 0 < seconds <= MAX_SECONDS:
@@ -237,6 +252,9 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
     if len(set(names.values())) < len(names):
         names = {spec: spec for spec in controllers}
     built = {names[s]: c for s, c in built.items()}
+    throttle = throttle or any(throttle_of(c) for c in built.values())
+    if throttle:
+        built = {k: (c if throttle_of(c) else ThrottleProcedure(c)) for k, c in built.items()}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -247,7 +265,8 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
     if "seed" in scenarios:
         rows, trajs = {}, {}
         for name, ctrl in built.items():
-            env = seed_env(seconds=seconds, control_period=control_period_of(ctrl))
+            env = seed_env(seconds=seconds, control_period=control_period_of(ctrl),
+                           throttle=throttle)
             rec = simulate(env, ctrl, progress=progress, desc=f"seed {name}")
             rows[name] = _row(rec.metrics())
             trajs[name] = rec.trajectory(0)
@@ -281,7 +300,8 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
             tag = ("robustness" if name == "box" else f"{name}_robust") if robust else \
                 ("monte_carlo" if name == "box" else name)
             result[tag], md = _batch(built, name, states, surfaces, seed=seed, seconds=mc_s,
-                                     robust=robust, progress=progress, out=out, source=source)
+                                     robust=robust, progress=progress, out=out, source=source,
+                                     throttle=throttle)
             sections.append(md)
     (out / "index.md").write_text("\n".join(sections))
     return result

@@ -89,10 +89,18 @@ def control_period_of(controller) -> float:
 
 
 def seed_env(*, seconds: float = 90.0, actuator: str = "ideal",
-             control_period: float = DEFAULT_CONTROL_PERIOD) -> HarvSpinEnv:
+             control_period: float = DEFAULT_CONTROL_PERIOD, throttle: bool = False
+             ) -> HarvSpinEnv:
     """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight
     (the same env as the trainer's periodic evaluation, :func:`seed_eval_env`)."""
-    return seed_eval_env(seconds=seconds, actuator=actuator, control_period=control_period)
+    return seed_eval_env(seconds=seconds, actuator=actuator, control_period=control_period,
+                         throttle=throttle)
+
+
+def throttle_of(controller) -> bool:
+    """Whether ``controller`` commands the throttle (a policy trained with ``env.throttle``)."""
+    info = getattr(controller, "info", None) or {}
+    return bool((info.get("env_cfg") or {}).get("throttle", False))
 
 
 def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -117,14 +125,16 @@ def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, 
 def states_env(states: torch.Tensor, surfaces: torch.Tensor | None = None, *,
                seconds: float = 90.0, robust: bool = False,
                control_period: float = DEFAULT_CONTROL_PERIOD, seed: int = 0,
-               compile_plant: bool | str = False) -> HarvSpinEnv:
+               compile_plant: bool | str = False, throttle: bool = False) -> HarvSpinEnv:
     """One aircraft per row of ``states`` (body, ``(n, 13)``), alpha_d = 0.3 rad, the ground
-    a failure; ``robust`` adds :data:`ROBUST_SPREAD` and rate-limited surfaces."""
+    a failure; ``robust`` adds :data:`ROBUST_SPREAD` and rate-limited surfaces (and engine
+    spool-up with ``throttle``)."""
     return HarvSpinEnv(num_envs=states.shape[0], reset_mode="states", initial_states=states,
                        initial_surfaces=surfaces, target_alpha=EVAL_TARGET_ALPHA,
                        max_seconds=seconds, param_spread=ROBUST_SPREAD if robust else None,
                        actuator="rate_limited" if robust else "ideal", seed=seed,
-                       control_period=control_period, compile_plant=compile_plant)
+                       control_period=control_period, compile_plant=compile_plant,
+                       throttle=throttle)
 
 
 def load_initial_states(path: str | Path) -> torch.Tensor:

@@ -28,7 +28,8 @@ Policy = Callable[[TensorDictBase], TensorDictBase]
 class Record:
     """Time histories of N aircraft: ``t`` ``(T,)`` s since handover, ``outputs`` ``(N, T, 13)``,
     ``surfaces`` ``(N, T, 3)`` rad (applied), ``load_factor`` ``(N, T)`` g, ``alive`` ``(N, T)``,
-    ``target`` ``(N, 3)`` rad, ``initial`` ``(N, 13)`` outputs at handover, ``thrust`` ``(N,)``,
+    ``target`` ``(N, 3)`` rad, ``initial`` ``(N, 13)`` outputs at handover, ``thrust`` ``(N, T)``
+    lbf (constant unless the env has the throttle option),
     the env's own bookkeeping at the end, ``env_time_to_recover`` and ``env_altitude_lost``
     ``(N,)`` (-1 if not recovered), for cross-checks, and ``end_reason`` ``(N,)`` int64, the
     :class:`~harv_torchrl.envs.terms.Termination` code of the step that ended each episode
@@ -54,7 +55,7 @@ class Record:
     def trajectory(self, i: int = 0, *, handover: float = 30.0) -> Trajectory:
         """Aircraft ``i`` (alive samples) as a :class:`Trajectory` with the hold's time offset."""
         n = int(self.alive[i].sum())
-        thrust = self.thrust[i].expand(n, 1)
+        thrust = self.thrust[i, :n].unsqueeze(-1)
         return Trajectory((self.t[:n] + handover).double(), self.outputs[i, :n].double(),
                           torch.cat((self.surfaces[i, :n], thrust), -1).double(),
                           handover=handover)
@@ -63,7 +64,10 @@ class Record:
 def _sample(td: TensorDictBase, env: HarvSpinEnv):
     y = torch.cat([td["flight", k] for k in OUTPUTS], -1)
     nz = normal_load_factor(td["plant_state"], td["surfaces"], env._plant_params(td["params"]))
-    return y, td["surfaces"], nz
+    idle = td["params", "thrust"].unsqueeze(-1)
+    thrust = env._thrust(td["plant_state"][:, 12:13], idle, td["throttle"]) if env.throttle \
+        else idle
+    return y, td["surfaces"], nz, thrust.squeeze(-1)
 
 
 def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
@@ -71,7 +75,7 @@ def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
     """Reset ``env`` and fly ``policy`` for ``seconds`` (default ``env.max_seconds``)."""
     seconds = env.max_seconds if seconds is None else seconds
     steps = round(seconds / env.control_period)
-    ys, us, nzs, alives, ts = [], [], [], [], []
+    ys, us, nzs, alives, ts, fs = [], [], [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -83,10 +87,9 @@ def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
         seen = alive.clone()  # rows whose current sample was reached while still flying
         end_reason = torch.zeros(env.num_envs, dtype=torch.int64, device=env.device)
         target, initial = td["target"].clone(), torch.cat([td["flight", k] for k in OUTPUTS], -1)
-        thrust = td["params", "thrust"].clone()
         for k in range(steps + 1):
-            y, u, nz = _sample(td, env)
-            ys.append(y), us.append(u), nzs.append(nz), alives.append(seen)
+            y, u, nz, f = _sample(td, env)
+            ys.append(y), us.append(u), nzs.append(nz), alives.append(seen), fs.append(f)
             ts.append(k * env.control_period)
             if k == steps:
                 break
@@ -97,8 +100,8 @@ def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
             end_reason = torch.where(ended, reason, end_reason)
             alive = alive & ~td["done"].squeeze(-1)
             if stop_when_settled and ((~alive) | td["recovered"].squeeze(-1)).all():
-                y, u, nz = _sample(td, env)
-                ys.append(y), us.append(u), nzs.append(nz), alives.append(seen)
+                y, u, nz, f = _sample(td, env)
+                ys.append(y), us.append(u), nzs.append(nz), alives.append(seen), fs.append(f)
                 ts.append((k + 1) * env.control_period)
                 break
             if bar is not None:
@@ -108,5 +111,6 @@ def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
     # A row that ended keeps the sample on which it ended (``seen``), so ground impact appears
     # in the figures; everything after it is masked.
     return Record(torch.tensor(ts, dtype=torch.float64), torch.stack(ys, 1), torch.stack(us, 1),
-                  torch.stack(nzs, 1), torch.stack(alives, 1), target, initial, thrust,
+                  torch.stack(nzs, 1), torch.stack(alives, 1), target, initial,
+                  torch.stack(fs, 1),
                   td["time_to_recover"].squeeze(-1), td["altitude_lost"].squeeze(-1), end_reason)

@@ -1,7 +1,9 @@
 """Builders of the training pipeline, each usable on its own from Python.
 
 ``make_env`` -> TransformedEnv(HarvSpinEnv, reward transforms + observation norm + episode stats);
-``make_actor_critic`` -> TanhNormal ``ProbabilisticActor`` and ``ValueOperator`` MLPs;
+``make_actor_critic`` -> TanhNormal ``ProbabilisticActor`` (an MLP, or a GRU/LSTM cell followed by
+the MLP with ``net.recurrent``) and a ``ValueOperator`` MLP; ``recurrent_transforms`` -> what a
+recurrent actor needs in its env (``InitTracker`` + the hidden-state primer);
 ``make_loss`` -> ``ClipPPOLoss`` and ``GAE``; ``make_collector``; ``make_optimizer``.
 Each takes the matching Hydra config node (``cfg.env``, ``cfg.net``, ``cfg.algo``) or a plain dict.
 """
@@ -13,11 +15,18 @@ from collections.abc import Mapping
 from typing import Any
 
 import torch
-from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule
+from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
-from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.envs import Compose, InitTracker, RewardSum, StepCounter, TransformedEnv
+from torchrl.modules import (
+    MLP,
+    GRUModule,
+    LSTMModule,
+    ProbabilisticActor,
+    TanhNormal,
+    ValueOperator,
+)
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
@@ -28,6 +37,8 @@ from .errors import ConfigError, require
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU,
                                            "silu": nn.SiLU}
 NET_SPEC = re.compile(r"^\d+(x\d+)*$")
+#: ``net.recurrent`` values: none (an MLP policy, the paper's), or a recurrent cell before it.
+RECURRENT_CELLS: tuple[str, ...] = ("gru", "lstm")
 
 
 def _plain(node: Any) -> dict:
@@ -81,13 +92,28 @@ def make_env(env_cfg: Mapping, reward_cfg: Mapping, *, gamma: float, device: str
 CRITIC_INPUTS = ("observation", "privileged")
 
 
+def _recurrent(net: dict) -> str | None:
+    cell = net.get("recurrent")
+    if cell in (None, "none", False):
+        return None
+    require(cell in RECURRENT_CELLS, f"unknown net.recurrent {cell!r}; choose one of "
+                                     f"{', '.join(RECURRENT_CELLS)} or null")
+    size = net.get("recurrent_size", 128)
+    require(isinstance(size, int) and size >= 1,
+            f"net.recurrent_size must be an integer >= 1, got {size!r}")
+    return cell
+
+
 def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
                       critic_key: str | None = None,
                       ) -> tuple[ProbabilisticActor, ValueOperator]:
     """Actor: MLP -> loc, state-independent scale (lower-bounded, as TorchRL's PPO recipes) ->
-    TanhNormal within the action bounds; reads ``obs_key``. Critic: MLP -> state value; reads
-    ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and the recovered latch,
-    which the policy does not see)."""
+    TanhNormal within the action bounds; reads ``obs_key``. With ``net.recurrent`` (``gru`` or
+    ``lstm``, ``net.recurrent_size`` units) a TorchRL ``GRUModule``/``LSTMModule`` reads
+    ``obs_key`` first and the MLP reads its output (the policy then needs
+    :func:`recurrent_transforms` in its env, or :func:`stateful` outside one). Critic: MLP ->
+    state value; reads ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and
+    the recovered latch, which the policy does not see); it is never recurrent."""
     net = _plain(net_cfg)
     hidden = net.get("hidden")
     if isinstance(hidden, str):
@@ -97,6 +123,7 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
     act = net.get("activation", "tanh")
     require(act in ACTIVATIONS, f"unknown net.activation {act!r}; choose one of "
                                 f"{', '.join(ACTIVATIONS)}")
+    cell = _recurrent(net)
     spec = env.action_spec_unbatched
     n_obs = env.observation_spec["observation"].shape[-1]
     n_act = spec.shape[-1]
@@ -113,7 +140,8 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
         return MLP(in_features=n_in, out_features=out, num_cells=list(hidden),
                    activation_class=ACTIVATIONS[act], device=dev)
 
-    policy_net = mlp(n_act)
+    size = int(net.get("recurrent_size", 128))
+    policy_net = mlp(n_act, size if cell else n_obs)
     low, high = spec.space.low, spec.space.high
     neutral = ((torch.zeros_like(low) - (low + high) / 2) / ((high - low) / 2)).clamp(-0.99, 0.99)
     with torch.no_grad():  # the initial mean action is neutral surfaces, not mid-range
@@ -122,14 +150,68 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
     body = nn.Sequential(policy_net, AddStateIndependentNormalScale(
         n_act, scale_lb=float(net.get("scale_lb", 1e-4)),
         init_value=float(net.get("init_log_std", 0.0)), device=dev))
+    if cell is None:
+        module = TensorDictModule(body, in_keys=[obs_key], out_keys=["loc", "scale"])
+    else:
+        rnn = (GRUModule if cell == "gru" else LSTMModule)(
+            input_size=n_obs, hidden_size=size, in_key=obs_key, out_key="embed", device=dev)
+        module = TensorDictSequential(
+            rnn, TensorDictModule(body, in_keys=["embed"], out_keys=["loc", "scale"]))
     actor = ProbabilisticActor(
-        TensorDictModule(body, in_keys=[obs_key], out_keys=["loc", "scale"]),
-        in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
+        module, in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
         distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
         return_log_prob=True)
     n_critic = n_obs if critic_key == obs_key else env.observation_spec[critic_key].shape[-1]
     critic = ValueOperator(mlp(1, n_critic), in_keys=[critic_key])
     return actor, critic
+
+
+def recurrent_module(actor) -> GRUModule | LSTMModule | None:
+    """The actor's ``GRUModule``/``LSTMModule``, or ``None`` for an MLP policy."""
+    for m in actor.modules():
+        if isinstance(m, (GRUModule, LSTMModule)):
+            return m
+    return None
+
+
+def recurrent_transforms(actor) -> list:
+    """``[InitTracker(), primer]`` for an env that a recurrent ``actor`` flies (the primer puts
+    zero hidden states into every reset); ``[]`` for an MLP policy."""
+    rnn = recurrent_module(actor)
+    return [] if rnn is None else [InitTracker(), rnn.make_tensordict_primer()]
+
+
+class Stateful(nn.Module):
+    """A recurrent policy that keeps its own hidden state, for loops that do not carry it (the
+    benchmark's :func:`~harv_torchrl.evaluation.simulate.simulate`, ``env.rollout`` of an env
+    without :func:`recurrent_transforms`): an aircraft's state is zeroed on its first step,
+    recognised by ``"time"`` (seconds since handover) being 0, and carried otherwise. An MLP
+    policy passes through unchanged."""
+
+    def __init__(self, policy) -> None:
+        super().__init__()
+        self.policy = policy
+        rnn = recurrent_module(policy)
+        # the hidden state(s) the module writes under "next" and reads back on the next step
+        self.state_keys = [] if rnn is None else [k[-1] for k in rnn.out_keys[1:]]
+        self._state: dict | None = None
+
+    def forward(self, td):
+        if not self.state_keys:
+            return self.policy(td)
+        if "time" not in td.keys():
+            raise KeyError("a recurrent policy outside a recurrent env needs \"time\" (s since "
+                           "handover) in its input to know where each flight starts")
+        first = (td["time"] <= 0).reshape(td.shape + (1,))
+        work = td.select(*(k for k in td.keys() if k not in self.state_keys)).clone(False)
+        work.set("is_init", first)
+        if self._state is not None and self._state[self.state_keys[0]].shape[0] == td.shape[0]:
+            for k in self.state_keys:
+                work.set(k, self._state[k])
+        out = self.policy(work)
+        self._state = {k: out["next", k].detach() for k in self.state_keys}
+        td.set("action", out["action"])
+        return td
 
 
 def validate_algo(algo: Mapping) -> dict:
@@ -184,6 +266,7 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 
 __all__ = [
-    "ACTIVATIONS", "ConfigError", "make_actor_critic", "make_base_env", "make_collector",
-    "make_env", "make_loss", "make_optimizer", "parse_net_spec", "validate_algo",
+    "ACTIVATIONS", "RECURRENT_CELLS", "ConfigError", "Stateful", "make_actor_critic",
+    "make_base_env", "make_collector", "make_env", "make_loss", "make_optimizer",
+    "parse_net_spec", "recurrent_module", "recurrent_transforms", "validate_algo",
 ]

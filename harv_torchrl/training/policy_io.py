@@ -67,7 +67,9 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     obj = ckpt.load(path, name)
     if obj.get("kind") != "policy":
         raise ckpt.CheckpointError(f"{str(path)!r} holds a training checkpoint, not a policy")
-    probe = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0, device=device)
+    env_cfg = obj.get("env_cfg") or {}
+    probe = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0, device=device,
+                        throttle=bool(env_cfg.get("throttle", False)))
     try:
         actor, _ = make_actor_critic(obj["net_cfg"], probe, obs_key="observation_norm")
     except ConfigError as err:

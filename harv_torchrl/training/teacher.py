@@ -57,18 +57,38 @@ def validate_teacher(cfg) -> dict | None:
 
 
 def _policy_net(actor):
-    """The MLP producing the TanhNormal ``loc`` inside the ``ProbabilisticActor``."""
-    body = actor.module[0].module
-    return body[0], body[1]
+    """The MLP producing the TanhNormal ``loc`` inside the ``ProbabilisticActor`` (after the
+    recurrent cell of a recurrent actor) and its scale module."""
+    from tensordict.nn import TensorDictModule
+
+    for m in actor.modules():
+        if isinstance(m, TensorDictModule) and list(m.out_keys) == ["loc", "scale"]:
+            return m.module[0], m.module[1]
+    raise ConfigError("the actor has no loc/scale module to warm-start")  # pragma: no cover
+
+
+def _squash(actor, loc: torch.Tensor) -> torch.Tensor:
+    spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
+    low, high = spec.space.low, spec.space.high
+    return low + (high - low) * (torch.tanh(loc) + 1) / 2
 
 
 def _mean_action(actor, obs_norm: torch.Tensor) -> torch.Tensor:
     """The actor's deterministic action for normalised observations (differentiable)."""
     net, _ = _policy_net(actor)
-    loc = net(obs_norm)
-    spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
-    low, high = spec.space.low, spec.space.high
-    return low + (high - low) * (torch.tanh(loc) + 1) / 2
+    return _squash(actor, net(obs_norm))
+
+
+def _sequence_mean_action(actor, rnn, seq) -> torch.Tensor:
+    """A recurrent actor's deterministic actions over ``seq`` ``(B, T)`` (normalised
+    ``"observation"``, ``"is_init"`` and the hidden state at each row's start), in TorchRL's
+    recurrent mode (differentiable, BPTT over T)."""
+    from torchrl.modules import set_recurrent_mode
+
+    net, _ = _policy_net(actor)
+    with set_recurrent_mode(True):
+        out = rnn(seq)
+    return _squash(actor, net(out["embed"]))
 
 
 def _normalize(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
@@ -82,18 +102,36 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
     """Run the warm start on ``env`` (the training ``TransformedEnv``); returns statistics
     (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions).
     ``should_stop()`` is polled every step (Ctrl-C): the warm start then ends after fitting
-    what it has gathered."""
+    what it has gathered.
+
+    A recurrent actor (``net.recurrent``) flies with its hidden state carried by the env's
+    :func:`~harv_torchrl.training.builders.recurrent_transforms`, and is fit on each round's
+    rows (``steps`` consecutive control periods of one aircraft, from the hidden state it had at
+    the round's start) by back-propagation through time instead of on shuffled frames."""
+    from tensordict import TensorDict
+
+    from .builders import recurrent_module
+
     teacher = make_controller(cfg["name"])
+    throttled = bool(getattr(getattr(env, "base_env", env), "throttle", False))
+    if throttled:
+        from ..controllers.throttle import ThrottleProcedure
+
+        teacher = ThrottleProcedure(teacher)  # idle, then military power once recovered
     spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
     low, high = spec.space.low, spec.space.high
     half = (high - low) / 2
     net, scale_module = _policy_net(actor)
-    opt = torch.optim.Adam(net.parameters(), lr=float(cfg["lr"]))
+    rnn = recurrent_module(actor)
+    state_keys = [] if rnn is None else [k[-1] for k in rnn.out_keys[1:]]
+    params = list(net.parameters()) + ([] if rnn is None else list(rnn.parameters()))
+    opt = torch.optim.Adam(params, lr=float(cfg["lr"]))
     gen = torch.Generator(device=env.device).manual_seed(seed + 12345)
     n_iter, steps = int(cfg["iterations"]), int(cfg["steps"])
     beta_end = float(cfg["beta_end"])
     obs_buf: list[torch.Tensor] = []
     act_buf: list[torch.Tensor] = []
+    rounds: list[TensorDict] = []  # recurrent: one (N, steps) TensorDict per round
     frames, t0 = 0, time.perf_counter()
     stats: dict = {}
     td = env.reset()
@@ -101,45 +139,84 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
     for it in range(n_iter):
         beta = 1.0 - (1.0 - beta_end) * it / max(n_iter - 1, 1)
         teacher_steps = 0.0
+        start = {k: td[k].clone() for k in state_keys}
+        seq_obs, seq_init, seq_act = [], [], []
         with torch.no_grad():
             for _ in range(steps):
                 # The env's normaliser rewrites "observation" in place: the teacher reads the
                 # raw one, rebuilt from the flight outputs and the target.
-                raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)
+                raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]]
+                                + ([td["throttle"]] if throttled else []), -1)
                 a_t = teacher(td.clone(False).set("observation", raw))["action"]
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
-                    a_s = _mean_action(actor, td["observation"])
+                    if rnn is None:
+                        a_s = _mean_action(actor, td["observation"])
+                    else:  # writes ("next", hidden) into td, which the env step carries on
+                        seq_init.append(td["is_init"].clone())
+                        a_s = actor(td)["action"]
                 use_t = torch.rand(a_t.shape[0], 1, generator=gen, device=a_t.device) < beta
                 teacher_steps += float(use_t.float().mean()) / steps
-                obs_buf.append(raw)
-                act_buf.append(a_t.clone())
+                if rnn is None:
+                    obs_buf.append(raw)
+                    act_buf.append(a_t.clone())
+                else:
+                    seq_obs.append(raw)
+                    seq_act.append(a_t.clone())
                 td.set("action", torch.where(use_t, a_t, a_s))
                 _, td = env.step_and_maybe_reset(td)
                 frames += a_t.shape[0]
                 if should_stop is not None and should_stop():
                     stopped = True
                     break
-        obs = torch.cat(obs_buf)
-        act = torch.cat(act_buf)
-        if obs.shape[0] > int(cfg["max_samples"]):  # keep the most recent
-            keep = int(cfg["max_samples"])
-            obs, act = obs[-keep:], act[-keep:]
-            obs_buf, act_buf = [obs], [act]
-        x = _normalize(obs_norm_module, obs)
+        if rnn is None:
+            obs = torch.cat(obs_buf)
+            act = torch.cat(act_buf)
+            if obs.shape[0] > int(cfg["max_samples"]):  # keep the most recent
+                keep = int(cfg["max_samples"])
+                obs, act = obs[-keep:], act[-keep:]
+                obs_buf, act_buf = [obs], [act]
+            x = _normalize(obs_norm_module, obs)
+            n_samples = x.shape[0]
+        else:
+            T = len(seq_obs)
+            rounds.append(TensorDict(
+                {"raw": torch.stack(seq_obs, 1), "is_init": torch.stack(seq_init, 1),
+                 "teacher": torch.stack(seq_act, 1)}
+                | {k: torch.cat((v.unsqueeze(1), torch.zeros_like(v).unsqueeze(1).expand(
+                    -1, T - 1, *v.shape[1:])), 1) for k, v in start.items()},
+                batch_size=(td.shape[0], T)))
+            while (len(rounds) > 1 and sum(r.numel() for r in rounds[1:])
+                   >= int(cfg["max_samples"])):
+                rounds.pop(0)
+            n_samples = sum(r.numel() for r in rounds)
         total, count = 0.0, 0
         for _ in range(int(cfg["epochs"])):
-            for idx in torch.randperm(x.shape[0], device=x.device).split(
-                    int(cfg["minibatch_size"])):
-                pred = _mean_action(actor, x[idx])
-                loss = (((pred - act[idx]) / half) ** 2).mean()
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
-                opt.step()
-                total, count = total + float(loss.detach()), count + 1
+            if rnn is None:
+                for idx in torch.randperm(x.shape[0], device=x.device).split(
+                        int(cfg["minibatch_size"])):
+                    pred = _mean_action(actor, x[idx])
+                    loss = (((pred - act[idx]) / half) ** 2).mean()
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(params, 1.0)
+                    opt.step()
+                    total, count = total + float(loss.detach()), count + 1
+                continue
+            for r in rounds:
+                per = max(1, int(cfg["minibatch_size"]) // r.shape[1])
+                for idx in torch.randperm(r.shape[0], device=r.device).split(per):
+                    seq = r[idx]
+                    seq.set(rnn.in_keys[0], _normalize(obs_norm_module, seq["raw"]))
+                    pred = _sequence_mean_action(actor, rnn, seq)
+                    loss = (((pred - seq["teacher"]) / half) ** 2).mean()
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(params, 1.0)
+                    opt.step()
+                    total, count = total + float(loss.detach()), count + 1
         stats = {"teacher/imitation_loss": total / max(count, 1), "teacher/beta": beta,
                  "teacher/teacher_share": teacher_steps, "teacher/frames": frames,
-                 "teacher/samples": x.shape[0], "teacher/iteration": it + 1,
+                 "teacher/samples": n_samples, "teacher/iteration": it + 1,
                  "teacher/elapsed_s": time.perf_counter() - t0}
         if not math.isfinite(stats["teacher/imitation_loss"]):
             raise FloatingPointError("imitation loss became non-finite; lower algo.teacher.lr")

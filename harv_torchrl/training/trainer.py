@@ -25,17 +25,21 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from torchrl.modules import set_recurrent_mode
 from tqdm import tqdm
 
 from ..envs import Termination
 from ..plotting import twelve_panel
 from . import checkpoint as ckpt
 from .builders import (
+    Stateful,
     make_actor_critic,
     make_collector,
     make_env,
     make_loss,
     make_optimizer,
+    recurrent_module,
+    recurrent_transforms,
     validate_algo,
 )
 from .errors import ConfigError, require
@@ -129,6 +133,10 @@ class Trainer:
                             seed=int(cfg.seed))
         self.actor, self.critic = make_actor_critic(
             cfg.net, self.env, critic_key=self.algo.get("critic_input", "observation"))
+        # A recurrent actor: zero hidden states at every reset, carried by the collector.
+        self.recurrent = recurrent_module(self.actor) is not None
+        for t in recurrent_transforms(self.actor):
+            self.env.append_transform(t)
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
         self.frames, self.iteration = 0, 0
@@ -200,7 +208,7 @@ class Trainer:
         base = self._eval_base
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         env = TransformedEnv(base, Compose(*parts))
-        td = rollout(env, self.actor)
+        td = rollout(env, Stateful(self.actor))
         metrics = episode_metrics(td)
         path = self.run_dir / f"{tag}_figure.png"
         twelve_panel({"PPO": to_trajectory(td, handover=base_hold(self.cfg))}, path,
@@ -239,9 +247,10 @@ class Trainer:
                 u = torch.cat((u, torch.tensor(PRO_SPIN_SURFACES).expand(n_spin, 3)))
             self._val_base = states_env(x, u, seconds=float(val.get("seconds", 60)),
                                         control_period=float(self.cfg.env.control_period),
-                                        compile_plant=self.cfg.env.get("compile_plant", False))
+                                        compile_plant=self.cfg.env.get("compile_plant", False),
+                                        throttle=bool(self.cfg.env.get("throttle", False)))
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
-        rec = simulate(TransformedEnv(self._val_base, Compose(*parts)), self.actor,
+        rec = simulate(TransformedEnv(self._val_base, Compose(*parts)), Stateful(self.actor),
                        stop_when_settled=True)
         m = rec.metrics()
         out = {"success_rate": float(m["recovered"].double().mean())}
@@ -372,21 +381,27 @@ class Trainer:
         # Only what the loss reads: indexing all ~116 leaves of the batch per minibatch cost a
         # quarter of the update (14 ms of 56 ms per 4,096-frame minibatch on one CPU thread).
         keys = list(dict.fromkeys([*self.loss.in_keys, "advantage", "value_target"]))
-        flat = batch.select(*keys, strict=False).reshape(-1)
+        data = batch.select(*keys, strict=False)
+        # A recurrent actor learns from whole rows (one aircraft's frames_per_batch / num_envs
+        # consecutive steps, truncated BPTT from the hidden state collected at the row's start);
+        # an MLP from shuffled frames.
+        flat = data if self.recurrent else data.reshape(-1)
+        rows = max(1, int(a["minibatch_size"]) // data.shape[-1]) if self.recurrent else None
         lr = self._lr()
         for group in self.optim.param_groups:
             group["lr"] = lr
         sums: dict[str, float] = {}
         count = 0
-        mb = int(a["minibatch_size"])
+        mb = rows if self.recurrent else int(a["minibatch_size"])
         # After a teacher's warm start the critic knows nothing of the imitation's values: the
         # first critic_warmup_iters iterations fit only the critic, so the first policy
         # gradients do not follow random advantages away from the imitation.
         critic_only = self.teacher is not None and self.iteration < self.critic_warmup
         stats["losses/critic_only"] = float(critic_only)
         for _ in range(int(a["epochs"])):
-            for idx in torch.randperm(flat.numel(), device=flat.device).split(mb):
-                out = self.loss(flat[idx])
+            for idx in torch.randperm(flat.shape[0], device=flat.device).split(mb):
+                with set_recurrent_mode(self.recurrent):
+                    out = self.loss(flat[idx])
                 loss = out["loss_critic"]
                 if not critic_only:
                     loss = loss + out["loss_objective"]

@@ -43,6 +43,8 @@ LIMITS: tuple[tuple[str, str, float | None, float | None, bool], ...] = (
     ("env.thrust", "num", 0, 50_000, False),
     ("env.obs_noise", "num", 0, 100, False),
     ("env.action_delay", "int", 0, 1, False),
+    ("env.throttle", "bool", None, None, False),
+    ("env.max_thrust", "num", 0, 100_000, True),
     ("env.departure_bank_size", "int", 1, 1_000_000, False),
     ("algo.lr", "num", 0, 1, True),
     ("algo.gamma", "num", 0, 1, True),

@@ -98,3 +98,20 @@ def test_load_factor_in_level_trim_is_cos_alpha():
     u = torch.tensor([c["de"], c["da"], c["dr"]], dtype=torch.float64)
     nz = normal_load_factor(x, u, default_params())
     assert math.isclose(float(nz), math.cos(s["alpha"]), rel_tol=1e-8)
+
+
+def test_bottom_of_the_pull_out_is_the_first_level_sample_after_recovery():
+    """The synthetic flight recovers at k* = 6 with gamma < 0 throughout: it never levels off
+    (NaN). With gamma >= 0 from k = 8 on, the bottom is h[8] = 200 ft: 800 ft lost; a climb
+    before recovery (k = 4) does not count."""
+    t, y, u = _synthetic()
+    y[:, 7] = -0.1
+    m = trajectory_metrics(t, y, u, TARGET)
+    assert math.isnan(float(m["pullout_altitude_lost_ft"]))
+    y[4, 7] = 0.05
+    y[8:, 7] = 0.02
+    m = trajectory_metrics(t, y, u, TARGET)
+    assert float(m["pullout_altitude_lost_ft"]) == 800.0
+    # not recovered: undefined even where the flight path is level
+    y[6:, 3] = 1.0
+    assert math.isnan(float(trajectory_metrics(t, y, u, TARGET)["pullout_altitude_lost_ft"]))

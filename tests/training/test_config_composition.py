@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from hydra import compose, initialize_config_dir
+from torchrl.modules import MLP, set_recurrent_mode
 from torchrl.objectives import ClipPPOLoss
 
 from harv_torchrl.training.builders import (
@@ -12,6 +13,7 @@ from harv_torchrl.training.builders import (
     make_env,
     make_loss,
     make_optimizer,
+    recurrent_transforms,
 )
 from harv_torchrl.training.overrides import GROUPS, options
 
@@ -56,18 +58,24 @@ def test_each_option_composes_and_builds(group, option):
     assert cfg[group] is not None
     env = make_env(cfg.env, cfg.reward, gamma=cfg.algo.gamma, seed=0)
     actor, critic = make_actor_critic(cfg.net, env, critic_key=cfg.algo.critic_input)
+    recurrent = recurrent_transforms(actor)  # net=gru|lstm: InitTracker + hidden-state primer
+    assert bool(recurrent) == (cfg.net.get("recurrent") is not None)
+    for t in recurrent:
+        env.append_transform(t)
     loss, gae = make_loss(cfg.algo, actor, critic)
     assert isinstance(loss, ClipPPOLoss)
     # the default critic reads the privileged input (observation + altitude + latch)
     assert critic.in_keys == [cfg.algo.critic_input] == ["privileged"]
-    assert critic.module[0].in_features == 13 and actor.in_keys == ["observation"]
+    assert critic.module[0].in_features == 13 and actor.in_keys[0] == "observation"
+    assert len(actor.in_keys) == (1 if not recurrent else 3 if cfg.net.recurrent == "gru" else 4)
     make_optimizer(loss, cfg.algo)
     collector = make_collector(env, actor, cfg.algo)
     batch = next(iter(collector))
     collector.shutdown()
     assert batch.numel() == 8
     gae(batch)
-    out = loss(batch.reshape(-1))
+    with set_recurrent_mode(bool(recurrent)):  # a recurrent actor replays whole rows
+        out = loss(batch if recurrent else batch.reshape(-1))
     assert out["loss_objective"].isfinite() and out["loss_critic"].isfinite()
     # The reward option swaps transforms, never physics: the parts present follow the name.
     parts = set(batch["next", "reward_parts"].keys())
@@ -82,5 +90,7 @@ def test_each_option_composes_and_builds(group, option):
     smooth = group == "reward" and option == "pbrs_smooth"
     assert ("altitude" in parts) == (not paper) and ("action_rate" in parts) == smooth
     if group == "net":
-        widths = [m.out_features for m in actor.module[0].module[0] if hasattr(m, "out_features")]
+        mlp = next(m for m in actor.modules() if isinstance(m, MLP))
+        widths = [m.out_features for m in mlp if hasattr(m, "out_features")]
         assert widths[:-1] == list(cfg.net.hidden)
+        assert mlp[0].in_features == (cfg.net.recurrent_size if recurrent else 11)

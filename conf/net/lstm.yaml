@@ -1,0 +1,10 @@
+# A recurrent (LSTM) policy (the paper's first item of future work): TorchRL's LSTMModule of
+# recurrent_size units reads the normalised observation, then the [256, 128] MLP gives the
+# TanhNormal mean. PPO learns it from whole 32-step rows (truncated BPTT from the collected hidden
+# state); the critic stays an MLP (it reads the privileged state). net=gru uses a GRUModule.
+hidden: [256, 128]
+recurrent: lstm              # gru | lstm | null (an MLP policy)
+recurrent_size: 128
+activation: tanh
+init_log_std: -0.5
+scale_lb: 1.0e-4
