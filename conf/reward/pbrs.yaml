@@ -10,8 +10,9 @@ two_phase: {w_p1: 0.3, w_p21: 0.3, w_p22: 0.05, threshold: 0.17, indicator: rate
 # scale, w_beta, w_mu: the paper has 1, 0, 0 (potential-based, so the optimal policy is unchanged)
 shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 1.0}
 # altitude: AltitudePenalty, -weight * max(sink rate ft/s, 0) before the recovered latch (not in
-# the paper, whose reward never sees altitude); null turns it off
-altitude: {weight: 0.02, until_recovered: true}
+# the paper, whose reward never sees altitude); null turns it off. scale_ft: c makes the cost
+# relative, weight * log(1 + altitude lost / c) per recovery (AltitudePenalty docstring)
+altitude: {weight: 0.02, until_recovered: true, scale_ft: null}
 # action_rate: ActionRatePenalty, -weight * sum_i ((a_i - a_prev_i) / u_max_i)^2 (the paper's
 # proposed fix for chattering; reward=pbrs_smooth sets weight 1.0). Off by default: a run with
 # weight 0.1 collapsed after the warm start (README)

@@ -212,18 +212,38 @@ class ActionRatePenalty(_AdditiveReward):
 class AltitudePenalty(_AdditiveReward):
     """``-weight * max(sink_rate, 0)`` (sink rate in ft/s, the env's ``sink_rate`` term) on every
     step before the recovered latch (``until_recovered``; after it the idle glide is free, as the
-    benchmark measures altitude lost only up to recovery) or on every step."""
+    benchmark measures altitude lost only up to recovery) or on every step.
+
+    With ``scale_ft`` = c the cost is relative instead: the step from altitude lost L to L'
+    (``"altitude_loss"``, clamped at 0) costs ``weight * (log(1 + L'/c) - log(1 + L/c))``, which
+    sums over a recovery to ``weight * log(1 + L_recovered / c)``. Losing 10 % more then costs
+    about as much in a 600-ft departure as in a 4,000-ft spin (1.4 times as much in the spin at
+    c = 300 ft; the benchmark compares medians per scenario), where the linear cost charges the
+    spin 6.7 times more and lets the long spins dominate every batch."""
 
     part_name = "altitude"
 
-    def __init__(self, *, weight: float = 0.005, until_recovered: bool = True) -> None:
+    def __init__(self, *, weight: float = 0.005, until_recovered: bool = True,
+                 scale_ft: float | None = None) -> None:
         if not weight >= 0:
             raise ValueError(f"altitude weight must be >= 0, got {weight}")
+        if scale_ft is not None and not scale_ft > 0:
+            raise ValueError(f"altitude scale_ft must be > 0 (or null for the linear cost), "
+                             f"got {scale_ft}")
         super().__init__([_term("sink_rate")])
-        self.weight, self.until_recovered = weight, until_recovered
+        self.weight, self.until_recovered, self.scale_ft = weight, until_recovered, scale_ft
 
     def part(self, tensordict, next_tensordict):
-        sink = next_tensordict.get(_term("sink_rate")).clamp_min(0.0)
+        if self.scale_ft is None:
+            cost = next_tensordict.get(_term("sink_rate")).clamp_min(0.0)
+        else:
+            if tensordict is None:
+                raise RuntimeError("AltitudePenalty(scale_ft=...) needs the transition's state "
+                                   "s: call it inside an env")
+            c = self.scale_ft
+            lost = next_tensordict.get("altitude_loss").clamp_min(0.0)
+            before = tensordict.get("altitude_loss").clamp_min(0.0)
+            cost = torch.log1p(lost / c) - torch.log1p(before / c)
         if self.until_recovered:
-            sink = torch.where(next_tensordict.get("recovered"), torch.zeros_like(sink), sink)
-        return -self.weight * sink
+            cost = torch.where(next_tensordict.get("recovered"), torch.zeros_like(cost), cost)
+        return -self.weight * cost

@@ -108,3 +108,4 @@ def test_throttle_procedure_is_idle_until_the_recovered_latch():
     td.set("recovered", torch.tensor([[True], [False]]))
     torch.testing.assert_close(ctrl(td)["action"][:, 3],
                                torch.tensor([1.0, 0.0], dtype=torch.float64))
+

@@ -3,6 +3,8 @@ or after the latch, so that a recovery's summed penalty is proportional to the a
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 
@@ -48,3 +50,39 @@ def test_the_named_stacks_include_it_only_when_configured():
     assert "AltitudePenalty" not in [type(t).__name__ for t in reward_transforms("pbrs")]
     with pytest.raises(ValueError, match="altitude weight must be >= 0, got -1"):
         AltitudePenalty(weight=-1)
+
+
+def _loss_step(before_ft, after_ft, recovered=False):
+    td = _with_latch(transition({}, batch=len(before_ft)), [recovered] * len(before_ft))
+    td.set("altitude_loss", torch.tensor(before_ft).reshape(-1, 1))
+    td["next"].set("altitude_loss", torch.tensor(after_ft).reshape(-1, 1))
+    return td
+
+
+def test_relative_cost_telescopes_to_the_log_of_the_altitude_lost():
+    """scale_ft = c: a recovery losing L ft in any number of steps costs w log(1 + L / c), so
+    at c = 300 ft, 4,000 -> 4,400 ft (+10 %) costs 1.38 times 600 -> 660 ft (+10 %), where the
+    linear cost charges the spin 400 / 60 = 6.7 times more."""
+    w, c = 300.0, 300.0
+    path = [0.0, 120.0, 80.0, 350.0, 600.0]  # a climb on the way costs back what it gained
+    total = 0.0
+    for a, b in zip(path[:-1], path[1:]):
+        td = _loss_step([a], [b])
+        AltitudePenalty(weight=w, scale_ft=c)(td)
+        total += td["next", "reward"].item()
+    assert total == pytest.approx(-w * torch.log1p(torch.tensor(600.0 / c)).item(), rel=1e-6)
+    td = _loss_step([600.0, 4000.0], [660.0, 4400.0])
+    AltitudePenalty(weight=w, scale_ft=c)(td)
+    dep, spin = td["next", "reward"].squeeze(-1).tolist()
+    assert spin / dep == pytest.approx(math.log(4700 / 4300) / math.log(960 / 900), rel=1e-5)
+    assert spin / dep == pytest.approx(1.38, abs=0.01)
+    # before handover (negative loss: above the handover altitude) counts as 0, after the
+    # latch nothing counts
+    td = _loss_step([-50.0], [-10.0])
+    AltitudePenalty(weight=w, scale_ft=c)(td)
+    assert td["next", "reward"].item() == 0.0
+    td = _loss_step([600.0], [700.0], recovered=True)
+    AltitudePenalty(weight=w, scale_ft=c)(td)
+    assert td["next", "reward"].item() == 0.0
+    with pytest.raises(ValueError, match="scale_ft must be > 0"):
+        AltitudePenalty(weight=w, scale_ft=0.0)
