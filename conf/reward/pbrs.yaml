@@ -13,6 +13,9 @@ shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 
 # the paper, whose reward never sees altitude); null turns it off. scale_ft: c makes the cost
 # relative, weight * log(1 + altitude lost / c) per recovery (AltitudePenalty docstring)
 altitude: {weight: 0.02, until_recovered: true, scale_ft: null}
+# altitude_relative: a second AltitudePenalty, relative (scale_ft required): adds
+# weight * log(1 + altitude lost / scale_ft) per recovery to the linear cost; null turns it off
+altitude_relative: null
 # action_rate: ActionRatePenalty, -weight * sum_i ((a_i - a_prev_i) / u_max_i)^2 (the paper's
 # proposed fix for chattering; reward=pbrs_smooth sets weight 1.0). Off by default: a run with
 # weight 0.1 collapsed after the warm start (README)

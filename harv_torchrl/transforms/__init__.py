@@ -16,12 +16,14 @@ REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
 
 def reward_transforms(
     name: RewardName = "pbrs", *, gamma: float = 0.99, two_phase: dict | None = None,
-    shaping: dict | None = None, action_rate: dict | None = None, altitude: dict | None = None,
+    shaping: dict | None = None, action_rate: dict | None = None,
+    altitude: dict | None = None, altitude_relative: dict | None = None,
 ) -> Compose:
     """The transforms of a named reward: ``pbrs`` (paper: two-phase + shaping), ``two_phase``
     (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights;
     ``altitude`` and ``action_rate`` (dicts, default none) append :class:`AltitudePenalty` and
-    :class:`ActionRatePenalty` to any of them."""
+    :class:`ActionRatePenalty` to any of them; ``altitude_relative`` (a dict with ``scale_ft``)
+    a second, relative :class:`AltitudePenalty` beside the linear one."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}; choose one of {REWARDS}")
     parts: list[Transform] = [TwoPhaseReward(**(two_phase or {}))]
@@ -31,6 +33,12 @@ def reward_transforms(
         parts.append(ActionRatePenalty(**(action_rate or {})))
     if altitude is not None:
         parts.append(AltitudePenalty(**altitude))
+    if altitude_relative is not None:
+        spec = dict(altitude_relative)
+        if spec.get("scale_ft") is None:
+            raise ValueError("reward altitude_relative needs scale_ft (ft), e.g. "
+                             "{weight: 300, scale_ft: 300}")
+        parts.append(AltitudePenalty(name="altitude_relative", **spec))
     return Compose(*parts)
 
 

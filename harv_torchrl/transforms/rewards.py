@@ -224,7 +224,7 @@ class AltitudePenalty(_AdditiveReward):
     part_name = "altitude"
 
     def __init__(self, *, weight: float = 0.005, until_recovered: bool = True,
-                 scale_ft: float | None = None) -> None:
+                 scale_ft: float | None = None, name: str = "altitude") -> None:
         if not weight >= 0:
             raise ValueError(f"altitude weight must be >= 0, got {weight}")
         if scale_ft is not None and not scale_ft > 0:
@@ -232,6 +232,7 @@ class AltitudePenalty(_AdditiveReward):
                              f"got {scale_ft}")
         super().__init__([_term("sink_rate")])
         self.weight, self.until_recovered, self.scale_ft = weight, until_recovered, scale_ft
+        self.part_name = name  # ("reward_parts", name): two of them (linear + relative) can stack
 
     def part(self, tensordict, next_tensordict):
         if self.scale_ft is None:

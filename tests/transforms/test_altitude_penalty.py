@@ -86,3 +86,21 @@ def test_relative_cost_telescopes_to_the_log_of_the_altitude_lost():
     assert td["next", "reward"].item() == 0.0
     with pytest.raises(ValueError, match="scale_ft must be > 0"):
         AltitudePenalty(weight=w, scale_ft=0.0)
+
+
+def test_a_relative_cost_stacks_beside_the_linear_one():
+    stack = reward_transforms("pbrs", altitude={"weight": 0.02},
+                              altitude_relative={"weight": 300.0, "scale_ft": 300.0})
+    names = [t.part_name for t in stack if isinstance(t, AltitudePenalty)]
+    assert names == ["altitude", "altitude_relative"]
+    td = _loss_step([100.0], [400.0])
+    td["next", "reward_terms"].set("sink_rate", torch.tensor([[30.0]]))
+    for t in stack:
+        if isinstance(t, AltitudePenalty):
+            t(td)
+    parts = td["next", "reward_parts"]
+    assert parts["altitude"].item() == pytest.approx(-0.6)
+    expected = -300.0 * math.log((1 + 400 / 300) / (1 + 100 / 300))
+    assert parts["altitude_relative"].item() == pytest.approx(expected)
+    with pytest.raises(ValueError, match="altitude_relative needs scale_ft"):
+        reward_transforms("pbrs", altitude_relative={"weight": 1.0})
