@@ -9,14 +9,17 @@ two_phase: {w_p1: 0.3, w_p21: 0.3, w_p22: 0.05, threshold: 0.17, indicator: rate
 # at w_alpha 10 it followed alpha_d but biased toward mid-range; 30 settles it (README).
 # scale, w_beta, w_mu: the paper has 1, 0, 0 (potential-based, so the optimal policy is unchanged)
 shaping: {w_p21: 0.3, terminal_potential: zero, scale: 10.0, w_beta: 1.0, w_mu: 1.0}
-# altitude: AltitudePenalty, -weight * max(sink rate ft/s, 0) before the recovered latch (not in
-# the paper, whose reward never sees altitude); null turns it off. scale_ft: c makes the cost
-# relative, weight * log(1 + altitude lost / c) per recovery (AltitudePenalty docstring)
-altitude: {weight: 0.02, until_recovered: true, scale_ft: null}
-# altitude_relative: a second AltitudePenalty, relative (scale_ft required): adds
-# weight * log(1 + altitude lost / scale_ft) per recovery to the linear cost; null turns it off
+# altitude: AltitudePenalty before the recovered latch (not in the paper, whose reward never sees
+# altitude); null turns it off. With scale_ft = c (the default, 300 ft) the cost is relative:
+# weight * log(1 + altitude lost / c) per recovery, so 10 % more altitude costs about as much in
+# a 600-ft departure as in a 4,000-ft spin. scale_ft: null gives the linear cost,
+# -weight * max(sink rate ft/s, 0) per step (the previous default, weight 0.02). README "What
+# mattered" has both.
+altitude: {weight: 300.0, until_recovered: true, scale_ft: 300.0}
+# altitude_relative: a second, relative AltitudePenalty beside the first (scale_ft required);
+# null turns it off
 altitude_relative: null
 # action_rate: ActionRatePenalty, -weight * sum_i ((a_i - a_prev_i) / u_max_i)^2 (the paper's
-# proposed fix for chattering; reward=pbrs_smooth sets weight 1.0). Off by default: a run with
-# weight 0.1 collapsed after the warm start (README)
-action_rate: null
+# proposed fix for chattering; reward=pbrs_smooth sets weight 1.0). A run with weight 0.1
+# collapsed after the warm start; 0.01 trains (README "What mattered"); null turns it off
+action_rate: {weight: 0.01}

@@ -26,11 +26,16 @@ class RLController(torch.nn.Module):
         self.path = str(path)
         policy, self.info = load_policy(path, device=device)
         self.policy = Stateful(policy)
+        # The observation it was trained on: 11 entries, or 12 with the throttle. In a throttle
+        # env a surface-only policy reads the first 11 (the throttle is appended last).
+        self.n_obs = 12 if (self.info.get("env_cfg") or {}).get("throttle") else 11
         # Act at the rate it was trained at (the evaluation env reads this).
         self.control_period = (self.info.get("env_cfg") or {}).get("control_period")
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            out = self.policy(td.select("observation", "time", strict=False).clone(False))
+            inp = td.select("observation", "time", strict=False).clone(False)
+            inp.set("observation", inp["observation"][..., : self.n_obs])
+            out = self.policy(inp)
         td.set("action", out["action"].to(td["observation"].dtype))
         return td

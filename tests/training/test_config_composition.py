@@ -87,8 +87,11 @@ def test_each_option_composes_and_builds(group, option):
     assert parts == expect
     # the paper's reward is exactly the paper's: no altitude term, no action-rate penalty
     paper = group == "reward" and option == "paper"
-    smooth = group == "reward" and option == "pbrs_smooth"
-    assert ("altitude" in parts) == (not paper) and ("action_rate" in parts) == smooth
+    assert ("altitude" in parts) == (not paper) and ("action_rate" in parts) == (not paper)
+    if "action_rate" in parts:  # the default's light anti-chatter weight; pbrs_smooth's 1.0
+        weight = next(t.weight for t in env.transform.modules()
+                      if type(t).__name__ == "ActionRatePenalty")
+        assert weight == (1.0 if cfg.reward.name == "pbrs_smooth" else 0.01)
     if group == "net":
         mlp = next(m for m in actor.modules() if isinstance(m, MLP))
         widths = [m.out_features for m in mlp if hasattr(m, "out_features")]

@@ -23,10 +23,14 @@ def test_a_throttle_policy_trains_exports_and_is_benchmarked_with_the_procedure(
     Trainer(cfg, tmp_path / "run").fit()
     ctrl = make_controller(f"rl={tmp_path / 'run'}")
     assert ctrl.info["env_cfg"]["throttle"] is True
-    result = run_evaluation(["smc", f"rl={tmp_path / 'run'}"], tmp_path / "eval", seconds=4.0,
-                            scenarios=["departures"], n=2, progress=False)
+    # beside it the SMC and the shipped (surface-only) generalist, both with the procedure
+    shipped = ROOT / "docs" / "policies" / "generalist"
+    result = run_evaluation(["smc", f"rl={tmp_path / 'run'}", f"rl={shipped}"],
+                            tmp_path / "eval", seconds=4.0, scenarios=["departures"], n=2,
+                            progress=False)
     meta = json.loads((tmp_path / "eval" / "departures.json").read_text())
     assert meta["throttle"] is True
+    assert len(result["departures"]["controllers"]) == 3
     for s in result["departures"]["controllers"].values():
         assert {"levelled_off", "pullout_altitude_lost_ft"} <= set(s)
     assert "bottom of pull-out" in (tmp_path / "eval" / "departures.md").read_text()
