@@ -17,6 +17,7 @@ env:
   bank_noise: 1.0
   hold_seconds: 30.0
   thrust: 1000.0
+  throttle: false
   compile_plant: true
   validate_actions: false
   stagger_start: true
@@ -131,9 +132,12 @@ reward:
     w_beta: 1.0
     w_mu: 1.0
   altitude:
-    weight: 0.02
+    weight: 300.0
     until_recovered: true
-  action_rate: null
+    scale_ft: 300.0
+  altitude_relative: null
+  action_rate:
+    weight: 0.01
 net:
   hidden:
   - 256
