@@ -34,8 +34,11 @@ def conf_dir() -> Path:
 
 #: The benchmark's task, whatever train.py's default: pure PPO on the seed spin (the task of the
 #: README's performance tables; the generalist's default adds a teacher warm start and a
-#: validation that would blur the frames-per-second figures). ``overrides`` come after it.
-BENCH_TASK: tuple[str, ...] = ("env=spin", "algo=ppo", "eval.validation.n=0")
+#: validation that would blur the frames-per-second figures; its reward is the one of the
+#: tables' time: the linear altitude cost, no action-rate term). ``overrides`` come after it.
+BENCH_TASK: tuple[str, ...] = ("env=spin", "algo=ppo", "eval.validation.n=0",
+                               "reward.altitude.scale_ft=null", "reward.altitude.weight=0.02",
+                               "reward.action_rate=null")
 
 
 def compose(overrides: list[str]):
