@@ -1,8 +1,8 @@
 """Fuzzing over random env configurations (Hypothesis): reset modes, actuators, parameter
-spread, ground modes, control periods, observation noise and action delay, with random in-bound
-and far out-of-bound commands and one aircraft fed a NaN command. Every step gives finite
-observations, rewards and reward terms, valid termination reasons, and the poisoned aircraft
-never contaminates the others. ``-m slow`` runs the 10,000-episode variant."""
+spread, ground modes, control periods, observation noise, action delay and the throttle, with
+random in-bound and far out-of-bound commands and one aircraft fed a NaN command. Every step
+gives finite observations, rewards and reward terms, valid termination reasons, and the
+poisoned aircraft never contaminates the others. ``-m slow`` runs the 10,000-episode variant."""
 
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ configs = st.fixed_dictionaries({
     "control_period": st.sampled_from([0.01, 0.05, 0.1]),
     "obs_noise": st.sampled_from([0.0, 1.0, 5.0]),
     "action_delay": st.sampled_from([0, 1]),
+    "throttle": st.booleans(),
     "target_alpha": st.one_of(st.none(), st.floats(-0.08, 0.7)),
     "seed": st.integers(0, 2**31 - 1),
 })
@@ -39,11 +40,12 @@ def _env(cfg: dict, n: int = N) -> TransformedEnv:
 
 
 def fly(cfg: dict, commands: torch.Tensor, poison: int) -> int:
-    """Step with ``commands`` ``(steps, N, 3)``, NaN for aircraft ``poison``, resetting ended
-    episodes as a collector does; check every step; returns the number of episodes the other
-    aircraft finished."""
+    """Step with ``commands`` ``(steps, N, 3 or more)`` (the env's first ``n_act`` columns: 4
+    with the throttle), NaN for aircraft ``poison``, resetting ended episodes as a collector
+    does; check every step; returns the number of episodes the other aircraft finished."""
     n = commands.shape[1]
     env = _env(cfg, n)
+    commands = commands[..., : env.base_env.n_act]
     td = env.reset()
     others = torch.arange(n) != poison
     episodes, poisoned = 0, 0
@@ -76,7 +78,7 @@ def fly(cfg: dict, commands: torch.Tensor, poison: int) -> int:
 def test_random_configs_and_commands_stay_finite_and_isolated(cfg, scale, poison, data):
     steps = 3
     g = torch.Generator().manual_seed(data.draw(st.integers(0, 2**31 - 1)))
-    commands = scale * (2 * torch.rand(steps, N, 3, generator=g) - 1)
+    commands = scale * (2 * torch.rand(steps, N, 4, generator=g) - 1)
     fly(cfg, commands, poison)
 
 
