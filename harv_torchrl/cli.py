@@ -127,6 +127,14 @@ def _cmd_summarize(args) -> int:
     return 0
 
 
+def _cmd_export(args) -> int:
+    from .training.export import export
+
+    path = export(args.policy, args.format, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_curves(args) -> int:
     from .training.curves import DEFAULT_TAGS, plot_curves
 
@@ -188,6 +196,14 @@ def build_parser() -> argparse.ArgumentParser:
     cur.add_argument("--out", default="outputs/curves.png", help="PNG path")
     cur.add_argument("--title", default="", help="figure title")
     cur.set_defaults(func=_cmd_curves)
+
+    exp = sub.add_parser("export", help="a trained MLP policy as one TorchScript file (raw "
+                                        "observation in, surface commands in rad out)")
+    exp.add_argument("policy", help="run directory or policy.pt")
+    exp.add_argument("--format", default="torchscript", help="torchscript (ONNX: not yet)")
+    exp.add_argument("--out", default=None, help="file (default: policy.torchscript.pt beside "
+                                                 "the policy)")
+    exp.set_defaults(func=_cmd_export)
     return parser
 
 

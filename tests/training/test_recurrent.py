@@ -24,6 +24,7 @@ from harv_torchrl.training.builders import (
     recurrent_transforms,
 )
 from harv_torchrl.training.errors import ConfigError
+from harv_torchrl.training.export import export
 from harv_torchrl.training.teacher import dagger
 from harv_torchrl.training.trainer import Trainer
 
@@ -141,6 +142,8 @@ def test_a_trained_gru_policy_exports_loads_and_evaluates(tmp_path):
     # the hidden state matters: the same observation gives different actions mid-flight
     assert ctrl.policy._state is not None
     assert ctrl.policy._state["recurrent_state"].abs().sum() > 0
+    with pytest.raises(ValueError, match="is a recurrent policy"):  # harv export: MLPs only
+        export(tmp_path)
 
 
 def test_bad_recurrent_settings_are_named():

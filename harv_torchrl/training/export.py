@@ -1,0 +1,104 @@
+"""``harv export``: a trained policy as a self-contained TorchScript file for a flight computer.
+
+The exported module is the deterministic policy with everything inside: observation
+normalisation, the MLP, the tanh squashing into the surface bounds. It reads the raw observation
+``(N, 11)`` ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma, alpha_d, beta_d, mu_d rad]``
+(12 with the throttle) and returns the commands ``(N, 3)`` ``[de, da, dr]`` rad (4 with the
+throttle, the last in [0, 1]). Its metadata (``metadata.json`` inside the archive:
+``torch.jit.load(path, _extra_files={"metadata.json": ""})``) holds the control period, the
+observation and action layouts with units, the action bounds, the frames trained and a hash of
+the training config.
+
+Only MLP policies export today: a recurrent one (``net.recurrent``) would need its hidden state
+in the interface, and is refused with a clear error. ONNX is not done yet.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from . import checkpoint as ckpt
+from .builders import recurrent_module
+from .policy_io import load_policy
+
+FORMATS: tuple[str, ...] = ("torchscript",)
+OBSERVATION = ("V ft/s", "alpha rad", "beta rad", "p rad/s", "q rad/s", "r rad/s", "mu rad",
+               "gamma rad", "alpha_d rad", "beta_d rad", "mu_d rad")
+
+
+class DeterministicPolicy(nn.Module):
+    """``(obs - loc) / scale`` -> MLP -> ``low + (high - low) (tanh + 1) / 2``."""
+
+    def __init__(self, loc, scale, mlp: nn.Module, low, high) -> None:
+        super().__init__()
+        self.mlp = mlp
+        for name, value in (("loc", loc), ("scale", scale), ("low", low), ("high", high)):
+            self.register_buffer(name, value.detach().clone().float())
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        x = (observation - self.loc) / self.scale
+        return self.low + (self.high - self.low) * (torch.tanh(self.mlp(x)) + 1.0) / 2.0
+
+
+def deterministic_policy(path: str | Path) -> tuple[DeterministicPolicy, dict]:
+    """The policy at ``path`` (run directory or ``policy.pt``) as one plain module + its info."""
+    from tensordict.nn import TensorDictModule
+
+    policy, info = load_policy(path)
+    actor = policy[1]
+    if recurrent_module(actor) is not None:
+        raise ValueError(f"{str(path)!r} is a recurrent policy (net.recurrent="
+                         f"{info['net_cfg'].get('recurrent')!r}); only MLP policies export")
+    norm = policy[0].module
+    body = next(m for m in actor.modules() if isinstance(m, TensorDictModule)
+                and list(m.out_keys) == ["loc", "scale"]).module
+    spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
+    return DeterministicPolicy(norm.loc, norm.scale, body[0], spec.space.low,
+                               spec.space.high).eval(), info
+
+
+def metadata(info: dict, run: str | Path) -> dict:
+    env = info.get("env_cfg") or {}
+    throttle = bool(env.get("throttle", False))
+    cfg = Path(run) / "config.yaml" if Path(run).is_dir() else Path(run).with_name("config.yaml")
+    digest = hashlib.sha256(cfg.read_bytes()).hexdigest() if cfg.exists() else None
+    return {
+        "format": "harv_torchrl policy", "control_period_s": env.get("control_period"),
+        "observation": [*OBSERVATION, *(("throttle 0..1",) if throttle else ())],
+        "action": ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())],
+        "frames": info.get("frames"), "config_sha256": digest,
+        "deterministic": "tanh(mean) squashed into the action bounds",
+    }
+
+
+def export(run: str | Path, fmt: str = "torchscript", out: str | Path | None = None) -> Path:
+    """Write the exported policy; returns its path. Bad formats or paths raise ``ValueError``."""
+    if fmt not in FORMATS:
+        raise ValueError(f"--format {fmt!r} is not one of {', '.join(FORMATS)} (ONNX is not "
+                         "done yet)")
+    try:
+        module, info = deterministic_policy(run)
+    except ckpt.CheckpointError as err:
+        raise ValueError(str(err)) from None
+    run_path = Path(run)
+    out = Path(out) if out is not None else (
+        run_path if run_path.is_dir() else run_path.parent) / "policy.torchscript.pt"
+    if out.exists() and out.is_dir():
+        raise ValueError(f"--out {str(out)!r} is a directory; give a file path")
+    if not out.parent.exists():
+        raise ValueError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    n_obs = int(module.loc.shape[-1])
+    scripted = torch.jit.trace(module, torch.zeros(1, n_obs))
+    meta = metadata(info, run)
+    tmp = out.with_name(out.name + ".tmp")
+    torch.jit.save(scripted, str(tmp), _extra_files={"metadata.json": json.dumps(meta)})
+    tmp.replace(out)
+    return out
+
+
+__all__ = ["FORMATS", "DeterministicPolicy", "deterministic_policy", "export", "metadata"]

@@ -1,0 +1,64 @@
+"""``harv export``: the TorchScript policy equals the eager deterministic policy on in-range
+observations, carries its metadata, and bad formats, paths and recurrent policies are one-line
+errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from harv_torchrl.controllers import make_controller
+from harv_torchrl.training.export import export
+
+from .conftest import ROOT
+
+SHIPPED = {"generalist": ROOT / "docs" / "policies" / "generalist",
+           "throttle": ROOT / "docs" / "policies" / "throttle"}
+LOW = torch.tensor([150.0, -0.2, -0.3, -2.0, -1.0, -2.0, -3.1, -1.5, -0.08, 0.0, 0.0, 0.0])
+HIGH = torch.tensor([700.0, 1.5, 0.3, 2.0, 1.0, 2.0, 3.1, 0.5, 0.7, 0.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("name", ["generalist", "throttle"])
+def test_exported_equals_eager_on_random_in_range_observations(tmp_path, name):
+    path = export(SHIPPED[name], "torchscript", tmp_path / "p.pt")
+    extra = {"metadata.json": ""}
+    scripted = torch.jit.load(str(path), _extra_files=extra)
+    meta = json.loads(extra["metadata.json"])
+    n_obs = len(meta["observation"])
+    assert n_obs == (12 if name == "throttle" else 11) and meta["control_period_s"] == 0.1
+    assert len(meta["config_sha256"]) == 64 and meta["frames"] > 0
+    g = torch.Generator().manual_seed(0)
+    obs = LOW[:n_obs] + (HIGH - LOW)[:n_obs] * torch.rand(512, n_obs, generator=g)
+    ctrl = make_controller(f"rl={SHIPPED[name]}")
+    from tensordict import TensorDict
+
+    td = TensorDict({"observation": obs, "time": torch.ones(512, 1)}, batch_size=[512])
+    eager = ctrl(td)["action"]
+    with torch.no_grad():
+        exported = scripted(obs)
+    assert exported.shape == eager.shape == (512, len(meta["action"]))
+    torch.testing.assert_close(exported, eager, rtol=0, atol=1e-5)
+    assert (exported[:, :3].abs() > 1e-3).any()  # not a constant
+
+
+def test_bad_input_is_one_line(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "harv_torchrl.cli", "export", *args],
+                              capture_output=True, text=True, cwd=ROOT)
+
+    cases = [
+        ((str(SHIPPED["generalist"]), "--format", "onnx"), "--format 'onnx' is not one of"),
+        ((str(tmp_path / "missing"),), "does not exist"),
+        ((str(SHIPPED["generalist"]), "--out", str(tmp_path / "no" / "p.pt")),
+         "does not exist"),
+        ((str(SHIPPED["generalist"]), "--out", str(tmp_path)), "is a directory"),
+    ]
+    for args, match in cases:
+        proc = run(*args)
+        assert proc.returncode == 2, proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("harv: error:") and match in lines[0]
