@@ -1,4 +1,4 @@
-"""Throughput benchmarks: ``python -m harv_torchrl.bench {plant,env,ppo,all}``.
+"""Throughput benchmarks: ``python -m harv_torchrl.bench {plant,env,ppo,all,export}``.
 
 - ``plant``: the bare batched plant (derivatives and RK4 steps per second).
 - ``env``: ``HarvSpinEnv`` aircraft control steps per second for N aircraft, eager and with the
@@ -8,6 +8,7 @@
   reach the first policy that recovers from the seed spin, peak memory, and a profile of where a
   collection step goes.
 - ``all``: ``env`` and ``ppo`` in one run, one report (``--plot`` draws steps/s vs N).
+- ``export``: one control step's latency at batch 1, eager vs TorchScript vs ONNX Runtime.
 - ``report FILE``: print a ``--json`` result again (e.g. as ``--markdown``).
 
 Every measured cell runs in a fresh process (``_cell``), so peak memory and compile caches are
@@ -218,12 +219,14 @@ def _add_ppo(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .export import add_export_parser
     from .plant import add_plant_parser
 
     parser = argparse.ArgumentParser(prog="python -m harv_torchrl.bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     add_plant_parser(sub)
+    add_export_parser(sub)
     for name, helptext, adders in (
             ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_env,)),
             ("ppo", "train.py's PPO vs SB3: frames/s, time to a recovering policy",
@@ -256,7 +259,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.command == "_cell":
         run_cell_here(args.kind, args.spec)
         return
-    if args.command == "plant":
+    if args.command in ("plant", "export"):
         args.func(args)
         return
     if args.command == "report":

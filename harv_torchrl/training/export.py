@@ -1,16 +1,18 @@
-"""``harv export``: a trained policy as a self-contained TorchScript file for a flight computer.
+"""``harv export``: a trained policy as one self-contained file (TorchScript or ONNX) for a flight
+computer.
 
 The exported module is the deterministic policy with everything inside: observation
 normalisation, the MLP, the tanh squashing into the surface bounds. It reads the raw observation
 ``(N, 11)`` ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma, alpha_d, beta_d, mu_d rad]``
 (12 with the throttle) and returns the commands ``(N, 3)`` ``[de, da, dr]`` rad (4 with the
-throttle, the last in [0, 1]). Its metadata (``metadata.json`` inside the archive:
-``torch.jit.load(path, _extra_files={"metadata.json": ""})``) holds the control period, the
-observation and action layouts with units, the action bounds, the frames trained and a hash of
-the training config.
+throttle, the last in [0, 1]). Its metadata holds the control period, the observation and
+action layouts with units, the frames trained and a hash of the training config: for TorchScript
+``metadata.json`` inside the archive (``torch.jit.load(path, _extra_files={"metadata.json":
+""})``), for ONNX the model's ``metadata_props`` (key ``harv_torchrl``), with a dynamic batch
+dimension (``pip install -e '.[export]'``: onnx, onnxscript, onnxruntime).
 
 Only MLP policies export today: a recurrent one (``net.recurrent``) would need its hidden state
-in the interface, and is refused with a clear error. ONNX is not done yet.
+in the interface, and is refused with a clear error.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from . import checkpoint as ckpt
 from .builders import recurrent_module
 from .policy_io import load_policy
 
-FORMATS: tuple[str, ...] = ("torchscript",)
+FORMATS: tuple[str, ...] = ("torchscript", "onnx")
+SUFFIX = {"torchscript": ".torchscript.pt", "onnx": ".onnx"}
 OBSERVATION = ("V ft/s", "alpha rad", "beta rad", "p rad/s", "q rad/s", "r rad/s", "mu rad",
                "gamma rad", "alpha_d rad", "beta_d rad", "mu_d rad")
 
@@ -79,26 +82,51 @@ def metadata(info: dict, run: str | Path) -> dict:
 def export(run: str | Path, fmt: str = "torchscript", out: str | Path | None = None) -> Path:
     """Write the exported policy; returns its path. Bad formats or paths raise ``ValueError``."""
     if fmt not in FORMATS:
-        raise ValueError(f"--format {fmt!r} is not one of {', '.join(FORMATS)} (ONNX is not "
-                         "done yet)")
+        raise ValueError(f"--format {fmt!r} is not one of {', '.join(FORMATS)}")
     try:
         module, info = deterministic_policy(run)
     except ckpt.CheckpointError as err:
         raise ValueError(str(err)) from None
     run_path = Path(run)
     out = Path(out) if out is not None else (
-        run_path if run_path.is_dir() else run_path.parent) / "policy.torchscript.pt"
+        run_path if run_path.is_dir() else run_path.parent) / f"policy{SUFFIX[fmt]}"
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {str(out)!r} is a directory; give a file path")
     if not out.parent.exists():
         raise ValueError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
     n_obs = int(module.loc.shape[-1])
-    scripted = torch.jit.trace(module, torch.zeros(1, n_obs))
     meta = metadata(info, run)
     tmp = out.with_name(out.name + ".tmp")
-    torch.jit.save(scripted, str(tmp), _extra_files={"metadata.json": json.dumps(meta)})
+    if fmt == "torchscript":
+        scripted = torch.jit.trace(module, torch.zeros(1, n_obs))
+        torch.jit.save(scripted, str(tmp), _extra_files={"metadata.json": json.dumps(meta)})
+    else:
+        _export_onnx(module, n_obs, meta, tmp)
     tmp.replace(out)
     return out
+
+
+def _export_onnx(module: nn.Module, n_obs: int, meta: dict, path: Path) -> None:
+    try:
+        import onnx
+    except ImportError:
+        raise ValueError("--format onnx needs onnx, onnxscript and onnxruntime: "
+                         "pip install -e '.[export]'") from None
+    import contextlib
+    import io
+    import logging
+
+    logging.getLogger("torch.onnx").setLevel(logging.ERROR)  # "torchvision is not installed"
+
+    with contextlib.redirect_stdout(io.StringIO()):  # the exporter's progress lines
+        program = torch.onnx.export(
+            module, (torch.zeros(1, n_obs),), dynamo=True, input_names=["observation"],
+            output_names=["action"],
+            dynamic_shapes={"observation": {0: torch.export.Dim("batch")}})
+    model = program.model_proto
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "harv_torchrl", json.dumps(meta)
+    onnx.save(model, str(path))
 
 
 __all__ = ["FORMATS", "DeterministicPolicy", "deterministic_policy", "export", "metadata"]

@@ -1,6 +1,6 @@
-"""``harv export``: the TorchScript policy equals the eager deterministic policy on in-range
-observations, carries its metadata, and bad formats, paths and recurrent policies are one-line
-errors."""
+"""``harv export``: the TorchScript and ONNX (run by onnxruntime) policies equal the eager
+deterministic policy on in-range observations, carry their metadata, and bad formats, paths
+and recurrent policies are one-line errors."""
 
 from __future__ import annotations
 
@@ -22,12 +22,27 @@ LOW = torch.tensor([150.0, -0.2, -0.3, -2.0, -1.0, -2.0, -3.1, -1.5, -0.08, 0.0,
 HIGH = torch.tensor([700.0, 1.5, 0.3, 2.0, 1.0, 2.0, 3.1, 0.5, 0.7, 0.0, 0.0, 1.0])
 
 
+def _load(path, fmt):
+    """(callable obs -> action, metadata) of an exported file, run by its own runtime."""
+    if fmt == "torchscript":
+        extra = {"metadata.json": ""}
+        scripted = torch.jit.load(str(path), _extra_files=extra)
+        return scripted, json.loads(extra["metadata.json"])
+    import onnx
+    import onnxruntime as ort
+
+    meta = json.loads({p.key: p.value for p in onnx.load(str(path)).metadata_props}[
+        "harv_torchrl"])
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    return (lambda obs: torch.from_numpy(sess.run(None, {"observation": obs.numpy()})[0]),
+            meta)
+
+
+@pytest.mark.parametrize("fmt", ["torchscript", "onnx"])
 @pytest.mark.parametrize("name", ["generalist", "throttle"])
-def test_exported_equals_eager_on_random_in_range_observations(tmp_path, name):
-    path = export(SHIPPED[name], "torchscript", tmp_path / "p.pt")
-    extra = {"metadata.json": ""}
-    scripted = torch.jit.load(str(path), _extra_files=extra)
-    meta = json.loads(extra["metadata.json"])
+def test_exported_equals_eager_on_random_in_range_observations(tmp_path, name, fmt):
+    path = export(SHIPPED[name], fmt, tmp_path / "p")
+    scripted, meta = _load(path, fmt)
     n_obs = len(meta["observation"])
     assert n_obs == (12 if name == "throttle" else 11) and meta["control_period_s"] == 0.1
     assert len(meta["config_sha256"]) == 64 and meta["frames"] > 0
@@ -51,7 +66,7 @@ def test_bad_input_is_one_line(tmp_path):
                               capture_output=True, text=True, cwd=ROOT)
 
     cases = [
-        ((str(SHIPPED["generalist"]), "--format", "onnx"), "--format 'onnx' is not one of"),
+        ((str(SHIPPED["generalist"]), "--format", "tflite"), "--format 'tflite' is not one of"),
         ((str(tmp_path / "missing"),), "does not exist"),
         ((str(SHIPPED["generalist"]), "--out", str(tmp_path / "no" / "p.pt")),
          "does not exist"),
