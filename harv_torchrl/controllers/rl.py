@@ -26,9 +26,11 @@ class RLController(torch.nn.Module):
         self.path = str(path)
         policy, self.info = load_policy(path, device=device)
         self.policy = Stateful(policy)
-        # The observation it was trained on: 11 entries, or 12 with the throttle. In a throttle
-        # env a surface-only policy reads the first 11 (the throttle is appended last).
-        self.n_obs = 12 if (self.info.get("env_cfg") or {}).get("throttle") else 11
+        # What it was trained with: the throttle as a 4th action (and 12th observation) or
+        # not. In a throttle env a surface-only policy reads its first 11 entries (the throttle
+        # is appended last).
+        self.throttle = bool((self.info.get("env_cfg") or {}).get("throttle", False))
+        self.n_obs = int(policy[0].module.loc.shape[-1])
         # Act at the rate it was trained at (the evaluation env reads this).
         self.control_period = (self.info.get("env_cfg") or {}).get("control_period")
 

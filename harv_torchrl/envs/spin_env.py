@@ -232,6 +232,7 @@ class HarvSpinEnv(EnvBase):
         self.thrust, self.validate_actions = thrust, validate_actions
         self.departures, self.obs_noise, self.action_delay = departures, obs_noise, action_delay
         self.throttle, self.max_thrust = throttle, float(max_thrust)
+        self._rho0 = float(density(torch.zeros((), dtype=torch.float64)))  # sea level
         self.n_act = 4 if throttle else 3
         spread = {"coef": 0.0, "mass": 0.0, "inertia": 0.0} | dict(param_spread or {})
         unknown = set(spread) - {"coef", "mass", "inertia"}
@@ -283,7 +284,7 @@ class HarvSpinEnv(EnvBase):
             return Unbounded(shape=(N, n), dtype=dt, device=dev)
 
         scalar = vec(1)
-        n_obs = 12 if self.throttle else 11
+        n_obs = len(_OBS) + 3 + self.throttle  # + [alpha_d, beta_d, mu_d] (+ throttle)
         self.observation_spec = Composite(
             observation=vec(n_obs), privileged=vec(n_obs + 2), throttle=scalar.clone(),
             pending_throttle=scalar.clone(),
@@ -495,7 +496,7 @@ class HarvSpinEnv(EnvBase):
                 ) -> torch.Tensor:
         """Thrust (lbf) at altitude ``h`` ft for a throttle in [0, 1]: idle plus that share of
         the military power still available there (``max_thrust (rho / rho_0) ** 0.7``)."""
-        sigma = density(h) / density(torch.zeros_like(h))
+        sigma = density(h) / self._rho0
         available = (self.max_thrust * sigma**THRUST_LAPSE).clamp_min(idle)
         return idle + throttle * (available - idle)
 

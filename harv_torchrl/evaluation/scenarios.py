@@ -99,8 +99,7 @@ def seed_env(*, seconds: float = 90.0, actuator: str = "ideal",
 
 def throttle_of(controller) -> bool:
     """Whether ``controller`` commands the throttle (a policy trained with ``env.throttle``)."""
-    info = getattr(controller, "info", None) or {}
-    return bool((info.get("env_cfg") or {}).get("throttle", False))
+    return bool(getattr(controller, "throttle", False))
 
 
 def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:

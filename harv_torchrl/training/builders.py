@@ -174,6 +174,15 @@ def recurrent_module(actor) -> GRUModule | LSTMModule | None:
     return None
 
 
+def loc_scale_module(actor) -> TensorDictModule:
+    """The actor's ``TensorDictModule`` writing ``loc`` and ``scale``: its ``module`` is
+    ``Sequential(MLP, AddStateIndependentNormalScale)`` (after the cell of a recurrent actor)."""
+    for m in actor.modules():
+        if isinstance(m, TensorDictModule) and list(m.out_keys) == ["loc", "scale"]:
+            return m
+    raise ConfigError("the actor has no loc/scale module")  # pragma: no cover
+
+
 def recurrent_transforms(actor) -> list:
     """``[InitTracker(), primer]`` for an env that a recurrent ``actor`` flies (the primer puts
     zero hidden states into every reset); ``[]`` for an MLP policy."""
@@ -267,6 +276,6 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 __all__ = [
     "ACTIVATIONS", "RECURRENT_CELLS", "ConfigError", "Stateful", "make_actor_critic",
-    "make_base_env", "make_collector", "make_env", "make_loss", "make_optimizer",
-    "parse_net_spec", "recurrent_module", "recurrent_transforms", "validate_algo",
+    "loc_scale_module", "make_base_env", "make_collector", "make_env", "make_loss",
+    "make_optimizer", "parse_net_spec", "recurrent_module", "recurrent_transforms", "validate_algo",
 ]

@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from . import checkpoint as ckpt
-from .builders import recurrent_module
+from .builders import loc_scale_module, recurrent_module
 from .policy_io import load_policy
 
 FORMATS: tuple[str, ...] = ("torchscript", "onnx")
@@ -50,16 +50,13 @@ class DeterministicPolicy(nn.Module):
 
 def deterministic_policy(path: str | Path) -> tuple[DeterministicPolicy, dict]:
     """The policy at ``path`` (run directory or ``policy.pt``) as one plain module + its info."""
-    from tensordict.nn import TensorDictModule
-
     policy, info = load_policy(path)
     actor = policy[1]
     if recurrent_module(actor) is not None:
         raise ValueError(f"{str(path)!r} is a recurrent policy (net.recurrent="
                          f"{info['net_cfg'].get('recurrent')!r}); only MLP policies export")
     norm = policy[0].module
-    body = next(m for m in actor.modules() if isinstance(m, TensorDictModule)
-                and list(m.out_keys) == ["loc", "scale"]).module
+    body = loc_scale_module(actor).module
     spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
     return DeterministicPolicy(norm.loc, norm.scale, body[0], spec.space.low,
                                spec.space.high).eval(), info

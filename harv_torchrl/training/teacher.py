@@ -59,12 +59,10 @@ def validate_teacher(cfg) -> dict | None:
 def _policy_net(actor):
     """The MLP producing the TanhNormal ``loc`` inside the ``ProbabilisticActor`` (after the
     recurrent cell of a recurrent actor) and its scale module."""
-    from tensordict.nn import TensorDictModule
+    from .builders import loc_scale_module
 
-    for m in actor.modules():
-        if isinstance(m, TensorDictModule) and list(m.out_keys) == ["loc", "scale"]:
-            return m.module[0], m.module[1]
-    raise ConfigError("the actor has no loc/scale module to warm-start")  # pragma: no cover
+    body = loc_scale_module(actor).module
+    return body[0], body[1]
 
 
 def _squash(actor, loc: torch.Tensor) -> torch.Tensor:
