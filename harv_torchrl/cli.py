@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from .dynamics import DEG, IDLE_THRUST_LBF, RAD2DEG
-from .evaluation.command import add_evaluate_parser
+from .evaluation.command import add_evaluate_parser, add_optimal_parser
 
 
 def _finite(text: str) -> float:
@@ -185,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=_cmd_simulate)
 
     add_evaluate_parser(sub, _finite)
+    add_optimal_parser(sub, _finite)
 
     summ = sub.add_parser("summarize", help="table of a Hydra multirun's runs and metrics")
     summ.add_argument("dir", help="multirun directory (or any folder of run directories)")
@@ -197,10 +198,10 @@ def build_parser() -> argparse.ArgumentParser:
     cur.add_argument("--title", default="", help="figure title")
     cur.set_defaults(func=_cmd_curves)
 
-    exp = sub.add_parser("export", help="a trained MLP policy as one TorchScript file (raw "
-                                        "observation in, surface commands in rad out)")
+    exp = sub.add_parser("export", help="a trained MLP policy as one TorchScript or ONNX "
+                                        "file (raw observation in, surface commands in rad out)")
     exp.add_argument("policy", help="run directory or policy.pt")
-    exp.add_argument("--format", default="torchscript", help="torchscript (ONNX: not yet)")
+    exp.add_argument("--format", default="torchscript", help="torchscript (default) or onnx")
     exp.add_argument("--out", default=None, help="file (default: policy.torchscript.pt beside "
                                                  "the policy)")
     exp.set_defaults(func=_cmd_export)

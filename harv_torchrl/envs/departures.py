@@ -36,7 +36,7 @@ from functools import lru_cache
 import torch
 
 from ..dynamics import DEG, default_params, flight_outputs, plant_step, wind_to_body
-from .initial_conditions import _cache_dir, _plant_fingerprint
+from .initial_conditions import cache_dir, plant_fingerprint
 from .terms import Envelope
 
 Range = tuple[float, float]
@@ -162,8 +162,8 @@ def _integrate(n: int, dist: DepartureDistribution, gen: torch.Generator, dt: fl
 def _bank_cpu(size: int, dist: DepartureDistribution, seed: int, dt: float
               ) -> tuple[torch.Tensor, torch.Tensor, float]:
     key = hashlib.sha256(repr((size, dist, seed, dt)).encode()).hexdigest()[:16]
-    cache = _cache_dir()
-    path = cache / f"departure_bank_{_plant_fingerprint()}_{key}.pt" if cache else None
+    cache = cache_dir()
+    path = cache / f"departure_bank_{plant_fingerprint()}_{key}.pt" if cache else None
     if path is not None and path.exists():
         try:
             obj = torch.load(path, weights_only=True)

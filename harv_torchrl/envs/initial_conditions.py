@@ -35,14 +35,14 @@ from ..scenario import HOLD_SECONDS, PRO_SPIN_SURFACES, SEED_ALTITUDE_FT
 S0_NOISE_STD: tuple[float, ...] = (10.0, 0.05, 0.02, 0.1, 0.05, 0.1, 0.1, 0.02)
 
 
-def _cache_dir() -> Path | None:
+def cache_dir() -> Path | None:
     """Where computed banks are kept: ``$HARV_CACHE_DIR`` or ``~/.cache/harv_torchrl``;
     ``HARV_CACHE_DIR=off`` disables the disk cache."""
     where = os.environ.get("HARV_CACHE_DIR", str(Path.home() / ".cache" / "harv_torchrl"))
     return None if where == "off" else Path(where)
 
 
-def _plant_fingerprint() -> str:
+def plant_fingerprint() -> str:
     """Hash of the plant's source and data: a cached bank is reused only for identical physics."""
     pkg = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
@@ -55,8 +55,8 @@ def _plant_fingerprint() -> str:
 def _spin_bank_cpu(size: int, hold: float, dt: float, noise: tuple[float, ...], seed: int,
                    altitude: float) -> torch.Tensor:
     key = hashlib.sha256(repr((size, hold, dt, noise, seed, altitude)).encode()).hexdigest()[:16]
-    cache = _cache_dir()
-    path = cache / f"spin_bank_{_plant_fingerprint()}_{key}.pt" if cache else None
+    cache = cache_dir()
+    path = cache / f"spin_bank_{plant_fingerprint()}_{key}.pt" if cache else None
     if path is not None and path.exists():
         try:
             return torch.load(path, weights_only=True)

@@ -30,6 +30,7 @@ from ..training.evaluation import EVAL_TARGET_ALPHA
 from ..training.logging import json_safe
 from .figures import paper_figures, success_map
 from .metrics import METRIC_KEYS
+from .optimal import load_bound, ratio, seed_aircraft
 from .scenarios import (
     EVAL_DEPARTURES,
     EVAL_UPSETS,
@@ -91,6 +92,9 @@ def _write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
             f"{_fmt(r['final_alpha_err_rad'] * deg)} | {_fmt(r['final_beta_err_rad'] * deg)} | "
             f"{_fmt(r['final_mu_err_rad'] * deg)} |")
     md = head + "\n".join(lines) + "\n"
+    if any("x_best_known" in r for r in rows.values()):
+        md += ("\nAltitude lost x best known (`harv optimal`): "
+               + ", ".join(f"{k} {_fmt(r.get('x_best_known'))}" for k, r in rows.items()) + "\n")
     (out / "metrics.md").write_text(md)
     return [out / "metrics.json", out / "metrics.csv", out / "metrics.md"]
 
@@ -169,6 +173,7 @@ def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.T
     tag = ("robustness" if name == "box" else f"{stem}_robust") if robust else stem
     summary, recovered, initial = {}, {}, None
     n = states.shape[0]
+    bound = None if robust else load_bound(states)
     for cname, ctrl in controllers.items():
         env = states_env(states, surfaces, seconds=seconds, robust=robust, seed=seed,
                          control_period=control_period_of(ctrl), throttle=throttle)
@@ -176,6 +181,9 @@ def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.T
                        desc=f"{tag} {cname}")
         m = rec.metrics()
         summary[cname] = summarize_batch(m, rec.end_reason.cpu())
+        if bound is not None:
+            summary[cname]["x_best_known"] = _percentiles(
+                ratio(m["altitude_lost_ft"].cpu().double(), bound["altitude_lost_ft"]))
         recovered[cname] = m["recovered"].cpu()
         initial = rec.initial.cpu()
     title, what = _describe(name)
@@ -193,8 +201,20 @@ def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.T
         meta["initial_states"] = source
     (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
     md = _mc_markdown(summary, title) + f"\n![{tag} success map]({png.name})\n"
+    if bound is not None:
+        meta["best_known_altitude_lost_ft"] = _percentiles(bound["altitude_lost_ft"])
+        md += _bound_markdown(summary, bound)
     (out / f"{tag}.md").write_text(md)
     return meta, md
+
+
+def _bound_markdown(summary: dict, bound: dict) -> str:
+    """The ``x best known`` line of a batch (median over aircraft both recovered)."""
+    p50 = _fmt(_percentiles(bound["altitude_lost_ft"])["p50"], 0)
+    parts = [f"{k} {_fmt(s['x_best_known']['p50'])}" for k, s in summary.items()]
+    return (f"\nBest known (`harv optimal`, {int(bound['recovered'].sum())} of "
+            f"{bound['recovered'].numel()} bounded): altitude lost p50 {p50} ft; each "
+            f"controller's altitude lost x best known, p50: {', '.join(parts)}\n")
 
 
 def parse_scenarios(text: str) -> list[str]:
@@ -272,6 +292,13 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
             trajs[name] = rec.trajectory(0)
         figs = paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0,
                                                   "mu": 0.0})
+        bound = load_bound(seed_aircraft().states)
+        if bound is not None:
+            best = bound["altitude_lost_ft"][:1]
+            for row in rows.values():
+                lost = torch.tensor([row["altitude_lost_ft"]], dtype=torch.float64)
+                row["x_best_known"] = float(ratio(lost, best)[0])
+            result["seed_best_known_ft"] = float(best[0])
         _write_seed_tables(rows, out)
         result["seed"] = rows
         sections += [f"Seed spin: s0 at 15,000 ft, 30 s pro-spin hold, handover, "
