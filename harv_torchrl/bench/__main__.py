@@ -2,7 +2,8 @@
 
 - ``plant``: the bare batched plant (derivatives and RK4 steps per second).
 - ``env``: ``HarvSpinEnv`` aircraft control steps per second for N aircraft, eager and with the
-  compiled plant, next to the Gymnasium twin (one aircraft, the paper's setup).
+  compiled plant, next to the Gymnasium twin and the NumPy single-aircraft baseline
+  (:mod:`~harv_torchrl.bench.numpy_harv`, what the paper's setup would have been).
 - ``ppo``: end-to-end PPO frames per second of ``train.py``'s pipeline vs Stable-Baselines3 PPO on
   the Gym twin (same network and comparable hyperparameters), the wall-clock time each takes to
   reach the first policy that recovers from the seed spin, peak memory, and a profile of where a
@@ -34,8 +35,10 @@ def _log(msg: str) -> None:
 def measure_env(args) -> list[dict]:
     common = dict(threads=args.threads, device=args.device, seconds=args.seconds,
                   control_period=args.control_period, gamma=args.gamma)
+    _log("NumPy baseline")
+    rows = [run_cell("numpy", common)]
     _log("gym twin")
-    rows = [run_cell("gym", common)]
+    rows.append(run_cell("gym", common))
     for n in args.sizes:
         for compiled in (False, True) if not args.no_compile else (False,):
             _log(f"env N={n} {'compiled' if compiled else 'eager'}")
@@ -82,11 +85,17 @@ def _mb(v) -> str:
 
 def render_env(rows: list[dict], markdown: bool) -> list[str]:
     gym = next(r for r in rows if r["kind"] == "gym")["steps_per_s"]
-    body = [[str(r["n"]), r["mode"], si(r["steps_per_s"]), f"{r['steps_per_s'] / gym:,.0f}x",
+    base = next((r["steps_per_s"] for r in rows if r["kind"] == "numpy"), None)
+
+    def vs(v: float, ref: float | None) -> str:
+        return "-" if not ref else f"{v / ref:,.2f}x" if v / ref < 10 else f"{v / ref:,.0f}x"
+
+    body = [[str(r["n"]), r["mode"], si(r["steps_per_s"]), vs(r["steps_per_s"], base),
+             vs(r["steps_per_s"], gym),
              f"{r['step_ms']:.2f}",
              "-" if r["first_step_s"] is None else f"{r['first_step_s']:.1f}",
              _mb(r["peak_rss_mb"])] for r in rows]
-    return _table(["N", "env", "aircraft steps/s", "vs gym twin", "ms/step call",
+    return _table(["N", "env", "aircraft steps/s", "vs NumPy", "vs gym twin", "ms/step call",
                    "first step s", "peak RSS MiB"], body, markdown)
 
 
@@ -169,6 +178,10 @@ def plot(rows: list[dict], path: Path) -> None:
             ax.plot(*zip(*pts), style, label=f"HarvSpinEnv, {mode}")
     gym = next(r for r in rows if r["kind"] == "gym")["steps_per_s"]
     ax.axhline(gym, color="k", ls="--", lw=1, label=f"Gym twin, 1 aircraft ({gym:.0f}/s)")
+    base = next((r["steps_per_s"] for r in rows if r["kind"] == "numpy"), None)
+    if base:
+        ax.axhline(base, color="tab:red", ls="-.", lw=1,
+                   label=f"NumPy baseline, 1 aircraft ({base:.0f}/s)")
     ax.axhline(100 * gym, color="gray", ls=":", lw=1, label="100x the Gym twin")
     ax.set_xscale("log", base=2)
     sizes = sorted({r["n"] for r in rows})
@@ -241,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--markdown", action="store_true", help="print markdown tables")
     rep.add_argument("--plot", type=Path, help="write a PNG of steps/s vs N")
     cell = sub.add_parser("_cell", help=argparse.SUPPRESS)
-    cell.add_argument("kind", choices=("env", "gym", "ours", "sb3", "profile"))
+    cell.add_argument("kind", choices=("env", "gym", "numpy", "ours", "sb3", "profile"))
     cell.add_argument("spec")
     return parser
 
@@ -250,7 +263,7 @@ def run_cell_here(kind: str, spec: str) -> None:
     from . import envs, ppo
 
     fn = {"env": envs.env_cell, "gym": envs.gym_cell, "ours": ppo.ours_cell,
-          "sb3": ppo.sb3_cell, "profile": ppo.profile_cell}[kind]
+          "sb3": ppo.sb3_cell, "profile": ppo.profile_cell, "numpy": envs.numpy_cell}[kind]
     fn(json.loads(spec))
 
 

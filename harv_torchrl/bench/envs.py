@@ -1,4 +1,5 @@
-"""Environment throughput cells: the batched ``HarvSpinEnv`` and its Gymnasium twin.
+"""Environment throughput cells: the batched ``HarvSpinEnv``, its Gymnasium twin, and the NumPy
+single-aircraft baseline (:mod:`harv_torchrl.bench.numpy_harv`).
 
 Both fly the training task (``conf/env/spin.yaml``: spin handovers with noise, 60 s episodes,
 the ``pbrs`` reward transforms) at the same control period, with uniformly random actions, and
@@ -68,4 +69,27 @@ def gym_cell(spec: dict) -> None:
 
     calls = rate(step, spec["seconds"])
     emit(dict(kind="gym", n=1, mode="gym twin", steps_per_s=calls, step_ms=1e3 / calls,
+              first_step_s=None, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None))
+
+
+def numpy_cell(spec: dict) -> None:
+    """The NumPy baseline env on the twin's task: the same handover states (the spin bank,
+    noise 0.5), random actions, reset when an episode ends."""
+    from ..bench.numpy_harv import NumpyHarvGymEnv
+    from ..envs import HarvSpinEnv
+
+    torch.set_num_threads(spec["threads"])
+    bank = HarvSpinEnv(num_envs=64, seed=0, **TASK).reset()["plant_state"]
+    env = NumpyHarvGymEnv(bank.double().numpy(), control_period=spec["control_period"],
+                          max_seconds=TASK["max_seconds"])
+    env.action_space.seed(0)
+    env.reset(seed=0)
+
+    def step():
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+
+    calls = rate(step, spec["seconds"])
+    emit(dict(kind="numpy", n=1, mode="NumPy baseline", steps_per_s=calls, step_ms=1e3 / calls,
               first_step_s=None, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None))

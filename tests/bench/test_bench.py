@@ -31,17 +31,26 @@ def test_gym_cell_steps_the_registered_twin():
     assert row["kind"] == "gym" and row["n"] == 1 and row["steps_per_s"] > 0
 
 
+def test_numpy_cell_steps_the_numpy_baseline():
+    row = run_cell("numpy", dict(threads=1, device="cpu", seconds=0.05, control_period=0.1,
+                                 gamma=0.995))
+    assert row["kind"] == "numpy" and row["n"] == 1 and row["steps_per_s"] > 0
+
+
 def _rows():
-    return [dict(kind="gym", n=1, mode="gym twin", steps_per_s=20.0, step_ms=50.0,
+    return [dict(kind="numpy", n=1, mode="NumPy baseline", steps_per_s=800.0, step_ms=1.25,
+                 first_step_s=None, peak_rss_mb=250.0),
+            dict(kind="gym", n=1, mode="gym twin", steps_per_s=20.0, step_ms=50.0,
                  first_step_s=None, peak_rss_mb=300.0),
             dict(kind="env", n=4096, mode="compile", steps_per_s=40_000.0, step_ms=102.4,
                  first_step_s=41.0, peak_rss_mb=900.0)]
 
 
-def test_env_table_ratios_are_against_the_gym_twin_row():
+def test_env_table_ratios_are_against_the_numpy_and_gym_twin_rows():
     lines = bench.render_env(_rows(), markdown=True)
-    assert lines[0].startswith("| N | env |")
-    assert "| 4096 | compile | 40.00k | 2,000x |" in lines[-1]
+    assert lines[0].startswith("| N | env | aircraft steps/s | vs NumPy | vs gym twin |")
+    assert "| 4096 | compile | 40.00k | 50x | 2,000x |" in lines[-1]
+    assert "| 1 | gym twin | 20.0 | 0.03x | 1.00x |" in lines[-2]
 
 
 def test_ppo_report_ratio_profile_and_extrapolation_come_from_the_measured_cells():
@@ -75,7 +84,7 @@ def test_report_reprints_a_saved_result(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "harv_torchrl.bench", "report", str(saved),
                            "--markdown"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    assert "| 4096 | compile | 40.00k | 2,000x |" in proc.stdout
+    assert "| 4096 | compile | 40.00k | 50x | 2,000x |" in proc.stdout
 
 
 def test_plot_writes_a_png(tmp_path):
