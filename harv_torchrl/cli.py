@@ -1,5 +1,6 @@
-"""The ``harv`` command line: trim, spin equilibria, open-loop simulation of the seed spin, and
-the recovery benchmark (``harv evaluate``).
+"""The ``harv`` command line: trim, spin equilibria, open-loop simulation of the seed spin, the
+recovery benchmark (``harv evaluate``), the best-known recovery (``harv optimal``), sweep tables,
+training curves and policy export.
 
 Degrees at this edge (surface options), radians and feet everywhere inside.
 """

@@ -24,12 +24,11 @@ for the F/A-18 the real procedure is lateral stick *with* the spin, which ``k_ai
 
 from __future__ import annotations
 
-import math
-
 import torch
 from tensordict import TensorDictBase
 
 from ..dynamics import surface_bounds
+from ..dynamics.frames import wrap_angle
 
 
 class PareController(torch.nn.Module):
@@ -61,7 +60,7 @@ class PareController(torch.nn.Module):
         lo, hi = surface_bounds(dtype=obs.dtype, device=obs.device)
         alpha, p, q, r, mu = (obs[:, i] for i in (1, 3, 4, 5, 6))
         e_a = alpha - obs[:, 8]
-        e_mu = torch.remainder(mu - obs[:, 10] + math.pi, 2 * math.pi) - math.pi
+        e_mu = wrap_angle(mu - obs[:, 10])
         omega = obs[:, 3:6].norm(dim=-1)
         w = ((omega - self.omega_stop) / self.omega_band).clamp(0, 1)
         de = self.de_trim + self.k_alpha * e_a + self.k_q * q

@@ -42,18 +42,14 @@ Control* 108, 1986.
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import torch
 from tensordict import TensorDictBase
 
 from ..dynamics import surface_bounds
+from ..dynamics.frames import wrap_angle
 from ._plant import nominal_params, plant_params, rate_dynamics, thrust
-
-
-def _wrap(x: torch.Tensor) -> torch.Tensor:
-    return torch.remainder(x + math.pi, 2 * math.pi) - math.pi
 
 
 class SlidingModeController(torch.nn.Module):
@@ -97,7 +93,7 @@ class SlidingModeController(torch.nn.Module):
         alpha, beta, p, q, r, mu = (obs[:, i] for i in (1, 2, 3, 4, 5, 6))
         e_a = alpha - obs[:, 8]
         e_b = beta - obs[:, 9]
-        e_mu = _wrap(mu - obs[:, 10])
+        e_mu = wrap_angle(mu - obs[:, 10])
         u, w = x[:, 0], x[:, 2]
         alpha_dot = (u * xdot[:, 2] - w * xdot[:, 0]) / (u**2 + w**2).clamp_min(1.0)
         lim = self.rate_limit

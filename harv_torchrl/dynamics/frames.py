@@ -7,10 +7,17 @@ flight path itself is vertical (they are outputs, never integrated).
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from . import quaternion as quat_
 from .state import POS, QUAT, RATES, VEL
+
+
+def wrap_angle(x: torch.Tensor) -> torch.Tensor:
+    """Wrap angles (rad) to [-pi, pi): the one definition every error on mu or heading uses."""
+    return torch.remainder(x + math.pi, 2 * math.pi) - math.pi
 
 
 def air_data(vel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

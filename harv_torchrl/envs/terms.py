@@ -8,13 +8,13 @@ IV-A); how they are weighted is the business of the reward transforms
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 import torch
 
 from ..dynamics import DEG
+from ..dynamics.frames import wrap_angle
 
 #: Names of the reward terms the env emits under ``("reward_terms", name)``.
 TERM_NAMES: tuple[str, ...] = (
@@ -64,11 +64,6 @@ class RecoveryCriteria:
     beta: float = 2.0 * DEG  # |beta - beta_d|
     mu: float = 5.0 * DEG  # |wrap(mu - mu_d)|
     hold_s: float = 2.0
-
-
-def wrap_angle(x: torch.Tensor) -> torch.Tensor:
-    """Wrap to [-pi, pi)."""
-    return torch.remainder(x + math.pi, 2 * math.pi) - math.pi
 
 
 def reward_terms(
