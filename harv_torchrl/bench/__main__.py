@@ -54,6 +54,9 @@ def measure_ppo(args) -> dict:
     out["ours"] = run_cell("ours", common | dict(mode="fps", iterations=args.iterations))
     _log(f"ppo sb3: {args.sb3_iterations} rollouts of {args.sb3_n_steps} steps")
     out["sb3"] = run_cell("sb3", common | dict(mode="fps", iterations=args.sb3_iterations))
+    _log(f"ppo sb3 on the NumPy env: {args.sb3_iterations} rollouts of {args.sb3_n_steps} steps")
+    out["sb3_numpy"] = run_cell("sb3", common | dict(mode="fps", iterations=args.sb3_iterations,
+                                                     env="numpy"))
     _log("profile of a collection step")
     out["profile"] = run_cell("profile", common | dict(seconds=args.seconds))
     if args.budget > 0:
@@ -116,16 +119,26 @@ def _first(res: dict | None) -> str:
 
 
 def render_ppo(ppo: dict, markdown: bool) -> list[str]:
-    ours, sb3 = ppo["ours"], ppo["sb3"]
+    ours, sb3, base = ppo["ours"], ppo["sb3"], ppo.get("sb3_numpy")
     body = []
-    for name, r, first in (("train.py (TorchRL)", ours, ppo.get("first_ours")),
-                           ("SB3 PPO + Gym twin", sb3, ppo.get("first_sb3"))):
+    runs = [("train.py (TorchRL)", ours, ppo.get("first_ours")),
+            ("SB3 PPO + Gym twin", sb3, ppo.get("first_sb3"))]
+    if base:
+        runs.append(("SB3 PPO + NumPy env", base, None))
+
+    def vs(r: dict) -> str:
+        x = r["fps"] / base["fps"]
+        return f"{x:,.2f}x" if x < 10 else f"{x:,.0f}x"
+
+    for name, r, first in runs:
         body.append([name, f"{r['num_envs']:,}", f"{r['fps']:,.0f}",
-                     f"{r['fps'] / sb3['fps']:,.0f}x", f"{r['frames_per_batch']:,}",
+                     f"{r['fps'] / sb3['fps']:,.0f}x", vs(r) if base else "-",
+                     f"{r['frames_per_batch']:,}",
                      f"{r['collect_s']:.2f}", f"{r['update_s']:.2f}",
                      "-" if r["first_iteration_s"] is None else f"{r['first_iteration_s']:.0f}",
                      _mb(r["peak_rss_mb"]), _first(first)])
-    lines = _table(["pipeline", "aircraft", "frames/s", "vs SB3", "frames/batch",
+    lines = _table(["pipeline", "aircraft", "frames/s", "vs SB3 twin", "vs SB3 NumPy",
+                    "frames/batch",
                     "collect s/batch", "update s/batch", "first batch s", "peak RSS MiB",
                     "first recovering policy"], body, markdown)
     p = ppo.get("profile")

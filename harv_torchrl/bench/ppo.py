@@ -129,9 +129,21 @@ def sb3_cell(spec: dict) -> None:
     # as many minibatches per epoch as train.py's batch has
     n_mb = max(int(a.frames_per_batch) // int(a.minibatch_size), 1)
     first = spec["mode"] == "first"
-    venv = VecNormalize(DummyVecEnv([lambda: gym.make(
-        ENV_ID, control_period=cp, gamma=float(a.gamma), threads=spec["threads"], **TASK)]),
-        norm_obs=True, norm_reward=False, gamma=float(a.gamma))
+    if spec.get("env") == "numpy":  # the NumPy baseline env on the same task
+        from ..envs import HarvSpinEnv
+        from .numpy_harv import NumpyHarvGymEnv
+
+        bank = HarvSpinEnv(num_envs=64, seed=0, **TASK).reset()["plant_state"]
+
+        def make():
+            return NumpyHarvGymEnv(bank.double().numpy(), control_period=cp,
+                                   max_seconds=TASK["max_seconds"])
+    else:
+        def make():
+            return gym.make(ENV_ID, control_period=cp, gamma=float(a.gamma),
+                            threads=spec["threads"], **TASK)
+    venv = VecNormalize(DummyVecEnv([make]), norm_obs=True, norm_reward=False,
+                        gamma=float(a.gamma))
     model = PPO(
         "MlpPolicy", venv, n_steps=n_steps, batch_size=max(n_steps // n_mb, 1),
         n_epochs=int(a.epochs),
@@ -173,7 +185,7 @@ def sb3_cell(spec: dict) -> None:
     learn_s = time.perf_counter() - t0
     rollouts = len(times["collect"])
     collect = sum(times["collect"])
-    result.update(kind="sb3", fps=rollouts * n_steps / learn_s,
+    result.update(kind="sb3", env=spec.get("env", "twin"), fps=rollouts * n_steps / learn_s,
                   collect_s=collect / rollouts, update_s=(learn_s - collect) / rollouts,
                   frames_per_batch=n_steps, num_envs=1, first_iteration_s=None,
                   peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None)

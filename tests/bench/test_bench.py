@@ -103,3 +103,14 @@ def test_bad_arguments_exit_non_zero_naming_the_value(argv, message):
                           capture_output=True, text=True)
     assert proc.returncode != 0
     assert message in proc.stderr
+
+
+def test_ppo_report_adds_the_numpy_baseline_row_and_its_ratio():
+    ours = dict(num_envs=1024, fps=9000.0, frames_per_batch=32768, collect_s=2.0,
+                update_s=1.5, first_iteration_s=60.0, peak_rss_mb=1500.0)
+    sb3 = dict(num_envs=1, fps=15.0, frames_per_batch=2048, collect_s=130.0, update_s=5.0,
+               first_iteration_s=None, peak_rss_mb=400.0)
+    base = dict(sb3, fps=500.0, collect_s=4.0)
+    text = "\n".join(bench.render_ppo(dict(ours=ours, sb3=sb3, sb3_numpy=base), markdown=True))
+    assert "| train.py (TorchRL) | 1,024 | 9,000 | 600x | 18x |" in text
+    assert "| SB3 PPO + NumPy env | 1 | 500 | 33x | 1.00x |" in text
