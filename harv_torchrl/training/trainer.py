@@ -139,6 +139,13 @@ class Trainer:
             self.env.append_transform(t)
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
+        self.apg = None
+        if self.algo.get("name") == "apg":  # analytic policy gradients through the env
+            from .apg import APG
+
+            require(not self.recurrent, "algo=apg trains MLP policies only (net.recurrent "
+                                        "must be null)")
+            self.apg = APG(self.env, self.actor, self.critic, self.algo, find_obs_norm(self.env))
         self.frames, self.iteration = 0, 0
         self.best_score: tuple | None = None
         self._val_base = None
@@ -164,7 +171,9 @@ class Trainer:
         return {
             "format": ckpt.FORMAT, "kind": "training", "frames": self.frames,
             "iteration": self.iteration, "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(), "optimizer": self.optim.state_dict(),
+            "critic": self.critic.state_dict(),
+            "optimizer": (self.apg.state_dict() if self.apg is not None
+                          else self.optim.state_dict()),
             "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
             "torch_rng": torch.get_rng_state(), "env_rng": self.env.base_env.rng.get_state(),
             "config": OmegaConf.to_yaml(self.cfg),
@@ -181,7 +190,7 @@ class Trainer:
         try:
             self.actor.load_state_dict(obj["actor"])
             self.critic.load_state_dict(obj["critic"])
-            self.optim.load_state_dict(obj["optimizer"])
+            (self.apg or self.optim).load_state_dict(obj["optimizer"])
         except (RuntimeError, ValueError, KeyError) as err:
             first = str(err).strip().splitlines()
             detail = next((ln.strip() for ln in first if "size mismatch" in ln),
@@ -291,22 +300,18 @@ class Trainer:
                            f"{self.teacher_stats['teacher/imitation_loss']:.4f}, "
                            f"{time.perf_counter() - t0:.0f} s")
             if remaining > 0 and not flag.stop:
-                collector = make_collector(self.env, self.actor, a, total_frames=remaining,
-                                           device=self.device)
+                steps = (self._apg_steps(remaining, lambda: flag.stop) if self.apg is not None
+                         else self._ppo_steps(remaining))
                 bar = tqdm(total=total, initial=self.frames, unit="frame", dynamic_ncols=True,
                            disable=not self.cfg.progress)
                 stop_when_recovered = bool(self.cfg.eval.get("stop_when_recovered", False))
                 t_start = t_last = time.perf_counter()
-                for batch in collector:
-                    t_collected = time.perf_counter()
-                    stats = self._update(batch)
-                    self.frames += batch.numel()
+                for n, stats in steps:
+                    self.frames += n
                     self.iteration += 1
                     now = time.perf_counter()
-                    stats["charts/fps"] = batch.numel() / max(now - t_last, 1e-9)
+                    stats["charts/fps"] = n / max(now - t_last, 1e-9)
                     stats["charts/frames"] = self.frames
-                    stats["time/collect_s"] = t_collected - t_last
-                    stats["time/update_s"] = now - t_collected
                     evaluate = self.iteration % int(self.cfg.eval.every) == 0
                     validate = self.val_n > 0 and self.iteration % self.val_every == 0
                     if evaluate or validate:
@@ -320,7 +325,7 @@ class Trainer:
                     logger.scalars(stats, self.frames)
                     if callback is not None:
                         callback(self.history[-1])
-                    bar.update(batch.numel())
+                    bar.update(n)
                     bar.set_postfix(fps=f"{stats['charts/fps']:.0f}",
                                     rec=f"{stats.get('train/recovery_rate', float('nan')):.2f}",
                                     ret=f"{stats.get('train/episode_return', float('nan')):.0f}")
@@ -329,7 +334,7 @@ class Trainer:
                     if flag.stop or (evaluate and stop_when_recovered and metrics["recovered"]):
                         break
                 bar.close()
-                collector.shutdown()
+                steps.close()
         self.save()
         if self._eval_frames != self.frames:  # the final policy is evaluated once
             metrics = self._log_eval(logger, validation=self.val_n > 0)
@@ -365,6 +370,29 @@ class Trainer:
         if seed_spin:
             logger.image("eval/figure", m["figure"], self.frames)
         return m
+
+    def _ppo_steps(self, remaining: int):
+        """PPO iterations: ``(frames, stats)`` per collected batch (the collector is shut down
+        when the generator is closed)."""
+        collector = make_collector(self.env, self.actor, self.algo, total_frames=remaining,
+                                   device=self.device)
+        try:
+            t0 = time.perf_counter()
+            for batch in collector:
+                t1 = time.perf_counter()
+                stats = self._update(batch)
+                stats["time/collect_s"] = t1 - t0
+                t0 = time.perf_counter()
+                stats["time/update_s"] = t0 - t1
+                yield batch.numel(), stats
+                t0 = time.perf_counter()
+        finally:
+            collector.shutdown()
+
+    def _apg_steps(self, remaining: int, stop: Callable[[], bool]):
+        """APG windows: ``(frames, stats)`` per differentiated window (:mod:`.apg`)."""
+        for frames, stats, batch in self.apg.windows(remaining, self._lr, stop):
+            yield frames, _episode_stats(batch) | stats
 
     def _lr(self) -> float:
         a = self.algo
