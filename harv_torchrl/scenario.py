@@ -1,4 +1,4 @@
-"""The paper's seed spin scenario (MODEL.md section 4) and open-loop simulation.
+"""The paper's seed spin scenario (``docs/MODEL.md`` section 5) and open-loop simulation.
 
 s0 = [V, alpha, beta, p, q, r, mu, gamma] = [0.186*1116 ft/s, 1.2375, 0.0382, -0.6163, 0.1784,
 -1.4645 rad/s, -1.3508, -1.5075 rad], chi = 0, at h0 = 15,000 ft. Pro-spin controls (stabilator

@@ -1,7 +1,7 @@
 """The honest baseline: the HARV as the paper's authors would have written it, plain NumPy, one
 aircraft, one Gymnasium env.
 
-Written from ``shared/reference/MODEL.md`` on Python floats and small NumPy arrays, sharing no code
+Written from ``docs/MODEL.md`` on Python floats and small NumPy arrays, sharing no code
 with :mod:`harv_torchrl.dynamics` but the data file. It serves twice:
 
 - the benchmark's baseline (``python -m harv_torchrl.bench``): what a single-aircraft NumPy

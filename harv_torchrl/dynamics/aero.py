@@ -1,6 +1,6 @@
 """HARV aerodynamics: table lookup in alpha, coefficient build-up, forces and moments at the cg.
 
-Reference: ``shared/reference/MODEL.md`` sections 1-2; data ``harv_aero.json`` (NASA F/A-18 HARV
+Reference: ``docs/MODEL.md`` section 2; data ``harv_aero.json`` (NASA F/A-18 HARV
 derivative database, alpha -14..90 deg in 4 deg steps, derivatives per degree).
 
 All 33 columns are interpolated with one gather. Outside [-14, 90] deg the end values are held
@@ -53,7 +53,7 @@ def coefficients(
     alpha: torch.Tensor, beta: torch.Tensor, V: torch.Tensor, omega: torch.Tensor,
     surfaces: torch.Tensor, params: HarvParams,
 ) -> AeroCoefficients:
-    """Coefficient build-up of MODEL.md section 2.
+    """Coefficient build-up of ``docs/MODEL.md`` section 2.
 
     Args:
         alpha, beta: ``(...)`` rad. V: ``(...)`` ft/s (floored at 1 ft/s in the rate terms).
@@ -87,7 +87,8 @@ class AeroLoads(NamedTuple):
 def loads(
     coeffs: AeroCoefficients, alpha: torch.Tensor, qbar: torch.Tensor, params: HarvParams,
 ) -> AeroLoads:
-    """Forces and moments about the cg; the moment-reference offset terms of MODEL.md section 2."""
+    """Forces and moments about the cg; the moment-reference offset terms of ``docs/MODEL.md``
+    section 2."""
     qS = qbar * params.S
     D = qS * coeffs.CD
     L = qS * coeffs.CL

@@ -1,6 +1,6 @@
 """Equations of motion of the HARV in body axes: the function every integrator steps.
 
-Reads top to bottom as MODEL.md: air data, coefficients, forces and moments, rigid body,
+Reads top to bottom as ``docs/MODEL.md``: air data, coefficients, forces and moments, rigid body,
 kinematics. Flat non-rotating earth, still air, thrust along body x.
 """
 

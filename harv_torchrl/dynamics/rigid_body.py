@@ -1,8 +1,8 @@
 """Rigid-body rotational dynamics with the full inertia tensor (body axes, x-z plane of symmetry).
 
-MODEL.md section 3; the form is Stevens, Lewis & Johnson, *Aircraft Control and Simulation*,
-3rd ed., eq. (1.7-4) with Gamma = Ixx*Izz - Ixz^2. ``params.principal_axes`` drops Ixz, which is
-the paper's equations (4)-(6).
+``docs/MODEL.md`` section 3; the form is Stevens, Lewis & Johnson, *Aircraft Control and
+Simulation*, 3rd ed., eq. (1.7-4) with Gamma = Ixx*Izz - Ixz^2. ``params.principal_axes`` drops
+Ixz, which is the paper's equations (4)-(6).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The paper's wind-axis equations of motion, in the consistent form of MODEL.md section 3.
+"""The paper's wind-axis equations of motion, in the consistent form of ``docs/MODEL.md``
+section 4.
 
 State ``x = (..., 10) = [V, alpha, beta, p, q, r, mu, gamma, chi, h]``, controls
 ``u = (..., 4) = [de, da, dr, T]``. This form divides by cos(beta) and cos(gamma): it is what trim

@@ -46,7 +46,7 @@ class Termination(IntEnum):
 
 @dataclass(frozen=True)
 class Envelope:
-    """Where the model is valid; leaving it terminates the episode (MODEL.md section 1)."""
+    """Where the model is valid; leaving it terminates the episode (``docs/MODEL.md`` section 2)."""
 
     alpha_min: float = -14.0 * DEG
     alpha_max: float = 90.0 * DEG

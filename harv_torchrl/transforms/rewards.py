@@ -30,7 +30,7 @@ Choices where the paper is ambiguous (each configurable):
 
 - *Rate indicator*: the paper writes "[p, q, r] > 0.17 rad/s"; we use the 2-norm |w| by default
   (``indicator="rate_norm"``) or the largest component (``"rate_max"``).
-- *Bonuses and action penalty* apply in phase 2 only, as MODEL.md reads the paper
+- *Bonuses and action penalty* apply in phase 2 only, as the paper's section IV-A reads
   (``bonus_in_phase1=False``). The action term uses surface deflections normalised by each
   surface's largest deflection (so neutral costs nothing and each axis costs at most 1).
 - *Terminal potential*: sigma(s') is taken as 0 when s' is terminal (``terminal_potential="zero"``),

@@ -65,7 +65,7 @@ def test_spin_equilibrium_near_s0_is_a_steady_spin(spin):
 
 
 def test_spin_equilibrium_is_oscillatory_unstable(spin):
-    # MODEL.md section 4: s0 is a point on an oscillation about an unstable equilibrium.
+    # docs/MODEL.md section 5: s0 is a point on an oscillation about an unstable equilibrium.
     unstable = [m for m in spin.modes if not m.stable]
     assert unstable and any(m.period_s is not None for m in unstable)
 

@@ -1,4 +1,4 @@
-"""Contracts of the aerodynamic table lookup and coefficient build-up (MODEL.md sections 1-2).
+"""Contracts of the aerodynamic table lookup and coefficient build-up (``docs/MODEL.md`` section 2).
 
 Oracles: the left/right mirror symmetry of a symmetric airframe, the raw JSON columns read here
 by name (so a column-order slip in the code shows up), and linear interpolation by hand.
@@ -217,7 +217,7 @@ def test_table_values_are_held_outside_the_data_range():
 def test_moment_reference_offset_is_one_lever_arm_for_all_three_axes():
     # Moments about the cg = moments about the reference point + r x F, with F the body-axis
     # aero force (X, Y, Z) = (-D cos(a) + L sin(a), Y, -D sin(a) - L cos(a)) and one lever arm r.
-    # MODEL.md's l += zref*Y, n -= xref*Y and m's offset terms all follow from
+    # docs/MODEL.md's l += zref*Y, n -= xref*Y and m's offset terms all follow from
     # r = (-xref, 0, -zref):
     #   r x F = (-rz*Y, rz*X - rx*Z, rx*Y) = (zref*Y, -zref*X + xref*Z, -xref*Y).
     alpha = torch.tensor([5.0, 33.0, 71.0], dtype=torch.float64) * DEG

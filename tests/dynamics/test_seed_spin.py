@@ -1,4 +1,4 @@
-"""Contracts of the seed spin scenario (MODEL.md section 4).
+"""Contracts of the seed spin scenario (``docs/MODEL.md`` section 5).
 
 s0 = [V, alpha, beta, p, q, r, mu, gamma] = [0.186*1116 ft/s, 1.2375, 0.0382, -0.6163, 0.1784,
 -1.4645 rad/s, -1.3508, -1.5075 rad], chi = 0, h0 = 15,000 ft, RK4 at dt = 0.01 s, idle thrust.

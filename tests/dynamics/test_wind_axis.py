@@ -1,8 +1,9 @@
 """Contracts tying the paper's wind-axis equations to the quaternion (body-axis) plant.
 
-The check MODEL.md section 3 asks for: map a body state to wind axes with ``body_to_wind`` and
-push the body-state derivative through that map (a Jacobian-vector product); the result must be
-the wind-axis derivative ``wind_axis_derivatives`` gives at the mapped state. Any sign slip in
+The check ``docs/MODEL.md`` section 4 describes: map a body state to wind axes with
+``body_to_wind`` and push the body-state derivative through that map (a Jacobian-vector
+product); the result must be the wind-axis derivative ``wind_axis_derivatives`` gives at the
+mapped state. Any sign slip in
 either form, in the frame conversions or in the force resolution shows up here.
 """
 
