@@ -31,7 +31,7 @@ def test_every_group_has_the_promised_options():
     assert set(options(CONF, "env")) >= {"spin", "upset", "departure", "mixed"}
     assert set(options(CONF, "reward")) == {"pbrs", "two_phase", "pbrs_smooth", "paper"}
     assert set(options(CONF, "net")) >= {"64x64", "256x128", "256x256"}
-    assert options(CONF, "algo") == ["ppo", "ppo_paper", "ppo_teacher"]
+    assert options(CONF, "algo") == ["apg", "ppo", "ppo_paper", "ppo_teacher"]
     assert set(options(CONF, "logger")) == {"tensorboard", "csv", "none"}
 
 
