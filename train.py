@@ -1,6 +1,7 @@
 """Train a PPO spin-recovery policy: ``python train.py reward=pbrs net=256x128``.
 
-Configuration: ``conf/`` (Hydra). Sweeps: ``python train.py -m net=64x64,256x128 seed=0,1,2``.
+Configuration: ``conf/`` (Hydra). Sweeps: ``python train.py -m net=64x64,256x128 seed=0,1,2``,
+or a search: ``python train.py -m hydra/sweeper=optuna +sweep=ppo`` (``conf/sweep/``).
 The builders live in ``harv_torchrl.training``; this file is only the entry point.
 """
 
@@ -14,6 +15,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from harv_torchrl.training import main_entry
+from harv_torchrl.training.logging import objective
 from harv_torchrl.training.overrides import preprocess
 
 CONF = Path(__file__).resolve().parent / "conf"
@@ -24,7 +26,7 @@ def main(cfg: DictConfig) -> float:
     code, metrics = main_entry(cfg, HydraConfig.get().runtime.output_dir)
     if code:
         sys.exit(code)
-    return float(metrics.get("altitude_lost_ft", float("nan")))
+    return objective(metrics)  # what a sweep minimises (README "Sweeps")
 
 
 if __name__ == "__main__":

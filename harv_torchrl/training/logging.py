@@ -10,6 +10,43 @@ import numpy as np
 from .errors import require
 
 
+def flat_config(node, prefix: str = "") -> dict:
+    """A nested config (dict or OmegaConf) as ``{"algo.lr": 3e-4, "net.hidden": "[256, 128]",
+    ...}``: the scalars of every group, lists as strings, ``hydra`` left out."""
+    try:
+        from omegaconf import OmegaConf
+
+        if OmegaConf.is_config(node):
+            node = OmegaConf.to_container(node, resolve=True)
+    except ImportError:  # pragma: no cover
+        pass
+    out: dict = {}
+    for k, v in dict(node).items():
+        key = f"{prefix}{k}"
+        if k == "hydra":
+            continue
+        if isinstance(v, dict):
+            out.update(flat_config(v, key + "."))
+        elif v is None or isinstance(v, (list, tuple)):
+            out[key] = str(v)
+        else:
+            out[key] = v
+    return out
+
+
+def objective(metrics: dict) -> float:
+    """The number ``train.py`` returns (what a sweep minimises): with validation on, minus the
+    validation score (the mean log median altitude lost of its departures and spins, ln ft),
+    plus 10 per unit of validation failure rate; without it, the seed spin's altitude lost in
+    ft, 1e6 if that evaluation did not recover. Lower is better either way."""
+    score = metrics.get("validation_score")
+    if score is not None and np.isfinite(score):
+        return float(-score + 10.0 * (1.0 - metrics.get("validation_success_rate", 0.0)))
+    if metrics.get("recovered"):
+        return float(metrics["altitude_lost_ft"])
+    return 1e6
+
+
 def json_safe(row: dict) -> dict:
     """``row`` with non-finite floats as ``None`` (JSON has no NaN or infinity)."""
     return {k: None if isinstance(v, float) and not np.isfinite(v) else v
@@ -55,9 +92,16 @@ class RunLogger:
         self._logger.experiment.add_image(tag, img[..., :3], global_step=step,
                                           dataformats="HWC")
 
-    def hparams(self, cfg) -> None:
-        if self._logger is not None:
-            self._logger.log_hparams(cfg)
+    def hparams(self, params: dict, metrics: dict[str, float]) -> None:
+        """One TensorBoard HParams summary for the run (its config and final metrics), so a
+        sweep is compared in TensorBoard's HParams tab; a no-op for the other backends."""
+        if self.backend != "tensorboard":
+            return
+        clean = {k: (v if isinstance(v, (int, float, str, bool)) else str(v))
+                 for k, v in params.items()}
+        finite = {k: float(v) for k, v in metrics.items()
+                  if isinstance(v, (int, float)) and np.isfinite(v)}
+        self._logger.experiment.add_hparams(clean, finite, run_name=".")
 
     def close(self) -> None:
         if self.backend == "tensorboard":

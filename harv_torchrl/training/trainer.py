@@ -44,7 +44,7 @@ from .builders import (
 )
 from .errors import ConfigError, require
 from .evaluation import episode_metrics, rollout, seed_eval_env, to_trajectory
-from .logging import RunLogger, json_safe
+from .logging import RunLogger, flat_config, json_safe, objective
 from .policy_io import export_policy, find_obs_norm
 from .teacher import dagger, validate_teacher
 
@@ -341,6 +341,12 @@ class Trainer:
         export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
                       OmegaConf.to_container(self.cfg.net, resolve=True),
                       OmegaConf.to_container(self.cfg.env, resolve=True), self.frames)
+        keys = ("recovered", "altitude_lost_ft", "time_to_recover_s", "validation_score",
+                "validation_success_rate", "validation_altitude_lost_p50_ft",
+                "validation_spins_altitude_lost_p50_ft")
+        final = {f"hparam/{k}": float(metrics[k]) for k in keys if k in metrics}
+        final |= {"hparam/objective": objective(metrics), "hparam/frames": float(self.frames)}
+        logger.hparams(flat_config(self.cfg), final)
         logger.close()
         return metrics
 

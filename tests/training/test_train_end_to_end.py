@@ -7,6 +7,7 @@ import json
 
 import pytest
 import torch
+import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from harv_torchrl.cli import main as harv
@@ -84,6 +85,36 @@ def test_two_job_multirun_completes_and_summarize_reads_it(tmp_path, capsys):
     rows = (tmp_path / "summary.csv").read_text().strip().splitlines()
     assert len(rows) == 3  # header + two runs
     assert (tmp_path / "summary.md").exists()
+
+
+def test_optuna_search_runs_trials_and_each_run_has_an_hparams_summary(tmp_path, capsys):
+    """``hydra/sweeper=optuna +sweep=ppo``: two TPE trials of a tiny run minimise what
+    ``train.py`` returns; the study's best parameters are the ones ``conf/sweep/ppo.yaml`` names,
+    its best value is the lower of the two runs' objectives, and each run's TensorBoard events
+    carry an HParams summary with that objective."""
+    proc = run_train(["-m", "hydra/sweeper=optuna", "+sweep=ppo", "hydra.sweeper.n_trials=2",
+                      *TINY, "algo.total_frames=64", f"hydra.sweep.dir={tmp_path}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = yaml.safe_load((tmp_path / "optimization_results.yaml").read_text())
+    assert set(result["best_params"]) == {"algo.lr", "algo.entropy_coeff", "algo.clip_epsilon",
+                                          "reward.action_rate.weight"}
+    assert 1e-4 <= result["best_params"]["algo.lr"] <= 1e-3
+    runs = sorted(p for p in tmp_path.iterdir() if p.is_dir() and (p / "tb").is_dir())
+    assert len(runs) == 2
+    assert min(_objective(run) for run in runs) == pytest.approx(result["best_value"])
+    assert harv(["summarize", str(tmp_path)]) == 0
+    assert "algo.lr=" in capsys.readouterr().out
+
+
+def _objective(run):
+    """The run's HParams summary objective (the summary and its plugin data must exist)."""
+    for f in (run / "tb").glob("events*"):
+        ea = EventAccumulator(str(f))
+        ea.Reload()
+        if "hparam/objective" in ea.Tags()["scalars"]:
+            assert "_hparams_/experiment" in ea.PluginTagToContent("hparams")
+            return ea.Scalars("hparam/objective")[0].value
+    raise AssertionError(f"no hparam/objective in {run}")
 
 
 @pytest.mark.parametrize(
