@@ -59,6 +59,11 @@ def gym_cell(spec: dict) -> None:
 
     env = gym.make(ENV_ID, control_period=spec["control_period"], gamma=spec["gamma"],
                    threads=spec["threads"], **TASK)
+    _emit_single(env, spec, kind="gym", mode="gym twin")
+
+
+def _emit_single(env, spec: dict, *, kind: str, mode: str) -> None:
+    """Rate of one Gymnasium env stepped with random actions, reset when an episode ends."""
     env.action_space.seed(0)
     env.reset(seed=0)
 
@@ -68,28 +73,23 @@ def gym_cell(spec: dict) -> None:
             env.reset()
 
     calls = rate(step, spec["seconds"])
-    emit(dict(kind="gym", n=1, mode="gym twin", steps_per_s=calls, step_ms=1e3 / calls,
+    emit(dict(kind=kind, n=1, mode=mode, steps_per_s=calls, step_ms=1e3 / calls,
               first_step_s=None, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None))
 
 
-def numpy_cell(spec: dict) -> None:
-    """The NumPy baseline env on the twin's task: the same handover states (the spin bank,
-    noise 0.5), random actions, reset when an episode ends."""
+def numpy_task_env(control_period: float):
+    """:class:`~harv_torchrl.bench.numpy_harv.NumpyHarvGymEnv` on the twin's task: the same 64
+    handover states (the spin bank, noise 0.5) and episode length."""
     from ..bench.numpy_harv import NumpyHarvGymEnv
     from ..envs import HarvSpinEnv
 
-    torch.set_num_threads(spec["threads"])
     bank = HarvSpinEnv(num_envs=64, seed=0, **TASK).reset()["plant_state"]
-    env = NumpyHarvGymEnv(bank.double().numpy(), control_period=spec["control_period"],
-                          max_seconds=TASK["max_seconds"])
-    env.action_space.seed(0)
-    env.reset(seed=0)
+    return NumpyHarvGymEnv(bank.double().numpy(), control_period=control_period,
+                           max_seconds=TASK["max_seconds"])
 
-    def step():
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
 
-    calls = rate(step, spec["seconds"])
-    emit(dict(kind="numpy", n=1, mode="NumPy baseline", steps_per_s=calls, step_ms=1e3 / calls,
-              first_step_s=None, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None))
+def numpy_cell(spec: dict) -> None:
+    """The NumPy baseline env on the twin's task (:func:`numpy_task_env`), random actions."""
+    torch.set_num_threads(spec["threads"])
+    _emit_single(numpy_task_env(spec["control_period"]), spec, kind="numpy",
+                 mode="NumPy baseline")

@@ -130,14 +130,10 @@ def sb3_cell(spec: dict) -> None:
     n_mb = max(int(a.frames_per_batch) // int(a.minibatch_size), 1)
     first = spec["mode"] == "first"
     if spec.get("env") == "numpy":  # the NumPy baseline env on the same task
-        from ..envs import HarvSpinEnv
-        from .numpy_harv import NumpyHarvGymEnv
-
-        bank = HarvSpinEnv(num_envs=64, seed=0, **TASK).reset()["plant_state"]
+        from .envs import numpy_task_env
 
         def make():
-            return NumpyHarvGymEnv(bank.double().numpy(), control_period=cp,
-                                   max_seconds=TASK["max_seconds"])
+            return numpy_task_env(cp)
     else:
         def make():
             return gym.make(ENV_ID, control_period=cp, gamma=float(a.gamma),
