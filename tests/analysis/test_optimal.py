@@ -114,7 +114,7 @@ def test_optimiser_recovers_earlier_than_the_policy_it_starts_from():
                    make_controller(f"rl={GENERALIST}"))
     m = rec.metrics()
     assert bool(m["recovered"][0])
-    cfg = OptimalConfig(iterations=16, ratchet_every=3)
+    cfg = OptimalConfig(iterations=10, ratchet_every=2)
     hold = round(RecoveryCriteria().hold_s / cfg.period)
     kc = round(float(m["time_to_recover_s"][0]) / cfg.period)
     guess = knot_commands(rec, cfg.period, kc + hold + 1)

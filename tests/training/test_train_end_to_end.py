@@ -75,18 +75,6 @@ def test_resume_from_a_corrupt_checkpoint_overwrites_nothing(tmp_path):
     assert bad.read_bytes() == b"not a checkpoint"
 
 
-def test_two_job_multirun_completes_and_summarize_reads_it(tmp_path, capsys):
-    proc = run_train(["-m", *TINY, "algo.total_frames=64", "logger=none", "seed=0,1",
-                      f"hydra.sweep.dir={tmp_path}"])
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert harv(["summarize", str(tmp_path)]) == 0
-    out = capsys.readouterr().out
-    assert "seed=0" in out and "seed=1" in out
-    rows = (tmp_path / "summary.csv").read_text().strip().splitlines()
-    assert len(rows) == 3  # header + two runs
-    assert (tmp_path / "summary.md").exists()
-
-
 def test_optuna_search_runs_trials_and_each_run_has_an_hparams_summary(tmp_path, capsys):
     """``hydra/sweeper=optuna +sweep=ppo``: two TPE trials of a tiny run minimise what
     ``train.py`` returns; the study's best parameters are the ones ``conf/sweep/ppo.yaml`` names,
@@ -142,7 +130,7 @@ def test_free_form_net_spec_builds_that_network(tmp_path):
     assert [s[0] for s in weights[:2]] == [48, 24]
 
 
-def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path):
+def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path, capsys):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     proc = run_train(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY,
                       "algo.total_frames=64", "logger=none", "seed=3,4",
@@ -155,6 +143,13 @@ def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path):
     assert seeds == ["- seed=3", "- seed=4"]
     # many overrides: the directory name is cut with a hash, never past the file-name limit
     assert all(len(d.name) <= 210 for d in done)
+    # harv summarize reads the multirun: one row per run
+    assert harv(["summarize", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "seed=3" in out and "seed=4" in out
+    rows = (tmp_path / "summary.csv").read_text().strip().splitlines()
+    assert len(rows) == 3  # header + two runs
+    assert (tmp_path / "summary.md").exists()
 
 
 def test_slurm_launcher_config_composes(tmp_path):
