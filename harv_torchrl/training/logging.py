@@ -101,7 +101,15 @@ class RunLogger:
                  for k, v in params.items()}
         finite = {k: float(v) for k, v in metrics.items()
                   if isinstance(v, (int, float)) and np.isfinite(v)}
-        self._logger.experiment.add_hparams(clean, finite, run_name=".")
+        # The summary goes into the run's own event file (SummaryWriter.add_hparams would open
+        # a second writer and file in the same directory).
+        from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+        writer = self._logger.experiment
+        for summary in hparams_summary(clean, finite):
+            writer.file_writer.add_summary(summary)
+        for k, v in finite.items():
+            writer.add_scalar(k, v)
 
     def close(self) -> None:
         if self.backend == "tensorboard":

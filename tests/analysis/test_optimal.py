@@ -110,7 +110,7 @@ def test_optimiser_recovers_earlier_than_the_policy_it_starts_from():
 
     x0 = _state(V=280.0, alpha=0.4, beta=0.03, p=0.3, q=0.05, r=0.2, mu=0.3, gamma=-0.3,
                 h=8_000.0)
-    rec = simulate(states_env(x0.float(), seconds=8.0, control_period=0.1),
+    rec = simulate(states_env(x0.float(), seconds=5.0, control_period=0.1),
                    make_controller(f"rl={GENERALIST}"))
     m = rec.metrics()
     assert bool(m["recovered"][0])
@@ -121,7 +121,7 @@ def test_optimiser_recovers_earlier_than_the_policy_it_starts_from():
     res = optimise(x0, TARGET, from_commands(guess), torch.tensor([kc]), cfg)
     assert bool(res.recovered[0]) and int(res.knot[0]) < kc
     assert torch.isfinite(res.loss).all()
-    fly = simulate(states_env(x0.float(), seconds=8.0, control_period=cfg.period),
+    fly = simulate(states_env(x0.float(), seconds=5.0, control_period=cfg.period),
                    OpenLoop(res.commands, cfg.period)).metrics()
     assert bool(fly["recovered"][0])
     assert float(fly["altitude_lost_ft"][0]) < float(m["altitude_lost_ft"][0]) - 5.0

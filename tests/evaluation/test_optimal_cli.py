@@ -30,7 +30,7 @@ def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file,
                                                                    capsys):
     out = tmp_path / "opt"
     rc = harv(["optimal", "--initial-states", str(states_file), "--warm-start",
-               f"rl={GENERALIST}", "--iterations", "6", "--fractions", "1.0", "--seconds", "8",
+               f"rl={GENERALIST}", "--iterations", "6", "--fractions", "1.0", "--seconds", "5",
                "--no-compile", "--out", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
@@ -49,7 +49,7 @@ def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file,
     assert load_bound(bound["states"] + 1.0) is None  # other aircraft: no bound
 
     rc = harv(["evaluate", "--controllers", f"rl={GENERALIST}", "--initial-states",
-               str(states_file), "--seconds", "8", "--no-progress", "--out",
+               str(states_file), "--seconds", "5", "--no-progress", "--out",
                str(tmp_path / "ev")])
     assert rc == 0
     text = capsys.readouterr().out

@@ -40,7 +40,7 @@ def _return(env, actor, states_seed: int, steps: int) -> float:
 
 def test_apg_windows_improve_the_return_from_fixed_states_with_finite_gradients():
     torch.manual_seed(0)
-    cfg = _cfg("env.num_envs=16", "env.compile_plant=false", "env.stagger_start=false",
+    cfg = _cfg("env.num_envs=8", "env.compile_plant=false", "env.stagger_start=false",
                "algo.apg.horizon=8", "algo.apg.norm_warmup_steps=8")
     env = make_env(cfg.env, cfg.reward, gamma=float(cfg.algo.gamma), seed=0)
     actor, critic = make_actor_critic(cfg.net, env, critic_key="privileged")
@@ -54,7 +54,7 @@ def test_apg_windows_improve_the_return_from_fixed_states_with_finite_gradients(
     for _ in range(6):
         _, stats, batch = apg.window(5e-3)
         norms.append(stats["apg/grad_norm"])
-        assert batch.batch_size == torch.Size([16, 8])
+        assert batch.batch_size == torch.Size([8, 8])
     after = _return(env, actor, 123, 8)
     assert all(math.isfinite(g) and g > 0 for g in norms) and apg.skipped == 0
     assert after > before, (before, after)

@@ -5,8 +5,6 @@ and recurrent policies are one-line errors."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 import torch
@@ -60,10 +58,9 @@ def test_exported_equals_eager_on_random_in_range_observations(tmp_path, name, f
     assert (exported[:, :3].abs() > 1e-3).any()  # not a constant
 
 
-def test_bad_input_is_one_line(tmp_path):
-    def run(*args):
-        return subprocess.run([sys.executable, "-m", "harv_torchrl.cli", "export", *args],
-                              capture_output=True, text=True, cwd=ROOT)
+def test_bad_input_is_one_line(tmp_path, capsys):
+    # In process: the console script is this same main(); one subprocess would cost ~3 s each.
+    from harv_torchrl.cli import main as harv
 
     cases = [
         ((str(SHIPPED["generalist"]), "--format", "tflite"), "--format 'tflite' is not one of"),
@@ -73,7 +70,6 @@ def test_bad_input_is_one_line(tmp_path):
         ((str(SHIPPED["generalist"]), "--out", str(tmp_path)), "is a directory"),
     ]
     for args, match in cases:
-        proc = run(*args)
-        assert proc.returncode == 2, proc.stderr
-        lines = proc.stderr.strip().splitlines()
+        assert harv(["export", *args]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("harv: error:") and match in lines[0]
