@@ -11,14 +11,13 @@ when no optimised row beats it, is the **best known** recovery: an upper bound o
 
 The bound file (``bound.pt``: the initial states and, per aircraft, ``altitude_lost_ft``,
 ``time_to_recover_s``, ``recovered``, ``source``) is also stored under the cache directory, keyed
-by the states' hash (:func:`bound_key`), where ``harv evaluate`` finds it and prints each
+by the states' hash (:func:`.bounds.bound_key`), where ``harv evaluate`` finds it and prints each
 controller's altitude lost as ``x best known``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import time
@@ -29,18 +28,17 @@ import torch
 from ..analysis.optimal import OptimalConfig, compress, from_commands, make_step, optimise
 from ..controllers import make_controller
 from ..dynamics import default_params
-from ..envs.initial_conditions import cache_dir, plant_fingerprint
 from ..envs.terms import RecoveryCriteria
 from ..training.logging import json_safe
+from .bounds import bound_key, bound_path
 from .figures import paper_figures
 from .scenarios import (
     EVAL_TARGET_ALPHA,
     SCENARIOS,
+    Aircraft,
     control_period_of,
-    load_initial_states,
-    scenario_states,
+    scenario_aircraft,
     seed_env,
-    states_env,
 )
 from .simulate import Record, simulate
 
@@ -63,30 +61,6 @@ class OpenLoop:
         return td
 
 
-def bound_key(states: torch.Tensor) -> str:
-    """A hash of initial body states ``(n, 13)`` (float32-rounded, as the env flies them) and of
-    the plant (a bound is stale once the physics changes)."""
-    data = states.detach().to(torch.float32).cpu().contiguous().numpy().tobytes()
-    return hashlib.sha256(data + plant_fingerprint().encode()).hexdigest()[:20]
-
-
-def bound_path(states: torch.Tensor) -> Path | None:
-    """Where the cache keeps the bound of ``states`` (None with ``HARV_CACHE_DIR=off``)."""
-    root = cache_dir()
-    return None if root is None else root / "bounds" / f"{bound_key(states)}.pt"
-
-
-def load_bound(states: torch.Tensor, path: str | Path | None = None) -> dict | None:
-    """The bound for exactly these ``states`` (from ``path`` or the cache), or None."""
-    path = bound_path(states) if path is None else Path(path)
-    if path is None or not path.is_file():
-        return None
-    data = torch.load(path, weights_only=True)
-    if data.get("key") != bound_key(states):
-        return None
-    return data
-
-
 def knot_commands(rec: Record, period: float, total: int) -> torch.Tensor:
     """Each aircraft's applied surfaces ``(N, total, 3)`` averaged over every knot of
     ``period`` s (sample ``k`` of a record holds what acted over the interval before it)."""
@@ -98,39 +72,6 @@ def knot_commands(rec: Record, period: float, total: int) -> torch.Tensor:
     if n < total:
         s = torch.cat((s, s[:, -1:].expand(-1, total - n, -1)), 1)
     return s[:, :total]
-
-
-@dataclasses.dataclass
-class Aircraft:
-    """The aircraft to bound: body ``states`` ``(n, 13)`` float32 (as flown), initial ``surfaces``
-    ``(n, 3)``, the env factory, and ``name`` (scenario)."""
-
-    name: str
-    states: torch.Tensor
-    surfaces: torch.Tensor | None
-
-    def env(self, rows: torch.Tensor | None = None, *, seconds: float, period: float):
-        """A nominal evaluation env of these aircraft (``rows`` of them, repeats allowed)."""
-        idx = torch.arange(self.states.shape[0]) if rows is None else rows
-        surf = None if self.surfaces is None else self.surfaces[idx]
-        return states_env(self.states[idx], surf, seconds=seconds, control_period=period)
-
-
-def seed_aircraft() -> Aircraft:
-    """The seed spin's handover, exactly as ``harv evaluate`` flies it."""
-    td = seed_env(seconds=1.0).reset()
-    return Aircraft("seed", td["plant_state"].clone(), td["surfaces"].clone())
-
-
-def scenario_aircraft(scenario: str | None, n: int, *, seed: int = 0,
-                      initial_states: str | Path | None = None) -> Aircraft:
-    """The aircraft of a named scenario (``seed`` or a batch one) or of a states file."""
-    if initial_states is not None:
-        return Aircraft("states", load_initial_states(initial_states).float(), None)
-    if scenario == "seed":
-        return seed_aircraft()
-    states, surfaces = scenario_states(scenario, n, seed=seed)
-    return Aircraft(scenario, states.float(), surfaces.float())
 
 
 def _check(warm: list[str], fractions: tuple[float, ...], restarts: int) -> None:
@@ -277,12 +218,6 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
                      "restarts": restarts, "warm": list(warm), "seconds": seconds,
                      "rows": B, "wall_s": time.perf_counter() - t0},
     }
-
-
-def ratio(lost: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
-    """Altitude lost over the best known, per aircraft (NaN where either is undefined)."""
-    return torch.where(torch.isfinite(lost) & torch.isfinite(bound) & (bound > 0),
-                       lost / bound, math.nan)
 
 
 def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, seed: int = 0,

@@ -28,9 +28,9 @@ from ..controllers.throttle import ThrottleProcedure
 from ..envs.terms import Termination
 from ..training.evaluation import EVAL_TARGET_ALPHA
 from ..training.logging import json_safe
+from .bounds import load_bound, ratio
 from .figures import paper_figures, success_map
 from .metrics import METRIC_KEYS
-from .optimal import load_bound, ratio, seed_aircraft
 from .scenarios import (
     EVAL_DEPARTURES,
     EVAL_UPSETS,
@@ -40,6 +40,7 @@ from .scenarios import (
     control_period_of,
     load_initial_states,
     scenario_states,
+    seed_aircraft,
     seed_env,
     states_env,
     throttle_of,

@@ -239,3 +239,36 @@ def _is_number(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+@dataclasses.dataclass
+class Aircraft:
+    """The aircraft to bound: body ``states`` ``(n, 13)`` float32 (as flown), initial ``surfaces``
+    ``(n, 3)``, the env factory, and ``name`` (scenario)."""
+
+    name: str
+    states: torch.Tensor
+    surfaces: torch.Tensor | None
+
+    def env(self, rows: torch.Tensor | None = None, *, seconds: float, period: float):
+        """A nominal evaluation env of these aircraft (``rows`` of them, repeats allowed)."""
+        idx = torch.arange(self.states.shape[0]) if rows is None else rows
+        surf = None if self.surfaces is None else self.surfaces[idx]
+        return states_env(self.states[idx], surf, seconds=seconds, control_period=period)
+
+
+def seed_aircraft() -> Aircraft:
+    """The seed spin's handover, exactly as ``harv evaluate`` flies it."""
+    td = seed_env(seconds=1.0).reset()
+    return Aircraft("seed", td["plant_state"].clone(), td["surfaces"].clone())
+
+
+def scenario_aircraft(scenario: str | None, n: int, *, seed: int = 0,
+                      initial_states: str | Path | None = None) -> Aircraft:
+    """The aircraft of a named scenario (``seed`` or a batch one) or of a states file."""
+    if initial_states is not None:
+        return Aircraft("states", load_initial_states(initial_states).float(), None)
+    if scenario == "seed":
+        return seed_aircraft()
+    states, surfaces = scenario_states(scenario, n, seed=seed)
+    return Aircraft(scenario, states.float(), surfaces.float())

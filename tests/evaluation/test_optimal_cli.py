@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from harv_torchrl.cli import main as harv
-from harv_torchrl.evaluation.optimal import OpenLoop, bound_key, bound_path, load_bound, ratio
+from harv_torchrl.evaluation.bounds import bound_key, bound_path, load_bound, ratio
+from harv_torchrl.evaluation.optimal import OpenLoop
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERALIST = ROOT / "docs" / "policies" / "generalist"
