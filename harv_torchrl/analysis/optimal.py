@@ -37,7 +37,7 @@ from ..dynamics.actuators import surface_bounds
 from ..dynamics.frames import flight_outputs
 from ..dynamics.integrators import plant_step
 from ..dynamics.state import OUTPUTS
-from ..envs.terms import Envelope, RecoveryCriteria, wrap_angle
+from ..envs.terms import Envelope, RecoveryCriteria, recovery_errors
 
 _I = {k: i for i, k in enumerate(OUTPUTS)}
 
@@ -156,19 +156,6 @@ def rollout(x0: torch.Tensor, commands: torch.Tensor, step) -> torch.Tensor:
         x = step(x, commands[:, k])
         ys.append(flight_outputs(x))
     return torch.stack(ys, 1)
-
-
-def recovery_errors(y: torch.Tensor, target: torch.Tensor,
-                    criteria: RecoveryCriteria = RecoveryCriteria()) -> torch.Tensor:
-    """``(B, T, 4)``: |omega|, |alpha - alpha_d|, |beta - beta_d|, |wrap(mu - mu_d)| over their
-    tolerances (all < 1 is the recovered condition)."""
-    tgt = target.unsqueeze(-2)
-    return torch.stack((
-        y[..., 3:6].norm(dim=-1) / criteria.rate,
-        (y[..., _I["alpha"]] - tgt[..., 0]).abs() / criteria.alpha,
-        (y[..., _I["beta"]] - tgt[..., 1]).abs() / criteria.beta,
-        wrap_angle(y[..., _I["mu"]] - tgt[..., 2]).abs() / criteria.mu,
-    ), -1)
 
 
 def objective(y: torch.Tensor, target: torch.Tensor, K: torch.Tensor, hold: int,

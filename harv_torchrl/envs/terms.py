@@ -15,6 +15,7 @@ import torch
 
 from ..dynamics import DEG
 from ..dynamics.frames import wrap_angle
+from ..dynamics.state import OUTPUTS
 
 #: Names of the reward terms the env emits under ``("reward_terms", name)``.
 TERM_NAMES: tuple[str, ...] = (
@@ -113,6 +114,23 @@ def termination(
     for hit, code in reversed(checks):
         reason = torch.where(hit, torch.full_like(reason, int(code)), reason)
     return reason
+
+
+def recovery_errors(outputs: torch.Tensor, target: torch.Tensor,
+                    criteria: RecoveryCriteria = RecoveryCriteria()) -> torch.Tensor:
+    """``(..., T, 4)``: |omega|, |alpha - alpha_d|, |beta - beta_d|, |wrap(mu - mu_d)| over
+    their :class:`RecoveryCriteria` tolerances, from plant outputs ``(..., T, 13)``
+    (:data:`~harv_torchrl.dynamics.state.OUTPUTS`) and targets ``(..., 3)``. All four below 1
+    is the recovered condition (offline metrics and the optimiser; the env's online latch reads
+    the same tolerances from its reward terms, :func:`in_recovered_condition`)."""
+    tgt = target.unsqueeze(-2)
+    a, b, m = OUTPUTS.index("alpha"), OUTPUTS.index("beta"), OUTPUTS.index("mu")
+    return torch.stack((
+        outputs[..., 3:6].norm(dim=-1) / criteria.rate,
+        (outputs[..., a] - tgt[..., 0]).abs() / criteria.alpha,
+        (outputs[..., b] - tgt[..., 1]).abs() / criteria.beta,
+        wrap_angle(outputs[..., m] - tgt[..., 2]).abs() / criteria.mu,
+    ), -1)
 
 
 def in_recovered_condition(terms: dict[str, torch.Tensor], crit: RecoveryCriteria) -> torch.Tensor:

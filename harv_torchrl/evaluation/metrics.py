@@ -36,7 +36,7 @@ import torch
 from ..dynamics import HarvParams, aero, density
 from ..dynamics.frames import air_data
 from ..dynamics.state import OUTPUTS
-from ..envs.terms import RecoveryCriteria, wrap_angle
+from ..envs.terms import RecoveryCriteria, recovery_errors, wrap_angle
 
 _I = {k: i for i, k in enumerate(OUTPUTS)}
 
@@ -63,12 +63,7 @@ def normal_load_factor(x: torch.Tensor, surfaces: torch.Tensor, params: HarvPara
 def recovered_condition(outputs: torch.Tensor, target: torch.Tensor,
                         criteria: RecoveryCriteria = RecoveryCriteria()) -> torch.Tensor:
     """``(..., T)`` bool: the recovered condition at every sample."""
-    rate = outputs[..., 3:6].norm(dim=-1)
-    tgt = target.unsqueeze(-2)
-    return ((rate < criteria.rate)
-            & ((outputs[..., _I["alpha"]] - tgt[..., 0]).abs() < criteria.alpha)
-            & ((outputs[..., _I["beta"]] - tgt[..., 1]).abs() < criteria.beta)
-            & (wrap_angle(outputs[..., _I["mu"]] - tgt[..., 2]).abs() < criteria.mu))
+    return (recovery_errors(outputs, target, criteria) < 1.0).all(-1)
 
 
 def recovery_index(cond: torch.Tensor, hold_samples: int) -> torch.Tensor:

@@ -16,14 +16,13 @@ from harv_torchrl.analysis.optimal import (
     make_step,
     objective,
     optimise,
-    recovery_errors,
     rollout,
     surface_box,
     to_commands,
 )
 from harv_torchrl.dynamics import default_params, wind_to_body
 from harv_torchrl.dynamics.actuators import surface_bounds
-from harv_torchrl.envs.terms import RecoveryCriteria
+from harv_torchrl.envs.terms import RecoveryCriteria, recovery_errors
 
 GENERALIST = Path(__file__).resolve().parents[2] / "docs" / "policies" / "generalist"
 TARGET = torch.tensor([[0.3, 0.0, 0.0]], dtype=torch.float64)
