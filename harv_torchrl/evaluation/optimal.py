@@ -29,6 +29,7 @@ from ..analysis.optimal import OptimalConfig, compress, from_commands, make_step
 from ..controllers import make_controller
 from ..dynamics import default_params
 from ..envs.terms import RecoveryCriteria
+from ..scenario import Trajectory
 from ..training.logging import json_safe
 from .bounds import bound_key, bound_path
 from .figures import paper_figures
@@ -88,11 +89,14 @@ def _check(warm: list[str], fractions: tuple[float, ...], restarts: int) -> None
 
 def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = None, *,
                fractions: tuple[float, ...] = FRACTIONS, restarts: int = 1, seconds: float = 90.0,
-               chunk: int = 256, compile: bool = True, seed: int = 0, log=print) -> dict:
-    """Bound every aircraft (see the module docstring). Returns a dict of ``(n,)`` tensors
-    ``altitude_lost_ft``, ``time_to_recover_s``, ``recovered``, the per-aircraft ``source``
-    names, the best ``commands`` ``(n, T, 3)``, each warm start's own metrics, and the run's
-    settings."""
+               chunk: int = 256, compile: bool = True, seed: int = 0, log=print
+               ) -> tuple[dict, dict[str, Trajectory]]:
+    """Bound every aircraft (see the module docstring). Returns the bound, a dict of ``(n,)``
+    tensors ``altitude_lost_ft``, ``time_to_recover_s``, ``recovered``, the per-aircraft
+    ``source`` names, the best ``commands`` ``(n, T, 3)`` (meaningful where the source is the
+    optimiser), each warm start's own metrics and the run's settings (tensors and plain types
+    only, so ``torch.load(weights_only=True)`` reads it); and the first aircraft's warm-start
+    flights as :class:`Trajectory` objects, for its figure."""
     cfg = OptimalConfig() if cfg is None else cfg
     _check(warm, fractions, restarts)
     t0 = time.perf_counter()
@@ -102,7 +106,7 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
     total = round(seconds / cfg.period)
 
     # 1. Warm starts: every controller in the evaluation env; its knot commands and metrics.
-    warm_cmds, warm_metrics = {}, {}
+    warm_cmds, warm_metrics, first = {}, {}, {}
     for spec in warm:
         ctrl = make_controller(spec)
         name = "rl" if spec.startswith("rl=") else spec
@@ -112,6 +116,7 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
         warm_metrics[name] = {k: m[k].cpu() for k in ("recovered", "altitude_lost_ft",
                                                       "time_to_recover_s")}
         warm_cmds[name] = knot_commands(rec, cfg.period, total)
+        first[name] = rec.trajectory(0)
         log(f"warm start {name}: {int(m['recovered'].sum())}/{n} recovered")
 
     # 2. Rows: (aircraft, warm start, fraction, restart), each with its recovery knot.
@@ -217,7 +222,7 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
         "settings": {"config": dataclasses.asdict(cfg), "fractions": list(fractions),
                      "restarts": restarts, "warm": list(warm), "seconds": seconds,
                      "rows": B, "wall_s": time.perf_counter() - t0},
-    }
+    }, first
 
 
 def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, seed: int = 0,
@@ -238,8 +243,8 @@ def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     aircraft = scenario_aircraft(scenario, n, seed=seed, initial_states=initial_states)
-    result = best_known(aircraft, warm, cfg, fractions=fractions, restarts=restarts,
-                        seconds=seconds, compile=compile, seed=seed, log=log)
+    result, trajs = best_known(aircraft, warm, cfg, fractions=fractions, restarts=restarts,
+                               seconds=seconds, compile=compile, seed=seed, log=log)
     torch.save(result, out / "bound.pt")
     cached = bound_path(aircraft.states)
     if cached is not None:
@@ -258,12 +263,7 @@ def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, 
         "rows": result["rows"],
     }
     (out / "optimal.json").write_text(json.dumps(json_safe(summary), indent=2))
-    if aircraft.name == "seed":
-        trajs = {}
-        for spec in warm:
-            ctrl = make_controller(spec)
-            env = seed_env(seconds=seconds, control_period=control_period_of(ctrl))
-            trajs["rl" if spec.startswith("rl=") else spec] = simulate(env, ctrl).trajectory(0)
+    if aircraft.name == "seed":  # the warm starts' flights, beside the best known
         if result["commands"].shape[1] > 1 and "optimiser" in result["source"][0]:
             env = seed_env(seconds=seconds, control_period=cfg.period)
             trajs["best known"] = simulate(env, OpenLoop(result["commands"][:1], cfg.period)
