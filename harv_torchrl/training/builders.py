@@ -37,6 +37,29 @@ from .errors import ConfigError, require
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU,
                                            "silu": nn.SiLU}
 NET_SPEC = re.compile(r"^\d+(x\d+)*$")
+
+
+class SoftBound(nn.Module):
+    """``bound * tanh(x / bound)``: the TanhNormal's pre-tanh mean kept inside +/-``bound``.
+
+    An unbounded mean drifts far past saturation (a bang-bang teacher puts it at 20+); its
+    samples then round to the action bound in float32, TanhNormal's ``log_prob`` inverts the
+    rounded action to atanh(1 - eps) ~ 8.3 instead of the sampled value, and the PPO ratio of
+    those frames starts at exp(-hundreds): they give no gradient at all (TorchRL's
+    ``TanhNormal.rsample_and_log_prob`` documents the inversion). At ``bound`` = 4 the mean
+    action still reaches 99.93 % of the travel, and samples within 3 sigma of it (sigma 0.6)
+    score within 0.04 of their own log-probability.
+    """
+
+    def __init__(self, bound: float) -> None:
+        super().__init__()
+        self.bound = float(bound)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.bound * torch.tanh(x / self.bound)
+
+    def extra_repr(self) -> str:
+        return f"bound={self.bound:g}"
 #: ``net.recurrent`` values: none (an MLP policy, the paper's), or a recurrent cell before it.
 RECURRENT_CELLS: tuple[str, ...] = ("gru", "lstm")
 
@@ -107,7 +130,7 @@ def _recurrent(net: dict) -> str | None:
 def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
                       critic_key: str | None = None,
                       ) -> tuple[ProbabilisticActor, ValueOperator]:
-    """Actor: MLP -> loc, state-independent scale (lower-bounded, as TorchRL's PPO recipes) ->
+    """Actor: MLP (-> :class:`SoftBound` with ``net.loc_bound``) -> loc, state-independent scale (lower-bounded, as TorchRL's PPO recipes) ->
     TanhNormal within the action bounds; reads ``obs_key``. With ``net.recurrent`` (``gru`` or
     ``lstm``, ``net.recurrent_size`` units) a TorchRL ``GRUModule``/``LSTMModule`` reads
     ``obs_key`` first and the MLP reads its output (the policy then needs
@@ -142,11 +165,18 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
 
     size = int(net.get("recurrent_size", 128))
     policy_net = mlp(n_act, size if cell else n_obs)
+    bound = net.get("loc_bound")  # None: an unbounded mean (policies trained before it)
+    require(bound is None or float(bound) > 0,
+            f"net.loc_bound must be > 0 (or null for an unbounded mean), got {bound!r}")
     low, high = spec.space.low, spec.space.high
     neutral = ((torch.zeros_like(low) - (low + high) / 2) / ((high - low) / 2)).clamp(-0.99, 0.99)
+    bias = torch.atanh(neutral)
     with torch.no_grad():  # the initial mean action is neutral surfaces, not mid-range
         policy_net[-1].weight.mul_(0.01)
-        policy_net[-1].bias.copy_(torch.atanh(neutral))
+        policy_net[-1].bias.copy_(bias if bound is None
+                                  else float(bound) * torch.atanh(bias / float(bound)))
+    if bound is not None:
+        policy_net = nn.Sequential(policy_net, SoftBound(float(bound)))
     body = nn.Sequential(policy_net, AddStateIndependentNormalScale(
         n_act, scale_lb=float(net.get("scale_lb", 1e-4)),
         init_value=float(net.get("init_log_std", 0.0)), device=dev))
@@ -275,7 +305,7 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 
 __all__ = [
-    "ACTIVATIONS", "RECURRENT_CELLS", "ConfigError", "Stateful", "make_actor_critic",
+    "ACTIVATIONS", "RECURRENT_CELLS", "ConfigError", "SoftBound", "Stateful", "make_actor_critic",
     "loc_scale_module", "make_base_env", "make_collector", "make_env", "make_loss",
     "make_optimizer", "parse_net_spec", "recurrent_module", "recurrent_transforms", "validate_algo",
 ]

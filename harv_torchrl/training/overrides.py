@@ -38,7 +38,8 @@ def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path) -> list[str
                 path = generated_dir / "net" / f"{choice}.yaml"
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(f"# generated from net={choice}\nhidden: [{widths}]\n"
-                                "activation: tanh\ninit_log_std: -0.5\nscale_lb: 1.0e-4\n")
+                                "activation: tanh\ninit_log_std: -0.5\nscale_lb: 1.0e-4\n"
+                                "loc_bound: 4.0\n")
                 generated = True
                 continue
             extra = " or a WIDTHxWIDTH... spec such as 400x300" if group == "net" else ""

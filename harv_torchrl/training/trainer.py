@@ -406,12 +406,28 @@ class Trainer:
             return a["lr"] * max(1.0 - self.frames / float(a["total_frames"]), 0.0)
         return a["lr"]
 
+    def _rescore(self, batch) -> None:
+        """The behaviour log-probabilities, recomputed by the loss's own path
+        (``actor.get_dist(...).log_prob(action)``) before any update, so every frame's PPO
+        ratio starts at exactly 1. The collector's values score the sampled pre-tanh value; the
+        loss inverts the rounded action, and where tanh saturated the two differ by hundreds
+        (``net.loc_bound`` keeps samples out of that region; this makes the ratio consistent
+        whatever the net). Logged as ``losses/rescore_gap`` (mean absolute change)."""
+        key = self.loss.tensor_keys.sample_log_prob
+        with set_recurrent_mode(self.recurrent):
+            lp = self.actor.get_dist(batch).log_prob(batch["action"])
+        old = batch.get(key)
+        self._rescore_gap = float((lp.reshape(old.shape) - old).abs().mean())
+        batch.set(key, lp.reshape(old.shape))
+
     def _update(self, batch) -> dict[str, float]:
         a = self.algo
         stats = _episode_stats(batch)
         with torch.no_grad():
+            self._rescore(batch)
             self.gae(batch)
         stats["losses/explained_variance"] = _explained_variance(batch)
+        stats["losses/rescore_gap"] = self._rescore_gap
         # Only what the loss reads: indexing all ~116 leaves of the batch per minibatch cost a
         # quarter of the update (14 ms of 56 ms per 4,096-frame minibatch on one CPU thread).
         keys = list(dict.fromkeys([*self.loss.in_keys, "advantage", "value_target"]))
