@@ -8,7 +8,7 @@ coefficients, epochs and minibatches per batch (2,048 steps per rollout in 8 min
 and ``VecNormalize`` observations (ours normalise with ``VecNormV2``).
 
 ``fps`` cells train a fixed number of batches. ``first`` cells train until the deterministic
-seed-spin evaluation (the trainer's own, :func:`~harv_torchrl.training.evaluation.seed_eval_env`)
+seed-spin evaluation (the trainer's own, :func:`~harv_torchrl.evaluation.scenarios.seed_env`)
 first recovers; the parent process enforces the wall-clock budget.
 """
 
@@ -97,16 +97,17 @@ def _sb3_eval(model, venv, control_period: float, seconds: float) -> bool:
     """The trainer's deterministic seed-spin evaluation, flown by the SB3 policy."""
     import numpy as np
 
-    from ..training.evaluation import episode_metrics, rollout, seed_eval_env
+    from ..evaluation.scenarios import seed_env
+    from ..evaluation.simulate import simulate
 
-    env = seed_eval_env({"control_period": control_period}, seconds=seconds)
+    env = seed_env({"control_period": control_period}, seconds=seconds)
 
     def policy(td):
         obs = venv.normalize_obs(td["observation"].numpy().astype(np.float32))
         action, _ = model.predict(obs, deterministic=True)
         return td.set("action", torch.as_tensor(action, dtype=td["observation"].dtype))
 
-    return episode_metrics(rollout(env, policy))["recovered"]
+    return bool(simulate(env, policy).metrics()["recovered"][0])
 
 
 def sb3_cell(spec: dict) -> None:

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import torch
 
+from ..training.checkpoint import CheckpointError
 from .fixed import FixedSurfaces, neutral, pro_spin
 from .pare import PareController
 from .rl import RLController
@@ -50,6 +51,6 @@ def parse_controllers(text: str) -> list[str]:
 
 
 __all__ = [
-    "CONTROLLER_NAMES", "FixedSurfaces", "PareController", "RLController",
+    "CONTROLLER_NAMES", "CheckpointError", "FixedSurfaces", "PareController", "RLController",
     "SlidingModeController", "make_controller", "parse_controllers",
 ]

@@ -54,8 +54,7 @@ def _scenarios(args: argparse.Namespace) -> list[str]:
 def run_evaluate_command(args: argparse.Namespace) -> int:
     """Run the benchmark, print one line per result; a bad checkpoint becomes a ``ValueError``
     (printed as one line by ``harv``)."""
-    from ..controllers import parse_controllers
-    from ..training.checkpoint import CheckpointError
+    from ..controllers import CheckpointError, parse_controllers
     from .report import run_evaluation
 
     try:
@@ -143,7 +142,7 @@ def run_optimal_command(args: argparse.Namespace) -> int:
                          f"(0, 1]") from None
     if args.iterations < 0:
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
-    from ..training.checkpoint import CheckpointError
+    from ..controllers import CheckpointError
 
     cfg = OptimalConfig(iterations=args.iterations)
     try:

@@ -127,3 +127,9 @@ def trajectory_metrics(
         "final_mu_err_rad": wrap_angle(final[..., _I["mu"]] - target[..., 2]),
         "final_rate_rad_s": final[..., 3:6].norm(dim=-1),
     }
+
+
+def json_safe(row: dict) -> dict:
+    """``row`` with non-finite floats as ``None`` (JSON has no NaN or infinity)."""
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v
+            for k, v in row.items()}

@@ -30,9 +30,9 @@ from ..controllers import make_controller
 from ..dynamics import default_params
 from ..envs.terms import RecoveryCriteria
 from ..scenario import Trajectory
-from ..training.logging import json_safe
 from .bounds import bound_key, bound_path
 from .figures import paper_figures
+from .metrics import json_safe
 from .scenarios import (
     EVAL_TARGET_ALPHA,
     SCENARIOS,

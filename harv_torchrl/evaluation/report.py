@@ -26,13 +26,12 @@ import torch
 from ..controllers import make_controller
 from ..controllers.throttle import ThrottleProcedure
 from ..envs.terms import Termination
-from ..training.evaluation import EVAL_TARGET_ALPHA
-from ..training.logging import json_safe
 from .bounds import load_bound, ratio
 from .figures import paper_figures, success_map
-from .metrics import METRIC_KEYS
+from .metrics import METRIC_KEYS, json_safe
 from .scenarios import (
     EVAL_DEPARTURES,
+    EVAL_TARGET_ALPHA,
     EVAL_UPSETS,
     ROBUST_SPREAD,
     SCENARIOS,

@@ -37,6 +37,7 @@ and ranges that training never uses:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
@@ -44,10 +45,10 @@ import torch
 from ..dynamics import DEG, wind_to_body
 from ..dynamics.frames import flight_outputs
 from ..envs import HarvSpinEnv
+from ..envs.config import env_from_config
 from ..envs.departures import SPINS, DepartureDistribution, departure_bank
 from ..envs.initial_conditions import UpsetDistribution
 from ..envs.terms import Envelope
-from ..training.evaluation import EVAL_TARGET_ALPHA, seed_eval_env
 
 #: Held-out departures: a wider entry box than training's DepartureDistribution() defaults.
 EVAL_DEPARTURES = dataclasses.replace(
@@ -88,13 +89,31 @@ def control_period_of(controller) -> float:
     return float(getattr(controller, "control_period", None) or DEFAULT_CONTROL_PERIOD)
 
 
-def seed_env(*, seconds: float = 90.0, actuator: str = "ideal",
-             control_period: float = DEFAULT_CONTROL_PERIOD, throttle: bool = False
-             ) -> HarvSpinEnv:
-    """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight
-    (the same env as the trainer's periodic evaluation, :func:`seed_eval_env`)."""
-    return seed_eval_env(seconds=seconds, actuator=actuator, control_period=control_period,
-                         throttle=throttle)
+#: alpha_d (rad) of every evaluated aircraft: the seed spin, the batch scenarios, the trainer's
+#: periodic evaluation and its validation split.
+EVAL_TARGET_ALPHA: float = 0.3
+
+
+def seed_env(env_cfg: Mapping | None = None, *, seconds: float = 90.0, device: str = "cpu",
+             **overrides) -> HarvSpinEnv:
+    """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight,
+    the ground a failure, the nominal airframe with ideal actuators: ``harv evaluate``'s seed
+    spin and the trainer's periodic evaluation (which passes its ``cfg.env``, as a plain dict,
+    for the options a policy needs: control period, throttle, thrust).
+
+    The training env's other options are switched off: a staggered first episode would
+    truncate the flight at a random time; compiling the plant costs more than one evaluation
+    saves (``overrides`` may turn it on); and its domain randomisation (parameter spread, rate
+    limits, sensor noise, delay) is off. ``overrides`` (e.g. ``actuator``, ``control_period``,
+    ``throttle``) go to the env last; the control period defaults to
+    :data:`DEFAULT_CONTROL_PERIOD` when neither gives one."""
+    kwargs = dict(reset_mode="spin", bank_size=1, bank_noise=0.0, handover_noise=0.0,
+                  target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1,
+                  stagger_start=False, compile_plant=False, ground="terminate",
+                  param_spread=None, actuator="ideal", obs_noise=0.0, action_delay=0)
+    if "control_period" not in dict(env_cfg or {}):
+        kwargs["control_period"] = DEFAULT_CONTROL_PERIOD
+    return env_from_config(env_cfg, device=device, seed=0, **(kwargs | overrides))
 
 
 def throttle_of(controller) -> bool:

@@ -17,7 +17,7 @@ def run(cfg, run_dir: str | Path) -> dict:
     trainer = Trainer(cfg, run_dir)
     metrics = trainer.fit()
     out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
-    from .logging import json_safe
+    from ..evaluation.metrics import json_safe
 
     (Path(run_dir) / "metrics.json").write_text(json.dumps(json_safe(out), indent=2))
     return out

@@ -31,6 +31,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ..envs import HarvSpinEnv
+from ..envs.config import env_from_config
 from ..transforms import REWARDS, observation_norm, reward_transforms
 from .errors import ConfigError, require
 
@@ -88,12 +89,10 @@ def parse_net_spec(spec: str) -> list[int]:
 
 def make_base_env(env_cfg: Mapping, *, device: str = "cpu", seed: int = 0,
                   **overrides) -> HarvSpinEnv:
-    """The physics env from ``cfg.env`` (keys are ``HarvSpinEnv`` keyword arguments)."""
-    kwargs = {k: v for k, v in _plain(env_cfg).items() if k != "name"} | overrides
-    if kwargs.get("target_alpha_range") is not None:
-        kwargs["target_alpha_range"] = tuple(kwargs["target_alpha_range"])
+    """The physics env from ``cfg.env`` (keys are ``HarvSpinEnv`` keyword arguments;
+    :func:`~harv_torchrl.envs.config.env_from_config` with config errors as ``ConfigError``)."""
     try:
-        return HarvSpinEnv(device=device, seed=seed, **kwargs)
+        return env_from_config(_plain(env_cfg), device=device, seed=seed, **overrides)
     except (TypeError, ValueError) as err:  # unknown keys; the env's own range checks
         raise ConfigError(f"env config: {err}") from None
 
@@ -130,8 +129,9 @@ def _recurrent(net: dict) -> str | None:
 def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
                       critic_key: str | None = None,
                       ) -> tuple[ProbabilisticActor, ValueOperator]:
-    """Actor: MLP (-> :class:`SoftBound` with ``net.loc_bound``) -> loc, state-independent scale (lower-bounded, as TorchRL's PPO recipes) ->
-    TanhNormal within the action bounds; reads ``obs_key``. With ``net.recurrent`` (``gru`` or
+    """Actor: MLP (-> :class:`SoftBound` with ``net.loc_bound``) -> loc, state-independent
+    scale (lower-bounded, as TorchRL's PPO recipes) -> TanhNormal within the action bounds;
+    reads ``obs_key``. With ``net.recurrent`` (``gru`` or
     ``lstm``, ``net.recurrent_size`` units) a TorchRL ``GRUModule``/``LSTMModule`` reads
     ``obs_key`` first and the MLP reads its output (the policy then needs
     :func:`recurrent_transforms` in its env, or :func:`stateful` outside one). Critic: MLP ->

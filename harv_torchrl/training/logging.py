@@ -47,12 +47,6 @@ def objective(metrics: dict) -> float:
     return 1e6
 
 
-def json_safe(row: dict) -> dict:
-    """``row`` with non-finite floats as ``None`` (JSON has no NaN or infinity)."""
-    return {k: None if isinstance(v, float) and not np.isfinite(v) else v
-            for k, v in row.items()}
-
-
 LoggerName = Literal["tensorboard", "csv", "none"]
 LOGGERS: tuple[str, ...] = ("tensorboard", "csv", "none")
 

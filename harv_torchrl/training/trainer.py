@@ -29,6 +29,9 @@ from torchrl.modules import set_recurrent_mode
 from tqdm import tqdm
 
 from ..envs import Termination
+from ..evaluation.metrics import json_safe
+from ..evaluation.scenarios import EVAL_TARGET_ALPHA, seed_env, states_env
+from ..evaluation.simulate import simulate
 from ..plotting import twelve_panel
 from . import checkpoint as ckpt
 from .builders import (
@@ -43,8 +46,7 @@ from .builders import (
     validate_algo,
 )
 from .errors import ConfigError, require
-from .evaluation import episode_metrics, rollout, seed_eval_env, to_trajectory
-from .logging import RunLogger, flat_config, json_safe, objective
+from .logging import RunLogger, flat_config, objective
 from .policy_io import export_policy, find_obs_norm
 from .teacher import dagger, validate_teacher
 
@@ -207,22 +209,30 @@ class Trainer:
 
     # ---------------------------------------------------------------- eval
     def evaluate(self, tag: str = "eval") -> dict[str, float]:
-        """Deterministic seed-spin evaluation; writes ``<tag>_figure.png`` into the run dir."""
+        """Deterministic seed-spin flight (:func:`~harv_torchrl.evaluation.scenarios.seed_env`
+        with this run's env options, flown by :func:`~harv_torchrl.evaluation.simulate.simulate`
+        and scored by ``Record.metrics()``, as ``harv evaluate`` does); writes
+        ``<tag>_figure.png`` into the run dir. Returns the metrics of
+        :func:`~harv_torchrl.evaluation.metrics.trajectory_metrics` as floats (NaN where
+        undefined, e.g. the altitude lost of an unrecovered flight), plus ``flight_time_s`` and
+        ``termination_reason``."""
         from torchrl.envs import Compose, TransformedEnv
 
         if self._eval_base is None:  # built once, so a compiled plant is compiled once
-            self._eval_base = seed_eval_env(
-                self.cfg.env, seconds=float(self.cfg.eval.seconds), device=self.device,
+            self._eval_base = seed_env(
+                OmegaConf.to_container(self.cfg.env, resolve=True),
+                seconds=float(self.cfg.eval.seconds), device=self.device,
                 compile_plant=self.cfg.env.get("compile_plant", False))
-        base = self._eval_base
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
-        env = TransformedEnv(base, Compose(*parts))
-        td = rollout(env, Stateful(self.actor))
-        metrics = episode_metrics(td)
+        rec = simulate(TransformedEnv(self._eval_base, Compose(*parts)), Stateful(self.actor))
+        metrics: dict = {k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
+                         for k, v in rec.metrics().items()}
+        metrics["flight_time_s"] = float(rec.t[rec.alive[0]].max())
+        metrics["termination_reason"] = int(rec.end_reason[0])
         path = self.run_dir / f"{tag}_figure.png"
-        twelve_panel({"PPO": to_trajectory(td, handover=base_hold(self.cfg))}, path,
+        twelve_panel({"PPO": rec.trajectory(0, handover=base_hold(self.cfg))}, path,
                      title=f"Seed spin recovery after {self.frames:,} frames",
-                     targets={"alpha": 0.3, "beta": 0.0, "mu": 0.0})
+                     targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0})
         return metrics | {"figure": str(path)}
 
     def validate(self) -> dict[str, float]:
@@ -238,8 +248,6 @@ class Trainer:
         from ..envs.departures import DepartureDistribution, departure_bank
         from ..envs.initial_conditions import spin_bank
         from ..evaluation.report import summarize_batch
-        from ..evaluation.scenarios import states_env
-        from ..evaluation.simulate import simulate
 
         val = self.cfg.eval.validation
         n_dep, n_spin = int(val.n), int(val.get("spins", 0) or 0)

@@ -11,7 +11,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.training.builders import (
-    SoftBound, loc_scale_module, make_actor_critic, make_collector,
+    SoftBound,
+    loc_scale_module,
+    make_actor_critic,
+    make_collector,
 )
 from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.training.trainer import Trainer

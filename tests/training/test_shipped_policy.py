@@ -12,7 +12,8 @@ import pytest
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from harv_torchrl.training.evaluation import episode_metrics, rollout, seed_eval_env
+from harv_torchrl.evaluation.scenarios import seed_env
+from harv_torchrl.evaluation.simulate import simulate
 from harv_torchrl.training.policy_io import load_policy
 
 from .conftest import ROOT
@@ -23,7 +24,7 @@ SHIPPED = ROOT / "docs" / "policies" / "default_run"
 def test_shipped_policy_loads_and_commands_surfaces_within_bounds():
     policy, info = load_policy(SHIPPED)
     assert info["frames"] == json.loads((SHIPPED / "metrics.json").read_text())["frames"]
-    env = seed_eval_env(info["env_cfg"], seconds=1.0)
+    env = seed_env(info["env_cfg"], seconds=1.0)
     td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         action = policy(td)["action"]
@@ -36,7 +37,8 @@ def test_shipped_policy_loads_and_commands_surfaces_within_bounds():
 @pytest.mark.slow
 def test_shipped_policy_recovers_the_seed_spin_as_the_readme_reports():
     policy, info = load_policy(SHIPPED)
-    m = episode_metrics(rollout(seed_eval_env(info["env_cfg"], seconds=90.0), policy))
+    rec = simulate(seed_env(info["env_cfg"], seconds=90.0), policy)
+    m = {k: v[0].item() for k, v in rec.metrics().items()}
     readme = json.loads((SHIPPED / "metrics.json").read_text())
     assert m["recovered"] and m["min_altitude_ft"] > 0
     assert m["time_to_recover_s"] == pytest.approx(readme["time_to_recover_s"], abs=0.5)

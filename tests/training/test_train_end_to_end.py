@@ -215,9 +215,9 @@ def test_loading_a_missing_policy_is_a_clear_error(tmp_path):
 
 
 def test_seed_evaluation_ignores_training_only_env_options():
-    from harv_torchrl.training.evaluation import seed_eval_env
+    from harv_torchrl.evaluation.scenarios import seed_env
 
-    env = seed_eval_env({"stagger_start": True, "compile_plant": True, "max_seconds": 60.0,
+    env = seed_env({"stagger_start": True, "compile_plant": True, "max_seconds": 60.0,
                          "param_spread": {"coef": 0.2, "mass": 0.2, "inertia": 0.2},
                          "actuator": "rate_limited", "obs_noise": 1.0, "action_delay": 1},
                         seconds=90.0)
