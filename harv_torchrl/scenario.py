@@ -1,9 +1,6 @@
-"""The paper's seed spin scenario (``docs/MODEL.md`` section 5) and open-loop simulation.
-
-s0 = [V, alpha, beta, p, q, r, mu, gamma] = [0.186*1116 ft/s, 1.2375, 0.0382, -0.6163, 0.1784,
--1.4645 rad/s, -1.3508, -1.5075 rad], chi = 0, at h0 = 15,000 ft. Pro-spin controls (stabilator
--25 deg, aileron and rudder neutral, idle thrust) are held for 30 s; then the controller takes over
-(near 7,900 ft with this data; the paper reports recovery starting near 8,500 ft).
+"""Open-loop simulation of the paper's seed spin scenario (``docs/MODEL.md`` section 5) and the
+:class:`Trajectory` record. The scenario's constants live in :mod:`harv_torchrl.envs.seed` and are
+re-exported here.
 """
 
 from __future__ import annotations
@@ -15,9 +12,7 @@ from pathlib import Path
 
 import torch
 
-from .analysis.trim import SEED_S0
 from .dynamics import (
-    DEG,
     IDLE_THRUST_LBF,
     HarvParams,
     default_params,
@@ -25,24 +20,14 @@ from .dynamics import (
     plant_step,
     saturate,
     surface_bounds,
-    wind_to_body,
 )
 from .dynamics.state import OUTPUTS
+from .envs.seed import HOLD_SECONDS, PRO_SPIN_SURFACES, seed_state
 
-SEED_ALTITUDE_FT: float = 15_000.0
-HOLD_SECONDS: float = 30.0
-PRO_SPIN_SURFACES: tuple[float, float, float] = (-25.0 * DEG, 0.0, 0.0)
 DT: float = 0.01  # paper: 0.01 s integration step
 
 #: ``controller(t, x) -> surfaces (..., 3)`` in rad, with t the time since the start (s).
 Controller = Callable[[float, torch.Tensor], torch.Tensor]
-
-
-def seed_state(*, dtype: torch.dtype = torch.float64, device=None,
-               altitude: float = SEED_ALTITUDE_FT) -> torch.Tensor:
-    """Body state ``(13,)`` of the paper's s0 at ``altitude`` ft, heading north."""
-    xw = torch.tensor((*SEED_S0, 0.0, altitude), dtype=dtype, device=device)
-    return wind_to_body(xw)
 
 
 @dataclass

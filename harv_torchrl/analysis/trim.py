@@ -30,12 +30,9 @@ from ..dynamics import (
 )
 from ..dynamics.atmosphere import check_altitude, density
 from ..dynamics.state import PAPER_STATE
+from ..envs.seed import SEED_S0
 from .modes import Mode, mode_summary
 from .solve import TrimError, levenberg_marquardt
-
-#: The paper's initial spin state s0 (section IV): [V, alpha, beta, p, q, r, mu, gamma].
-SEED_S0: tuple[float, ...] = (0.186 * 1116, 1.2375, 0.0382, -0.6163, 0.1784, -1.4645,
-                              -1.3508, -1.5075)
 
 _F64 = torch.float64
 

@@ -15,9 +15,8 @@ from pathlib import Path
 
 import torch
 
-from ..analysis.trim import SEED_S0
 from ..dynamics import DEG, default_params, plant_step, state_derivative, wind_to_body
-from ..scenario import SEED_ALTITUDE_FT
+from ..envs.seed import SEED_ALTITUDE_FT, SEED_S0
 from .common import calls_per_s, cpu_model, si, sizes_arg
 
 SEED_SPIN = (*SEED_S0, 0.0, SEED_ALTITUDE_FT)  # wind state [V .. gamma, chi, h]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
-from ..scenario import PRO_SPIN_SURFACES
+from ..envs.seed import PRO_SPIN_SURFACES
 
 
 class FixedSurfaces(torch.nn.Module):

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import torch
 
-from ..analysis.trim import SEED_S0
 from ..dynamics import (
     DEG,
     IDLE_THRUST_LBF,
@@ -29,7 +28,7 @@ from ..dynamics import (
     surface_bounds,
     wind_to_body,
 )
-from ..scenario import HOLD_SECONDS, PRO_SPIN_SURFACES, SEED_ALTITUDE_FT
+from .seed import HOLD_SECONDS, PRO_SPIN_SURFACES, SEED_ALTITUDE_FT, SEED_S0
 
 #: Default noise on s0 for bank rows 1..: V, alpha, beta, p, q, r, mu, gamma (ft/s, rad, rad/s).
 S0_NOISE_STD: tuple[float, ...] = (10.0, 0.05, 0.02, 0.1, 0.05, 0.1, 0.1, 0.02)

@@ -80,10 +80,10 @@ from ..dynamics import (
 )
 from ..dynamics.params import column_names
 from ..dynamics.state import OUTPUTS
-from ..scenario import PRO_SPIN_SURFACES
 from . import terms as T
 from .departures import DepartureDistribution, departure_bank
 from .initial_conditions import S0_NOISE_STD, UpsetDistribution, sample_upsets, spin_bank
+from .seed import PRO_SPIN_SURFACES
 
 ResetMode = Literal["spin", "upset", "departure", "mixed", "states"]
 RESET_MODES: tuple[str, ...] = ("spin", "upset", "departure", "mixed", "states")

@@ -256,7 +256,7 @@ class Trainer:
             x, u = departure_bank(n_dep, dist, seed=VALIDATION_SEED, dtype=torch.float32)
             u = u[:, :3]
             if n_spin:
-                from ..scenario import PRO_SPIN_SURFACES
+                from ..envs.seed import PRO_SPIN_SURFACES
 
                 spins = spin_bank(n_spin + 1, seed=VALIDATION_SEED,
                                   hold=float(self.cfg.env.get("hold_seconds", 30.0)))[1:]

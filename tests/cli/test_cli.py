@@ -66,7 +66,8 @@ def test_simulate_writes_png_and_csv_of_the_seed_scenario(tmp_path, capsys):
 
 
 def test_simulate_stops_at_the_ground_and_bounds_the_flight(tmp_path, capsys):
-    from harv_torchrl.scenario import PRO_SPIN_SURFACES, fixed, seed_state, simulate
+    from harv_torchrl.envs.seed import PRO_SPIN_SURFACES, seed_state
+    from harv_torchrl.scenario import fixed, simulate
 
     # s0 at 250 ft: an hour is asked for, the flight ends at the first sample below ground
     seen = []

@@ -10,7 +10,7 @@ from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from harv_torchrl.envs import TERM_NAMES
-from harv_torchrl.scenario import PRO_SPIN_SURFACES, SEED_ALTITUDE_FT
+from harv_torchrl.envs.seed import PRO_SPIN_SURFACES, SEED_ALTITUDE_FT
 from harv_torchrl.transforms import observation_norm, reward_transforms
 
 
