@@ -21,7 +21,7 @@ from .dynamics import (
     saturate,
     surface_bounds,
 )
-from .dynamics.state import OUTPUTS
+from .dynamics.state import OUT, OUTPUTS
 from .envs.seed import HOLD_SECONDS, PRO_SPIN_SURFACES, seed_state
 
 DT: float = 0.01  # paper: 0.01 s integration step
@@ -96,7 +96,7 @@ def simulate(
         u = torch.cat((saturate(surfaces, lo, hi), T), -1)
         if k % record_every == 0 or stop_at_ground or on_sample is not None:
             y = flight_outputs(x)
-            grounded = stop_at_ground and bool((y[..., 12] < 0).all())
+            grounded = stop_at_ground and bool((y[..., OUT["h"]] < 0).all())
             if on_sample is not None:
                 on_sample(t, y, u)
             if k % record_every == 0 or grounded or k == n:

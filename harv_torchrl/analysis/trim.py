@@ -181,12 +181,13 @@ def orbit_average(
     for k in range(round(seconds / dt)):
         x = plant_step(x, u, params, dt, rho=rho)
         if k * dt >= settle:
-            samples.append(body_to_wind(x)[:8])
+            samples.append(body_to_wind(x)[:len(PAPER_STATE)])
     if not samples:
         raise ValueError(f"orbit_average: seconds={seconds} must exceed settle={settle}")
     hist = torch.stack(samples)
     mean = hist.mean(0)
-    mean[6] = torch.atan2(torch.sin(hist[:, 6]).mean(), torch.cos(hist[:, 6]).mean())
+    mu = PAPER_STATE.index("mu")  # an angle: the circular mean
+    mean[mu] = torch.atan2(torch.sin(hist[:, mu]).mean(), torch.cos(hist[:, mu]).mean())
     return mean
 
 

@@ -17,6 +17,7 @@ import torch
 from tensordict import TensorDictBase
 
 from ..dynamics import HarvParams, default_params, state_derivative
+from ..dynamics.state import RATES
 
 
 @lru_cache(maxsize=8)
@@ -72,6 +73,6 @@ def rate_dynamics(x: torch.Tensor, surfaces: torch.Tensor, T: torch.Tensor, para
         tangent = torch.zeros_like(surfaces)
         tangent[:, j] = 1.0
         xdot, dcol = torch.func.jvp(omega_dot, (surfaces,), (tangent,))
-        cols.append(dcol[:, 3:6])
+        cols.append(dcol[:, RATES])
     G = torch.stack(cols, -1)
-    return xdot[:, 3:6], G, xdot
+    return xdot[:, RATES], G, xdot

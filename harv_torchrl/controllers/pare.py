@@ -29,6 +29,7 @@ from tensordict import TensorDictBase
 
 from ..dynamics import surface_bounds
 from ..dynamics.frames import wrap_angle
+from ..dynamics.state import OBS
 
 
 class PareController(torch.nn.Module):
@@ -58,10 +59,10 @@ class PareController(torch.nn.Module):
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         obs = td["observation"]
         lo, hi = surface_bounds(dtype=obs.dtype, device=obs.device)
-        alpha, p, q, r, mu = (obs[:, i] for i in (1, 3, 4, 5, 6))
-        e_a = alpha - obs[:, 8]
-        e_mu = wrap_angle(mu - obs[:, 10])
-        omega = obs[:, 3:6].norm(dim=-1)
+        alpha, p, q, r, mu = (obs[:, OBS[k]] for k in ("alpha", "p", "q", "r", "mu"))
+        e_a = alpha - obs[:, OBS["alpha_d"]]
+        e_mu = wrap_angle(mu - obs[:, OBS["mu_d"]])
+        omega = torch.stack((p, q, r), -1).norm(dim=-1)
         w = ((omega - self.omega_stop) / self.omega_band).clamp(0, 1)
         de = self.de_trim + self.k_alpha * e_a + self.k_q * q
         yaw = (r / self.r_sat).clamp(-1, 1)

@@ -49,6 +49,7 @@ from tensordict import TensorDictBase
 
 from ..dynamics import surface_bounds
 from ..dynamics.frames import wrap_angle
+from ..dynamics.state import BODY, OBS, RATES
 from ._plant import nominal_params, plant_params, rate_dynamics, thrust
 
 
@@ -90,12 +91,13 @@ class SlidingModeController(torch.nn.Module):
     def rate_command(self, obs: torch.Tensor, x: torch.Tensor, xdot: torch.Tensor
                      ) -> torch.Tensor:
         """Outer loop: body-rate command ``(N, 3)`` rad/s."""
-        alpha, beta, p, q, r, mu = (obs[:, i] for i in (1, 2, 3, 4, 5, 6))
-        e_a = alpha - obs[:, 8]
-        e_b = beta - obs[:, 9]
-        e_mu = wrap_angle(mu - obs[:, 10])
-        u, w = x[:, 0], x[:, 2]
-        alpha_dot = (u * xdot[:, 2] - w * xdot[:, 0]) / (u**2 + w**2).clamp_min(1.0)
+        alpha, beta, p, q, r, mu = (obs[:, OBS[k]] for k in ("alpha", "beta", "p", "q", "r", "mu"))
+        e_a = alpha - obs[:, OBS["alpha_d"]]
+        e_b = beta - obs[:, OBS["beta_d"]]
+        e_mu = wrap_angle(mu - obs[:, OBS["mu_d"]])
+        iu, iw = BODY["u"], BODY["w"]
+        u, w = x[:, iu], x[:, iw]
+        alpha_dot = (u * xdot[:, iw] - w * xdot[:, iu]) / (u**2 + w**2).clamp_min(1.0)
         lim = self.rate_limit
         q_c = (-self.k_alpha * e_a - (alpha_dot - q)).clamp(-lim, lim)
         omega = torch.stack((p, q, r), -1).norm(dim=-1)
@@ -113,7 +115,7 @@ class SlidingModeController(torch.nn.Module):
             params = plant_params(td) if self.model == "aircraft" else nominal_params(x)
             f, G, xdot = rate_dynamics(x.detach(), u0.detach(), thrust(td), params)
         f, G, xdot = f.detach(), G.detach(), xdot.detach()
-        s = x[:, 3:6] - self.rate_command(obs, x, xdot)
+        s = x[:, RATES] - self.rate_command(obs, x, xdot)
         s_dot = -self.lam * s - self.K * (s / self.phi).clamp(-1, 1)
         Gn = G * scale
         eye = torch.eye(3, dtype=x.dtype, device=x.device)

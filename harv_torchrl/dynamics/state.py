@@ -53,3 +53,39 @@ RATES: Final = slice(3, 6)
 QUAT: Final = slice(6, 10)
 POS: Final = slice(10, 13)
 H: Final = 12
+
+#: Index of each :data:`OUTPUTS` entry (``y[..., OUT["h"]]``).
+OUT: Final = {name: i for i, name in enumerate(OUTPUTS)}
+#: Slice of the body rates (p, q, r) inside :data:`OUTPUTS`.
+OUT_RATES: Final = slice(OUT["p"], OUT["r"] + 1)
+#: The flight outputs a policy observes (the first eight :data:`OUTPUTS`).
+OBSERVED: Final = OUTPUTS[:8]
+#: The recovery target [alpha_d, beta_d, mu_d] (rad), the env's ``"target"``.
+TARGET: Final = ("alpha_d", "beta_d", "mu_d")
+#: The env's ``"observation"``: the observed outputs, then the target; with the throttle option
+#: the throttle setting (0..1) is appended (:func:`observation_layout`).
+OBSERVATION: Final = (*OBSERVED, *TARGET)
+#: The critic's ``"privileged"`` input: the clean observation, altitude (ft) and the recovered
+#: latch (0/1).
+PRIVILEGED_EXTRA: Final = ("h", "recovered")
+#: Units of :data:`OBSERVATION` entries (and ``throttle``).
+OBSERVATION_UNITS: Final = {**dict(zip(OUTPUTS, ("ft/s", "rad", "rad", "rad/s", "rad/s",
+                                                 "rad/s", "rad", "rad"))),
+                            "alpha_d": "rad", "beta_d": "rad", "mu_d": "rad",
+                            "throttle": "0..1"}
+#: Index of each :data:`OBSERVATION` entry (``obs[..., OBS["alpha_d"]]``).
+OBS: Final = {name: i for i, name in enumerate(OBSERVATION)}
+#: Index of each :data:`BODY_STATE` entry (``x[..., BODY["w"]]``).
+BODY: Final = {name: i for i, name in enumerate(BODY_STATE)}
+#: Slice of the target inside the observation.
+OBS_TARGET: Final = slice(len(OBSERVED), len(OBSERVED) + len(TARGET))
+
+
+def observation_layout(throttle: bool = False) -> tuple[str, ...]:
+    """Names of the ``"observation"`` entries (with the throttle option: ``throttle`` last)."""
+    return (*OBSERVATION, "throttle") if throttle else OBSERVATION
+
+
+def privileged_layout(throttle: bool = False) -> tuple[str, ...]:
+    """Names of the ``"privileged"`` entries (the critic's input)."""
+    return (*observation_layout(throttle), *PRIVILEGED_EXTRA)

@@ -36,6 +36,7 @@ from functools import lru_cache
 import torch
 
 from ..dynamics import DEG, default_params, flight_outputs, plant_step, wind_to_body
+from ..dynamics.state import OUT, RATES
 from .initial_conditions import cache_dir, plant_fingerprint
 from .terms import Envelope
 
@@ -145,16 +146,18 @@ def _integrate(n: int, dist: DepartureDistribution, gen: torch.Generator, dt: fl
         x = plant_step(x, controls, params, dt)
         y = flight_outputs(x)
         flying = k <= steps
-        ok = (torch.isfinite(x).all(-1) & (y[:, 1] >= env.alpha_min) & (y[:, 1] <= env.alpha_max)
-              & (y[:, 0] >= env.v_min) & (y[:, 0] <= env.v_max) & (y[:, 12] > env.h_min))
+        V, alpha, h = y[:, OUT["V"]], y[:, OUT["alpha"]], y[:, OUT["h"]]
+        ok = (torch.isfinite(x).all(-1) & (alpha >= env.alpha_min) & (alpha <= env.alpha_max)
+              & (V >= env.v_min) & (V <= env.v_max) & (h > env.h_min))
         inside &= ok | ~flying
         x = torch.where(inside[:, None], x, out)  # a row that left the data stops changing
         out = torch.where((k == steps)[:, None], x, out)
     y = flight_outputs(out)
-    omega = out[:, 3:6].norm(dim=-1)
-    post_stall = (y[:, 1] >= dist.post_stall_alpha_deg * DEG) | (omega >= dist.post_stall_rate)
+    omega = out[:, RATES].norm(dim=-1)
+    post_stall = ((y[:, OUT["alpha"]] >= dist.post_stall_alpha_deg * DEG)
+                  | (omega >= dist.post_stall_rate))
     keep = (inside & post_stall & (omega >= dist.min_rate)
-            & (y[:, 12] >= dist.min_handover_altitude))
+            & (y[:, OUT["h"]] >= dist.min_handover_altitude))
     return out, controls, keep
 
 

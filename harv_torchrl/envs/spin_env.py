@@ -79,7 +79,18 @@ from ..dynamics import (
     wind_to_body,
 )
 from ..dynamics.params import column_names
-from ..dynamics.state import OUTPUTS
+from ..dynamics.state import (
+    OBSERVED,
+    OUT,
+    OUTPUTS,
+    PAPER_STATE,
+    POS,
+    RATES,
+    TARGET,
+    H,
+    observation_layout,
+    privileged_layout,
+)
 from . import terms as T
 from .departures import DepartureDistribution, departure_bank
 from .initial_conditions import S0_NOISE_STD, UpsetDistribution, sample_upsets, spin_bank
@@ -100,7 +111,6 @@ GROUND_MODES: tuple[str, ...] = ("terminate", "truncate", "truncate_recovered")
 #: ("reduce-overhead" adds CUDA graphs on a GPU).
 COMPILE_MODES = (False, True, "default", "reduce-overhead", "max-autotune",
                  "max-autotune-no-cudagraphs")
-_OBS = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")
 _PARAM_KEYS = ("mass", "Ixx", "Iyy", "Izz", "Ixz", "thrust", "coef_scale")
 
 
@@ -284,9 +294,10 @@ class HarvSpinEnv(EnvBase):
             return Unbounded(shape=(N, n), dtype=dt, device=dev)
 
         scalar = vec(1)
-        n_obs = len(_OBS) + 3 + self.throttle  # + [alpha_d, beta_d, mu_d] (+ throttle)
+        n_obs = len(observation_layout(self.throttle))
         self.observation_spec = Composite(
-            observation=vec(n_obs), privileged=vec(n_obs + 2), throttle=scalar.clone(),
+            observation=vec(n_obs),
+            privileged=vec(len(privileged_layout(self.throttle))), throttle=scalar.clone(),
             pending_throttle=scalar.clone(),
             flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
             reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
@@ -374,10 +385,11 @@ class HarvSpinEnv(EnvBase):
         N = x.shape[0]
         if self.handover_noise > 0:
             xw = body_to_wind(x)
-            eps = torch.randn(N, 8, generator=self.rng, device=self.device, dtype=self.dtype)
-            xw = torch.cat((xw[:, :8] + self.handover_noise * self._noise_std * eps, xw[:, 8:]),
+            n = len(PAPER_STATE)  # noise on [V .. gamma]; heading and altitude kept
+            eps = torch.randn(N, n, generator=self.rng, device=self.device, dtype=self.dtype)
+            xw = torch.cat((xw[:, :n] + self.handover_noise * self._noise_std * eps, xw[:, n:]),
                            -1)
-            x = torch.cat((wind_to_body(xw)[:, :10], x[:, 10:]), -1)
+            x = torch.cat((wind_to_body(xw)[:, :POS.start], x[:, POS]), -1)  # position kept
         return x
 
     def _sample_target(self, N: int) -> torch.Tensor:
@@ -385,16 +397,16 @@ class HarvSpinEnv(EnvBase):
         if self.target_alpha is None:
             lo, hi = self.target_alpha_range
             u = torch.rand(N, generator=self.rng, device=self.device, dtype=self.dtype)
-            target[:, 0] = lo + (hi - lo) * u
+            target[:, TARGET.index("alpha_d")] = lo + (hi - lo) * u
         else:
-            target[:, 0] = self.target_alpha
+            target[:, TARGET.index("alpha_d")] = self.target_alpha
         return target
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         N = self.num_envs
         x, surfaces = self._sample_state(N)
         zero = torch.zeros(N, 1, dtype=self.dtype, device=self.device)
-        h0 = x[:, 12:13]
+        h0 = x[:, H:H + 1]
         fresh = TensorDict({
             "plant_state": x, "surfaces": surfaces, "prev_action": surfaces.clone(),
             "pending_action": surfaces.clone(), "throttle": zero.clone(),
@@ -464,7 +476,7 @@ class HarvSpinEnv(EnvBase):
                 throttle = (thr_acting if self.actuator == "ideal" else throttle + (
                     thr_acting - throttle).clamp(-self.dt / SPOOL_SECONDS,
                                                  self.dt / SPOOL_SECONDS))
-                thrust = self._thrust(x[:, 12:13], idle, throttle)
+                thrust = self._thrust(x[:, H:H + 1], idle, throttle)
             x = self._step_plant(x, torch.cat((surfaces, thrust), -1), params)
         finite = torch.isfinite(x).all(-1, keepdim=True)
         x = torch.where(finite, x, x0)
@@ -480,7 +492,8 @@ class HarvSpinEnv(EnvBase):
                       "throttle": throttle,
                       "pending_throttle": thr_cmd if self.throttle else throttle})
         wind = flight_outputs(x)
-        reason = T.termination(wind[:, 0:1], wind[:, 1:2], wind[:, 12:13], finite, self.envelope)
+        V, alpha, h = (wind[:, OUT[k]:OUT[k] + 1] for k in ("V", "alpha", "h"))
+        reason = T.termination(V, alpha, h, finite, self.envelope)
         terminated = self._is_failure(reason, tensordict["recovered"])
         out = self._observe(state, cmd, tensordict["prev_action"], reason, wind,
                             failure=terminated)
@@ -539,7 +552,7 @@ class HarvSpinEnv(EnvBase):
         if failure is None:
             failure = reason != int(T.Termination.NONE)
         terms = T.reward_terms(
-            x[:, 3:6], flight["alpha"], flight["beta"], flight["mu"], target, state["surfaces"],
+            x[:, RATES], flight["alpha"], flight["beta"], flight["mu"], target, state["surfaces"],
             action, prev_action, self._u_max, failure,
             sink_rate=-flight["V"] * torch.sin(flight["gamma"]))
         cond = T.in_recovered_condition(terms, self.recovery)
@@ -556,12 +569,13 @@ class HarvSpinEnv(EnvBase):
         h0 = state["h_handover"]
         recovered = state["recovered"] | newly
         extra = (state["throttle"],) if self.throttle else ()
-        clean = torch.cat((y[:, :8], target, *extra), -1)
+        n = len(OBSERVED)
+        clean = torch.cat((y[:, :n], target, *extra), -1)
         obs = clean
         if self.obs_noise > 0:
-            eps = torch.randn(y.shape[0], 8, generator=self.rng, device=self.device,
+            eps = torch.randn(y.shape[0], n, generator=self.rng, device=self.device,
                               dtype=self.dtype)
-            obs = torch.cat((y[:, :8] + self.obs_noise * self._obs_std * eps, target, *extra),
+            obs = torch.cat((y[:, :n] + self.obs_noise * self._obs_std * eps, target, *extra),
                             -1)
         state.update({
             "observation": obs,

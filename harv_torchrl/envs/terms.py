@@ -15,7 +15,7 @@ import torch
 
 from ..dynamics import DEG
 from ..dynamics.frames import wrap_angle
-from ..dynamics.state import OUTPUTS
+from ..dynamics.state import OUT, OUT_RATES, TARGET
 
 #: Names of the reward terms the env emits under ``("reward_terms", name)``.
 TERM_NAMES: tuple[str, ...] = (
@@ -81,7 +81,8 @@ def reward_terms(
     sink_rate ``(..., 1)`` ft/s (zero when not given).
     """
     p, q, r = omega.split(1, dim=-1)
-    e_a = alpha - target[..., 0:1]
+    alpha_d, beta_d, mu_d = target.split(1, dim=-1)  # TARGET order
+    e_a = alpha - alpha_d
     rate_sq = (omega**2).sum(-1, keepdim=True)
     return {
         "rate_sq": rate_sq,
@@ -89,8 +90,8 @@ def reward_terms(
         "rate_max": omega.abs().amax(-1, keepdim=True),
         "coupling": (p * q).abs() + (q * r).abs() + (p * r).abs(),
         "alpha_err": e_a,
-        "beta_err": beta - target[..., 1:2],
-        "mu_err": wrap_angle(mu - target[..., 2:3]),
+        "beta_err": beta - beta_d,
+        "mu_err": wrap_angle(mu - mu_d),
         "alpha_err_q": e_a * q,
         "action_energy": ((surfaces / u_max) ** 2).sum(-1, keepdim=True),
         "action_rate": (((action - prev_action) / u_max) ** 2).sum(-1, keepdim=True),
@@ -124,12 +125,13 @@ def recovery_errors(outputs: torch.Tensor, target: torch.Tensor,
     is the recovered condition (offline metrics and the optimiser; the env's online latch reads
     the same tolerances from its reward terms, :func:`in_recovered_condition`)."""
     tgt = target.unsqueeze(-2)
-    a, b, m = OUTPUTS.index("alpha"), OUTPUTS.index("beta"), OUTPUTS.index("mu")
+    a, b, m = OUT["alpha"], OUT["beta"], OUT["mu"]
+    ia, ib, im = (TARGET.index(k) for k in ("alpha_d", "beta_d", "mu_d"))
     return torch.stack((
-        outputs[..., 3:6].norm(dim=-1) / criteria.rate,
-        (outputs[..., a] - tgt[..., 0]).abs() / criteria.alpha,
-        (outputs[..., b] - tgt[..., 1]).abs() / criteria.beta,
-        wrap_angle(outputs[..., m] - tgt[..., 2]).abs() / criteria.mu,
+        outputs[..., OUT_RATES].norm(dim=-1) / criteria.rate,
+        (outputs[..., a] - tgt[..., ia]).abs() / criteria.alpha,
+        (outputs[..., b] - tgt[..., ib]).abs() / criteria.beta,
+        wrap_angle(outputs[..., m] - tgt[..., im]).abs() / criteria.mu,
     ), -1)
 
 

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
 from ..dynamics import RAD2DEG  # noqa: E402
+from ..dynamics.state import OUT  # noqa: E402
 from ..plotting import PANELS, twelve_panel  # noqa: E402
 from ..scenario import Trajectory  # noqa: E402
 
@@ -59,8 +60,8 @@ def success_map(initial: torch.Tensor, recovered: Mapping[str, torch.Tensor],
     names = list(recovered)
     fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4), squeeze=False,
                              sharey=True)
-    alpha = (initial[:, 1] * RAD2DEG).numpy()
-    r = initial[:, 5].numpy()
+    alpha = (initial[:, OUT["alpha"]] * RAD2DEG).numpy()
+    r = initial[:, OUT["r"]].numpy()
     for ax, name in zip(axes[0], names):
         ok = recovered[name].numpy()
         ax.scatter(alpha[~ok], r[~ok], s=6, c="tab:red", label="not recovered")

@@ -35,10 +35,8 @@ import torch
 
 from ..dynamics import HarvParams, aero, density
 from ..dynamics.frames import air_data
-from ..dynamics.state import OUTPUTS
+from ..dynamics.state import OUT, OUT_RATES, RATES, TARGET, VEL, H
 from ..envs.terms import RecoveryCriteria, recovery_errors, wrap_angle
-
-_I = {k: i for i, k in enumerate(OUTPUTS)}
 
 METRIC_KEYS: tuple[str, ...] = (
     "recovered", "time_to_recover_s", "altitude_lost_ft", "pullout_altitude_lost_ft",
@@ -53,9 +51,9 @@ def normal_load_factor(x: torch.Tensor, surfaces: torch.Tensor, params: HarvPara
     """n_z (g) of body states ``(..., 13)``: the aerodynamic force along body -z over weight,
     ``n_z = (L cos(alpha) + D sin(alpha)) / (m g)`` (thrust is along body x and adds nothing);
     1 in level flight, positive pulling up."""
-    V, alpha, beta = air_data(x[..., 0:3])
-    qbar = 0.5 * density(x[..., 12]) * V**2
-    c = aero.coefficients(alpha, beta, V, x[..., 3:6], surfaces, params)
+    V, alpha, beta = air_data(x[..., VEL])
+    qbar = 0.5 * density(x[..., H]) * V**2
+    c = aero.coefficients(alpha, beta, V, x[..., RATES], surfaces, params)
     f = aero.loads(c, alpha, qbar, params)
     return (f.L * torch.cos(alpha) + f.D * torch.sin(alpha)) / (params.mass * params.g)
 
@@ -92,19 +90,19 @@ def trajectory_metrics(
     k = recovery_index(cond, round(criteria.hold_s / dt))
     rec = k >= 0
     kc = k.clamp_min(0).unsqueeze(-1)
-    h = outputs[..., _I["h"]]
+    h = outputs[..., OUT["h"]]
     nan = torch.full(batch, math.nan, dtype=outputs.dtype, device=outputs.device)
     t_rec = torch.where(rec, t.to(outputs.dtype)[kc.squeeze(-1)] - t[0], nan)
     h_rec = torch.where(rec, h[..., 0] - h.gather(-1, kc).squeeze(-1), nan)
 
     T = outputs.shape[-2]
     after = torch.arange(T, device=outputs.device) >= kc
-    level = after & alive & (outputs[..., _I["gamma"]] >= 0) & rec.unsqueeze(-1)
+    level = after & alive & (outputs[..., OUT["gamma"]] >= 0) & rec.unsqueeze(-1)
     j = level.to(torch.int64).argmax(-1, keepdim=True)
     h_pull = torch.where(level.any(-1), h[..., 0] - h.gather(-1, j).squeeze(-1), nan)
 
     inf = torch.tensor(math.inf, dtype=outputs.dtype, device=outputs.device)
-    rate = outputs[..., 3:6].norm(dim=-1)
+    rate = outputs[..., OUT_RATES].norm(dim=-1)
     both = alive[..., 1:] & alive[..., :-1]
     du = (surfaces[..., 1:, :] - surfaces[..., :-1, :]).abs().sum(-1)
     effort = (surfaces[..., :-1, :] ** 2).sum(-1) * (t[1:] - t[:-1]).to(outputs.dtype)
@@ -122,10 +120,10 @@ def trajectory_metrics(
         "peak_load_factor_g": nz,
         "control_effort": torch.where(both, effort, 0.0).sum(-1),
         "control_total_variation": torch.where(both, du, 0.0).sum(-1),
-        "final_alpha_err_rad": final[..., _I["alpha"]] - target[..., 0],
-        "final_beta_err_rad": final[..., _I["beta"]] - target[..., 1],
-        "final_mu_err_rad": wrap_angle(final[..., _I["mu"]] - target[..., 2]),
-        "final_rate_rad_s": final[..., 3:6].norm(dim=-1),
+        "final_alpha_err_rad": final[..., OUT["alpha"]] - target[..., TARGET.index("alpha_d")],
+        "final_beta_err_rad": final[..., OUT["beta"]] - target[..., TARGET.index("beta_d")],
+        "final_mu_err_rad": wrap_angle(final[..., OUT["mu"]] - target[..., TARGET.index("mu_d")]),
+        "final_rate_rad_s": final[..., OUT_RATES].norm(dim=-1),
     }
 
 

@@ -16,7 +16,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ..dynamics.state import OUTPUTS
+from ..dynamics.state import OUTPUTS, H
 from ..envs import HarvSpinEnv
 from ..scenario import Trajectory
 from .metrics import normal_load_factor, trajectory_metrics
@@ -65,7 +65,7 @@ def _sample(td: TensorDictBase, env: HarvSpinEnv):
     y = torch.cat([td["flight", k] for k in OUTPUTS], -1)
     nz = normal_load_factor(td["plant_state"], td["surfaces"], env._plant_params(td["params"]))
     idle = td["params", "thrust"].unsqueeze(-1)
-    thrust = env._thrust(td["plant_state"][:, 12:13], idle, td["throttle"]) if env.throttle \
+    thrust = env._thrust(td["plant_state"][:, H:H + 1], idle, td["throttle"]) if env.throttle \
         else idle
     return y, td["surfaces"], nz, thrust.squeeze(-1)
 

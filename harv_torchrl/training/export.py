@@ -24,14 +24,17 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from ..dynamics.state import OBSERVATION_UNITS, observation_layout
 from . import checkpoint as ckpt
 from .builders import loc_scale_module, recurrent_module
 from .policy_io import load_policy
 
 FORMATS: tuple[str, ...] = ("torchscript", "onnx")
 SUFFIX = {"torchscript": ".torchscript.pt", "onnx": ".onnx"}
-OBSERVATION = ("V ft/s", "alpha rad", "beta rad", "p rad/s", "q rad/s", "r rad/s", "mu rad",
-               "gamma rad", "alpha_d rad", "beta_d rad", "mu_d rad")
+
+def observation_names(throttle: bool = False) -> list[str]:
+    """``"<name> <unit>"`` of each observation entry (:func:`observation_layout`)."""
+    return [f"{k} {OBSERVATION_UNITS[k]}" for k in observation_layout(throttle)]
 
 
 class DeterministicPolicy(nn.Module):
@@ -69,7 +72,7 @@ def metadata(info: dict, run: str | Path) -> dict:
     digest = hashlib.sha256(cfg.read_bytes()).hexdigest() if cfg.exists() else None
     return {
         "format": "harv_torchrl policy", "control_period_s": env.get("control_period"),
-        "observation": [*OBSERVATION, *(("throttle 0..1",) if throttle else ())],
+        "observation": observation_names(throttle),
         "action": ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())],
         "frames": info.get("frames"), "config_sha256": digest,
         "deterministic": "tanh(mean) squashed into the action bounds",
