@@ -10,6 +10,10 @@ entropy_coeff: 0.001
 critic_coeff: 0.5
 loss_critic_type: smooth_l1
 max_grad_norm: 0.5
+# What PPO's ratio divides by: collected (the collector's log-probs; saturated samples' ratios
+# start near 0, so those frames drop out) | rescored (the loss's own path; every ratio starts
+# at 1) | drop_unscorable (rescored; frames the TanhNormal cannot score get no policy gradient).
+behaviour_log_prob: collected
 frames_per_batch: 32768      # a multiple of env.num_envs (32 steps of 1024 aircraft)
 total_frames: 10000000
 critic_input: privileged      # observation | privileged: the critic also sees altitude and the

@@ -3,4 +3,4 @@ hidden: [256, 256]
 activation: tanh
 init_log_std: -0.5
 scale_lb: 1.0e-4
-loc_bound: 4.0             # pre-tanh mean within +/-4 (SoftBound); null: unbounded (older policies)
+loc_bound: null            # e.g. 4.0: the pre-tanh mean within +/-4 (SoftBound); null: unbounded

@@ -112,6 +112,10 @@ def make_env(env_cfg: Mapping, reward_cfg: Mapping, *, gamma: float, device: str
 
 
 CRITIC_INPUTS = ("observation", "privileged")
+#: ``algo.behaviour_log_prob``: which log-probability PPO's ratio divides by (the trainer's
+#: ``_rescore``): the collector's, recomputed by the loss's own path, or recomputed with the
+#: frames the loss cannot score (saturated samples) given no policy gradient.
+BEHAVIOUR_LOG_PROB = ("collected", "rescored", "drop_unscorable")
 
 
 def _recurrent(net: dict) -> str | None:
@@ -268,6 +272,10 @@ def validate_algo(algo: Mapping) -> dict:
             f"{a['frames_per_batch']}")
     require(a["lr_schedule"] in ("constant", "linear"),
             f"unknown algo.lr_schedule {a['lr_schedule']!r}; choose constant or linear")
+    mode = a.get("behaviour_log_prob", "collected")
+    require(mode in BEHAVIOUR_LOG_PROB,
+            f"unknown algo.behaviour_log_prob {mode!r}; choose one of "
+            f"{', '.join(BEHAVIOUR_LOG_PROB)}")
     require(a.get("critic_input", "observation") in CRITIC_INPUTS,
             f"unknown algo.critic_input {a.get('critic_input')!r}; choose one of "
             f"{', '.join(CRITIC_INPUTS)}")

@@ -39,7 +39,7 @@ def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path) -> list[str
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(f"# generated from net={choice}\nhidden: [{widths}]\n"
                                 "activation: tanh\ninit_log_std: -0.5\nscale_lb: 1.0e-4\n"
-                                "loc_bound: 4.0\n")
+                                "loc_bound: null\n")
                 generated = True
                 continue
             extra = " or a WIDTHxWIDTH... spec such as 400x300" if group == "net" else ""

@@ -415,18 +415,31 @@ class Trainer:
         return a["lr"]
 
     def _rescore(self, batch) -> None:
-        """The behaviour log-probabilities, recomputed by the loss's own path
-        (``actor.get_dist(...).log_prob(action)``) before any update, so every frame's PPO
-        ratio starts at exactly 1. The collector's values score the sampled pre-tanh value; the
-        loss inverts the rounded action, and where tanh saturated the two differ by hundreds
-        (``net.loc_bound`` keeps samples out of that region; this makes the ratio consistent
-        whatever the net). Logged as ``losses/rescore_gap`` (mean absolute change)."""
+        """The behaviour log-probabilities PPO's ratio divides by (``algo.behaviour_log_prob``).
+
+        The collector stores the log-probability of the sampled pre-tanh value; the loss
+        recomputes it from the action, inverting tanh. Where float32 tanh saturated (the mean
+        far past the bound, as after a bang-bang teacher) the inversion lands near
+        atanh(1 - eps) ~ 8.3, not on the sample, and the two differ by hundreds: those frames'
+        ratios start near exp(-hundreds) (no gradient) and a few near exp(+hundreds) (a huge
+        one). ``collected`` keeps the collector's values (TorchRL's default); ``rescored``
+        recomputes them by the loss's path (``actor.get_dist(...).log_prob(action)``), so every
+        ratio starts at 1; ``drop_unscorable`` also rescores, then frames whose two values
+        differ by more than :data:`UNSCORABLE_NATS` get a ratio of exp(-50): no policy gradient
+        (they still train the critic). ``net.loc_bound`` keeps samples where tanh inverts.
+        Logs ``losses/unscorable_fraction`` (frames over that gap) in every mode."""
         key = self.loss.tensor_keys.sample_log_prob
         with set_recurrent_mode(self.recurrent):
             lp = self.actor.get_dist(batch).log_prob(batch["action"])
         old = batch.get(key)
-        self._rescore_gap = float((lp.reshape(old.shape) - old).abs().mean())
-        batch.set(key, lp.reshape(old.shape))
+        lp = lp.reshape(old.shape)
+        unscorable = (lp - old).abs() > UNSCORABLE_NATS
+        self._unscorable = float(unscorable.float().mean())
+        mode = self.algo.get("behaviour_log_prob", "collected")
+        if mode == "rescored":
+            batch.set(key, lp)
+        elif mode == "drop_unscorable":
+            batch.set(key, torch.where(unscorable, lp + 50.0, lp))
 
     def _update(self, batch) -> dict[str, float]:
         a = self.algo
@@ -435,7 +448,7 @@ class Trainer:
             self._rescore(batch)
             self.gae(batch)
         stats["losses/explained_variance"] = _explained_variance(batch)
-        stats["losses/rescore_gap"] = self._rescore_gap
+        stats["losses/unscorable_fraction"] = self._unscorable
         # Only what the loss reads: indexing all ~116 leaves of the batch per minibatch cost a
         # quarter of the update (14 ms of 56 ms per 4,096-frame minibatch on one CPU thread).
         keys = list(dict.fromkeys([*self.loss.in_keys, "advantage", "value_target"]))
@@ -485,6 +498,9 @@ class Trainer:
 
 
 BEST_POLICY_NAME = "best_policy.pt"
+#: Gap (nats) between the collector's and the loss's log-probability of a frame beyond which
+#: the frame counts as unscorable (``algo.behaviour_log_prob``).
+UNSCORABLE_NATS: float = 1.0
 
 
 #: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).

@@ -73,23 +73,46 @@ def test_a_bad_loc_bound_is_named():
         make_actor_critic(NET | {"loc_bound": -1}, env)
 
 
-def test_the_trainer_rescores_a_batch_so_the_first_ratio_is_one(tmp_path):
+def _saturated_batch(tmp_path, mode: str, raw: float = 20.0):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose(config_name="config",
                       overrides=[*TINY, "net.loc_bound=null", "logger=none", "env.num_envs=32",
-                                 "algo.frames_per_batch=256", "algo.minibatch_size=256"])
+                                 "algo.frames_per_batch=256", "algo.minibatch_size=256",
+                                 f"algo.behaviour_log_prob={mode}"])
     trainer = Trainer(cfg, tmp_path)
-    _saturate(trainer.actor)
+    _saturate(trainer.actor, raw)
     collector = make_collector(trainer.env, trainer.actor, trainer.algo, total_frames=256)
     try:
         batch = next(iter(collector))
     finally:
         collector.shutdown()
-    flat = batch.reshape(-1)
+    return trainer, batch
+
+
+@pytest.mark.parametrize("mode", ["collected", "rescored", "drop_unscorable"])
+def test_behaviour_log_prob_modes_set_the_first_ratios(tmp_path, mode):
+    # a mean of 7.4 (pre-tanh): about 60 % of the frames have a sample that rounds to a bound
+    trainer, batch = _saturated_batch(tmp_path, mode, raw=20.0 if mode != "drop_unscorable"
+                                      else 7.4)
+    key = trainer.loss.tensor_keys.sample_log_prob
     with torch.no_grad():
-        stale = trainer.loss(flat.clone())
+        own = trainer.actor.get_dist(batch).log_prob(batch["action"]).reshape(batch[key].shape)
         trainer._rescore(batch)
-        fresh = trainer.loss(batch.reshape(-1))
-    assert trainer._rescore_gap > 10.0
-    assert stale["kl_approx"].abs() > 10.0  # before: "KL" of an unchanged policy
-    assert fresh["kl_approx"].abs() < 1e-4 and fresh["clip_fraction"] == 0
+        log_ratio = own - batch[key]
+        out = trainer.loss(batch.reshape(-1))
+    assert trainer._unscorable > 0.3  # the saturated frames
+    if mode == "collected":  # the collector's values: ratios of exp(-hundreds) on those frames
+        assert log_ratio.min() < -10.0 and out["kl_approx"].abs() > 10.0
+    elif mode == "rescored":  # every ratio starts at exactly 1
+        assert log_ratio.abs().max() < 1e-5
+        assert out["kl_approx"].abs() < 1e-4 and out["clip_fraction"] == 0
+    else:  # drop_unscorable: those frames at exp(-50), all others at 1
+        dropped = log_ratio < -49.0
+        assert 0.3 < dropped.float().mean() < 0.9
+        assert dropped.float().mean() == pytest.approx(trainer._unscorable)
+        assert log_ratio[~dropped].abs().max() < 1e-5
+
+
+def test_an_unknown_behaviour_log_prob_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="algo.behaviour_log_prob 'fresh'.*collected"):
+        _saturated_batch(tmp_path, "fresh")
