@@ -26,7 +26,6 @@ known"), and warm starts from controllers' histories (:func:`compress`) only mak
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -34,6 +33,7 @@ import torch
 
 from ..dynamics import IDLE_THRUST_LBF, HarvParams, default_params
 from ..dynamics.actuators import surface_bounds
+from ..dynamics.compile import LazyCompiled
 from ..dynamics.frames import flight_outputs
 from ..dynamics.integrators import plant_step
 from ..dynamics.state import OUTPUTS
@@ -130,23 +130,7 @@ def make_step(params: HarvParams, period: float, substeps: int, *, compile: bool
             x = plant_step(x, uu, params, dt)
         return x
 
-    if not compile:
-        return step
-    compiled = torch.compile(step, dynamic=False)
-
-    def guarded(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        nonlocal compiled
-        if compiled is None:
-            return step(x, u)
-        try:
-            return compiled(x, u)
-        except Exception as err:  # no C++ compiler, unsupported backend, ...
-            warnings.warn(f"torch.compile of the optimiser's step failed ({type(err).__name__}: "
-                          f"{err}); integrating eagerly", stacklevel=2)
-            compiled = None
-            return step(x, u)
-
-    return guarded
+    return LazyCompiled(step, what="the optimiser's step") if compile else step
 
 
 def rollout(x0: torch.Tensor, commands: torch.Tensor, step) -> torch.Tensor:

@@ -10,7 +10,6 @@ the env integrates with, so a controller that "knows the model" knows each aircr
 
 from __future__ import annotations
 
-import dataclasses
 from functools import lru_cache
 
 import torch
@@ -18,6 +17,7 @@ from tensordict import TensorDictBase
 
 from ..dynamics import HarvParams, default_params, state_derivative
 from ..dynamics.state import RATES
+from ..envs.aircraft import airframe
 
 
 @lru_cache(maxsize=8)
@@ -33,12 +33,7 @@ def nominal_params(x: torch.Tensor) -> HarvParams:
 def plant_params(td: TensorDictBase) -> HarvParams:
     """The airframe of each aircraft of an env tensordict ``(N,)``."""
     x = td["plant_state"]
-    base = _base(x.dtype, str(x.device))
-    if "params" not in td.keys():
-        return base
-    p = td["params"]
-    return dataclasses.replace(base, mass=p["mass"], Ixx=p["Ixx"], Iyy=p["Iyy"], Izz=p["Izz"],
-                               Ixz=p["Ixz"], coef_scale=p["coef_scale"])
+    return airframe(_base(x.dtype, str(x.device)), td.get("params", None))
 
 
 def thrust(td: TensorDictBase) -> torch.Tensor:

@@ -143,3 +143,31 @@ def in_recovered_condition(terms: dict[str, torch.Tensor], crit: RecoveryCriteri
         & (terms["beta_err"].abs() < crit.beta)
         & (terms["mu_err"].abs() < crit.mu)
     )
+
+
+def is_failure(reason: torch.Tensor, recovered: torch.Tensor, ground: str) -> torch.Tensor:
+    """``(..., 1)`` bool: which episode ends are failures (the others truncate) under the env's
+    ``ground`` option (:mod:`~harv_torchrl.envs.options`); ``recovered`` is the latch before
+    the step."""
+    failure = reason != int(Termination.NONE)
+    hit = reason == int(Termination.GROUND)
+    if ground == "truncate":
+        failure = failure & ~hit
+    elif ground == "truncate_recovered":
+        failure = failure & ~(hit & recovered)
+    return failure
+
+
+def check_action(action: torch.Tensor, batch_size: torch.Size, throttle: bool, *,
+                 finite: bool = True) -> None:
+    """Raise ``ValueError`` for an action of the wrong shape (``(N, 3)`` surfaces in rad, or
+    ``(N, 4)`` with the throttle) or, with ``finite``, a non-finite one (naming the rows)."""
+    n_act = 4 if throttle else 3
+    if finite and not torch.isfinite(action).all():
+        bad = (~torch.isfinite(action).all(-1)).nonzero().flatten().tolist()
+        raise ValueError(
+            f"action must be finite; got {action[bad].tolist()} at env indices {bad}")
+    if action.shape[-1:] != (n_act,) or action.shape[:-1] not in ((), batch_size):
+        names = "[de, da, dr, throttle]" if throttle else "[de, da, dr] rad"
+        raise ValueError(f"action must have shape ({batch_size.numel()}, {n_act}) {names}, "
+                         f"got {tuple(action.shape)}")

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from torchrl.envs import TransformedEnv
 
 from harv_torchrl.envs import HarvSpinEnv, Termination
-from harv_torchrl.envs.spin_env import GROUND_MODES
+from harv_torchrl.envs.options import GROUND_MODES
 from harv_torchrl.transforms import reward_transforms
 
 N = 4

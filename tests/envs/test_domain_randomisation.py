@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from harv_torchrl.envs import HarvSpinEnv
-from harv_torchrl.envs.spin_env import OBS_NOISE_STD
+from harv_torchrl.envs.options import OBS_NOISE_STD
 
 
 def env(**kw):

@@ -224,7 +224,7 @@ def test_seed_evaluation_ignores_training_only_env_options():
     td = env.reset()
     # The full 90 s are flown (900 periods of 0.05 s by default), uncompiled, from the seed.
     assert td["time_limit"].item() == round(90.0 / env.control_period)
-    assert env._plant_step.__name__ == "plant_step" and not env._compile_pending
+    assert env._plant_step.__name__ == "plant_step" and not env._plant_step.enabled
     # ... by the nominal aircraft, whatever the training env randomised
     assert torch.equal(td["params", "coef_scale"], torch.ones_like(td["params", "coef_scale"]))
     assert env.actuator == "ideal" and env.obs_noise == 0 and env.action_delay == 0

@@ -1,0 +1,183 @@
+"""Every option of :class:`~harv_torchrl.envs.HarvSpinEnv` in one frozen, validated dataclass.
+
+``HarvSpinEnv(**kwargs)`` builds ``EnvOptions(**kwargs)`` (a bad value raises a ``ValueError``
+naming it and what is allowed, an unknown key a ``TypeError``); ``cfg.env`` of
+``conf/env/*.yaml`` holds the same keys.
+
+The ground. Trimmed flight at alpha_d with idle thrust is a glide that reaches the ground in any
+case, and altitude is not observed (paper Table 1). ``ground="terminate"`` (default) makes every
+ground impact a failure, which in training punishes the goal itself (policies learn to fly below
+alpha_d, where the glide is flatter). ``"truncate"`` ends the episode there without a penalty
+(``termination_reason`` still ``GROUND``), which removes the reason to pull out of the dive at
+all. ``"truncate_recovered"`` (training default) is a failure only before the recovered latch: a
+crash during the recovery costs the failure penalty, the glide after it does not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from ..dynamics import IDLE_THRUST_LBF, MILITARY_THRUST_LBF
+from .departures import DepartureDistribution
+from .initial_conditions import UpsetDistribution
+from .terms import Envelope, RecoveryCriteria
+
+ResetMode = Literal["spin", "upset", "departure", "mixed", "states"]
+RESET_MODES: tuple[str, ...] = ("spin", "upset", "departure", "mixed", "states")
+#: Sources a ``mixed`` reset draws from.
+MIXTURE_SOURCES: tuple[str, ...] = ("spin", "departure", "upset")
+Actuator = Literal["ideal", "rate_limited"]
+GroundMode = Literal["terminate", "truncate", "truncate_recovered"]
+GROUND_MODES: tuple[str, ...] = ("terminate", "truncate", "truncate_recovered")
+#: ``compile_plant`` values: off, on (inductor's default mode) or a ``torch.compile`` mode
+#: ("reduce-overhead" adds CUDA graphs on a GPU).
+COMPILE_MODES = (False, True, "default", "reduce-overhead", "max-autotune",
+                 "max-autotune-no-cudagraphs")
+_SPREAD_KEYS = ("coef", "mass", "inertia")
+#: One standard deviation of the observation noise (``obs_noise=1``) on V (ft/s), alpha, beta
+#: (rad), p, q, r (rad/s), mu, gamma (rad): air-data and inertial sensor grade.
+OBS_NOISE_STD: tuple[float, ...] = (2.0, 0.5 * math.pi / 180, 0.5 * math.pi / 180, 0.01, 0.01,
+                                    0.01, 1.0 * math.pi / 180, 0.5 * math.pi / 180)
+
+
+def _choice(name: str, value, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not one of {allowed}")
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """The options of a :class:`~harv_torchrl.envs.HarvSpinEnv` (the env's module docstring
+    describes the task).
+
+    - ``num_envs``: aircraft N (batch size ``(N,)``).
+    - ``reset_mode``: ``"spin"`` (seed scenario handover), ``"departure"`` (a bank of
+      departures), ``"upset"`` (random box upsets), ``"mixed"`` (per aircraft, weights
+      ``mixture`` of ``{"spin", "departure", "upset"}``, normalised) or ``"states"`` (given
+      states, the benchmark's fixed sets).
+    - ``target_alpha``: fixed alpha_d in rad (0.3 is the paper's evaluation) or ``None`` to draw
+      it uniformly in ``target_alpha_range`` (rad; paper: [-5, 40] deg) at each reset.
+    - ``control_period``: seconds between actions (a multiple of ``dt``, the RK4 step);
+      ``max_seconds``: episode length after handover; ``failure_penalty``: the failing step's
+      reward is minus this (paper: 1000).
+    - ``actuator``: ``"ideal"`` (saturation only) or ``"rate_limited"``; ``integrator``.
+    - ``handover_noise``: Gaussian noise on the handover state in wind axes, a multiple of
+      ``S0_NOISE_STD`` (0 = the exact bank state); ``bank_size``, ``bank_noise``: rows of the
+      spin handover bank and the s0 noise they start from (row 0 is the noise-free seed);
+      ``hold_seconds``: the pro-spin hold (paper: 30 s).
+    - ``upsets``: the :class:`UpsetDistribution` of mode ``upset``; ``departures``: the
+      :class:`DepartureDistribution` of mode ``departure`` (dicts of their fields are
+      accepted); ``departure_bank_size``, ``departure_seed``: that bank's rows and generator
+      seed (training uses seed 0; the benchmark's held-out sets use others).
+    - Domain randomisation (all off by default): ``param_spread`` ``{"coef", "mass",
+      "inertia"}``, relative half-widths of per-aircraft uniform factors; ``obs_noise``, a
+      multiple of ``OBS_NOISE_STD`` on the policy's observation (the ``privileged`` critic input
+      stays clean); ``action_delay`` 0 or 1 control period.
+    - ``throttle``: the throttle (0 idle .. 1 military power, ``max_thrust`` lbf at sea level)
+      as a 4th action; ``thrust``: the constant (idle) thrust, lbf.
+    - ``recovery``, ``envelope``: :class:`RecoveryCriteria` and :class:`Envelope`.
+    - ``validate_actions``: raise on non-finite actions (one host sync per step).
+    - ``compile_plant``: integrate with a ``torch.compile``-d plant step (compiled on the first
+      step, tens of seconds on a CPU; eager with a warning if that fails): ``True`` or a mode of
+      :data:`COMPILE_MODES`.
+    - ``stagger_start``: each aircraft's *first* episode lasts a random number of control
+      periods in [1, max_seconds / control_period], so that the N episodes do not start and
+      end in lockstep (training: each batch mixes all phases of the recovery).
+    - ``ground``: ``"terminate"``, ``"truncate"`` or ``"truncate_recovered"`` (module
+      docstring).
+    """
+
+    num_envs: int = 1
+    reset_mode: ResetMode = "spin"
+    target_alpha: float | None = None
+    target_alpha_range: tuple[float, float] = (-5.0 * math.pi / 180, 40.0 * math.pi / 180)
+    control_period: float = 0.05
+    dt: float = 0.01
+    max_seconds: float = 200.0
+    failure_penalty: float = 1000.0
+    actuator: Actuator = "ideal"
+    integrator: Literal["rk4", "euler"] = "rk4"
+    handover_noise: float = 0.0
+    bank_size: int = 64
+    bank_noise: float = 1.0
+    upsets: UpsetDistribution = UpsetDistribution()
+    param_spread: dict | None = None
+    departures: DepartureDistribution = DepartureDistribution()
+    departure_bank_size: int = 2048
+    departure_seed: int = 0
+    mixture: dict | None = None
+    obs_noise: float = 0.0
+    action_delay: int = 0
+    throttle: bool = False
+    max_thrust: float = MILITARY_THRUST_LBF
+    hold_seconds: float = 30.0
+    recovery: RecoveryCriteria = RecoveryCriteria()
+    envelope: Envelope = Envelope()
+    thrust: float = IDLE_THRUST_LBF
+    validate_actions: bool = True
+    compile_plant: bool | str = False
+    stagger_start: bool = False
+    ground: GroundMode = "terminate"
+    #: ``mixture`` weights in :data:`MIXTURE_SOURCES` order (mode ``mixed``; not normalised).
+    mixture_weights: tuple[float, ...] | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        if self.num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        _choice("reset_mode", self.reset_mode, RESET_MODES)
+        _choice("actuator", self.actuator, ("ideal", "rate_limited"))
+        _choice("integrator", self.integrator, ("rk4", "euler"))
+        _choice("ground", self.ground, GROUND_MODES)
+        _choice("compile_plant", self.compile_plant, COMPILE_MODES)
+        sub = self.control_period / self.dt if self.dt > 0 else math.nan
+        if self.dt <= 0 or self.control_period <= 0 or abs(sub - round(sub)) > 1e-6:
+            raise ValueError(f"control_period={self.control_period} must be a positive "
+                             f"multiple of dt={self.dt}")
+        if self.max_seconds <= 0:
+            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
+        if self.action_delay not in (0, 1):
+            raise ValueError(f"action_delay must be 0 or 1 control periods, got "
+                             f"{self.action_delay}")
+        if not isinstance(self.throttle, bool):
+            raise ValueError(f"throttle must be true or false, got {self.throttle!r}")
+        if not (self.max_thrust >= self.thrust and math.isfinite(self.max_thrust)):
+            raise ValueError(f"max_thrust={self.max_thrust} lbf must be finite and >= the idle "
+                             f"thrust {self.thrust} lbf")
+        if not (self.obs_noise >= 0 and math.isfinite(self.obs_noise)):
+            raise ValueError(f"obs_noise must be a finite number >= 0, got {self.obs_noise}")
+        if not isinstance(self.upsets, UpsetDistribution):
+            put("upsets", UpsetDistribution(**{k: tuple(v) for k, v in dict(self.upsets).items()}))
+        put("departures", DepartureDistribution.from_config(self.departures))
+        put("target_alpha_range", tuple(self.target_alpha_range))
+        spread = dict.fromkeys(_SPREAD_KEYS, 0.0) | dict(self.param_spread or {})
+        unknown = set(spread) - set(_SPREAD_KEYS)
+        if unknown:
+            raise ValueError(f"param_spread keys {sorted(unknown)} not in coef, mass, inertia")
+        put("param_spread", spread)
+        if self.reset_mode == "mixed":
+            mix = dict(self.mixture or dict.fromkeys(MIXTURE_SOURCES, 1.0))
+            unknown = sorted(set(mix) - set(MIXTURE_SOURCES))
+            if unknown:
+                raise ValueError(f"mixture keys {unknown} are not among {MIXTURE_SOURCES}")
+            w = [float(mix.get(k, 0.0)) for k in MIXTURE_SOURCES]
+            if any(not (v >= 0 and math.isfinite(v)) for v in w) or sum(w) <= 0:
+                raise ValueError(f"mixture weights must be >= 0 with a positive sum, got {mix}")
+            put("mixture_weights", tuple(w))
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps of ``dt`` per control period."""
+        return round(self.control_period / self.dt)
+
+    def periods(self, seconds: float) -> int:
+        """Control periods needed to cover ``seconds`` (the first whole count reaching it)."""
+        return math.ceil(seconds / self.control_period - 1e-6)
+
+
+__all__ = ["COMPILE_MODES", "GROUND_MODES", "MIXTURE_SOURCES", "OBS_NOISE_STD", "RESET_MODES",
+           "EnvOptions"]
