@@ -18,8 +18,9 @@ def _register_gymnasium() -> None:
     except ImportError:  # the Gymnasium twin is optional
         return
     if "harv_torchrl/HarvSpin-v0" not in gymnasium.registry:
-        gymnasium.register(id="harv_torchrl/HarvSpin-v0",
-                           entry_point="harv_torchrl.envs.gym_env:HarvSpinGymEnv")
+        gymnasium.register(
+            id="harv_torchrl/HarvSpin-v0", entry_point="harv_torchrl.envs.gym_env:HarvSpinGymEnv"
+        )
 
 
 _register_gymnasium()

@@ -34,21 +34,29 @@ def _print_trim(result, as_json: bool) -> None:
         print(json.dumps(result.to_json(), indent=2))
         return
     s, c = result.state, result.controls
-    print(f"altitude {result.altitude:.0f} ft   residual {result.residual:.2e}   "
-          f"({result.iterations} iterations)")
-    print(f"  V {s['V']:.2f} ft/s   alpha {s['alpha'] * RAD2DEG:.3f} deg   "
-          f"beta {s['beta'] * RAD2DEG:.3f} deg   mu {s['mu'] * RAD2DEG:.3f} deg   "
-          f"gamma {s['gamma'] * RAD2DEG:.3f} deg")
+    print(
+        f"altitude {result.altitude:.0f} ft   residual {result.residual:.2e}   "
+        f"({result.iterations} iterations)"
+    )
+    print(
+        f"  V {s['V']:.2f} ft/s   alpha {s['alpha'] * RAD2DEG:.3f} deg   "
+        f"beta {s['beta'] * RAD2DEG:.3f} deg   mu {s['mu'] * RAD2DEG:.3f} deg   "
+        f"gamma {s['gamma'] * RAD2DEG:.3f} deg"
+    )
     print(f"  p {s['p']:.4f}  q {s['q']:.4f}  r {s['r']:.4f} rad/s")
-    print(f"  de {c['de'] * RAD2DEG:.3f} deg   da {c['da'] * RAD2DEG:.3f} deg   "
-          f"dr {c['dr'] * RAD2DEG:.3f} deg   thrust {c['thrust']:.1f} lbf")
+    print(
+        f"  de {c['de'] * RAD2DEG:.3f} deg   da {c['da'] * RAD2DEG:.3f} deg   "
+        f"dr {c['dr'] * RAD2DEG:.3f} deg   thrust {c['thrust']:.1f} lbf"
+    )
     print("  modes:")
     for m in result.modes:
         lam = m.eigenvalue
         extra = f"period {m.period_s:.2f} s" if m.period_s else ""
-        print(f"    {m.name:<22} {lam.real:+.4f} {lam.imag:+.4f}j  zeta {m.damping_ratio:+.3f}  "
-              f"{'stable' if m.stable else 'UNSTABLE':<8} {extra}  "
-              f"[{', '.join(m.dominant_states)}]")
+        print(
+            f"    {m.name:<22} {lam.real:+.4f} {lam.imag:+.4f}j  zeta {m.damping_ratio:+.3f}  "
+            f"{'stable' if m.stable else 'UNSTABLE':<8} {extra}  "
+            f"[{', '.join(m.dominant_states)}]"
+        )
 
 
 def _cmd_trim(args) -> int:
@@ -57,8 +65,9 @@ def _cmd_trim(args) -> int:
     if args.kind == "level":
         result = trim_level(args.speed, args.altitude)
     else:
-        result = spin_equilibrium(args.de * DEG, args.da * DEG, args.dr * DEG, args.thrust,
-                                  altitude=args.altitude)
+        result = spin_equilibrium(
+            args.de * DEG, args.da * DEG, args.dr * DEG, args.thrust, altitude=args.altitude
+        )
     _print_trim(result, args.json)
     return 0
 
@@ -72,8 +81,9 @@ def _cmd_simulate(args) -> int:
     from .scenario import fixed, seed_scenario
 
     if not 0 < args.seconds <= SIMULATE_MAX_SECONDS:
-        raise ValueError(f"--seconds must be in (0, {SIMULATE_MAX_SECONDS:g}], got "
-                         f"{args.seconds:g}")
+        raise ValueError(
+            f"--seconds must be in (0, {SIMULATE_MAX_SECONDS:g}], got {args.seconds:g}"
+        )
     if not 0 <= args.hold <= SIMULATE_MAX_SECONDS:
         raise ValueError(f"--hold must be in [0, {SIMULATE_MAX_SECONDS:g}], got {args.hold:g}")
     import csv
@@ -90,9 +100,12 @@ def _cmd_simulate(args) -> int:
     # sample (0.1 s). The flight stops at ground impact, so a long --seconds costs only the
     # flight that exists.
     total = round((args.hold + args.seconds) / DT)
-    with csv_path.open("w", newline="") as fh, tqdm(
-            total=total, unit="step", desc="simulate", disable=args.no_progress,
-            leave=False) as bar:
+    with (
+        csv_path.open("w", newline="") as fh,
+        tqdm(
+            total=total, unit="step", desc="simulate", disable=args.no_progress, leave=False
+        ) as bar,
+    ):
         writer = csv.writer(fh)
         writer.writerow(Trajectory.CSV_HEADER)
 
@@ -100,21 +113,38 @@ def _cmd_simulate(args) -> int:
             writer.writerow([t, *y.tolist(), *u.tolist()])
             bar.update(1)
 
-        traj = seed_scenario(fixed(surfaces), args.seconds, hold=args.hold,
-                             stop_at_ground=True, record_every=10, on_sample=stream)
+        traj = seed_scenario(
+            fixed(surfaces),
+            args.seconds,
+            hold=args.hold,
+            stop_at_ground=True,
+            record_every=10,
+            on_sample=stream,
+        )
     png_path = out / "trajectory.png"
-    twelve_panel({f"de={args.de:g} da={args.da:g} dr={args.dr:g} deg": traj}, png_path,
-                 title=f"Seed spin, {args.hold:g} s pro-spin hold, then fixed surfaces")
+    twelve_panel(
+        {f"de={args.de:g} da={args.da:g} dr={args.dr:g} deg": traj},
+        png_path,
+        title=f"Seed spin, {args.hold:g} s pro-spin hold, then fixed surfaces",
+    )
     last = traj.outputs[-1]
     summary = {
-        "csv": str(csv_path), "png": str(png_path),
-        "final": {"t_s": float(traj.t[-1]), "alpha_rad": float(last[1]),
-                  "omega_rad_s": float(last[3:6].norm()), "h_ft": float(last[12])},
+        "csv": str(csv_path),
+        "png": str(png_path),
+        "final": {
+            "t_s": float(traj.t[-1]),
+            "alpha_rad": float(last[1]),
+            "omega_rad_s": float(last[3:6].norm()),
+            "h_ft": float(last[12]),
+        },
     }
-    print(json.dumps(summary, indent=2) if args.json else
-          f"wrote {png_path} and {csv_path}; at t={summary['final']['t_s']:.1f} s: "
-          f"alpha {float(last[1]) * RAD2DEG:.1f} deg, |omega| {float(last[3:6].norm()):.3f} "
-          f"rad/s, h {float(last[12]):.0f} ft")
+    print(
+        json.dumps(summary, indent=2)
+        if args.json
+        else f"wrote {png_path} and {csv_path}; at t={summary['final']['t_s']:.1f} s: "
+        f"alpha {float(last[1]) * RAD2DEG:.1f} deg, |omega| {float(last[3:6].norm()):.3f} "
+        f"rad/s, h {float(last[12]):.0f} ft"
+    )
     return 0
 
 
@@ -145,8 +175,9 @@ def _cmd_curves(args) -> int:
         if not sep or not name or not path:
             raise ValueError(f"run {item!r} is not NAME=RUN_DIR")
         runs[name] = path
-    tags = tuple(t.strip() for t in args.tags.split(",") if t.strip()) if args.tags \
-        else DEFAULT_TAGS
+    tags = (
+        tuple(t.strip() for t in args.tags.split(",") if t.strip()) if args.tags else DEFAULT_TAGS
+    )
     png = plot_curves(runs, args.out, tags=tags, title=args.title)
     print(f"wrote {png}")
     return 0
@@ -172,10 +203,17 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print JSON")
     trim.set_defaults(func=_cmd_trim)
 
-    sim = sub.add_parser("simulate", help="the seed spin scenario open loop: PNG + CSV (every "
-                                          "0.01 s step, streamed; stops at the ground)")
-    sim.add_argument("--seconds", type=_finite, required=True,
-                     help=f"seconds after handover (at most {SIMULATE_MAX_SECONDS:g})")
+    sim = sub.add_parser(
+        "simulate",
+        help="the seed spin scenario open loop: PNG + CSV (every "
+        "0.01 s step, streamed; stops at the ground)",
+    )
+    sim.add_argument(
+        "--seconds",
+        type=_finite,
+        required=True,
+        help=f"seconds after handover (at most {SIMULATE_MAX_SECONDS:g})",
+    )
     sim.add_argument("--hold", type=_finite, default=30.0, help="pro-spin hold, s (default 30)")
     sim.add_argument("--de", type=_finite, default=0.0, help="stabilator after handover, deg")
     sim.add_argument("--da", type=_finite, default=0.0, help="aileron after handover, deg")
@@ -199,12 +237,16 @@ def build_parser() -> argparse.ArgumentParser:
     cur.add_argument("--title", default="", help="figure title")
     cur.set_defaults(func=_cmd_curves)
 
-    exp = sub.add_parser("export", help="a trained MLP policy as one TorchScript or ONNX "
-                                        "file (raw observation in, surface commands in rad out)")
+    exp = sub.add_parser(
+        "export",
+        help="a trained MLP policy as one TorchScript or ONNX "
+        "file (raw observation in, surface commands in rad out)",
+    )
     exp.add_argument("policy", help="run directory or policy.pt")
     exp.add_argument("--format", default="torchscript", help="torchscript (default) or onnx")
-    exp.add_argument("--out", default=None, help="file (default: policy.torchscript.pt beside "
-                                                 "the policy)")
+    exp.add_argument(
+        "--out", default=None, help="file (default: policy.torchscript.pt beside the policy)"
+    )
     exp.set_defaults(func=_cmd_export)
     return parser
 

@@ -14,15 +14,26 @@ import matplotlib.pyplot as plt  # noqa: E402
 from .scenario import Trajectory  # noqa: E402
 
 PANELS: tuple[tuple[str, str], ...] = (
-    ("V", "V (ft/s)"), ("alpha", "alpha (rad)"), ("beta", "beta (rad)"),
-    ("p", "p (rad/s)"), ("q", "q (rad/s)"), ("r", "r (rad/s)"),
-    ("mu", "mu (rad)"), ("gamma", "gamma (rad)"), ("h", "altitude (ft)"),
-    ("de", "stabilator de (rad)"), ("da", "aileron da (rad)"), ("dr", "rudder dr (rad)"),
+    ("V", "V (ft/s)"),
+    ("alpha", "alpha (rad)"),
+    ("beta", "beta (rad)"),
+    ("p", "p (rad/s)"),
+    ("q", "q (rad/s)"),
+    ("r", "r (rad/s)"),
+    ("mu", "mu (rad)"),
+    ("gamma", "gamma (rad)"),
+    ("h", "altitude (ft)"),
+    ("de", "stabilator de (rad)"),
+    ("da", "aileron da (rad)"),
+    ("dr", "rudder dr (rad)"),
 )
 
 
 def twelve_panel(
-    trajectories: Mapping[str, Trajectory], path: str | Path, *, title: str | None = None,
+    trajectories: Mapping[str, Trajectory],
+    path: str | Path,
+    *,
+    title: str | None = None,
     targets: Mapping[str, float] | None = None,
 ):
     """Write the twelve-panel figure to ``path`` (PNG) and return the matplotlib figure.
@@ -33,8 +44,9 @@ def twelve_panel(
     fig, axes = plt.subplots(4, 3, figsize=(13, 11), sharex=True)
     for (name, label), ax in zip(PANELS, axes.flat):
         for tag, traj in trajectories.items():
-            ax.plot(traj.t.cpu().numpy(), traj.column(name).detach().cpu().numpy(),
-                    label=tag, lw=1.1)
+            ax.plot(
+                traj.t.cpu().numpy(), traj.column(name).detach().cpu().numpy(), label=tag, lw=1.1
+            )
         handovers = {tr.handover for tr in trajectories.values() if tr.handover is not None}
         for h in handovers:
             ax.axvline(h, color="0.5", ls=":", lw=1)

@@ -67,15 +67,24 @@ class Trajectory:
 
 def fixed(surfaces: tuple[float, float, float]) -> Controller:
     """A controller that holds constant surface deflections (rad)."""
+
     def control(t: float, x: torch.Tensor) -> torch.Tensor:
         return torch.tensor(surfaces, dtype=x.dtype, device=x.device).expand(*x.shape[:-1], 3)
+
     return control
 
 
 def simulate(
-    x0: torch.Tensor, controller: Controller, seconds: float, *, dt: float = DT,
-    params: HarvParams | None = None, thrust: float = IDLE_THRUST_LBF, hold: float = 0.0,
-    record_every: int = 1, stop_at_ground: bool = False,
+    x0: torch.Tensor,
+    controller: Controller,
+    seconds: float,
+    *,
+    dt: float = DT,
+    params: HarvParams | None = None,
+    thrust: float = IDLE_THRUST_LBF,
+    hold: float = 0.0,
+    record_every: int = 1,
+    stop_at_ground: bool = False,
     on_sample: Callable[[float, torch.Tensor, torch.Tensor], None] | None = None,
 ) -> Trajectory:
     """Integrate from body state ``x0`` (``(..., 13)``), pro-spin for ``hold`` s, then
@@ -107,16 +116,33 @@ def simulate(
                 break
         if k < n:
             x = plant_step(x, u, params, dt)
-    return Trajectory(torch.tensor(ts, dtype=x0.dtype), torch.stack(ys), torch.stack(us),
-                      handover=hold if hold > 0 else None)
+    return Trajectory(
+        torch.tensor(ts, dtype=x0.dtype),
+        torch.stack(ys),
+        torch.stack(us),
+        handover=hold if hold > 0 else None,
+    )
 
 
 def seed_scenario(
-    controller: Controller, seconds: float, *, hold: float = HOLD_SECONDS, dt: float = DT,
-    dtype: torch.dtype = torch.float64, record_every: int = 1, stop_at_ground: bool = False,
+    controller: Controller,
+    seconds: float,
+    *,
+    hold: float = HOLD_SECONDS,
+    dt: float = DT,
+    dtype: torch.dtype = torch.float64,
+    record_every: int = 1,
+    stop_at_ground: bool = False,
     on_sample=None,
 ) -> Trajectory:
     """The paper's scenario: s0 at 15,000 ft, ``hold`` s pro-spin, then ``controller``."""
-    return simulate(seed_state(dtype=dtype), controller, seconds, dt=dt, hold=hold,
-                    record_every=record_every, stop_at_ground=stop_at_ground,
-                    on_sample=on_sample)
+    return simulate(
+        seed_state(dtype=dtype),
+        controller,
+        seconds,
+        dt=dt,
+        hold=hold,
+        record_every=record_every,
+        stop_at_ground=stop_at_ground,
+        on_sample=on_sample,
+    )

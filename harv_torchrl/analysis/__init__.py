@@ -7,6 +7,13 @@ from .solve import TrimError, levenberg_marquardt
 from .trim import SEED_S0, TrimResult, linearize, spin_equilibrium, trim_level
 
 __all__ = [
-    "SEED_S0", "Mode", "TrimError", "TrimResult", "levenberg_marquardt", "linearize",
-    "mode_summary", "spin_equilibrium", "trim_level",
+    "SEED_S0",
+    "Mode",
+    "TrimError",
+    "TrimResult",
+    "levenberg_marquardt",
+    "linearize",
+    "mode_summary",
+    "spin_equilibrium",
+    "trim_level",
 ]

@@ -58,8 +58,13 @@ def _name(lam: complex, dominant: tuple[str, ...]) -> str:
         return "roll subsidence"
     if top == "mu":
         return "spiral"
-    return ("longitudinal" if long else "lateral-directional" if not set(dominant[:2]) & _LONG
-            else "coupled") + " aperiodic"
+    return (
+        "longitudinal"
+        if long
+        else "lateral-directional"
+        if not set(dominant[:2]) & _LONG
+        else "coupled"
+    ) + " aperiodic"
 
 
 def mode_summary(A: torch.Tensor, x8: torch.Tensor) -> list[Mode]:
@@ -77,13 +82,15 @@ def mode_summary(A: torch.Tensor, x8: torch.Tensor) -> list[Mode]:
         order = sorted(range(8), key=lambda i: -mag[i])
         dominant = tuple(PAPER_STATE[i] for i in order[:3])
         wn = abs(lam)
-        modes.append(Mode(
-            eigenvalue=lam,
-            natural_frequency=wn,
-            damping_ratio=(-lam.real / wn) if wn > 0 else 0.0,
-            period_s=(2 * math.pi / lam.imag) if lam.imag > 1e-9 else None,
-            time_to_half_or_double_s=(math.log(2) / abs(lam.real)) if lam.real != 0 else None,
-            dominant_states=dominant,
-            name=_name(lam, dominant),
-        ))
+        modes.append(
+            Mode(
+                eigenvalue=lam,
+                natural_frequency=wn,
+                damping_ratio=(-lam.real / wn) if wn > 0 else 0.0,
+                period_s=(2 * math.pi / lam.imag) if lam.imag > 1e-9 else None,
+                time_to_half_or_double_s=(math.log(2) / abs(lam.real)) if lam.real != 0 else None,
+                dominant_states=dominant,
+                name=_name(lam, dominant),
+            )
+        )
     return sorted(modes, key=lambda m: m.eigenvalue.real)

@@ -63,8 +63,10 @@ class OptimalConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.substeps < 1 or self.iterations < 0 or self.ratchet_every < 0:
-            raise ValueError(f"substeps must be >= 1, iterations and ratchet_every >= 0, got "
-                             f"{self.substeps}, {self.iterations}, {self.ratchet_every}")
+            raise ValueError(
+                f"substeps must be >= 1, iterations and ratchet_every >= 0, got "
+                f"{self.substeps}, {self.iterations}, {self.ratchet_every}"
+            )
         if not 0 < self.margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {self.margin}")
 
@@ -117,8 +119,9 @@ def compress(commands: torch.Tensor, k_from: int, k_to: int, total: int) -> torc
     return commands[idx.to(commands.device)]
 
 
-def make_step(params: HarvParams, period: float, substeps: int, *, compile: bool = False
-              ) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
+def make_step(
+    params: HarvParams, period: float, substeps: int, *, compile: bool = False
+) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """``step(x, u) -> x'``: one knot of ``substeps`` RK4 steps with commands ``u`` ``(B, 3)``
     held at idle thrust; ``compile`` wraps it in ``torch.compile`` (eager if that fails)."""
     dt = period / substeps
@@ -142,10 +145,17 @@ def rollout(x0: torch.Tensor, commands: torch.Tensor, step) -> torch.Tensor:
     return torch.stack(ys, 1)
 
 
-def objective(y: torch.Tensor, target: torch.Tensor, K: torch.Tensor, hold: int,
-              penalty: float, cfg: OptimalConfig, *,
-              criteria: RecoveryCriteria = RecoveryCriteria(), envelope: Envelope = Envelope(),
-              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def objective(
+    y: torch.Tensor,
+    target: torch.Tensor,
+    K: torch.Tensor,
+    hold: int,
+    penalty: float,
+    cfg: OptimalConfig,
+    *,
+    criteria: RecoveryCriteria = RecoveryCriteria(),
+    envelope: Envelope = Envelope(),
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Per row ``(loss, altitude lost ft at K, met)``; ``met``: the condition (at margin 1) at
     every knot ``K .. K + hold`` and alpha and V inside the envelope up to there."""
     T = y.shape[1]
@@ -158,18 +168,28 @@ def objective(y: torch.Tensor, target: torch.Tensor, K: torch.Tensor, hold: int,
     viol = (torch.relu(err - cfg.margin) ** 2).sum(-1)
     pad = math.radians(cfg.envelope_margin_deg)
     alpha, V = y[..., _I["alpha"]], y[..., _I["V"]]
-    out = (torch.relu((alpha - (envelope.alpha_max - pad)) / math.radians(1.0)) ** 2
-           + torch.relu(((envelope.alpha_min + pad) - alpha) / math.radians(1.0)) ** 2
-           + torch.relu((envelope.v_min + 40.0 - V) / 10.0) ** 2)
+    out = (
+        torch.relu((alpha - (envelope.alpha_max - pad)) / math.radians(1.0)) ** 2
+        + torch.relu(((envelope.alpha_min + pad) - alpha) / math.radians(1.0)) ** 2
+        + torch.relu((envelope.v_min + 40.0 - V) / 10.0) ** 2
+    )
     violation = torch.where(window, viol, 0.0).sum(1) + torch.where(upto, out, 0.0).sum(1)
-    met = (torch.where(window, (err < 1.0).all(-1), True).all(1)
-           & torch.where(upto, (alpha < envelope.alpha_max) & (alpha > envelope.alpha_min)
-                         & (V > envelope.v_min), True).all(1))
+    met = torch.where(window, (err < 1.0).all(-1), True).all(1) & torch.where(
+        upto,
+        (alpha < envelope.alpha_max) & (alpha > envelope.alpha_min) & (V > envelope.v_min),
+        True,
+    ).all(1)
     return lost / 1000.0 + penalty * violation, lost, met
 
 
-def _ratchet(z: torch.Tensor, opt: torch.optim.Adam, K: torch.Tensor, last: torch.Tensor,
-             move: torch.Tensor, it: int) -> None:
+def _ratchet(
+    z: torch.Tensor,
+    opt: torch.optim.Adam,
+    K: torch.Tensor,
+    last: torch.Tensor,
+    move: torch.Tensor,
+    it: int,
+) -> None:
     """Move the recovery knot of rows ``move`` one earlier, in place (see :func:`optimise`)."""
     state = opt.state.get(z, {})
     with torch.no_grad():
@@ -184,10 +204,18 @@ def _ratchet(z: torch.Tensor, opt: torch.optim.Adam, K: torch.Tensor, last: torc
     last[move] = it
 
 
-def optimise(x0: torch.Tensor, target: torch.Tensor, z0: torch.Tensor, K: torch.Tensor,
-             cfg: OptimalConfig = OptimalConfig(), *, params: HarvParams | None = None,
-             step=None, criteria: RecoveryCriteria = RecoveryCriteria(),
-             callback: Callable[..., None] | None = None) -> OptimalResult:
+def optimise(
+    x0: torch.Tensor,
+    target: torch.Tensor,
+    z0: torch.Tensor,
+    K: torch.Tensor,
+    cfg: OptimalConfig = OptimalConfig(),
+    *,
+    params: HarvParams | None = None,
+    step=None,
+    criteria: RecoveryCriteria = RecoveryCriteria(),
+    callback: Callable[..., None] | None = None,
+) -> OptimalResult:
     """Minimise the altitude lost before the held recovered condition, one problem per row.
 
     ``x0`` ``(B, 13)`` body states, ``target`` ``(B, 3)`` [alpha_d, beta_d, mu_d], ``z0``
@@ -201,8 +229,10 @@ def optimise(x0: torch.Tensor, target: torch.Tensor, z0: torch.Tensor, K: torch.
         raise ValueError(f"z0 must be (B, T, 3) with B = {x0.shape[0]}, got {tuple(z0.shape)}")
     hold = round(criteria.hold_s / cfg.period)
     if int(K.min()) < 1 or int(K.max()) + hold > z0.shape[1]:
-        raise ValueError(f"recovery knots must be in [1, T - hold] = [1, {z0.shape[1] - hold}], "
-                         f"got {int(K.min())}..{int(K.max())}")
+        raise ValueError(
+            f"recovery knots must be in [1, T - hold] = [1, {z0.shape[1] - hold}], "
+            f"got {int(K.min())}..{int(K.max())}"
+        )
     params = default_params(dtype=x0.dtype, device=x0.device) if params is None else params
     step = make_step(params, cfg.period, cfg.substeps) if step is None else step
     z = z0.detach().clone().requires_grad_(True)
@@ -237,5 +267,11 @@ def optimise(x0: torch.Tensor, target: torch.Tensor, z0: torch.Tensor, K: torch.
             _ratchet(z, opt, K, last, met & (it - last >= cfg.ratchet_every) & (K > 1), it)
     found = torch.isfinite(best)
     best_z[~found] = z.detach()[~found]
-    return OptimalResult(best_z, to_commands(best_z), torch.where(found, best, math.nan),
-                         found, torch.where(found, best_K, K), torch.stack(history))
+    return OptimalResult(
+        best_z,
+        to_commands(best_z),
+        torch.where(found, best, math.nan),
+        found,
+        torch.where(found, best_K, K),
+        torch.stack(history),
+    )

@@ -20,8 +20,12 @@ class Solution:
 
 
 def levenberg_marquardt(
-    f: Callable[[torch.Tensor], torch.Tensor], z0: torch.Tensor, *,
-    scale: torch.Tensor | None = None, tol: float = 1e-11, max_iter: int = 200,
+    f: Callable[[torch.Tensor], torch.Tensor],
+    z0: torch.Tensor,
+    *,
+    scale: torch.Tensor | None = None,
+    tol: float = 1e-11,
+    max_iter: int = 200,
     what: str = "trim",
 ) -> Solution:
     """Solve ``f(z) = 0`` from ``z0`` (float64 recommended).

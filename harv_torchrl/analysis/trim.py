@@ -92,8 +92,13 @@ def _result(x8: torch.Tensor, u: torch.Tensor, altitude: float, sol) -> TrimResu
     return TrimResult(
         state=dict(zip(PAPER_STATE, (float(v) for v in x8))),
         controls=dict(zip(("de", "da", "dr", "thrust"), (float(v) for v in u))),
-        altitude=altitude, residual=resid, iterations=sol.iterations,
-        A=A, B=B, eigenvalues=eig, modes=mode_summary(A, x8),
+        altitude=altitude,
+        residual=resid,
+        iterations=sol.iterations,
+        A=A,
+        B=B,
+        eigenvalues=eig,
+        modes=mode_summary(A, x8),
     )
 
 
@@ -112,8 +117,9 @@ def trim_level(speed: float, altitude: float, *, tol: float = 1e-11) -> TrimResu
     def pieces(z):
         alpha, de, T = z.unbind(-1)
         zero = torch.zeros_like(alpha)
-        x8 = torch.stack((torch.full_like(alpha, speed), alpha, zero, zero, zero, zero, zero,
-                          zero), -1)
+        x8 = torch.stack(
+            (torch.full_like(alpha, speed), alpha, zero, zero, zero, zero, zero, zero), -1
+        )
         u = torch.stack((de, zero, zero, T), -1)
         return x8, u
 
@@ -123,18 +129,31 @@ def trim_level(speed: float, altitude: float, *, tol: float = 1e-11) -> TrimResu
         return torch.stack((d[0], d[1], d[4]))
 
     z0 = torch.tensor((5 * DEG, -2 * DEG, 5000.0), dtype=_F64)
-    sol = levenberg_marquardt(residual, z0, scale=torch.tensor((0.1, 0.1, 1e4), dtype=_F64),
-                              tol=tol, what=f"level trim at {speed} ft/s, {altitude} ft")
+    sol = levenberg_marquardt(
+        residual,
+        z0,
+        scale=torch.tensor((0.1, 0.1, 1e4), dtype=_F64),
+        tol=tol,
+        what=f"level trim at {speed} ft/s, {altitude} ft",
+    )
     x8, u = pieces(sol.z)
     if not (-14 * DEG <= float(x8[1]) <= 90 * DEG):
-        raise TrimError(f"level trim at {speed} ft/s needs alpha {float(x8[1]) / DEG:.1f} deg, "
-                        f"outside the aero data [-14, 90] deg")
+        raise TrimError(
+            f"level trim at {speed} ft/s needs alpha {float(x8[1]) / DEG:.1f} deg, "
+            f"outside the aero data [-14, 90] deg"
+        )
     return _result(x8, u, altitude, sol)
 
 
 def spin_equilibrium(
-    de: float, da: float = 0.0, dr: float = 0.0, thrust: float = IDLE_THRUST_LBF, *,
-    altitude: float = 15_000.0, guess: tuple[float, ...] = SEED_S0, tol: float = 1e-11,
+    de: float,
+    da: float = 0.0,
+    dr: float = 0.0,
+    thrust: float = IDLE_THRUST_LBF,
+    *,
+    altitude: float = 15_000.0,
+    guess: tuple[float, ...] = SEED_S0,
+    tol: float = 1e-11,
 ) -> TrimResult:
     """Equilibrium of all eight paper states for fixed controls (surfaces in rad, thrust lbf).
 
@@ -151,8 +170,11 @@ def spin_equilibrium(
     x0 = torch.tensor(guess, dtype=_F64)
     what = f"spin equilibrium for de={de:.4g} da={da:.4g} dr={dr:.4g} rad"
     solve = lambda z0: levenberg_marquardt(  # noqa: E731
-        lambda x8: _x8_derivative(x8, u, rho), z0,
-        scale=torch.tensor((100.0, 1, 1, 1, 1, 1, 1, 1), dtype=_F64), tol=tol, what=what,
+        lambda x8: _x8_derivative(x8, u, rho),
+        z0,
+        scale=torch.tensor((100.0, 1, 1, 1, 1, 1, 1, 1), dtype=_F64),
+        tol=tol,
+        what=what,
     )
     try:
         sol = solve(x0)
@@ -165,8 +187,13 @@ def spin_equilibrium(
 
 
 def orbit_average(
-    x8: torch.Tensor, u: torch.Tensor, altitude: float, *, seconds: float = 30.0,
-    settle: float = 10.0, dt: float = 0.05,
+    x8: torch.Tensor,
+    u: torch.Tensor,
+    altitude: float,
+    *,
+    seconds: float = 30.0,
+    settle: float = 10.0,
+    dt: float = 0.05,
 ) -> torch.Tensor:
     """Time average of x8 along the body-axis simulation from ``x8`` with controls ``u``.
 
@@ -181,7 +208,7 @@ def orbit_average(
     for k in range(round(seconds / dt)):
         x = plant_step(x, u, params, dt, rho=rho)
         if k * dt >= settle:
-            samples.append(body_to_wind(x)[:len(PAPER_STATE)])
+            samples.append(body_to_wind(x)[: len(PAPER_STATE)])
     if not samples:
         raise ValueError(f"orbit_average: seconds={seconds} must exceed settle={settle}")
     hist = torch.stack(samples)
@@ -192,6 +219,11 @@ def orbit_average(
 
 
 __all__ = [
-    "SEED_S0", "TrimError", "TrimResult", "linearize", "orbit_average", "spin_equilibrium",
+    "SEED_S0",
+    "TrimError",
+    "TrimResult",
+    "linearize",
+    "orbit_average",
+    "spin_equilibrium",
     "trim_level",
 ]

@@ -33,8 +33,13 @@ def _log(msg: str) -> None:
 
 # ----------------------------------------------------------------------------- measure
 def measure_env(args) -> list[dict]:
-    common = dict(threads=args.threads, device=args.device, seconds=args.seconds,
-                  control_period=args.control_period, gamma=args.gamma)
+    common = dict(
+        threads=args.threads,
+        device=args.device,
+        seconds=args.seconds,
+        control_period=args.control_period,
+        gamma=args.gamma,
+    )
     _log("NumPy baseline")
     rows = [run_cell("numpy", common)]
     _log("gym twin")
@@ -47,27 +52,34 @@ def measure_env(args) -> list[dict]:
 
 
 def measure_ppo(args) -> dict:
-    common = dict(threads=args.threads, device=args.device, overrides=list(args.override),
-                  n_steps=args.sb3_n_steps)
+    common = dict(
+        threads=args.threads,
+        device=args.device,
+        overrides=list(args.override),
+        n_steps=args.sb3_n_steps,
+    )
     out: dict = {}
     _log(f"ppo ours: {args.iterations} batches")
     out["ours"] = run_cell("ours", common | dict(mode="fps", iterations=args.iterations))
     _log(f"ppo sb3: {args.sb3_iterations} rollouts of {args.sb3_n_steps} steps")
     out["sb3"] = run_cell("sb3", common | dict(mode="fps", iterations=args.sb3_iterations))
     _log(f"ppo sb3 on the NumPy env: {args.sb3_iterations} rollouts of {args.sb3_n_steps} steps")
-    out["sb3_numpy"] = run_cell("sb3", common | dict(mode="fps", iterations=args.sb3_iterations,
-                                                     env="numpy"))
+    out["sb3_numpy"] = run_cell(
+        "sb3", common | dict(mode="fps", iterations=args.sb3_iterations, env="numpy")
+    )
     _log("profile of a collection step")
     out["profile"] = run_cell("profile", common | dict(seconds=args.seconds))
     if args.budget > 0:
         for name, every in (("ours", args.eval_every), ("sb3", 1)):
             _log(f"first recovering policy, {name}, budget {args.budget:.0f} s")
             try:
-                res = run_cell(name, common | dict(mode="first", eval_every=every),
-                               timeout=args.budget)
+                res = run_cell(
+                    name, common | dict(mode="first", eval_every=every), timeout=args.budget
+                )
             except CellTimeout as stop:
-                res = dict(stop.partial or {}, recovered=False, timed_out=True,
-                           budget_s=args.budget)
+                res = dict(
+                    stop.partial or {}, recovered=False, timed_out=True, budget_s=args.budget
+                )
             out[f"first_{name}"] = res
     return out
 
@@ -76,7 +88,8 @@ def measure_ppo(args) -> dict:
 def _table(cols: list[str], rows: list[list[str]], markdown: bool) -> list[str]:
     if markdown:
         return ["| " + " | ".join(cols) + " |", "|" + "---:|" * len(cols)] + [
-            "| " + " | ".join(r) + " |" for r in rows]
+            "| " + " | ".join(r) + " |" for r in rows
+        ]
     widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
     fmt = "  ".join(f"{{:>{w}}}" for w in widths)
     return [fmt.format(*cols)] + [fmt.format(*r) for r in rows]
@@ -93,13 +106,33 @@ def render_env(rows: list[dict], markdown: bool) -> list[str]:
     def vs(v: float, ref: float | None) -> str:
         return "-" if not ref else f"{v / ref:,.2f}x" if v / ref < 10 else f"{v / ref:,.0f}x"
 
-    body = [[str(r["n"]), r["mode"], si(r["steps_per_s"]), vs(r["steps_per_s"], base),
-             vs(r["steps_per_s"], gym),
-             f"{r['step_ms']:.2f}",
-             "-" if r["first_step_s"] is None else f"{r['first_step_s']:.1f}",
-             _mb(r["peak_rss_mb"])] for r in rows]
-    return _table(["N", "env", "aircraft steps/s", "vs NumPy", "vs gym twin", "ms/step call",
-                   "first step s", "peak RSS MiB"], body, markdown)
+    body = [
+        [
+            str(r["n"]),
+            r["mode"],
+            si(r["steps_per_s"]),
+            vs(r["steps_per_s"], base),
+            vs(r["steps_per_s"], gym),
+            f"{r['step_ms']:.2f}",
+            "-" if r["first_step_s"] is None else f"{r['first_step_s']:.1f}",
+            _mb(r["peak_rss_mb"]),
+        ]
+        for r in rows
+    ]
+    return _table(
+        [
+            "N",
+            "env",
+            "aircraft steps/s",
+            "vs NumPy",
+            "vs gym twin",
+            "ms/step call",
+            "first step s",
+            "peak RSS MiB",
+        ],
+        body,
+        markdown,
+    )
 
 
 def _first(res: dict | None) -> str:
@@ -121,8 +154,10 @@ def _first(res: dict | None) -> str:
 def render_ppo(ppo: dict, markdown: bool) -> list[str]:
     ours, sb3, base = ppo["ours"], ppo["sb3"], ppo.get("sb3_numpy")
     body = []
-    runs = [("train.py (TorchRL)", ours, ppo.get("first_ours")),
-            ("SB3 PPO + Gym twin", sb3, ppo.get("first_sb3"))]
+    runs = [
+        ("train.py (TorchRL)", ours, ppo.get("first_ours")),
+        ("SB3 PPO + Gym twin", sb3, ppo.get("first_sb3")),
+    ]
     if base:
         runs.append(("SB3 PPO + NumPy env", base, None))
 
@@ -131,46 +166,81 @@ def render_ppo(ppo: dict, markdown: bool) -> list[str]:
         return f"{x:,.2f}x" if x < 10 else f"{x:,.0f}x"
 
     for name, r, first in runs:
-        body.append([name, f"{r['num_envs']:,}", f"{r['fps']:,.0f}",
-                     f"{r['fps'] / sb3['fps']:,.0f}x", vs(r) if base else "-",
-                     f"{r['frames_per_batch']:,}",
-                     f"{r['collect_s']:.2f}", f"{r['update_s']:.2f}",
-                     "-" if r["first_iteration_s"] is None else f"{r['first_iteration_s']:.0f}",
-                     _mb(r["peak_rss_mb"]), _first(first)])
-    lines = _table(["pipeline", "aircraft", "frames/s", "vs SB3 twin", "vs SB3 NumPy",
-                    "frames/batch",
-                    "collect s/batch", "update s/batch", "first batch s", "peak RSS MiB",
-                    "first recovering policy"], body, markdown)
+        body.append(
+            [
+                name,
+                f"{r['num_envs']:,}",
+                f"{r['fps']:,.0f}",
+                f"{r['fps'] / sb3['fps']:,.0f}x",
+                vs(r) if base else "-",
+                f"{r['frames_per_batch']:,}",
+                f"{r['collect_s']:.2f}",
+                f"{r['update_s']:.2f}",
+                "-" if r["first_iteration_s"] is None else f"{r['first_iteration_s']:.0f}",
+                _mb(r["peak_rss_mb"]),
+                _first(first),
+            ]
+        )
+    lines = _table(
+        [
+            "pipeline",
+            "aircraft",
+            "frames/s",
+            "vs SB3 twin",
+            "vs SB3 NumPy",
+            "frames/batch",
+            "collect s/batch",
+            "update s/batch",
+            "first batch s",
+            "peak RSS MiB",
+            "first recovering policy",
+        ],
+        body,
+        markdown,
+    )
     p = ppo.get("profile")
     if p:
         k = p["steps_per_batch"]
         collect = ours["collect_s"]
-        plant, env, pol = (k * p["plant_ms"] / 1e3, k * p["env_step_ms"] / 1e3,
-                           k * p["policy_ms"] / 1e3)
-        lines += ["", f"Where one batch of train.py goes ({k} steps of N={p['n']}, "
-                      f"{p['substeps']} RK4 substeps each): plant {plant:.2f} s "
-                      f"({p['plant_ms']:.1f} ms/step), rest of the env step "
-                      f"{max(env - plant, 0.0):.2f} s, policy {pol:.2f} s, collector overhead "
-                      f"{max(collect - env - pol, 0.0):.2f} s; PPO update "
-                      f"{ours['update_s']:.2f} s."]
+        plant, env, pol = (
+            k * p["plant_ms"] / 1e3,
+            k * p["env_step_ms"] / 1e3,
+            k * p["policy_ms"] / 1e3,
+        )
+        lines += [
+            "",
+            f"Where one batch of train.py goes ({k} steps of N={p['n']}, "
+            f"{p['substeps']} RK4 substeps each): plant {plant:.2f} s "
+            f"({p['plant_ms']:.1f} ms/step), rest of the env step "
+            f"{max(env - plant, 0.0):.2f} s, policy {pol:.2f} s, collector overhead "
+            f"{max(collect - env - pol, 0.0):.2f} s; PPO update "
+            f"{ours['update_s']:.2f} s.",
+        ]
         fo, fs = ppo.get("first_ours"), ppo.get("first_sb3")
         if fo and fo.get("recovered") and fs and not fs.get("recovered") and fo.get("frames"):
             hours = fo["frames"] / sb3["fps"] / 3600
-            lines.append(f"SB3 at its measured {sb3['fps']:.0f} frames/s would need "
-                         f"{hours:,.1f} h for the {si(fo['frames'])} frames train.py used "
-                         "(an extrapolation, not a measurement).")
+            lines.append(
+                f"SB3 at its measured {sb3['fps']:.0f} frames/s would need "
+                f"{hours:,.1f} h for the {si(fo['frames'])} frames train.py used "
+                "(an extrapolation, not a measurement)."
+            )
     return lines
 
 
 def render(result: dict, markdown: bool) -> str:
     m = result["machine"]
-    head = [f"{m['cpu']} | {m['cores']} cores | torch {m['torch']} | threads {m['threads']} | "
-            f"device {m['device']} | load {m['load_1min']} at start | "
-            f"control period {result['control_period']} s"]
+    head = [
+        f"{m['cpu']} | {m['cores']} cores | torch {m['torch']} | threads {m['threads']} | "
+        f"device {m['device']} | load {m['load_1min']} at start | "
+        f"control period {result['control_period']} s"
+    ]
     lines = [("- " if markdown else "") + h for h in head]
     if "env" in result:
-        lines += ["", "Environment (aircraft control steps per second, random actions, "
-                      "resets included):", ""] + render_env(result["env"], markdown)
+        lines += [
+            "",
+            "Environment (aircraft control steps per second, random actions, resets included):",
+            "",
+        ] + render_env(result["env"], markdown)
     if "ppo" in result:
         lines += ["", "PPO end to end (256x128 Tanh actor and critic):", ""]
         lines += render_ppo(result["ppo"], markdown)
@@ -193,8 +263,9 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.axhline(gym, color="k", ls="--", lw=1, label=f"Gym twin, 1 aircraft ({gym:.0f}/s)")
     base = next((r["steps_per_s"] for r in rows if r["kind"] == "numpy"), None)
     if base:
-        ax.axhline(base, color="tab:red", ls="-.", lw=1,
-                   label=f"NumPy baseline, 1 aircraft ({base:.0f}/s)")
+        ax.axhline(
+            base, color="tab:red", ls="-.", lw=1, label=f"NumPy baseline, 1 aircraft ({base:.0f}/s)"
+        )
     ax.axhline(100 * gym, color="gray", ls=":", lw=1, label="100x the Gym twin")
     ax.set_xscale("log", base=2)
     sizes = sorted({r["n"] for r in rows})
@@ -222,8 +293,12 @@ def _add_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sizes", type=sizes_arg, default=[1, 64, 1024, 4096, 16384])
     p.add_argument("--no-compile", action="store_true", help="eager rows only")
     p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
-    p.add_argument("--control-period", type=float, default=0.1,
-                   help="s per env step (conf/env/spin.yaml's default)")
+    p.add_argument(
+        "--control-period",
+        type=float,
+        default=0.1,
+        help="s per env step (conf/env/spin.yaml's default)",
+    )
     p.add_argument("--gamma", type=float, default=0.995, help="the shaping discount")
     p.add_argument("--plot", type=Path, help="write a PNG of steps/s vs N")
 
@@ -231,15 +306,32 @@ def _add_env(p: argparse.ArgumentParser) -> None:
 def _add_ppo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--iterations", type=int, default=6, help="train.py batches to time")
     p.add_argument("--sb3-iterations", type=int, default=1, help="SB3 rollouts to time")
-    p.add_argument("--budget", type=float, default=900.0,
-                   help="wall-clock seconds each pipeline gets to reach a recovering policy "
-                        "(0 skips that measurement)")
-    p.add_argument("--eval-every", type=int, default=3,
-                   help="train.py batches between evaluations in the time-to-policy run")
-    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="Hydra overrides for train.py's side (e.g. env.num_envs=4096)")
-    p.add_argument("--sb3-n-steps", type=int, default=2048,
-                   help="SB3 steps per rollout (minibatch = 1/8 of it, as train.py's 8)")
+    p.add_argument(
+        "--budget",
+        type=float,
+        default=900.0,
+        help="wall-clock seconds each pipeline gets to reach a recovering policy "
+        "(0 skips that measurement)",
+    )
+    p.add_argument(
+        "--eval-every",
+        type=int,
+        default=3,
+        help="train.py batches between evaluations in the time-to-policy run",
+    )
+    p.add_argument(
+        "--override",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="Hydra overrides for train.py's side (e.g. env.num_envs=4096)",
+    )
+    p.add_argument(
+        "--sb3-n-steps",
+        type=int,
+        default=2048,
+        help="SB3 steps per rollout (minibatch = 1/8 of it, as train.py's 8)",
+    )
     if not any(a.dest == "seconds" for a in p._actions):
         p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
 
@@ -248,16 +340,19 @@ def build_parser() -> argparse.ArgumentParser:
     from .export import add_export_parser
     from .plant import add_plant_parser
 
-    parser = argparse.ArgumentParser(prog="python -m harv_torchrl.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m harv_torchrl.bench",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     add_plant_parser(sub)
     add_export_parser(sub)
     for name, helptext, adders in (
-            ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_env,)),
-            ("ppo", "train.py's PPO vs SB3: frames/s, time to a recovering policy",
-             (_add_ppo,)),
-            ("all", "env and ppo in one report", (_add_env, _add_ppo))):
+        ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_env,)),
+        ("ppo", "train.py's PPO vs SB3: frames/s, time to a recovering policy", (_add_ppo,)),
+        ("all", "env and ppo in one report", (_add_env, _add_ppo)),
+    ):
         p = sub.add_parser(name, help=helptext)
         _add_common(p)
         for add in adders:
@@ -275,8 +370,14 @@ def build_parser() -> argparse.ArgumentParser:
 def run_cell_here(kind: str, spec: str) -> None:
     from . import envs, ppo
 
-    fn = {"env": envs.env_cell, "gym": envs.gym_cell, "ours": ppo.ours_cell,
-          "sb3": ppo.sb3_cell, "profile": ppo.profile_cell, "numpy": envs.numpy_cell}[kind]
+    fn = {
+        "env": envs.env_cell,
+        "gym": envs.gym_cell,
+        "ours": ppo.ours_cell,
+        "sb3": ppo.sb3_cell,
+        "profile": ppo.profile_cell,
+        "numpy": envs.numpy_cell,
+    }[kind]
     fn(json.loads(spec))
 
 
@@ -292,8 +393,9 @@ def main(argv: list[str] | None = None) -> None:
         try:
             result = json.loads(args.path.read_text())
         except (OSError, json.JSONDecodeError) as err:
-            raise SystemExit(f"error: cannot read a benchmark result from {args.path}: {err}"
-                             ) from None
+            raise SystemExit(
+                f"error: cannot read a benchmark result from {args.path}: {err}"
+            ) from None
         print(render(result, args.markdown))
         if args.plot and "env" in result:
             plot(result["env"], args.plot)
@@ -305,8 +407,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.threads < 1:
         raise SystemExit(f"error: --threads must be >= 1, got {args.threads}")
     t0 = time.perf_counter()
-    result: dict = dict(machine=machine(args.threads, args.device),
-                        control_period=getattr(args, "control_period", 0.1))
+    result: dict = dict(
+        machine=machine(args.threads, args.device),
+        control_period=getattr(args, "control_period", 0.1),
+    )
     if args.command in ("env", "all"):
         result["env"] = measure_env(args)
     if args.command in ("ppo", "all"):

@@ -26,8 +26,9 @@ def measure(horizons: list[int], n: int = 32, per_aircraft: int = 8, seed: int =
     from ..training.policy_io import find_obs_norm
     from .ppo import compose
 
-    cfg = compose(["env=spin", f"env.num_envs={n}", "env.compile_plant=false",
-                   "env.stagger_start=false"])
+    cfg = compose(
+        ["env=spin", f"env.num_envs={n}", "env.compile_plant=false", "env.stagger_start=false"]
+    )
     torch.manual_seed(seed)
     env = make_env(cfg.env, cfg.reward, gamma=float(cfg.algo.gamma), seed=seed)
     actor, _ = make_actor_critic(cfg.net, env, critic_key="privileged")
@@ -49,19 +50,26 @@ def measure(horizons: list[int], n: int = 32, per_aircraft: int = 8, seed: int =
                 td, nxt = env.step_and_maybe_reset(actor(td))
                 rets = rets + td["next", "reward"].squeeze(-1)
                 td = nxt
-        grads = torch.autograd.grad(rets.mean() / H, params, retain_graph=True,
-                                    allow_unused=True)  # the std is unused: deterministic
+        grads = torch.autograd.grad(
+            rets.mean() / H, params, retain_graph=True, allow_unused=True
+        )  # the std is unused: deterministic
         total = torch.sqrt(sum((g**2).sum() for g in grads if g is not None))
         each = []
         for i in range(min(per_aircraft, n)):
-            g = torch.autograd.grad(rets[i] / H, params, retain_graph=i < per_aircraft - 1,
-                                    allow_unused=True)
+            g = torch.autograd.grad(
+                rets[i] / H, params, retain_graph=i < per_aircraft - 1, allow_unused=True
+            )
             each.append(float(torch.sqrt(sum((x**2).sum() for x in g if x is not None))))
         each_t = torch.tensor(each)
-        rows.append(dict(horizon=H, grad_norm=float(total),
-                         per_aircraft_p50=float(each_t.median()),
-                         per_aircraft_p90=float(torch.quantile(each_t, 0.9)),
-                         seconds=time.perf_counter() - t0))
+        rows.append(
+            dict(
+                horizon=H,
+                grad_norm=float(total),
+                per_aircraft_p50=float(each_t.median()),
+                per_aircraft_p90=float(torch.quantile(each_t, 0.9)),
+                seconds=time.perf_counter() - t0,
+            )
+        )
     return rows
 
 
@@ -78,8 +86,10 @@ def main(argv: list[str] | None = None) -> None:
     print("| window H (steps) | grad norm, mean return | per aircraft p50 | p90 | s |")
     print("|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['horizon']} | {r['grad_norm']:.3g} | {r['per_aircraft_p50']:.3g} | "
-              f"{r['per_aircraft_p90']:.3g} | {r['seconds']:.1f} |")
+        print(
+            f"| {r['horizon']} | {r['grad_norm']:.3g} | {r['per_aircraft_p50']:.3g} | "
+            f"{r['per_aircraft_p90']:.3g} | {r['seconds']:.1f} |"
+        )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

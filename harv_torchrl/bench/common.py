@@ -34,10 +34,15 @@ def machine(threads: int, device: str = "cpu") -> dict:
         load = os.getloadavg()[0]
     except OSError:  # pragma: no cover
         load = float("nan")
-    return dict(cpu=cpu_model(), cores=os.cpu_count(), threads=threads,
-                device=torch.cuda.get_device_name() if cuda else "cpu",
-                torch=torch.__version__, python=platform.python_version(),
-                load_1min=round(load, 2))
+    return dict(
+        cpu=cpu_model(),
+        cores=os.cpu_count(),
+        threads=threads,
+        device=torch.cuda.get_device_name() if cuda else "cpu",
+        torch=torch.__version__,
+        python=platform.python_version(),
+        load_1min=round(load, 2),
+    )
 
 
 def sizes_arg(text: str) -> list[int]:
@@ -53,8 +58,12 @@ def sizes_arg(text: str) -> list[int]:
     return values
 
 
-def rate(fn: Callable[[], object], seconds: float, sync: Callable[[], None] = lambda: None,
-         warmup: int = 3) -> float:
+def rate(
+    fn: Callable[[], object],
+    seconds: float,
+    sync: Callable[[], None] = lambda: None,
+    warmup: int = 3,
+) -> float:
     """Calls per second of ``fn()``: ``warmup`` calls, then doubling chunks until ``seconds``."""
     for _ in range(warmup):
         fn()
@@ -71,8 +80,13 @@ def rate(fn: Callable[[], object], seconds: float, sync: Callable[[], None] = la
     return calls / elapsed
 
 
-def calls_per_s(fn: Callable[[torch.Tensor, torch.Tensor], object], x: torch.Tensor,
-                u: torch.Tensor, seconds: float, sync: Callable[[], None]) -> float:
+def calls_per_s(
+    fn: Callable[[torch.Tensor, torch.Tensor], object],
+    x: torch.Tensor,
+    u: torch.Tensor,
+    seconds: float,
+    sync: Callable[[], None],
+) -> float:
     """Calls per second of ``fn(x, u)`` (see :func:`rate`)."""
     return rate(lambda: fn(x, u), seconds, sync)
 

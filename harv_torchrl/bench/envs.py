@@ -28,9 +28,16 @@ def env_cell(spec: dict) -> None:
     torch.set_num_threads(spec["threads"])
     dev = spec["device"]
     sync = torch.cuda.synchronize if dev.startswith("cuda") else (lambda: None)
-    base = HarvSpinEnv(num_envs=spec["n"], control_period=spec["control_period"],
-                       compile_plant=spec["compiled"], stagger_start=True, seed=0, device=dev,
-                       validate_actions=False, **TASK)
+    base = HarvSpinEnv(
+        num_envs=spec["n"],
+        control_period=spec["control_period"],
+        compile_plant=spec["compiled"],
+        stagger_start=True,
+        seed=0,
+        device=dev,
+        validate_actions=False,
+        **TASK,
+    )
     env = TransformedEnv(base, reward_transforms("pbrs", gamma=spec["gamma"]))
     td = env.reset()
     state = {"td": td}
@@ -45,9 +52,18 @@ def env_cell(spec: dict) -> None:
         sync()
         first_s = time.perf_counter() - t0
         calls = rate(step, spec["seconds"], sync)
-    emit(dict(kind="env", n=spec["n"], mode="compile" if spec["compiled"] else "eager",
-              steps_per_s=spec["n"] * calls, step_ms=1e3 / calls,
-              first_step_s=first_s, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=peak_cuda_mb(dev)))
+    emit(
+        dict(
+            kind="env",
+            n=spec["n"],
+            mode="compile" if spec["compiled"] else "eager",
+            steps_per_s=spec["n"] * calls,
+            step_ms=1e3 / calls,
+            first_step_s=first_s,
+            peak_rss_mb=peak_rss_mb(),
+            peak_cuda_mb=peak_cuda_mb(dev),
+        )
+    )
 
 
 def gym_cell(spec: dict) -> None:
@@ -57,8 +73,13 @@ def gym_cell(spec: dict) -> None:
 
     from ..envs.gym_env import ENV_ID
 
-    env = gym.make(ENV_ID, control_period=spec["control_period"], gamma=spec["gamma"],
-                   threads=spec["threads"], **TASK)
+    env = gym.make(
+        ENV_ID,
+        control_period=spec["control_period"],
+        gamma=spec["gamma"],
+        threads=spec["threads"],
+        **TASK,
+    )
     _emit_single(env, spec, kind="gym", mode="gym twin")
 
 
@@ -73,8 +94,18 @@ def _emit_single(env, spec: dict, *, kind: str, mode: str) -> None:
             env.reset()
 
     calls = rate(step, spec["seconds"])
-    emit(dict(kind=kind, n=1, mode=mode, steps_per_s=calls, step_ms=1e3 / calls,
-              first_step_s=None, peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None))
+    emit(
+        dict(
+            kind=kind,
+            n=1,
+            mode=mode,
+            steps_per_s=calls,
+            step_ms=1e3 / calls,
+            first_step_s=None,
+            peak_rss_mb=peak_rss_mb(),
+            peak_cuda_mb=None,
+        )
+    )
 
 
 def numpy_task_env(control_period: float):
@@ -84,12 +115,12 @@ def numpy_task_env(control_period: float):
     from ..envs import HarvSpinEnv
 
     bank = HarvSpinEnv(num_envs=64, seed=0, **TASK).reset()["plant_state"]
-    return NumpyHarvGymEnv(bank.double().numpy(), control_period=control_period,
-                           max_seconds=TASK["max_seconds"])
+    return NumpyHarvGymEnv(
+        bank.double().numpy(), control_period=control_period, max_seconds=TASK["max_seconds"]
+    )
 
 
 def numpy_cell(spec: dict) -> None:
     """The NumPy baseline env on the twin's task (:func:`numpy_task_env`), random actions."""
     torch.set_num_threads(spec["threads"])
-    _emit_single(numpy_task_env(spec["control_period"]), spec, kind="numpy",
-                 mode="NumPy baseline")
+    _emit_single(numpy_task_env(spec["control_period"]), spec, kind="numpy", mode="NumPy baseline")

@@ -55,19 +55,32 @@ def bench_export(policy: str, calls: int = 3000, repeats: int = 5) -> dict:
             else:
                 so = ort.SessionOptions()
                 so.intra_op_num_threads = so.inter_op_num_threads = 1
-                sess = ort.InferenceSession(str(export(policy, "onnx", Path(tmp) / "p.onnx")),
-                                            so, providers=["CPUExecutionProvider"])
+                sess = ort.InferenceSession(
+                    str(export(policy, "onnx", Path(tmp) / "p.onnx")),
+                    so,
+                    providers=["CPUExecutionProvider"],
+                )
                 x = obs.numpy()
-                rows["ONNX Runtime"] = _time(lambda: sess.run(None, {"observation": x}),
-                                             calls, repeats)
-    return {"policy": policy, "cpu": cpu_model(), "threads": 1, "batch": 1, "calls": calls,
-            "repeats": repeats, "us_per_call": rows}
+                rows["ONNX Runtime"] = _time(
+                    lambda: sess.run(None, {"observation": x}), calls, repeats
+                )
+    return {
+        "policy": policy,
+        "cpu": cpu_model(),
+        "threads": 1,
+        "batch": 1,
+        "calls": calls,
+        "repeats": repeats,
+        "us_per_call": rows,
+    }
 
 
 def run_export(args: argparse.Namespace) -> None:
     result = bench_export(args.policy, args.calls, args.repeats)
-    print(f"policy {result['policy']}, {result['cpu']}, 1 thread, batch 1, median of "
-          f"{args.repeats} x {args.calls} calls")
+    print(
+        f"policy {result['policy']}, {result['cpu']}, 1 thread, batch 1, median of "
+        f"{args.repeats} x {args.calls} calls"
+    )
     print(f"{'':28}{'us/call':>10}{'20 Hz loop share':>18}")
     for name, us in result["us_per_call"].items():
         share = "-" if us is None else f"{us * 1e-6 / 0.05 * 100:.3f} %"

@@ -26,9 +26,12 @@ FT = 0.3048
 # US Standard Atmosphere 1976 below 86 km: layer base geopotential height (m), T (K),
 # lapse (K/m), p (Pa)
 _LAYERS = (
-    (0.0, 288.15, -0.0065, 101_325.0), (11_000.0, 216.65, 0.0, 22_632.06),
-    (20_000.0, 216.65, 0.001, 5_474.889), (32_000.0, 228.65, 0.0028, 868.0187),
-    (47_000.0, 270.65, 0.0, 110.9063), (51_000.0, 270.65, -0.0028, 66.93887),
+    (0.0, 288.15, -0.0065, 101_325.0),
+    (11_000.0, 216.65, 0.0, 22_632.06),
+    (20_000.0, 216.65, 0.001, 5_474.889),
+    (32_000.0, 228.65, 0.0028, 868.0187),
+    (47_000.0, 270.65, 0.0, 110.9063),
+    (51_000.0, 270.65, -0.0028, 66.93887),
     (71_000.0, 214.65, -0.002, 3.956420),
 )
 _R0, _G0, _M, _RSTAR = 6_356_766.0, 9.80665, 0.0289644, 8.31432
@@ -59,8 +62,12 @@ class NumpyHarv:
         a = raw["airframe"]
         self.S, self.b, self.cbar = a["S_ft2"], a["b_ft"], a["cbar_ft"]
         self.m, self.g = a["mass_slug"], a["g_ftps2"]
-        self.Ixx, self.Iyy, self.Izz, self.Ixz = (a["Ixx_slugft2"], a["Iyy_slugft2"],
-                                                  a["Izz_slugft2"], a["Ixz_slugft2"])
+        self.Ixx, self.Iyy, self.Izz, self.Ixz = (
+            a["Ixx_slugft2"],
+            a["Iyy_slugft2"],
+            a["Izz_slugft2"],
+            a["Ixz_slugft2"],
+        )
         self.xref, self.zref = a["xref_ft"], a["zref_ft"]
         self.alpha0 = raw["alpha_deg"][0]
         self.table = np.array(list(raw["columns"].values()), dtype=np.float64).T  # (27, 33)
@@ -68,8 +75,18 @@ class NumpyHarv:
         # (CD, CL, Cm) x [0, q, del, der], as the table orders them.
 
     # -- aerodynamics ---------------------------------------------------------------------
-    def coefficients(self, alpha: float, beta: float, V: float, p: float, q: float, r: float,
-                     de: float, da: float, dr: float) -> tuple[float, ...]:
+    def coefficients(
+        self,
+        alpha: float,
+        beta: float,
+        V: float,
+        p: float,
+        q: float,
+        r: float,
+        de: float,
+        da: float,
+        dr: float,
+    ) -> tuple[float, ...]:
         """CD, CL, CY, Cl, Cm, Cn (derivatives per degree in the table)."""
         x = (alpha / DEG - self.alpha0) / 4.0
         n = self.table.shape[0]
@@ -126,12 +143,21 @@ class NumpyHarv:
         de2 = 0.5 * (e0 * q - e1 * r + e3 * p)
         de3 = 0.5 * (e0 * r + e1 * q - e2 * p)
         # position rates: body velocity rotated into NED; altitude is up
-        vn = ((e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3) * uu + 2 * (e1 * e2 - e0 * e3) * vv
-              + 2 * (e1 * e3 + e0 * e2) * ww)
-        ve = (2 * (e1 * e2 + e0 * e3) * uu + (e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3) * vv
-              + 2 * (e2 * e3 - e0 * e1) * ww)
-        vd = (2 * (e1 * e3 - e0 * e2) * uu + 2 * (e2 * e3 + e0 * e1) * vv
-              + (e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3) * ww)
+        vn = (
+            (e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3) * uu
+            + 2 * (e1 * e2 - e0 * e3) * vv
+            + 2 * (e1 * e3 + e0 * e2) * ww
+        )
+        ve = (
+            2 * (e1 * e2 + e0 * e3) * uu
+            + (e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3) * vv
+            + 2 * (e2 * e3 - e0 * e1) * ww
+        )
+        vd = (
+            2 * (e1 * e3 - e0 * e2) * uu
+            + 2 * (e2 * e3 + e0 * e1) * vv
+            + (e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3) * ww
+        )
         return np.array([du, dv, dw, dp, dq, drr, de0, de1, de2, de3, vn, ve, -vd])
 
     def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -151,8 +177,13 @@ class NumpyHarv:
         V = math.sqrt(uu * uu + vv * vv + ww * ww)
         alpha = math.atan2(ww, uu)
         beta = math.atan2(vv, math.sqrt(uu * uu + ww * ww))
-        down = np.array([2 * (e1 * e3 - e0 * e2), 2 * (e2 * e3 + e0 * e1),
-                         e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3])
+        down = np.array(
+            [
+                2 * (e1 * e3 - e0 * e2),
+                2 * (e2 * e3 + e0 * e1),
+                e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3,
+            ]
+        )
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         xw = np.array([ca * cb, sb, sa * cb])
         yw = np.array([-ca * sb, cb, -sa * sb])
@@ -161,10 +192,16 @@ class NumpyHarv:
         mu = math.atan2(dy, dz)
         gamma = math.atan2(-dx, math.sqrt(dy * dy + dz * dz))
         a, b, c = float(xw[0]), float(xw[1]), float(xw[2])  # wind x axis, body frame
-        vn = ((e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3) * a + 2 * (e1 * e2 - e0 * e3) * b
-              + 2 * (e1 * e3 + e0 * e2) * c)
-        ve = (2 * (e1 * e2 + e0 * e3) * a + (e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3) * b
-              + 2 * (e2 * e3 - e0 * e1) * c)
+        vn = (
+            (e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3) * a
+            + 2 * (e1 * e2 - e0 * e3) * b
+            + 2 * (e1 * e3 + e0 * e2) * c
+        )
+        ve = (
+            2 * (e1 * e2 + e0 * e3) * a
+            + (e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3) * b
+            + 2 * (e2 * e3 - e0 * e1) * c
+        )
         chi = math.atan2(ve, vn)
         phi = math.atan2(2 * (e0 * e1 + e2 * e3), 1 - 2 * (e1 * e1 + e2 * e2))
         theta = math.asin(min(max(2 * (e0 * e2 - e1 * e3), -1.0), 1.0))
@@ -189,9 +226,16 @@ class NumpyHarvGymEnv(_gym().Env):
     metadata = {"render_modes": []}
     LIMITS = ((-25.0 * DEG, 10.0 * DEG), (-25.0 * DEG, 25.0 * DEG), (-30.0 * DEG, 30.0 * DEG))
 
-    def __init__(self, initial_states: np.ndarray, *, control_period: float = 0.1,
-                 dt: float = 0.01, max_seconds: float = 60.0, target_alpha: float = 0.3,
-                 thrust: float = 1000.0) -> None:
+    def __init__(
+        self,
+        initial_states: np.ndarray,
+        *,
+        control_period: float = 0.1,
+        dt: float = 0.01,
+        max_seconds: float = 60.0,
+        target_alpha: float = 0.3,
+        thrust: float = 1000.0,
+    ) -> None:
         gym = _gym()
         self.plant = NumpyHarv()
         self.states = np.asarray(initial_states, dtype=np.float64).reshape(-1, 13)
@@ -230,13 +274,23 @@ class NumpyHarvGymEnv(_gym().Env):
         e_mu = (mu - self.target[2] + math.pi) % (2 * math.pi) - math.pi
         coupling = abs(p * q) + abs(q * r) + abs(p * r)
         if math.sqrt(rate_sq) < 0.17:  # phase 2: track the targets, bonuses, action energy
-            reward = (-e_a * e_a - 0.3 * e_a * q - 0.05 * (rate_sq + coupling)
-                      + 5.0 * (abs(e_a) < 0.017) + 3.0 * (abs(e_b) < 0.017)
-                      + 3.0 * (abs(e_mu) < 0.017) - float(((u / self.u_max) ** 2).sum()))
+            reward = (
+                -e_a * e_a
+                - 0.3 * e_a * q
+                - 0.05 * (rate_sq + coupling)
+                + 5.0 * (abs(e_a) < 0.017)
+                + 3.0 * (abs(e_b) < 0.017)
+                + 3.0 * (abs(e_mu) < 0.017)
+                - float(((u / self.u_max) ** 2).sum())
+            )
         else:  # phase 1: arrest the rotation
             reward = -rate_sq - 0.3 * coupling
         h = float(y[12])
-        failed = not (-14.0 * DEG <= alpha <= 90.0 * DEG and 60.0 <= V <= 1500.0 and h >= 0.0
-                      and np.isfinite(self.x).all())
+        failed = not (
+            -14.0 * DEG <= alpha <= 90.0 * DEG
+            and 60.0 <= V <= 1500.0
+            and h >= 0.0
+            and np.isfinite(self.x).all()
+        )
         truncated = self.k >= self.max_steps and not failed
         return self._obs(y), reward, failed, truncated, {}

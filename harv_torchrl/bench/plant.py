@@ -55,8 +55,16 @@ def bench_plant(args: argparse.Namespace) -> dict:
         with torch.no_grad():
             d = calls_per_s(deriv, x, u, args.seconds, sync)
             s = calls_per_s(step, x, u, args.seconds, sync)
-            rows.append(dict(n=n, mode="eager", deriv_per_s=n * d, steps_per_s=n * s,
-                             step_ms=1e3 / s, compile_s=None))
+            rows.append(
+                dict(
+                    n=n,
+                    mode="eager",
+                    deriv_per_s=n * d,
+                    steps_per_s=n * s,
+                    step_ms=1e3 / s,
+                    compile_s=None,
+                )
+            )
             if not can_compile or n not in compile_sizes:
                 continue
             torch._dynamo.reset()
@@ -66,42 +74,70 @@ def bench_plant(args: argparse.Namespace) -> dict:
                 compiled(x, u)
                 sync()
             except Exception as exc:  # no C compiler, unsupported backend, ...
-                notes.append(f"torch.compile failed ({type(exc).__name__}: "
-                             f"{(str(exc).splitlines() or [''])[0][:160]}); eager rows only")
+                notes.append(
+                    f"torch.compile failed ({type(exc).__name__}: "
+                    f"{(str(exc).splitlines() or [''])[0][:160]}); eager rows only"
+                )
                 print(f"note: {notes[-1]}", file=sys.stderr)
                 can_compile = False
                 continue
             compile_s = time.perf_counter() - t0
             s = calls_per_s(compiled, x, u, args.seconds, sync)
-            rows.append(dict(n=n, mode="compile", deriv_per_s=None, steps_per_s=n * s,
-                             step_ms=1e3 / s, compile_s=compile_s))
-    meta = dict(torch=torch.__version__, threads=torch.get_num_threads(), dtype=args.dtype,
-                device=torch.cuda.get_device_name() if cuda else "cpu", cpu=cpu_model(),
-                seconds=args.seconds, dt=0.01,
-                compile_note="compile rows: plant_step only, dynamic=False, compiled once per N",
-                notes=notes)
+            rows.append(
+                dict(
+                    n=n,
+                    mode="compile",
+                    deriv_per_s=None,
+                    steps_per_s=n * s,
+                    step_ms=1e3 / s,
+                    compile_s=compile_s,
+                )
+            )
+    meta = dict(
+        torch=torch.__version__,
+        threads=torch.get_num_threads(),
+        dtype=args.dtype,
+        device=torch.cuda.get_device_name() if cuda else "cpu",
+        cpu=cpu_model(),
+        seconds=args.seconds,
+        dt=0.01,
+        compile_note="compile rows: plant_step only, dynamic=False, compiled once per N",
+        notes=notes,
+    )
     return dict(meta=meta, rows=rows)
 
 
 def render_plant(result: dict, markdown: bool) -> str:
     """The header and table, as plain text or markdown."""
     m = result["meta"]
-    head = [f"torch {m['torch']} | threads {m['threads']} | dtype {m['dtype']} | "
-            f"device {m['device']} | CPU {m['cpu']}", f"{m['compile_note']}; RK4 dt={m['dt']} s"]
+    head = [
+        f"torch {m['torch']} | threads {m['threads']} | dtype {m['dtype']} | "
+        f"device {m['device']} | CPU {m['cpu']}",
+        f"{m['compile_note']}; RK4 dt={m['dt']} s",
+    ]
     head += [f"note: {n}" for n in m["notes"]]
     cols = ["N", "mode", "derivs/s", "RK4 steps/s", "ms/step call", "compile s"]
-    body = [[str(r["n"]), r["mode"], si(r["deriv_per_s"]), si(r["steps_per_s"]),
-             f"{r['step_ms']:.3f}", "-" if r["compile_s"] is None else f"{r['compile_s']:.1f}"]
-            for r in result["rows"]]
+    body = [
+        [
+            str(r["n"]),
+            r["mode"],
+            si(r["deriv_per_s"]),
+            si(r["steps_per_s"]),
+            f"{r['step_ms']:.3f}",
+            "-" if r["compile_s"] is None else f"{r['compile_s']:.1f}",
+        ]
+        for r in result["rows"]
+    ]
     if markdown:
-        lines = [f"- {h}" for h in head] + ["", "| " + " | ".join(cols) + " |",
-                                             "|" + "---:|" * len(cols)]
+        lines = [f"- {h}" for h in head] + [
+            "",
+            "| " + " | ".join(cols) + " |",
+            "|" + "---:|" * len(cols),
+        ]
         return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in body])
     widths = [max(len(c), *(len(r[i]) for r in body)) for i, c in enumerate(cols)]
     fmt = "  ".join(f"{{:>{w}}}" for w in widths)
     return "\n".join(head + ["", fmt.format(*cols)] + [fmt.format(*r) for r in body])
-
-
 
 
 def run_plant(args: argparse.Namespace) -> None:
@@ -129,9 +165,12 @@ def add_plant_parser(sub) -> None:
     p.add_argument("--dtype", choices=("float32", "float64"), default="float32")
     p.add_argument("--device", default="cpu", help="cpu | cuda[:i]")
     p.add_argument("--no-compile", action="store_true", help="eager rows only")
-    p.add_argument("--compile-sizes", default="1024",
-                   help="comma list of N to also compile, or 'all' (a cold CPU compile of "
-                        "the RK4 step takes minutes per N)")
+    p.add_argument(
+        "--compile-sizes",
+        default="1024",
+        help="comma list of N to also compile, or 'all' (a cold CPU compile of "
+        "the RK4 step takes minutes per N)",
+    )
     p.add_argument("--seconds", type=float, default=0.5, help="min measuring time per cell")
     p.add_argument("--json", type=Path, help="also write the results here")
     p.add_argument("--markdown", action="store_true", help="print a markdown table")

@@ -28,17 +28,24 @@ def conf_dir() -> Path:
     for root in (Path(__file__).resolve().parents[2], Path.cwd()):
         if (root / "conf" / "config.yaml").is_file():
             return root / "conf"
-    raise FileNotFoundError("conf/config.yaml not found next to the package or in the working "
-                            "directory; run the benchmark from the repository root")
+    raise FileNotFoundError(
+        "conf/config.yaml not found next to the package or in the working "
+        "directory; run the benchmark from the repository root"
+    )
 
 
 #: The benchmark's task, whatever train.py's default: pure PPO on the seed spin (the task of the
 #: README's performance tables; the generalist's default adds a teacher warm start and a
 #: validation that would blur the frames-per-second figures; its reward is the one of the
 #: tables' time: the linear altitude cost, no action-rate term). ``overrides`` come after it.
-BENCH_TASK: tuple[str, ...] = ("env=spin", "algo=ppo", "eval.validation.n=0",
-                               "reward.altitude.scale_ft=null", "reward.altitude.weight=0.02",
-                               "reward.action_rate=null")
+BENCH_TASK: tuple[str, ...] = (
+    "env=spin",
+    "algo=ppo",
+    "eval.validation.n=0",
+    "reward.altitude.scale_ft=null",
+    "reward.altitude.weight=0.02",
+    "reward.action_rate=null",
+)
 
 
 def compose(overrides: list[str]):
@@ -54,8 +61,13 @@ def ours_cell(spec: dict) -> None:
 
     t_start = time.perf_counter()
     first = spec["mode"] == "first"
-    common = ["logger=none", "progress=false", f"threads={spec['threads']}",
-              f"device={spec['device']}", "checkpoint.every=1000000"]
+    common = [
+        "logger=none",
+        "progress=false",
+        f"threads={spec['threads']}",
+        f"device={spec['device']}",
+        "checkpoint.every=1000000",
+    ]
     if first:
         common += [f"eval.every={spec['eval_every']}", "eval.stop_when_recovered=true"]
     else:
@@ -65,8 +77,7 @@ def ours_cell(spec: dict) -> None:
     result: dict = {}
 
     def report(stats: dict) -> None:
-        result.update(frames=int(stats["charts/frames"]),
-                      wall_s=time.perf_counter() - t_start)
+        result.update(frames=int(stats["charts/frames"]), wall_s=time.perf_counter() - t_start)
         if first:
             emit(result, progress=True)
 
@@ -78,13 +89,17 @@ def ours_cell(spec: dict) -> None:
     per_iter = [h["time/collect_s"] + h["time/update_s"] for h in steady]
     frames = int(cfg.algo.frames_per_batch)
     result.update(
-        kind="ours", recovered=bool(hist and hist[-1].get("eval/recovered", 0.0)),
+        kind="ours",
+        recovered=bool(hist and hist[-1].get("eval/recovered", 0.0)),
         fps=frames * len(steady) / sum(per_iter),
         first_iteration_s=hist[0]["time/collect_s"] + hist[0]["time/update_s"],
         collect_s=sum(h["time/collect_s"] for h in steady) / len(steady),
         update_s=sum(h["time/update_s"] for h in steady) / len(steady),
-        frames_per_batch=frames, num_envs=int(cfg.env.num_envs),
-        peak_rss_mb=peak_rss_mb(), peak_cuda_mb=peak_cuda_mb(spec["device"]))
+        frames_per_batch=frames,
+        num_envs=int(cfg.env.num_envs),
+        peak_rss_mb=peak_rss_mb(),
+        peak_cuda_mb=peak_cuda_mb(spec["device"]),
+    )
     if first:
         # wall time and frames at the recovering evaluation (the final eval of fit() excluded)
         rec = next((h for h in hist if h.get("eval/recovered")), None)
@@ -136,20 +151,33 @@ def sb3_cell(spec: dict) -> None:
         def make():
             return numpy_task_env(cp)
     else:
+
         def make():
-            return gym.make(ENV_ID, control_period=cp, gamma=float(a.gamma),
-                            threads=spec["threads"], **TASK)
-    venv = VecNormalize(DummyVecEnv([make]), norm_obs=True, norm_reward=False,
-                        gamma=float(a.gamma))
+            return gym.make(
+                ENV_ID, control_period=cp, gamma=float(a.gamma), threads=spec["threads"], **TASK
+            )
+
+    venv = VecNormalize(DummyVecEnv([make]), norm_obs=True, norm_reward=False, gamma=float(a.gamma))
     model = PPO(
-        "MlpPolicy", venv, n_steps=n_steps, batch_size=max(n_steps // n_mb, 1),
+        "MlpPolicy",
+        venv,
+        n_steps=n_steps,
+        batch_size=max(n_steps // n_mb, 1),
         n_epochs=int(a.epochs),
-        learning_rate=float(a.lr), gamma=float(a.gamma), gae_lambda=float(a.gae_lambda),
-        clip_range=float(a.clip_epsilon), ent_coef=float(a.entropy_coeff),
-        vf_coef=float(a.critic_coeff), max_grad_norm=float(a.max_grad_norm),
-        policy_kwargs=dict(net_arch=dict(pi=[256, 128], vf=[256, 128]),
-                           activation_fn=torch.nn.Tanh),
-        device=spec["device"], seed=0, verbose=0)
+        learning_rate=float(a.lr),
+        gamma=float(a.gamma),
+        gae_lambda=float(a.gae_lambda),
+        clip_range=float(a.clip_epsilon),
+        ent_coef=float(a.entropy_coeff),
+        vf_coef=float(a.critic_coeff),
+        max_grad_norm=float(a.max_grad_norm),
+        policy_kwargs=dict(
+            net_arch=dict(pi=[256, 128], vf=[256, 128]), activation_fn=torch.nn.Tanh
+        ),
+        device=spec["device"],
+        seed=0,
+        verbose=0,
+    )
     model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> dir in /tmp
     times = {"collect": [], "update": []}
     result: dict = {"recovered": False}
@@ -167,8 +195,9 @@ def sb3_cell(spec: dict) -> None:
             result.update(frames=self.num_timesteps, wall_s=self.t_end - t_start)
             if first:
                 n = len(times["collect"])
-                if n % spec["eval_every"] == 0 and _sb3_eval(model, venv, cp,
-                                                             float(cfg.eval.seconds)):
+                if n % spec["eval_every"] == 0 and _sb3_eval(
+                    model, venv, cp, float(cfg.eval.seconds)
+                ):
                     result.update(recovered=True, wall_s=time.perf_counter() - t_start)
                     self.stop = True
                 emit(result, progress=True)
@@ -182,10 +211,18 @@ def sb3_cell(spec: dict) -> None:
     learn_s = time.perf_counter() - t0
     rollouts = len(times["collect"])
     collect = sum(times["collect"])
-    result.update(kind="sb3", env=spec.get("env", "twin"), fps=rollouts * n_steps / learn_s,
-                  collect_s=collect / rollouts, update_s=(learn_s - collect) / rollouts,
-                  frames_per_batch=n_steps, num_envs=1, first_iteration_s=None,
-                  peak_rss_mb=peak_rss_mb(), peak_cuda_mb=None)
+    result.update(
+        kind="sb3",
+        env=spec.get("env", "twin"),
+        fps=rollouts * n_steps / learn_s,
+        collect_s=collect / rollouts,
+        update_s=(learn_s - collect) / rollouts,
+        frames_per_batch=n_steps,
+        num_envs=1,
+        first_iteration_s=None,
+        peak_rss_mb=peak_rss_mb(),
+        peak_cuda_mb=None,
+    )
     emit(result)
 
 
@@ -206,6 +243,7 @@ def profile_cell(spec: dict) -> None:
     base = env.base_env
     state = {"td": env.reset()}
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+
         def policy():
             actor(state["td"])
 
@@ -228,6 +266,14 @@ def profile_cell(spec: dict) -> None:
         plant_ms = 1e3 / rate(plant, seconds, sync)
         policy_ms = 1e3 / rate(policy, seconds, sync)
         step_ms = 1e3 / rate(env_step, seconds, sync)
-    emit(dict(kind="profile", n=base.num_envs, substeps=base.substeps, plant_ms=plant_ms,
-              policy_ms=policy_ms, env_step_ms=step_ms - policy_ms,
-              steps_per_batch=int(cfg.algo.frames_per_batch) // base.num_envs))
+    emit(
+        dict(
+            kind="profile",
+            n=base.num_envs,
+            substeps=base.substeps,
+            plant_ms=plant_ms,
+            policy_ms=policy_ms,
+            env_step_ms=step_ms - policy_ms,
+            steps_per_batch=int(cfg.algo.frames_per_batch) // base.num_envs,
+        )
+    )

@@ -19,7 +19,9 @@ from .rl import RLController
 from .sliding_mode import SlidingModeController
 
 _FACTORIES: dict[str, Callable[..., torch.nn.Module]] = {
-    "smc": SlidingModeController, "pare": PareController, "neutral": neutral,
+    "smc": SlidingModeController,
+    "pare": PareController,
+    "neutral": neutral,
     "prospin": pro_spin,
 }
 #: Names :func:`make_controller` accepts (``rl`` needs ``=<path>``).
@@ -51,6 +53,12 @@ def parse_controllers(text: str) -> list[str]:
 
 
 __all__ = [
-    "CONTROLLER_NAMES", "CheckpointError", "FixedSurfaces", "PareController", "RLController",
-    "SlidingModeController", "make_controller", "parse_controllers",
+    "CONTROLLER_NAMES",
+    "CheckpointError",
+    "FixedSurfaces",
+    "PareController",
+    "RLController",
+    "SlidingModeController",
+    "make_controller",
+    "parse_controllers",
 ]

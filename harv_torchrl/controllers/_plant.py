@@ -46,8 +46,12 @@ def thrust(td: TensorDictBase) -> torch.Tensor:
     return torch.full(x.shape[:-1] + (1,), IDLE_THRUST_LBF, dtype=x.dtype, device=x.device)
 
 
-def rate_dynamics(x: torch.Tensor, surfaces: torch.Tensor, T: torch.Tensor, params: HarvParams,
-                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def rate_dynamics(
+    x: torch.Tensor,
+    surfaces: torch.Tensor,
+    T: torch.Tensor,
+    params: HarvParams,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Drift, control effectiveness and full state derivative at the current surfaces.
 
     Args: x ``(N, 13)`` body state; surfaces ``(N, 3)`` rad; T ``(N, 1)`` lbf.
@@ -59,6 +63,7 @@ def rate_dynamics(x: torch.Tensor, surfaces: torch.Tensor, T: torch.Tensor, para
         vector for every row gives every row's Jacobian column at once);
         ``xdot`` ``(N, 13)``: the body-state derivative at ``surfaces``.
     """
+
     def omega_dot(u: torch.Tensor) -> torch.Tensor:
         return state_derivative(x, torch.cat((u, T), -1), params)
 

@@ -44,13 +44,26 @@ class PareController(torch.nn.Module):
             the width of the blend.
     """
 
-    def __init__(self, *, k_alpha: float = 8.0, k_q: float = 1.0, de_trim: float = -0.15,
-                 k_r: float = 1.0, k_ail: float = 0.0, r_sat: float = 0.3, k_mu: float = 1.0,
-                 k_p: float = 0.5, omega_stop: float = 0.25, omega_band: float = 0.25) -> None:
+    def __init__(
+        self,
+        *,
+        k_alpha: float = 8.0,
+        k_q: float = 1.0,
+        de_trim: float = -0.15,
+        k_r: float = 1.0,
+        k_ail: float = 0.0,
+        r_sat: float = 0.3,
+        k_mu: float = 1.0,
+        k_p: float = 0.5,
+        omega_stop: float = 0.25,
+        omega_band: float = 0.25,
+    ) -> None:
         super().__init__()
         if r_sat <= 0 or omega_band <= 0 or omega_stop < 0:
-            raise ValueError(f"PareController: r_sat and omega_band must be > 0 and omega_stop "
-                             f">= 0, got {r_sat}, {omega_band}, {omega_stop}")
+            raise ValueError(
+                f"PareController: r_sat and omega_band must be > 0 and omega_stop "
+                f">= 0, got {r_sat}, {omega_band}, {omega_stop}"
+            )
         self.k_alpha, self.k_q, self.de_trim = k_alpha, k_q, de_trim
         self.k_r, self.k_ail, self.r_sat = k_r, k_ail, r_sat
         self.k_mu, self.k_p = k_mu, k_p

@@ -68,28 +68,45 @@ class SlidingModeController(torch.nn.Module):
         model: ``"nominal"`` (the design model) or ``"aircraft"`` (each aircraft's true params).
     """
 
-    def __init__(self, *, k_alpha: float = 1.5, k_beta: float = 1.0, k_mu: float = 1.0,
-                 rate_limit: float = 0.6, spin_rate: float = 0.8, lam: float = 2.0,
-                 K: float = 1.0, phi: float = 0.1, damping: float = 0.001,
-                 model: Literal["nominal", "aircraft"] = "nominal") -> None:
+    def __init__(
+        self,
+        *,
+        k_alpha: float = 1.5,
+        k_beta: float = 1.0,
+        k_mu: float = 1.0,
+        rate_limit: float = 0.6,
+        spin_rate: float = 0.8,
+        lam: float = 2.0,
+        K: float = 1.0,
+        phi: float = 0.1,
+        damping: float = 0.001,
+        model: Literal["nominal", "aircraft"] = "nominal",
+    ) -> None:
         super().__init__()
         if model not in ("nominal", "aircraft"):
-            raise ValueError(f"SlidingModeController: model={model!r} is not one of "
-                             f"('nominal', 'aircraft')")
+            raise ValueError(
+                f"SlidingModeController: model={model!r} is not one of ('nominal', 'aircraft')"
+            )
         self.model = model
-        for name, v in dict(k_alpha=k_alpha, k_beta=k_beta, k_mu=k_mu, rate_limit=rate_limit,
-                            spin_rate=spin_rate, phi=phi).items():
+        for name, v in dict(
+            k_alpha=k_alpha,
+            k_beta=k_beta,
+            k_mu=k_mu,
+            rate_limit=rate_limit,
+            spin_rate=spin_rate,
+            phi=phi,
+        ).items():
             if not v > 0:
                 raise ValueError(f"SlidingModeController: {name} must be > 0, got {v}")
         if lam < 0 or K < 0 or damping < 0:
-            raise ValueError(f"SlidingModeController: lam, K, damping must be >= 0, got "
-                             f"{lam}, {K}, {damping}")
+            raise ValueError(
+                f"SlidingModeController: lam, K, damping must be >= 0, got {lam}, {K}, {damping}"
+            )
         self.k_alpha, self.k_beta, self.k_mu = k_alpha, k_beta, k_mu
         self.rate_limit, self.spin_rate = rate_limit, spin_rate
         self.lam, self.K, self.phi, self.damping = lam, K, phi, damping
 
-    def rate_command(self, obs: torch.Tensor, x: torch.Tensor, xdot: torch.Tensor
-                     ) -> torch.Tensor:
+    def rate_command(self, obs: torch.Tensor, x: torch.Tensor, xdot: torch.Tensor) -> torch.Tensor:
         """Outer loop: body-rate command ``(N, 3)`` rad/s."""
         alpha, beta, p, q, r, mu = (obs[:, OBS[k]] for k in ("alpha", "beta", "p", "q", "r", "mu"))
         e_a = alpha - obs[:, OBS["alpha_d"]]
@@ -119,8 +136,9 @@ class SlidingModeController(torch.nn.Module):
         s_dot = -self.lam * s - self.K * (s / self.phi).clamp(-1, 1)
         Gn = G * scale
         eye = torch.eye(3, dtype=x.dtype, device=x.device)
-        rhs = torch.linalg.solve(Gn @ Gn.transpose(-1, -2) + self.damping * eye,
-                                 (s_dot - f).unsqueeze(-1))
+        rhs = torch.linalg.solve(
+            Gn @ Gn.transpose(-1, -2) + self.damping * eye, (s_dot - f).unsqueeze(-1)
+        )
         du = (Gn.transpose(-1, -2) @ rhs).squeeze(-1) * scale
         td.set("action", torch.maximum(torch.minimum(u0 + du, hi), lo))
         return td

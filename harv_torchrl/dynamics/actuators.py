@@ -14,7 +14,8 @@ _ORDER = ("stabilator", "aileron", "rudder")
 
 
 def surface_bounds(
-    dtype: torch.dtype = torch.float64, device=None,
+    dtype: torch.dtype = torch.float64,
+    device=None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Lower and upper position limits ``(3,)`` rad for [de, da, dr]."""
     lim = surface_limits_rad()
@@ -35,8 +36,12 @@ def saturate(cmd: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Ten
 
 
 def rate_limited(
-    position: torch.Tensor, cmd: torch.Tensor, rate: torch.Tensor, dt: float,
-    lo: torch.Tensor, hi: torch.Tensor,
+    position: torch.Tensor,
+    cmd: torch.Tensor,
+    rate: torch.Tensor,
+    dt: float,
+    lo: torch.Tensor,
+    hi: torch.Tensor,
 ) -> torch.Tensor:
     """Next surface position ``(..., 3)``: move toward the saturated command at most
     ``rate * dt`` per step (an ideal rate-limited servo)."""

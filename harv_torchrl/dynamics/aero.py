@@ -50,8 +50,12 @@ class AeroCoefficients(NamedTuple):
 
 
 def coefficients(
-    alpha: torch.Tensor, beta: torch.Tensor, V: torch.Tensor, omega: torch.Tensor,
-    surfaces: torch.Tensor, params: HarvParams,
+    alpha: torch.Tensor,
+    beta: torch.Tensor,
+    V: torch.Tensor,
+    omega: torch.Tensor,
+    surfaces: torch.Tensor,
+    params: HarvParams,
 ) -> AeroCoefficients:
     """Coefficient build-up of ``docs/MODEL.md`` section 2.
 
@@ -85,7 +89,10 @@ class AeroLoads(NamedTuple):
 
 
 def loads(
-    coeffs: AeroCoefficients, alpha: torch.Tensor, qbar: torch.Tensor, params: HarvParams,
+    coeffs: AeroCoefficients,
+    alpha: torch.Tensor,
+    qbar: torch.Tensor,
+    params: HarvParams,
 ) -> AeroLoads:
     """Forces and moments about the cg; the moment-reference offset terms of ``docs/MODEL.md``
     section 2."""
@@ -95,7 +102,10 @@ def loads(
     Y = qS * coeffs.CY
     ca, sa = torch.cos(alpha), torch.sin(alpha)
     l = qS * params.b * coeffs.Cl + params.zref * Y
-    m = (qS * params.cbar * coeffs.Cm - params.xref * (L * ca + D * sa)
-         + params.zref * (-L * sa + D * ca))
+    m = (
+        qS * params.cbar * coeffs.Cm
+        - params.xref * (L * ca + D * sa)
+        + params.zref * (-L * sa + D * ca)
+    )
     n = qS * params.b * coeffs.Cn - params.xref * Y
     return AeroLoads(D, L, Y, torch.stack((l, m, n), dim=-1))

@@ -78,7 +78,6 @@ def check_altitude(h_ft: float) -> float:
     lo, hi = ALTITUDE_RANGE_FT
     if not (lo <= h_ft <= hi):
         raise ValueError(
-            f"altitude {h_ft!r} ft is outside the standard atmosphere model "
-            f"[{lo:.0f}, {hi:.0f}] ft"
+            f"altitude {h_ft!r} ft is outside the standard atmosphere model [{lo:.0f}, {hi:.0f}] ft"
         )
     return float(h_ft)

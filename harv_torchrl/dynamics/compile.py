@@ -17,8 +17,14 @@ class LazyCompiled:
     ``fn`` itself when ``enabled`` is false or compiling failed. ``mode`` ``True``/``"default"``
     is inductor's default; ``what`` names the function in the warning."""
 
-    def __init__(self, fn: Callable, *, enabled: bool = True, mode: bool | str | None = None,
-                 what: str = "the plant step") -> None:
+    def __init__(
+        self,
+        fn: Callable,
+        *,
+        enabled: bool = True,
+        mode: bool | str | None = None,
+        what: str = "the plant step",
+    ) -> None:
         self.fn, self.what = fn, what
         self.mode = None if mode in (None, True, "default") else mode
         self.enabled = bool(enabled)
@@ -34,8 +40,11 @@ class LazyCompiled:
         try:
             return self._compiled(*args, **kwargs)
         except Exception as err:  # no C++ compiler, unsupported backend, ...
-            warnings.warn(f"torch.compile of {self.what} failed ({type(err).__name__}: {err}); "
-                          "integrating eagerly", stacklevel=2)
+            warnings.warn(
+                f"torch.compile of {self.what} failed ({type(err).__name__}: {err}); "
+                "integrating eagerly",
+                stacklevel=2,
+            )
             self.enabled, self._compiled = False, None
             return self.fn(*args, **kwargs)
 

@@ -16,8 +16,9 @@ def _sea_level_density() -> float:
     return float(density(torch.zeros((), dtype=torch.float64)))
 
 
-def throttle_thrust(h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor,
-                    max_thrust: float) -> torch.Tensor:
+def throttle_thrust(
+    h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor, max_thrust: float
+) -> torch.Tensor:
     """Thrust (lbf) at altitude ``h`` ft for a throttle in [0, 1]: idle plus that share of the
     military power still available there, ``max_thrust (rho / rho_0) ** THRUST_LAPSE`` (never
     below idle)."""

@@ -18,7 +18,10 @@ from .state import QUAT, RATES, VEL, H
 
 
 def state_derivative(
-    x: torch.Tensor, u: torch.Tensor, params: HarvParams, rho: torch.Tensor | None = None,
+    x: torch.Tensor,
+    u: torch.Tensor,
+    params: HarvParams,
+    rho: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Time derivative of the body state.
 
@@ -34,8 +37,9 @@ def state_derivative(
     """
     vel, omega, e = x[..., VEL], x[..., RATES], x[..., QUAT]
     V, alpha, beta = air_data(vel)
-    rho = density(x[..., H]) if rho is None else torch.as_tensor(rho, dtype=x.dtype,
-                                                                device=x.device)
+    rho = (
+        density(x[..., H]) if rho is None else torch.as_tensor(rho, dtype=x.dtype, device=x.device)
+    )
     qbar = 0.5 * rho * V**2
 
     c = aero.coefficients(alpha, beta, V, omega, u[..., :3], params)
@@ -43,7 +47,8 @@ def state_derivative(
 
     ca, sa = torch.cos(alpha), torch.sin(alpha)
     force = torch.stack(
-        (-f.D * ca + f.L * sa + u[..., 3], f.Y, -f.D * sa - f.L * ca), dim=-1,
+        (-f.D * ca + f.L * sa + u[..., 3], f.Y, -f.D * sa - f.L * ca),
+        dim=-1,
     )
     gravity = params.g.unsqueeze(-1) * quat_.down_in_body(e)
     vel_dot = force / params.mass.unsqueeze(-1) + gravity - torch.linalg.cross(omega, vel)

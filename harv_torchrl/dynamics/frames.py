@@ -67,8 +67,9 @@ def body_to_wind(x: torch.Tensor) -> torch.Tensor:
     return torch.stack((V, alpha, beta, p, q, r, mu, gamma, chi, x[..., POS][..., 2]), dim=-1)
 
 
-def wind_to_body(xw: torch.Tensor, north: torch.Tensor | float = 0.0,
-                 east: torch.Tensor | float = 0.0) -> torch.Tensor:
+def wind_to_body(
+    xw: torch.Tensor, north: torch.Tensor | float = 0.0, east: torch.Tensor | float = 0.0
+) -> torch.Tensor:
     """Body state ``(..., 13)`` of a wind-axis state ``(..., 10)``.
 
     The attitude is the rotation sequence NED -(chi, z)-> -(gamma, y)-> -(mu, x)-> wind

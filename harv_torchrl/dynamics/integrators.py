@@ -38,8 +38,13 @@ _INTEGRATORS = {"rk4": rk4, "euler": euler}
 
 
 def plant_step(
-    x: torch.Tensor, u: torch.Tensor, params: HarvParams, dt: float, *,
-    method: Method = "rk4", rho: torch.Tensor | None = None,
+    x: torch.Tensor,
+    u: torch.Tensor,
+    params: HarvParams,
+    dt: float,
+    *,
+    method: Method = "rk4",
+    rho: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Advance the body state ``(..., 13)`` by ``dt`` seconds with controls ``(..., 4)`` held."""
     try:
@@ -48,5 +53,6 @@ def plant_step(
         raise ValueError(f"unknown integrator {method!r}; choose one of {METHODS}") from None
     x_next = integrate(lambda s: state_derivative(s, u, params, rho), x, dt)
     return torch.cat(
-        (x_next[..., :6], quat_.normalize(x_next[..., QUAT]), x_next[..., 10:]), dim=-1,
+        (x_next[..., :6], quat_.normalize(x_next[..., QUAT]), x_next[..., 10:]),
+        dim=-1,
     )

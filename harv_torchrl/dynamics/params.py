@@ -70,8 +70,11 @@ class HarvParams:
         """Return a copy with fields replaced; floats become tensors of the table's dtype."""
         ref = self.table
         conv = {
-            k: (v if isinstance(v, (torch.Tensor, bool)) else torch.tensor(v, dtype=ref.dtype,
-                                                                         device=ref.device))
+            k: (
+                v
+                if isinstance(v, (torch.Tensor, bool))
+                else torch.tensor(v, dtype=ref.dtype, device=ref.device)
+            )
             for k, v in changes.items()
         }
         return dataclasses.replace(self, **conv)
@@ -118,7 +121,9 @@ def surface_rate_limits_radps() -> dict[str, float]:
 
 
 def default_params(
-    *, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None,
+    *,
+    dtype: torch.dtype = torch.float64,
+    device: torch.device | str | None = None,
     principal_axes: bool = False,
 ) -> HarvParams:
     """The nominal HARV parameters as tensors of ``dtype`` on ``device``."""
@@ -137,8 +142,16 @@ def default_params(
         alpha_deg=alpha.to(dtype=dtype, device=device),
         table=table.to(dtype=dtype, device=device),
         coef_scale=t(1.0),
-        S=t(a["S_ft2"]), b=t(a["b_ft"]), cbar=t(a["cbar_ft"]), mass=t(a["mass_slug"]),
-        Ixx=t(a["Ixx_slugft2"]), Iyy=t(a["Iyy_slugft2"]), Izz=t(a["Izz_slugft2"]),
-        Ixz=t(a["Ixz_slugft2"]), xref=t(a["xref_ft"]), zref=t(a["zref_ft"]), g=t(a["g_ftps2"]),
+        S=t(a["S_ft2"]),
+        b=t(a["b_ft"]),
+        cbar=t(a["cbar_ft"]),
+        mass=t(a["mass_slug"]),
+        Ixx=t(a["Ixx_slugft2"]),
+        Iyy=t(a["Iyy_slugft2"]),
+        Izz=t(a["Izz_slugft2"]),
+        Ixz=t(a["Ixz_slugft2"]),
+        xref=t(a["xref_ft"]),
+        zref=t(a["zref_ft"]),
+        g=t(a["g_ftps2"]),
         principal_axes=principal_axes,
     )

@@ -13,7 +13,9 @@ from .params import HarvParams
 
 
 def angular_acceleration(
-    omega: torch.Tensor, moments: torch.Tensor, params: HarvParams,
+    omega: torch.Tensor,
+    moments: torch.Tensor,
+    params: HarvParams,
 ) -> torch.Tensor:
     """Body angular acceleration ``(..., 3)`` rad/s^2 from rates ``(..., 3)`` rad/s and
     moments about the cg ``(..., 3)`` ft*lbf."""

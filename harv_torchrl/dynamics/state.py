@@ -25,10 +25,34 @@ from __future__ import annotations
 from typing import Final
 
 BODY_STATE: Final = (
-    "u", "v", "w", "p", "q", "r", "e0", "e1", "e2", "e3", "north", "east", "h",
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "e0",
+    "e1",
+    "e2",
+    "e3",
+    "north",
+    "east",
+    "h",
 )
 BODY_UNITS: Final = (
-    "ft/s", "ft/s", "ft/s", "rad/s", "rad/s", "rad/s", "-", "-", "-", "-", "ft", "ft", "ft",
+    "ft/s",
+    "ft/s",
+    "ft/s",
+    "rad/s",
+    "rad/s",
+    "rad/s",
+    "-",
+    "-",
+    "-",
+    "-",
+    "ft",
+    "ft",
+    "ft",
 )
 WIND_STATE: Final = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma", "chi", "h")
 WIND_UNITS: Final = ("ft/s", "rad", "rad", "rad/s", "rad/s", "rad/s", "rad", "rad", "rad", "ft")
@@ -40,7 +64,19 @@ PAPER_STATE: Final = WIND_STATE[:8]
 
 #: Outputs computed from a body state by :func:`harv_torchrl.dynamics.outputs.flight_outputs`.
 OUTPUTS: Final = (
-    "V", "alpha", "beta", "p", "q", "r", "mu", "gamma", "chi", "phi", "theta", "psi", "h",
+    "V",
+    "alpha",
+    "beta",
+    "p",
+    "q",
+    "r",
+    "mu",
+    "gamma",
+    "chi",
+    "phi",
+    "theta",
+    "psi",
+    "h",
 )
 
 NB: Final = len(BODY_STATE)
@@ -69,10 +105,13 @@ OBSERVATION: Final = (*OBSERVED, *TARGET)
 #: latch (0/1).
 PRIVILEGED_EXTRA: Final = ("h", "recovered")
 #: Units of :data:`OBSERVATION` entries (and ``throttle``).
-OBSERVATION_UNITS: Final = {**dict(zip(OUTPUTS, ("ft/s", "rad", "rad", "rad/s", "rad/s",
-                                                 "rad/s", "rad", "rad"))),
-                            "alpha_d": "rad", "beta_d": "rad", "mu_d": "rad",
-                            "throttle": "0..1"}
+OBSERVATION_UNITS: Final = {
+    **dict(zip(OUTPUTS, ("ft/s", "rad", "rad", "rad/s", "rad/s", "rad/s", "rad", "rad"))),
+    "alpha_d": "rad",
+    "beta_d": "rad",
+    "mu_d": "rad",
+    "throttle": "0..1",
+}
 #: Index of each :data:`OBSERVATION` entry (``obs[..., OBS["alpha_d"]]``).
 OBS: Final = {name: i for i, name in enumerate(OBSERVATION)}
 #: Index of each :data:`BODY_STATE` entry (``x[..., BODY["w"]]``).

@@ -19,7 +19,9 @@ from .rigid_body import angular_acceleration
 
 
 def wind_axis_derivatives(
-    x: torch.Tensor, u: torch.Tensor, params: HarvParams | None = None,
+    x: torch.Tensor,
+    u: torch.Tensor,
+    params: HarvParams | None = None,
     rho: torch.Tensor | float | None = None,
 ) -> torch.Tensor:
     """d/dt of the wind-axis state ``(..., 10)``; ``rho`` (slug/ft^3) overrides the atmosphere."""
@@ -44,10 +46,9 @@ def wind_axis_derivatives(
     V_dot = fx / m - g * sg
     gamma_dot = -(sm * fy + cm * fz) / (m * V) - g * cg / V
     chi_dot = (cm * fy - sm * fz) / (m * V * cg)
-    alpha_dot = (q - tb * (p * ca + r * sa) - cm / cb * gamma_dot - sm * cg / cb * chi_dot)
+    alpha_dot = q - tb * (p * ca + r * sa) - cm / cb * gamma_dot - sm * cg / cb * chi_dot
     beta_dot = p * sa - r * ca - sm * gamma_dot + cm * cg * chi_dot
-    mu_dot = (ca / cb * p + sa / cb * r + tb * cm * gamma_dot
-              + (sg + tb * sm * cg) * chi_dot)
+    mu_dot = ca / cb * p + sa / cb * r + tb * cm * gamma_dot + (sg + tb * sm * cg) * chi_dot
     h_dot = V * sg
     pqr_dot = angular_acceleration(omega, f.moments, params)
     return torch.stack(

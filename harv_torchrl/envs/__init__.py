@@ -7,6 +7,12 @@ from .spin_env import HarvSpinEnv
 from .terms import TERM_NAMES, Envelope, RecoveryCriteria, Termination
 
 __all__ = [
-    "TERM_NAMES", "Envelope", "HarvSpinEnv", "RecoveryCriteria", "Termination",
-    "UpsetDistribution", "sample_upsets", "spin_bank",
+    "TERM_NAMES",
+    "Envelope",
+    "HarvSpinEnv",
+    "RecoveryCriteria",
+    "Termination",
+    "UpsetDistribution",
+    "sample_upsets",
+    "spin_bank",
 ]

@@ -22,8 +22,16 @@ from ..dynamics.params import column_names
 PARAM_KEYS: tuple[str, ...] = ("mass", "Ixx", "Iyy", "Izz", "Ixz", "thrust", "coef_scale")
 
 
-def sample_airframes(n: int, base: HarvParams, spread: Mapping[str, float], thrust: float,
-                     rng: torch.Generator, *, dtype: torch.dtype, device) -> TensorDict:
+def sample_airframes(
+    n: int,
+    base: HarvParams,
+    spread: Mapping[str, float],
+    thrust: float,
+    rng: torch.Generator,
+    *,
+    dtype: torch.dtype,
+    device,
+) -> TensorDict:
     """``"params"`` of ``n`` aircraft drawn around ``base`` (:data:`PARAM_KEYS`, batch
     ``(n,)``); a zero width gives the nominal value (and still draws, so the generator's
     stream does not depend on the spread)."""
@@ -33,13 +41,19 @@ def sample_airframes(n: int, base: HarvParams, spread: Mapping[str, float], thru
         return 1.0 + width * (2.0 * u - 1.0)
 
     inertia = factor(spread.get("inertia", 0.0))
-    return TensorDict({
-        "mass": base.mass * factor(spread.get("mass", 0.0)),
-        "Ixx": base.Ixx * inertia, "Iyy": base.Iyy * inertia, "Izz": base.Izz * inertia,
-        "Ixz": base.Ixz * inertia,
-        "thrust": torch.full((n,), thrust, dtype=dtype, device=device),
-        "coef_scale": factor(spread.get("coef", 0.0), (n, len(column_names()))),
-    }, batch_size=(n,), device=device)
+    return TensorDict(
+        {
+            "mass": base.mass * factor(spread.get("mass", 0.0)),
+            "Ixx": base.Ixx * inertia,
+            "Iyy": base.Iyy * inertia,
+            "Izz": base.Izz * inertia,
+            "Ixz": base.Ixz * inertia,
+            "thrust": torch.full((n,), thrust, dtype=dtype, device=device),
+            "coef_scale": factor(spread.get("coef", 0.0), (n, len(column_names()))),
+        },
+        batch_size=(n,),
+        device=device,
+    )
 
 
 def airframe(base: HarvParams, params: TensorDictBase | None) -> HarvParams:
@@ -48,5 +62,11 @@ def airframe(base: HarvParams, params: TensorDictBase | None) -> HarvParams:
     if params is None:
         return base
     return dataclasses.replace(
-        base, mass=params["mass"], Ixx=params["Ixx"], Iyy=params["Iyy"], Izz=params["Izz"],
-        Ixz=params["Ixz"], coef_scale=params["coef_scale"])
+        base,
+        mass=params["mass"],
+        Ixx=params["Ixx"],
+        Iyy=params["Iyy"],
+        Izz=params["Izz"],
+        Ixz=params["Ixz"],
+        coef_scale=params["coef_scale"],
+    )

@@ -7,8 +7,9 @@ from collections.abc import Mapping
 from .spin_env import HarvSpinEnv
 
 
-def env_from_config(env_cfg: Mapping | None = None, *, device: str = "cpu", seed: int = 0,
-                    **overrides) -> HarvSpinEnv:
+def env_from_config(
+    env_cfg: Mapping | None = None, *, device: str = "cpu", seed: int = 0, **overrides
+) -> HarvSpinEnv:
     """``HarvSpinEnv(**env_cfg | overrides)``: the keys are its keyword arguments (``name``,
     the config group's label, is dropped). ``env_cfg`` is a plain mapping (a Hydra node goes
     through ``OmegaConf.to_container`` first). Unknown keys raise ``TypeError``, bad values the

@@ -84,8 +84,10 @@ class DepartureDistribution:
             v = getattr(self, f.name)
             if isinstance(v, tuple):
                 if len(v) != 2 or not all(math.isfinite(float(x)) for x in v) or v[0] > v[1]:
-                    raise ValueError(f"departure range {f.name}={v!r} must be (low, high) with "
-                                     "finite low <= high")
+                    raise ValueError(
+                        f"departure range {f.name}={v!r} must be (low, high) with "
+                        "finite low <= high"
+                    )
         if self.hold[0] <= 0:
             raise ValueError(f"departure hold={self.hold!r} must be > 0 s")
         if self.V[0] < 60.0:
@@ -101,17 +103,32 @@ class DepartureDistribution:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"departure keys {unknown} are not fields of DepartureDistribution "
-                             f"({', '.join(sorted(names))})")
+            raise ValueError(
+                f"departure keys {unknown} are not fields of DepartureDistribution "
+                f"({', '.join(sorted(names))})"
+            )
         return cls(**{k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in d.items()})
 
 
 #: Developed spins: a long full pro-spin hold from a slow entry; only |omega| >= 1 rad/s kept.
 SPINS = DepartureDistribution(
-    V=(200.0, 350.0), h=(25_000.0, 35_000.0), alpha_deg=(30.0, 70.0), beta_deg=(-5.0, 5.0),
-    p=(-0.5, 0.5), q=(0.0, 0.3), r=(-1.5, 1.5), mu_deg=(-30.0, 30.0), gamma_deg=(-60.0, 0.0),
-    de_deg=(-25.0, -25.0), da_deg=(-25.0, 25.0), dr_deg=(15.0, 30.0), hold=(15.0, 30.0),
-    sign_coupled=True, min_rate=1.0, post_stall_alpha_deg=40.0, min_handover_altitude=6_000.0,
+    V=(200.0, 350.0),
+    h=(25_000.0, 35_000.0),
+    alpha_deg=(30.0, 70.0),
+    beta_deg=(-5.0, 5.0),
+    p=(-0.5, 0.5),
+    q=(0.0, 0.3),
+    r=(-1.5, 1.5),
+    mu_deg=(-30.0, 30.0),
+    gamma_deg=(-60.0, 0.0),
+    de_deg=(-25.0, -25.0),
+    da_deg=(-25.0, 25.0),
+    dr_deg=(15.0, 30.0),
+    hold=(15.0, 30.0),
+    sign_coupled=True,
+    min_rate=1.0,
+    post_stall_alpha_deg=40.0,
+    min_handover_altitude=6_000.0,
 )
 
 
@@ -147,23 +164,35 @@ def _integrate(n: int, dist: DepartureDistribution, gen: torch.Generator, dt: fl
         y = flight_outputs(x)
         flying = k <= steps
         V, alpha, h = y[:, OUT["V"]], y[:, OUT["alpha"]], y[:, OUT["h"]]
-        ok = (torch.isfinite(x).all(-1) & (alpha >= env.alpha_min) & (alpha <= env.alpha_max)
-              & (V >= env.v_min) & (V <= env.v_max) & (h > env.h_min))
+        ok = (
+            torch.isfinite(x).all(-1)
+            & (alpha >= env.alpha_min)
+            & (alpha <= env.alpha_max)
+            & (V >= env.v_min)
+            & (V <= env.v_max)
+            & (h > env.h_min)
+        )
         inside &= ok | ~flying
         x = torch.where(inside[:, None], x, out)  # a row that left the data stops changing
         out = torch.where((k == steps)[:, None], x, out)
     y = flight_outputs(out)
     omega = out[:, RATES].norm(dim=-1)
-    post_stall = ((y[:, OUT["alpha"]] >= dist.post_stall_alpha_deg * DEG)
-                  | (omega >= dist.post_stall_rate))
-    keep = (inside & post_stall & (omega >= dist.min_rate)
-            & (y[:, OUT["h"]] >= dist.min_handover_altitude))
+    post_stall = (y[:, OUT["alpha"]] >= dist.post_stall_alpha_deg * DEG) | (
+        omega >= dist.post_stall_rate
+    )
+    keep = (
+        inside
+        & post_stall
+        & (omega >= dist.min_rate)
+        & (y[:, OUT["h"]] >= dist.min_handover_altitude)
+    )
     return out, controls, keep
 
 
 @lru_cache(maxsize=8)
-def _bank_cpu(size: int, dist: DepartureDistribution, seed: int, dt: float
-              ) -> tuple[torch.Tensor, torch.Tensor, float]:
+def _bank_cpu(
+    size: int, dist: DepartureDistribution, seed: int, dt: float
+) -> tuple[torch.Tensor, torch.Tensor, float]:
     key = hashlib.sha256(repr((size, dist, seed, dt)).encode()).hexdigest()[:16]
     cache = cache_dir()
     path = cache / f"departure_bank_{plant_fingerprint()}_{key}.pt" if cache else None
@@ -178,8 +207,10 @@ def _bank_cpu(size: int, dist: DepartureDistribution, seed: int, dt: float
     batch = max(64, size)
     while kept < size:
         if tried > 50 * size + 1000:
-            raise ValueError(f"departure distribution {dist} accepted {kept} of {tried} "
-                             "candidates; widen its ranges or relax its filters")
+            raise ValueError(
+                f"departure distribution {dist} accepted {kept} of {tried} "
+                "candidates; widen its ranges or relax its filters"
+            )
         x, u, keep = _integrate(batch, dist, gen, dt)
         states.append(x[keep])
         controls.append(u[keep])
@@ -200,19 +231,30 @@ def _bank_cpu(size: int, dist: DepartureDistribution, seed: int, dt: float
 
 
 def departure_bank(
-    size: int = 2048, dist: DepartureDistribution = DepartureDistribution(), *, seed: int = 0,
-    dt: float = 0.01, dtype: torch.dtype = torch.float32, device=None,
+    size: int = 2048,
+    dist: DepartureDistribution = DepartureDistribution(),
+    *,
+    seed: int = 0,
+    dt: float = 0.01,
+    dtype: torch.dtype = torch.float32,
+    device=None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``size`` departure handover states ``(size, 13)`` (body axes) and the controls held into
     them ``(size, 4)`` [de, da, dr, T], integrated in float64 and cached per arguments."""
     if size < 1:
         raise ValueError(f"departure bank size must be >= 1, got {size}")
-    states, controls, _ = _bank_cpu(int(size), DepartureDistribution.from_config(dist),
-                                    int(seed), float(dt))
+    states, controls, _ = _bank_cpu(
+        int(size), DepartureDistribution.from_config(dist), int(seed), float(dt)
+    )
     return (states.to(dtype=dtype, device=device), controls.to(dtype=dtype, device=device))
 
 
-def acceptance_rate(size: int, dist: DepartureDistribution = DepartureDistribution(), *,
-                    seed: int = 0, dt: float = 0.01) -> float:
+def acceptance_rate(
+    size: int,
+    dist: DepartureDistribution = DepartureDistribution(),
+    *,
+    seed: int = 0,
+    dt: float = 0.01,
+) -> float:
     """Fraction of candidates the filters kept while building that bank."""
     return _bank_cpu(int(size), DepartureDistribution.from_config(dist), int(seed), float(dt))[2]

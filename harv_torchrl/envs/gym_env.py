@@ -37,8 +37,14 @@ class HarvSpinGymEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, *, reward: str = "pbrs", gamma: float = 0.99, threads: int | None = 1,
-                 **env_kwargs: Any) -> None:
+    def __init__(
+        self,
+        *,
+        reward: str = "pbrs",
+        gamma: float = 0.99,
+        threads: int | None = 1,
+        **env_kwargs: Any,
+    ) -> None:
         if threads is not None:
             torch.set_num_threads(threads)
         env_kwargs.setdefault("seed", 0)
@@ -47,8 +53,7 @@ class HarvSpinGymEnv(gym.Env):
         lo, hi = base.action_spec.space.low[0], base.action_spec.space.high[0]
         self.action_space = gym.spaces.Box(lo.numpy(), hi.numpy(), dtype=np.float32)
         n_obs = base.observation_spec["observation"].shape[-1]  # 11, or 12 with the throttle
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n_obs,),
-                                                dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._n_act = base.n_act
         self._td: TensorDict | None = None
 
@@ -81,7 +86,8 @@ class HarvSpinGymEnv(gym.Env):
         info = {
             "termination_reason": Termination(int(td["termination_reason"])).name.lower(),
             "recovered": bool(td["recovered"]),
-            "time": float(td["time"]), "altitude_loss": float(td["altitude_loss"]),
+            "time": float(td["time"]),
+            "altitude_loss": float(td["altitude_loss"]),
             "time_to_recover": float(td["time_to_recover"]),
             "altitude_lost": float(td["altitude_lost"]),
             "applied_action": td["applied_action"][0].detach().numpy(),
@@ -89,4 +95,3 @@ class HarvSpinGymEnv(gym.Env):
         if "reward_parts" in td.keys():
             info.update({f"reward/{k}": float(v) for k, v in td["reward_parts"].items()})
         return info
-

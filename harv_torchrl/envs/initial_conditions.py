@@ -51,8 +51,9 @@ def plant_fingerprint() -> str:
 
 
 @lru_cache(maxsize=8)
-def _spin_bank_cpu(size: int, hold: float, dt: float, noise: tuple[float, ...], seed: int,
-                   altitude: float) -> torch.Tensor:
+def _spin_bank_cpu(
+    size: int, hold: float, dt: float, noise: tuple[float, ...], seed: int, altitude: float
+) -> torch.Tensor:
     key = hashlib.sha256(repr((size, hold, dt, noise, seed, altitude)).encode()).hexdigest()[:16]
     cache = cache_dir()
     path = cache / f"spin_bank_{plant_fingerprint()}_{key}.pt" if cache else None
@@ -73,8 +74,9 @@ def _spin_bank_cpu(size: int, hold: float, dt: float, noise: tuple[float, ...], 
     return bank
 
 
-def _integrate_hold(size: int, hold: float, dt: float, noise: tuple[float, ...], seed: int,
-                    altitude: float) -> torch.Tensor:
+def _integrate_hold(
+    size: int, hold: float, dt: float, noise: tuple[float, ...], seed: int, altitude: float
+) -> torch.Tensor:
     gen = torch.Generator().manual_seed(seed)
     s0 = torch.tensor(SEED_S0, dtype=torch.float64).expand(size, 8).clone()
     eps = torch.randn(size, 8, generator=gen, dtype=torch.float64)
@@ -84,24 +86,40 @@ def _integrate_hold(size: int, hold: float, dt: float, noise: tuple[float, ...],
     x = wind_to_body(torch.cat((s0, tail), -1))
     params = default_params(dtype=torch.float64)
     lo, hi = surface_bounds()
-    u = torch.cat((saturate(torch.tensor(PRO_SPIN_SURFACES, dtype=torch.float64), lo, hi),
-                   torch.tensor((IDLE_THRUST_LBF,), dtype=torch.float64))).expand(size, 4)
+    u = torch.cat(
+        (
+            saturate(torch.tensor(PRO_SPIN_SURFACES, dtype=torch.float64), lo, hi),
+            torch.tensor((IDLE_THRUST_LBF,), dtype=torch.float64),
+        )
+    ).expand(size, 4)
     for _ in range(round(hold / dt)):
         x = plant_step(x, u, params, dt)
     return x
 
 
 def spin_bank(
-    size: int = 64, *, hold: float = HOLD_SECONDS, dt: float = 0.01,
-    noise: tuple[float, ...] = S0_NOISE_STD, seed: int = 0, altitude: float = SEED_ALTITUDE_FT,
-    dtype: torch.dtype = torch.float32, device=None,
+    size: int = 64,
+    *,
+    hold: float = HOLD_SECONDS,
+    dt: float = 0.01,
+    noise: tuple[float, ...] = S0_NOISE_STD,
+    seed: int = 0,
+    altitude: float = SEED_ALTITUDE_FT,
+    dtype: torch.dtype = torch.float32,
+    device=None,
 ) -> torch.Tensor:
     """Body states ``(size, 13)`` at handover after the pro-spin hold (float64 integration,
     cached per arguments). Rows whose hold diverged numerically are replaced by row 0."""
     if size < 1:
         raise ValueError(f"spin bank size must be >= 1, got {size}")
-    bank = _spin_bank_cpu(int(size), float(hold), float(dt), tuple(float(v) for v in noise),
-                          int(seed), float(altitude))
+    bank = _spin_bank_cpu(
+        int(size),
+        float(hold),
+        float(dt),
+        tuple(float(v) for v in noise),
+        int(seed),
+        float(altitude),
+    )
     ok = torch.isfinite(bank).all(-1, keepdim=True)
     bank = torch.where(ok, bank, bank[:1])
     return bank.to(dtype=dtype, device=device)
@@ -127,13 +145,19 @@ class UpsetDistribution:
 
     def bounds(self) -> torch.Tensor:
         """``(9, 2)`` low/high for [V, alpha, beta, p, q, r, mu, gamma, h]."""
-        return torch.tensor((self.V, self.alpha, self.beta, self.p, self.q, self.r, self.mu,
-                             self.gamma, self.h), dtype=torch.float64)
+        return torch.tensor(
+            (self.V, self.alpha, self.beta, self.p, self.q, self.r, self.mu, self.gamma, self.h),
+            dtype=torch.float64,
+        )
 
 
 def sample_upsets(
-    n: int, generator: torch.Generator, dist: UpsetDistribution = UpsetDistribution(), *,
-    dtype: torch.dtype = torch.float32, device=None,
+    n: int,
+    generator: torch.Generator,
+    dist: UpsetDistribution = UpsetDistribution(),
+    *,
+    dtype: torch.dtype = torch.float32,
+    device=None,
 ) -> torch.Tensor:
     """``n`` body states ``(n, 13)`` drawn uniformly from ``dist`` (heading 0, at the origin)."""
     b = dist.bounds().to(device=generator.device)

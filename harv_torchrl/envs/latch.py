@@ -15,22 +15,40 @@ from collections.abc import Mapping
 import torch
 
 #: The tensordict entries the latch reads and writes, ``(N, 1)`` each.
-LATCH_KEYS: tuple[str, ...] = ("cond_time", "cond_start_t", "cond_start_h", "recovered",
-                               "time_to_recover", "altitude_lost")
+LATCH_KEYS: tuple[str, ...] = (
+    "cond_time",
+    "cond_start_t",
+    "cond_start_h",
+    "recovered",
+    "time_to_recover",
+    "altitude_lost",
+)
 
 
 def initial_latch(h0: torch.Tensor) -> dict[str, torch.Tensor]:
     """The latch at handover: condition not held (``cond_time`` -1), not recovered, time to
     recover and altitude lost -1; ``h0`` ``(N, 1)`` the handover altitude (ft)."""
     zero = torch.zeros_like(h0)
-    return {"cond_time": zero - 1, "cond_start_t": zero.clone(), "cond_start_h": h0.clone(),
-            "recovered": torch.zeros_like(h0, dtype=torch.bool),
-            "time_to_recover": zero - 1, "altitude_lost": zero - 1}
+    return {
+        "cond_time": zero - 1,
+        "cond_start_t": zero.clone(),
+        "cond_start_h": h0.clone(),
+        "recovered": torch.zeros_like(h0, dtype=torch.bool),
+        "time_to_recover": zero - 1,
+        "altitude_lost": zero - 1,
+    }
 
 
-def update_latch(prev: Mapping[str, torch.Tensor], cond: torch.Tensor, t: torch.Tensor,
-                 h: torch.Tensor, h_handover: torch.Tensor, *, period: float,
-                 hold_periods: int) -> dict[str, torch.Tensor]:
+def update_latch(
+    prev: Mapping[str, torch.Tensor],
+    cond: torch.Tensor,
+    t: torch.Tensor,
+    h: torch.Tensor,
+    h_handover: torch.Tensor,
+    *,
+    period: float,
+    hold_periods: int,
+) -> dict[str, torch.Tensor]:
     """The latch after a sample: ``prev`` the :data:`LATCH_KEYS` before it, ``cond`` ``(N, 1)``
     whether the recovered condition holds now, ``t`` ``(N, 1)`` seconds since handover, ``h``
     ``(N, 1)`` altitude (ft). ``cond_time`` is the seconds the condition has held (0 at its
@@ -43,7 +61,8 @@ def update_latch(prev: Mapping[str, torch.Tensor], cond: torch.Tensor, t: torch.
     newly = cond & (held >= hold_periods) & ~prev["recovered"]
     return {
         "cond_time": torch.where(cond, held * period, -torch.ones_like(t)),
-        "cond_start_t": start_t, "cond_start_h": start_h,
+        "cond_start_t": start_t,
+        "cond_start_h": start_h,
         "recovered": prev["recovered"] | newly,
         "time_to_recover": torch.where(newly, start_t, prev["time_to_recover"]),
         "altitude_lost": torch.where(newly, h_handover - start_h, prev["altitude_lost"]),

@@ -33,13 +33,27 @@ GroundMode = Literal["terminate", "truncate", "truncate_recovered"]
 GROUND_MODES: tuple[str, ...] = ("terminate", "truncate", "truncate_recovered")
 #: ``compile_plant`` values: off, on (inductor's default mode) or a ``torch.compile`` mode
 #: ("reduce-overhead" adds CUDA graphs on a GPU).
-COMPILE_MODES = (False, True, "default", "reduce-overhead", "max-autotune",
-                 "max-autotune-no-cudagraphs")
+COMPILE_MODES = (
+    False,
+    True,
+    "default",
+    "reduce-overhead",
+    "max-autotune",
+    "max-autotune-no-cudagraphs",
+)
 _SPREAD_KEYS = ("coef", "mass", "inertia")
 #: One standard deviation of the observation noise (``obs_noise=1``) on V (ft/s), alpha, beta
 #: (rad), p, q, r (rad/s), mu, gamma (rad): air-data and inertial sensor grade.
-OBS_NOISE_STD: tuple[float, ...] = (2.0, 0.5 * math.pi / 180, 0.5 * math.pi / 180, 0.01, 0.01,
-                                    0.01, 1.0 * math.pi / 180, 0.5 * math.pi / 180)
+OBS_NOISE_STD: tuple[float, ...] = (
+    2.0,
+    0.5 * math.pi / 180,
+    0.5 * math.pi / 180,
+    0.01,
+    0.01,
+    0.01,
+    1.0 * math.pi / 180,
+    0.5 * math.pi / 180,
+)
 
 
 def _choice(name: str, value, allowed: tuple) -> None:
@@ -136,18 +150,22 @@ class EnvOptions:
         _choice("compile_plant", self.compile_plant, COMPILE_MODES)
         sub = self.control_period / self.dt if self.dt > 0 else math.nan
         if self.dt <= 0 or self.control_period <= 0 or abs(sub - round(sub)) > 1e-6:
-            raise ValueError(f"control_period={self.control_period} must be a positive "
-                             f"multiple of dt={self.dt}")
+            raise ValueError(
+                f"control_period={self.control_period} must be a positive multiple of dt={self.dt}"
+            )
         if self.max_seconds <= 0:
             raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
         if self.action_delay not in (0, 1):
-            raise ValueError(f"action_delay must be 0 or 1 control periods, got "
-                             f"{self.action_delay}")
+            raise ValueError(
+                f"action_delay must be 0 or 1 control periods, got {self.action_delay}"
+            )
         if not isinstance(self.throttle, bool):
             raise ValueError(f"throttle must be true or false, got {self.throttle!r}")
         if not (self.max_thrust >= self.thrust and math.isfinite(self.max_thrust)):
-            raise ValueError(f"max_thrust={self.max_thrust} lbf must be finite and >= the idle "
-                             f"thrust {self.thrust} lbf")
+            raise ValueError(
+                f"max_thrust={self.max_thrust} lbf must be finite and >= the idle "
+                f"thrust {self.thrust} lbf"
+            )
         if not (self.obs_noise >= 0 and math.isfinite(self.obs_noise)):
             raise ValueError(f"obs_noise must be a finite number >= 0, got {self.obs_noise}")
         if not isinstance(self.upsets, UpsetDistribution):
@@ -179,5 +197,11 @@ class EnvOptions:
         return math.ceil(seconds / self.control_period - 1e-6)
 
 
-__all__ = ["COMPILE_MODES", "GROUND_MODES", "MIXTURE_SOURCES", "OBS_NOISE_STD", "RESET_MODES",
-           "EnvOptions"]
+__all__ = [
+    "COMPILE_MODES",
+    "GROUND_MODES",
+    "MIXTURE_SOURCES",
+    "OBS_NOISE_STD",
+    "RESET_MODES",
+    "EnvOptions",
+]

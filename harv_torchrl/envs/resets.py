@@ -21,14 +21,22 @@ class ResetSampler:
     """Draws ``(N, 13)`` body states and their ``(N, 3)`` starting surfaces for the reset mode
     of ``opts``; ``rng`` is the env's generator (set by the env on seeding)."""
 
-    def __init__(self, opts: EnvOptions, *, initial_states: torch.Tensor | None,
-                 initial_surfaces: torch.Tensor | None, dtype: torch.dtype, device) -> None:
+    def __init__(
+        self,
+        opts: EnvOptions,
+        *,
+        initial_states: torch.Tensor | None,
+        initial_surfaces: torch.Tensor | None,
+        dtype: torch.dtype,
+        device,
+    ) -> None:
         n, mode = opts.num_envs, opts.reset_mode
-        if mode == "states" and (initial_states is None
-                                 or tuple(initial_states.shape) != (n, 13)):
+        if mode == "states" and (initial_states is None or tuple(initial_states.shape) != (n, 13)):
             got = None if initial_states is None else tuple(initial_states.shape)
-            raise ValueError(f"reset_mode='states' needs initial_states of shape ({n}, 13) "
-                             f"body states, got {got}")
+            raise ValueError(
+                f"reset_mode='states' needs initial_states of shape ({n}, 13) "
+                f"body states, got {got}"
+            )
         self.opts, self.dtype, self.device = opts, dtype, device
         self.rng: torch.Generator | None = None
         self._pro_spin = torch.tensor(PRO_SPIN_SURFACES, dtype=dtype, device=device)
@@ -37,18 +45,31 @@ class ResetSampler:
         self._bank = self._dep_bank = self._dep_surfaces = self._given = None
         if mode in ("spin", "mixed"):
             noise = tuple(v * opts.bank_noise for v in S0_NOISE_STD)
-            self._bank = spin_bank(opts.bank_size, hold=opts.hold_seconds, dt=opts.dt,
-                                   noise=noise, dtype=dtype, device=device)
+            self._bank = spin_bank(
+                opts.bank_size,
+                hold=opts.hold_seconds,
+                dt=opts.dt,
+                noise=noise,
+                dtype=dtype,
+                device=device,
+            )
         if mode in ("departure", "mixed"):
-            x, u = departure_bank(opts.departure_bank_size, opts.departures,
-                                  seed=opts.departure_seed, dt=opts.dt, dtype=dtype,
-                                  device=device)
+            x, u = departure_bank(
+                opts.departure_bank_size,
+                opts.departures,
+                seed=opts.departure_seed,
+                dt=opts.dt,
+                dtype=dtype,
+                device=device,
+            )
             self._dep_bank, self._dep_surfaces = x, u[:, :3]
         if mode == "states":
             self._given = initial_states.to(dtype=dtype, device=device)
-            self._given_surfaces = (torch.zeros(n, 3, dtype=dtype, device=device)
-                                    if initial_surfaces is None else
-                                    initial_surfaces.to(dtype=dtype, device=device).expand(n, 3))
+            self._given_surfaces = (
+                torch.zeros(n, 3, dtype=dtype, device=device)
+                if initial_surfaces is None
+                else initial_surfaces.to(dtype=dtype, device=device).expand(n, 3)
+            )
 
     def state(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Initial body states ``(n, 13)`` and the surfaces they start with ``(n, 3)``."""
@@ -91,13 +112,13 @@ class ResetSampler:
         limit = torch.full((n, 1), float(full), dtype=self.dtype, device=self.device)
         if self._stagger_pending:
             self._stagger_pending = False
-            limit = torch.randint(1, full + 1, (n, 1), generator=self.rng, device=self.device
-                                  ).to(self.dtype)
+            limit = torch.randint(1, full + 1, (n, 1), generator=self.rng, device=self.device).to(
+                self.dtype
+            )
         return limit
 
     def _departures(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
-        idx = torch.randint(self._dep_bank.shape[0], (n,), generator=self.rng,
-                            device=self.device)
+        idx = torch.randint(self._dep_bank.shape[0], (n,), generator=self.rng, device=self.device)
         return self.perturb(self._dep_bank[idx]), self._dep_surfaces[idx]
 
     def _spins(self, n: int) -> torch.Tensor:
@@ -111,10 +132,8 @@ class ResetSampler:
             return x
         xw = body_to_wind(x)
         k = len(PAPER_STATE)
-        eps = torch.randn(x.shape[0], k, generator=self.rng, device=self.device,
-                          dtype=self.dtype)
-        xw = torch.cat((xw[:, :k] + self.opts.handover_noise * self._noise_std * eps, xw[:, k:]),
-                       -1)
-        return torch.cat((wind_to_body(xw)[:, :POS.start], x[:, POS]), -1)
-
-
+        eps = torch.randn(x.shape[0], k, generator=self.rng, device=self.device, dtype=self.dtype)
+        xw = torch.cat(
+            (xw[:, :k] + self.opts.handover_noise * self._noise_std * eps, xw[:, k:]), -1
+        )
+        return torch.cat((wind_to_body(xw)[:, : POS.start], x[:, POS]), -1)

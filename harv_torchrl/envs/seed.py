@@ -18,8 +18,16 @@ import torch
 from ..dynamics import DEG, wind_to_body
 
 #: The paper's initial spin state s0: [V, alpha, beta, p, q, r, mu, gamma] (ft/s, rad, rad/s).
-SEED_S0: tuple[float, ...] = (0.186 * 1116, 1.2375, 0.0382, -0.6163, 0.1784, -1.4645,
-                              -1.3508, -1.5075)
+SEED_S0: tuple[float, ...] = (
+    0.186 * 1116,
+    1.2375,
+    0.0382,
+    -0.6163,
+    0.1784,
+    -1.4645,
+    -1.3508,
+    -1.5075,
+)
 #: Altitude of s0 (ft).
 SEED_ALTITUDE_FT: float = 15_000.0
 #: Seconds the pro-spin controls are held before the handover.
@@ -28,8 +36,9 @@ HOLD_SECONDS: float = 30.0
 PRO_SPIN_SURFACES: tuple[float, float, float] = (-25.0 * DEG, 0.0, 0.0)
 
 
-def seed_state(*, dtype: torch.dtype = torch.float64, device=None,
-               altitude: float = SEED_ALTITUDE_FT) -> torch.Tensor:
+def seed_state(
+    *, dtype: torch.dtype = torch.float64, device=None, altitude: float = SEED_ALTITUDE_FT
+) -> torch.Tensor:
     """Body state ``(13,)`` of the paper's s0 at ``altitude`` ft, heading north."""
     xw = torch.tensor((*SEED_S0, 0.0, altitude), dtype=dtype, device=device)
     return wind_to_body(xw)

@@ -64,11 +64,17 @@ class HarvSpinEnv(EnvBase):
     metadata = {"render_modes": []}
     batch_locked = True
 
-    def __init__(self, options: EnvOptions | None = None, *,
-                 initial_states: torch.Tensor | None = None,
-                 initial_surfaces: torch.Tensor | None = None,
-                 dtype: torch.dtype = torch.float32, device=None, seed: int | None = None,
-                 **kwargs) -> None:
+    def __init__(
+        self,
+        options: EnvOptions | None = None,
+        *,
+        initial_states: torch.Tensor | None = None,
+        initial_surfaces: torch.Tensor | None = None,
+        dtype: torch.dtype = torch.float32,
+        device=None,
+        seed: int | None = None,
+        **kwargs,
+    ) -> None:
         opts = EnvOptions(**kwargs) if options is None else dataclasses.replace(options, **kwargs)
         super().__init__(device=device, batch_size=torch.Size([opts.num_envs]))
         self.options, self.dtype = opts, dtype
@@ -76,18 +82,25 @@ class HarvSpinEnv(EnvBase):
             setattr(self, f.name, getattr(opts, f.name))
         self.substeps, self.n_act = opts.substeps, 4 if opts.throttle else 3
         dev = self.device
-        self.resets = ResetSampler(opts, initial_states=initial_states,
-                                   initial_surfaces=initial_surfaces, dtype=dtype, device=dev)
+        self.resets = ResetSampler(
+            opts,
+            initial_states=initial_states,
+            initial_surfaces=initial_surfaces,
+            dtype=dtype,
+            device=dev,
+        )
         self._params = default_params(dtype=dtype, device=dev)
         self._lo, self._hi = surface_bounds(dtype=dtype, device=dev)
         self._rate = rate_bounds(dtype=dtype, device=dev)
         self._u_max = torch.maximum(self._lo.abs(), self._hi.abs())
         self._obs_std = torch.tensor(OBS_NOISE_STD, dtype=dtype, device=dev)
-        self._plant_step = LazyCompiled(plant_step, enabled=bool(opts.compile_plant),
-                                        mode=opts.compile_plant)
+        self._plant_step = LazyCompiled(
+            plant_step, enabled=bool(opts.compile_plant), mode=opts.compile_plant
+        )
         self._make_specs()
-        self.set_seed(seed if seed is not None else int(torch.empty((), dtype=torch.int64)
-                                                          .random_().item()))
+        self.set_seed(
+            seed if seed is not None else int(torch.empty((), dtype=torch.int64).random_().item())
+        )
 
     def _make_specs(self) -> None:
         N, dt, dev = self.num_envs, self.dtype, self.device
@@ -101,29 +114,53 @@ class HarvSpinEnv(EnvBase):
             privileged=vec(len(privileged_layout(self.throttle))),
             flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
             reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
-            plant_state=vec(13), target=vec(3), recovered=flag.clone(),
-            **{k: vec(3) for k in ("surfaces", "prev_action", "applied_action",
-                                   "pending_action")},
-            **{k: scalar.clone() for k in (
-                "throttle", "pending_throttle", "time", "h_handover", "cond_time",
-                "cond_start_t", "cond_start_h", "altitude_loss", "time_to_recover",
-                "altitude_lost", "time_limit")},
-            termination_reason=Categorical(len(T.Termination), shape=(N, 1), dtype=torch.int64,
-                                           device=dev),
+            plant_state=vec(13),
+            target=vec(3),
+            recovered=flag.clone(),
+            **{k: vec(3) for k in ("surfaces", "prev_action", "applied_action", "pending_action")},
+            **{
+                k: scalar.clone()
+                for k in (
+                    "throttle",
+                    "pending_throttle",
+                    "time",
+                    "h_handover",
+                    "cond_time",
+                    "cond_start_t",
+                    "cond_start_h",
+                    "altitude_loss",
+                    "time_to_recover",
+                    "altitude_lost",
+                    "time_limit",
+                )
+            },
+            termination_reason=Categorical(
+                len(T.Termination), shape=(N, 1), dtype=torch.int64, device=dev
+            ),
             params=Composite(
-                {k: Unbounded(shape=(N, len(column_names())) if k == "coef_scale" else (N,),
-                              dtype=dt, device=dev) for k in PARAM_KEYS}, shape=(N,)),
+                {
+                    k: Unbounded(
+                        shape=(N, len(column_names())) if k == "coef_scale" else (N,),
+                        dtype=dt,
+                        device=dev,
+                    )
+                    for k in PARAM_KEYS
+                },
+                shape=(N,),
+            ),
             shape=(N,),
         )
         lo, hi = self._lo, self._hi
         if self.throttle:
             lo, hi = torch.cat((lo, lo.new_zeros(1))), torch.cat((hi, hi.new_ones(1)))
         n = self.n_act
-        self.action_spec = Bounded(low=lo.expand(N, n), high=hi.expand(N, n), shape=(N, n),
-                                   dtype=dt, device=dev)
+        self.action_spec = Bounded(
+            low=lo.expand(N, n), high=hi.expand(N, n), shape=(N, n), dtype=dt, device=dev
+        )
         self.reward_spec = Unbounded(shape=(N, 1), dtype=dt, device=dev)
-        self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(),
-                                   shape=(N,))
+        self.done_spec = Composite(
+            done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(N,)
+        )
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
@@ -137,15 +174,33 @@ class HarvSpinEnv(EnvBase):
         N, dev = self.num_envs, self.device
         x, surfaces = self.resets.state(N)
         zero = torch.zeros(N, 1, dtype=self.dtype, device=dev)
-        h0 = x[:, H:H + 1]
-        fresh = TensorDict({
-            "plant_state": x, "surfaces": surfaces, "prev_action": surfaces.clone(),
-            "pending_action": surfaces.clone(), "throttle": zero.clone(),
-            "pending_throttle": zero.clone(), "target": self.resets.target(N), "time": zero,
-            "h_handover": h0, **initial_latch(h0), "time_limit": self.resets.time_limits(N),
-            "params": sample_airframes(N, self._params, self.param_spread, self.thrust,
-                                       self.rng, dtype=self.dtype, device=dev),
-        }, batch_size=(N,), device=dev)
+        h0 = x[:, H : H + 1]
+        fresh = TensorDict(
+            {
+                "plant_state": x,
+                "surfaces": surfaces,
+                "prev_action": surfaces.clone(),
+                "pending_action": surfaces.clone(),
+                "throttle": zero.clone(),
+                "pending_throttle": zero.clone(),
+                "target": self.resets.target(N),
+                "time": zero,
+                "h_handover": h0,
+                **initial_latch(h0),
+                "time_limit": self.resets.time_limits(N),
+                "params": sample_airframes(
+                    N,
+                    self._params,
+                    self.param_spread,
+                    self.thrust,
+                    self.rng,
+                    dtype=self.dtype,
+                    device=dev,
+                ),
+            },
+            batch_size=(N,),
+            device=dev,
+        )
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict["_reset"].reshape(N)
             old = tensordict.select(*fresh.keys(True, True), strict=False)
@@ -169,30 +224,53 @@ class HarvSpinEnv(EnvBase):
             thr_cmd = action[..., 3:4].nan_to_num(0.0).clamp(0.0, 1.0).expand_as(throttle)
         thr_acting = tensordict["pending_throttle"] if self.action_delay else thr_cmd
         x0 = tensordict["plant_state"]
-        x, surfaces, throttle = self._integrate(x0, tensordict["surfaces"], throttle, acting,
-                                                thr_acting, tensordict["params"])
+        x, surfaces, throttle = self._integrate(
+            x0, tensordict["surfaces"], throttle, acting, thr_acting, tensordict["params"]
+        )
         finite = torch.isfinite(x).all(-1, keepdim=True)
         x = torch.where(finite, x, x0)
         # Time is kept on the grid of whole control periods: float32 time summed step by step
         # drifts (20,000 steps of 0.01 s add up to 199.97 s), which shifted truncation.
         periods = torch.round(tensordict["time"] / self.control_period) + 1
-        state = tensordict.select("target", "h_handover", "cond_time", "cond_start_t",
-                                  "cond_start_h", "time_to_recover", "altitude_lost",
-                                  "recovered", "time_limit", "params").clone(False)
-        state.update({"plant_state": x, "surfaces": surfaces, "prev_action": cmd,
-                      "pending_action": cmd, "time": periods * self.control_period,
-                      "throttle": throttle, "pending_throttle": thr_cmd})
+        state = tensordict.select(
+            "target",
+            "h_handover",
+            "cond_time",
+            "cond_start_t",
+            "cond_start_h",
+            "time_to_recover",
+            "altitude_lost",
+            "recovered",
+            "time_limit",
+            "params",
+        ).clone(False)
+        state.update(
+            {
+                "plant_state": x,
+                "surfaces": surfaces,
+                "prev_action": cmd,
+                "pending_action": cmd,
+                "time": periods * self.control_period,
+                "throttle": throttle,
+                "pending_throttle": thr_cmd,
+            }
+        )
         y = flight_outputs(x)
-        V, alpha, h = (y[:, OUT[k]:OUT[k] + 1] for k in ("V", "alpha", "h"))
+        V, alpha, h = (y[:, OUT[k] : OUT[k] + 1] for k in ("V", "alpha", "h"))
         reason = T.termination(V, alpha, h, finite, self.envelope)
         terminated = T.is_failure(reason, tensordict["recovered"], self.ground)
         out = self._observe(state, cmd, tensordict["prev_action"], reason, y, failure=terminated)
-        truncated = ((periods >= state["time_limit"]) | (reason != int(T.Termination.NONE))
-                     ) & ~terminated
-        out.update({
-            "reward": -self.failure_penalty * terminated.to(self.dtype),
-            "done": terminated | truncated, "terminated": terminated, "truncated": truncated,
-        })
+        truncated = (
+            (periods >= state["time_limit"]) | (reason != int(T.Termination.NONE))
+        ) & ~terminated
+        out.update(
+            {
+                "reward": -self.failure_penalty * terminated.to(self.dtype),
+                "done": terminated | truncated,
+                "terminated": terminated,
+                "truncated": truncated,
+            }
+        )
         return out
 
     def _integrate(self, x, surfaces, throttle, acting, thr_acting, params_td):
@@ -204,13 +282,15 @@ class HarvSpinEnv(EnvBase):
             if self.actuator == "ideal":
                 surfaces = acting
             else:
-                surfaces = rate_limited(surfaces, acting, self._rate, self.dt, self._lo,
-                                        self._hi)
+                surfaces = rate_limited(surfaces, acting, self._rate, self.dt, self._lo, self._hi)
             thrust = idle
             if self.throttle:
-                throttle = (thr_acting if self.actuator == "ideal" else
-                            throttle + (thr_acting - throttle).clamp(-spool, spool))
-                thrust = self._thrust(x[:, H:H + 1], idle, throttle)
+                throttle = (
+                    thr_acting
+                    if self.actuator == "ideal"
+                    else throttle + (thr_acting - throttle).clamp(-spool, spool)
+                )
+                thrust = self._thrust(x[:, H : H + 1], idle, throttle)
             x = self._step_plant(x, torch.cat((surfaces, thrust), -1), params)
         return x, surfaces, throttle
 
@@ -220,9 +300,15 @@ class HarvSpinEnv(EnvBase):
     def _thrust(self, h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor):
         return throttle_thrust(h, idle, throttle, self.max_thrust)  # lbf
 
-    def _observe(self, state: TensorDictBase, action: torch.Tensor, prev_action: torch.Tensor,
-                 reason: torch.Tensor, y: torch.Tensor | None = None,
-                 failure: torch.Tensor | None = None) -> TensorDictBase:
+    def _observe(
+        self,
+        state: TensorDictBase,
+        action: torch.Tensor,
+        prev_action: torch.Tensor,
+        reason: torch.Tensor,
+        y: torch.Tensor | None = None,
+        failure: torch.Tensor | None = None,
+    ) -> TensorDictBase:
         """Outputs, reward terms, the latch and the observations of a (post-step) state; ``y``
         its ``flight_outputs`` if known, ``failure`` whether the step failed (default: any
         termination reason)."""
@@ -233,26 +319,47 @@ class HarvSpinEnv(EnvBase):
         if failure is None:
             failure = reason != int(T.Termination.NONE)
         terms = T.reward_terms(
-            x[:, RATES], flight["alpha"], flight["beta"], flight["mu"], target, state["surfaces"],
-            action, prev_action, self._u_max, failure,
-            sink_rate=-flight["V"] * torch.sin(flight["gamma"]))
+            x[:, RATES],
+            flight["alpha"],
+            flight["beta"],
+            flight["mu"],
+            target,
+            state["surfaces"],
+            action,
+            prev_action,
+            self._u_max,
+            failure,
+            sink_rate=-flight["V"] * torch.sin(flight["gamma"]),
+        )
         h, h0 = flight["h"], state["h_handover"]
-        latch = update_latch(state, T.in_recovered_condition(terms, self.recovery),
-                             state["time"], h, h0, period=self.control_period,
-                             hold_periods=self.options.periods(self.recovery.hold_s))
+        latch = update_latch(
+            state,
+            T.in_recovered_condition(terms, self.recovery),
+            state["time"],
+            h,
+            h0,
+            period=self.control_period,
+            hold_periods=self.options.periods(self.recovery.hold_s),
+        )
         extra = (state["throttle"],) if self.throttle else ()
         n = len(OBSERVED)
         clean = torch.cat((y[:, :n], target, *extra), -1)
         obs = clean
         if self.obs_noise > 0:
-            eps = torch.randn(y.shape[0], n, generator=self.rng, device=self.device,
-                              dtype=self.dtype)
-            obs = torch.cat((y[:, :n] + self.obs_noise * self._obs_std * eps, target, *extra),
-                            -1)
-        state.update({
-            "observation": obs,
-            "privileged": torch.cat((clean, h, latch["recovered"].to(h.dtype)), -1),
-            "flight": flight, "reward_terms": terms, "applied_action": action, **latch,
-            "altitude_loss": h0 - h, "termination_reason": reason,
-        })
+            eps = torch.randn(
+                y.shape[0], n, generator=self.rng, device=self.device, dtype=self.dtype
+            )
+            obs = torch.cat((y[:, :n] + self.obs_noise * self._obs_std * eps, target, *extra), -1)
+        state.update(
+            {
+                "observation": obs,
+                "privileged": torch.cat((clean, h, latch["recovered"].to(h.dtype)), -1),
+                "flight": flight,
+                "reward_terms": terms,
+                "applied_action": action,
+                **latch,
+                "altitude_loss": h0 - h,
+                "termination_reason": reason,
+            }
+        )
         return state

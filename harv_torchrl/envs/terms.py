@@ -19,18 +19,18 @@ from ..dynamics.state import OUT, OUT_RATES, TARGET
 
 #: Names of the reward terms the env emits under ``("reward_terms", name)``.
 TERM_NAMES: tuple[str, ...] = (
-    "rate_sq",        # |omega|^2, (rad/s)^2
-    "rate_norm",      # |omega|_2, rad/s (the phase indicator by default)
-    "rate_max",       # max(|p|, |q|, |r|), rad/s (the alternative phase indicator)
-    "coupling",       # |pq| + |qr| + |pr|, (rad/s)^2
-    "alpha_err",      # e_alpha = alpha - alpha_d, rad
-    "beta_err",       # e_beta = beta - beta_d, rad
-    "mu_err",         # e_mu = wrap(mu - mu_d), rad
-    "alpha_err_q",    # e_alpha * q, rad^2/s
+    "rate_sq",  # |omega|^2, (rad/s)^2
+    "rate_norm",  # |omega|_2, rad/s (the phase indicator by default)
+    "rate_max",  # max(|p|, |q|, |r|), rad/s (the alternative phase indicator)
+    "coupling",  # |pq| + |qr| + |pr|, (rad/s)^2
+    "alpha_err",  # e_alpha = alpha - alpha_d, rad
+    "beta_err",  # e_beta = beta - beta_d, rad
+    "mu_err",  # e_mu = wrap(mu - mu_d), rad
+    "alpha_err_q",  # e_alpha * q, rad^2/s
     "action_energy",  # sum_i (u_i / u_max_i)^2 over the applied surfaces, dimensionless
-    "action_rate",    # sum_i ((a_i - a_prev_i) / u_max_i)^2 between control steps
-    "failure",        # 1 where the step ended the episode by leaving the envelope
-    "sink_rate",      # -dh/dt = -V sin(gamma), ft/s (positive while descending)
+    "action_rate",  # sum_i ((a_i - a_prev_i) / u_max_i)^2 between control steps
+    "failure",  # 1 where the step ended the episode by leaving the envelope
+    "sink_rate",  # -dh/dt = -V sin(gamma), ft/s (positive while descending)
 )
 
 
@@ -68,9 +68,16 @@ class RecoveryCriteria:
 
 
 def reward_terms(
-    omega: torch.Tensor, alpha: torch.Tensor, beta: torch.Tensor, mu: torch.Tensor,
-    target: torch.Tensor, surfaces: torch.Tensor, action: torch.Tensor,
-    prev_action: torch.Tensor, u_max: torch.Tensor, failure: torch.Tensor,
+    omega: torch.Tensor,
+    alpha: torch.Tensor,
+    beta: torch.Tensor,
+    mu: torch.Tensor,
+    target: torch.Tensor,
+    surfaces: torch.Tensor,
+    action: torch.Tensor,
+    prev_action: torch.Tensor,
+    u_max: torch.Tensor,
+    failure: torch.Tensor,
     sink_rate: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """All :data:`TERM_NAMES` as ``(..., 1)`` tensors.
@@ -101,7 +108,10 @@ def reward_terms(
 
 
 def termination(
-    V: torch.Tensor, alpha: torch.Tensor, h: torch.Tensor, finite: torch.Tensor,
+    V: torch.Tensor,
+    alpha: torch.Tensor,
+    h: torch.Tensor,
+    finite: torch.Tensor,
     envelope: Envelope,
 ) -> torch.Tensor:
     """:class:`Termination` code ``(..., 1)`` int64; the first matching reason wins."""
@@ -117,8 +127,9 @@ def termination(
     return reason
 
 
-def recovery_errors(outputs: torch.Tensor, target: torch.Tensor,
-                    criteria: RecoveryCriteria = RecoveryCriteria()) -> torch.Tensor:
+def recovery_errors(
+    outputs: torch.Tensor, target: torch.Tensor, criteria: RecoveryCriteria = RecoveryCriteria()
+) -> torch.Tensor:
     """``(..., T, 4)``: |omega|, |alpha - alpha_d|, |beta - beta_d|, |wrap(mu - mu_d)| over
     their :class:`RecoveryCriteria` tolerances, from plant outputs ``(..., T, 13)``
     (:data:`~harv_torchrl.dynamics.state.OUTPUTS`) and targets ``(..., 3)``. All four below 1
@@ -127,12 +138,15 @@ def recovery_errors(outputs: torch.Tensor, target: torch.Tensor,
     tgt = target.unsqueeze(-2)
     a, b, m = OUT["alpha"], OUT["beta"], OUT["mu"]
     ia, ib, im = (TARGET.index(k) for k in ("alpha_d", "beta_d", "mu_d"))
-    return torch.stack((
-        outputs[..., OUT_RATES].norm(dim=-1) / criteria.rate,
-        (outputs[..., a] - tgt[..., ia]).abs() / criteria.alpha,
-        (outputs[..., b] - tgt[..., ib]).abs() / criteria.beta,
-        wrap_angle(outputs[..., m] - tgt[..., im]).abs() / criteria.mu,
-    ), -1)
+    return torch.stack(
+        (
+            outputs[..., OUT_RATES].norm(dim=-1) / criteria.rate,
+            (outputs[..., a] - tgt[..., ia]).abs() / criteria.alpha,
+            (outputs[..., b] - tgt[..., ib]).abs() / criteria.beta,
+            wrap_angle(outputs[..., m] - tgt[..., im]).abs() / criteria.mu,
+        ),
+        -1,
+    )
 
 
 def in_recovered_condition(terms: dict[str, torch.Tensor], crit: RecoveryCriteria) -> torch.Tensor:
@@ -158,16 +172,18 @@ def is_failure(reason: torch.Tensor, recovered: torch.Tensor, ground: str) -> to
     return failure
 
 
-def check_action(action: torch.Tensor, batch_size: torch.Size, throttle: bool, *,
-                 finite: bool = True) -> None:
+def check_action(
+    action: torch.Tensor, batch_size: torch.Size, throttle: bool, *, finite: bool = True
+) -> None:
     """Raise ``ValueError`` for an action of the wrong shape (``(N, 3)`` surfaces in rad, or
     ``(N, 4)`` with the throttle) or, with ``finite``, a non-finite one (naming the rows)."""
     n_act = 4 if throttle else 3
     if finite and not torch.isfinite(action).all():
         bad = (~torch.isfinite(action).all(-1)).nonzero().flatten().tolist()
-        raise ValueError(
-            f"action must be finite; got {action[bad].tolist()} at env indices {bad}")
+        raise ValueError(f"action must be finite; got {action[bad].tolist()} at env indices {bad}")
     if action.shape[-1:] != (n_act,) or action.shape[:-1] not in ((), batch_size):
         names = "[de, da, dr, throttle]" if throttle else "[de, da, dr] rad"
-        raise ValueError(f"action must have shape ({batch_size.numel()}, {n_act}) {names}, "
-                         f"got {tuple(action.shape)}")
+        raise ValueError(
+            f"action must have shape ({batch_size.numel()}, {n_act}) {names}, "
+            f"got {tuple(action.shape)}"
+        )

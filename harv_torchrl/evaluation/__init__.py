@@ -9,7 +9,17 @@ from .scenarios import EVAL_UPSETS, ROBUST_SPREAD, scenario_states, seed_env, st
 from .simulate import Record, simulate
 
 __all__ = [
-    "EVAL_UPSETS", "METRIC_KEYS", "ROBUST_SPREAD", "Record",
-    "normal_load_factor", "recovered_condition", "run_evaluation", "seed_env", "simulate",
-    "scenario_states", "states_env", "summarize_batch", "trajectory_metrics",
+    "EVAL_UPSETS",
+    "METRIC_KEYS",
+    "ROBUST_SPREAD",
+    "Record",
+    "normal_load_factor",
+    "recovered_condition",
+    "run_evaluation",
+    "seed_env",
+    "simulate",
+    "scenario_states",
+    "states_env",
+    "summarize_batch",
+    "trajectory_metrics",
 ]

@@ -42,8 +42,9 @@ def load_bound(states: torch.Tensor, path: str | Path | None = None) -> dict | N
 
 def ratio(lost: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
     """Altitude lost over the best known, per aircraft (NaN where either is undefined)."""
-    return torch.where(torch.isfinite(lost) & torch.isfinite(bound) & (bound > 0),
-                       lost / bound, math.nan)
+    return torch.where(
+        torch.isfinite(lost) & torch.isfinite(bound) & (bound > 0), lost / bound, math.nan
+    )
 
 
 __all__ = ["bound_key", "bound_path", "load_bound", "ratio"]

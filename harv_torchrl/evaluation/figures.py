@@ -19,13 +19,20 @@ from ..scenario import Trajectory  # noqa: E402
 
 #: Paper figure number -> the three panels it shows.
 PAPER_FIGURES: dict[int, tuple[str, str, str]] = {
-    3: ("V", "alpha", "beta"), 4: ("p", "q", "r"), 5: ("mu", "gamma", "h"), 6: ("de", "da", "dr"),
+    3: ("V", "alpha", "beta"),
+    4: ("p", "q", "r"),
+    5: ("mu", "gamma", "h"),
+    6: ("de", "da", "dr"),
 }
 _LABELS = dict(PANELS)
 
 
-def paper_figures(trajectories: Mapping[str, Trajectory], out_dir: str | Path, *,
-                  targets: Mapping[str, float] | None = None) -> list[Path]:
+def paper_figures(
+    trajectories: Mapping[str, Trajectory],
+    out_dir: str | Path,
+    *,
+    targets: Mapping[str, float] | None = None,
+) -> list[Path]:
     """Write ``fig3_V_alpha_beta.png`` ... ``fig6_de_da_dr.png`` and ``twelve_panel.png``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -48,18 +55,28 @@ def paper_figures(trajectories: Mapping[str, Trajectory], out_dir: str | Path, *
         plt.close(fig)
         paths.append(path)
     path = out / "twelve_panel.png"
-    twelve_panel(trajectories, path, targets=targets,
-                 title="Seed spin: 30 s pro-spin hold, then each controller")
+    twelve_panel(
+        trajectories,
+        path,
+        targets=targets,
+        title="Seed spin: 30 s pro-spin hold, then each controller",
+    )
     return [*paths, path]
 
 
-def success_map(initial: torch.Tensor, recovered: Mapping[str, torch.Tensor],
-                path: str | Path, *, title: str = "") -> Path:
+def success_map(
+    initial: torch.Tensor,
+    recovered: Mapping[str, torch.Tensor],
+    path: str | Path,
+    *,
+    title: str = "",
+) -> Path:
     """Scatter of initial alpha (deg) vs initial yaw rate r (rad/s), green = recovered, one
     panel per controller. ``initial`` ``(N, 13)`` outputs at the start; ``recovered`` ``(N,)``."""
     names = list(recovered)
-    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(
+        1, len(names), figsize=(4.5 * len(names), 4), squeeze=False, sharey=True
+    )
     alpha = (initial[:, OUT["alpha"]] * RAD2DEG).numpy()
     r = initial[:, OUT["r"]].numpy()
     for ax, name in zip(axes[0], names):

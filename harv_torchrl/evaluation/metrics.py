@@ -39,15 +39,27 @@ from ..dynamics.state import OUT, OUT_RATES, RATES, TARGET, VEL, H
 from ..envs.terms import RecoveryCriteria, recovery_errors, wrap_angle
 
 METRIC_KEYS: tuple[str, ...] = (
-    "recovered", "time_to_recover_s", "altitude_lost_ft", "pullout_altitude_lost_ft",
-    "min_altitude_ft", "peak_rate_rad_s",
-    "peak_load_factor_g", "control_effort", "control_total_variation", "final_alpha_err_rad",
-    "final_beta_err_rad", "final_mu_err_rad", "final_rate_rad_s",
+    "recovered",
+    "time_to_recover_s",
+    "altitude_lost_ft",
+    "pullout_altitude_lost_ft",
+    "min_altitude_ft",
+    "peak_rate_rad_s",
+    "peak_load_factor_g",
+    "control_effort",
+    "control_total_variation",
+    "final_alpha_err_rad",
+    "final_beta_err_rad",
+    "final_mu_err_rad",
+    "final_rate_rad_s",
 )
 
 
-def normal_load_factor(x: torch.Tensor, surfaces: torch.Tensor, params: HarvParams,
-                       ) -> torch.Tensor:
+def normal_load_factor(
+    x: torch.Tensor,
+    surfaces: torch.Tensor,
+    params: HarvParams,
+) -> torch.Tensor:
     """n_z (g) of body states ``(..., 13)``: the aerodynamic force along body -z over weight,
     ``n_z = (L cos(alpha) + D sin(alpha)) / (m g)`` (thrust is along body x and adds nothing);
     1 in level flight, positive pulling up."""
@@ -58,8 +70,9 @@ def normal_load_factor(x: torch.Tensor, surfaces: torch.Tensor, params: HarvPara
     return (f.L * torch.cos(alpha) + f.D * torch.sin(alpha)) / (params.mass * params.g)
 
 
-def recovered_condition(outputs: torch.Tensor, target: torch.Tensor,
-                        criteria: RecoveryCriteria = RecoveryCriteria()) -> torch.Tensor:
+def recovered_condition(
+    outputs: torch.Tensor, target: torch.Tensor, criteria: RecoveryCriteria = RecoveryCriteria()
+) -> torch.Tensor:
     """``(..., T)`` bool: the recovered condition at every sample."""
     return (recovery_errors(outputs, target, criteria) < 1.0).all(-1)
 
@@ -76,8 +89,13 @@ def recovery_index(cond: torch.Tensor, hold_samples: int) -> torch.Tensor:
 
 
 def trajectory_metrics(
-    t: torch.Tensor, outputs: torch.Tensor, surfaces: torch.Tensor, target: torch.Tensor, *,
-    alive: torch.Tensor | None = None, load_factor: torch.Tensor | None = None,
+    t: torch.Tensor,
+    outputs: torch.Tensor,
+    surfaces: torch.Tensor,
+    target: torch.Tensor,
+    *,
+    alive: torch.Tensor | None = None,
+    load_factor: torch.Tensor | None = None,
     criteria: RecoveryCriteria = RecoveryCriteria(),
 ) -> dict[str, torch.Tensor]:
     """Every :data:`METRIC_KEYS` entry as a ``(...)`` tensor (``recovered`` bool, others float;
@@ -106,10 +124,10 @@ def trajectory_metrics(
     both = alive[..., 1:] & alive[..., :-1]
     du = (surfaces[..., 1:, :] - surfaces[..., :-1, :]).abs().sum(-1)
     effort = (surfaces[..., :-1, :] ** 2).sum(-1) * (t[1:] - t[:-1]).to(outputs.dtype)
-    last = (alive.to(torch.int64).cumsum(-1).argmax(-1, keepdim=True))
+    last = alive.to(torch.int64).cumsum(-1).argmax(-1, keepdim=True)
     final = outputs.gather(-2, last.unsqueeze(-1).expand(*batch, 1, outputs.shape[-1]))
     final = final.squeeze(-2)
-    nz = (torch.where(alive, load_factor, -inf).amax(-1) if load_factor is not None else nan)
+    nz = torch.where(alive, load_factor, -inf).amax(-1) if load_factor is not None else nan
     return {
         "recovered": rec,
         "time_to_recover_s": t_rec,
@@ -129,5 +147,4 @@ def trajectory_metrics(
 
 def json_safe(row: dict) -> dict:
     """``row`` with non-finite floats as ``None`` (JSON has no NaN or infinity)."""
-    return {k: None if isinstance(v, float) and not math.isfinite(v) else v
-            for k, v in row.items()}
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}

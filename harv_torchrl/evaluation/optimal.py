@@ -87,10 +87,19 @@ def _check(warm: list[str], fractions: tuple[float, ...], restarts: int) -> None
         make_controller(spec)  # a bad name or path fails here, before any flight
 
 
-def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = None, *,
-               fractions: tuple[float, ...] = FRACTIONS, restarts: int = 1, seconds: float = 90.0,
-               chunk: int = 256, compile: bool = True, seed: int = 0, log=print
-               ) -> tuple[dict, dict[str, Trajectory]]:
+def best_known(
+    aircraft: Aircraft,
+    warm: list[str],
+    cfg: OptimalConfig | None = None,
+    *,
+    fractions: tuple[float, ...] = FRACTIONS,
+    restarts: int = 1,
+    seconds: float = 90.0,
+    chunk: int = 256,
+    compile: bool = True,
+    seed: int = 0,
+    log=print,
+) -> tuple[dict, dict[str, Trajectory]]:
     """Bound every aircraft (see the module docstring). Returns the bound, a dict of ``(n,)``
     tensors ``altitude_lost_ft``, ``time_to_recover_s``, ``recovered``, the per-aircraft
     ``source`` names, the best ``commands`` ``(n, T, 3)`` (meaningful where the source is the
@@ -113,8 +122,9 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
         env = aircraft.env(seconds=seconds, period=control_period_of(ctrl))
         rec = simulate(env, ctrl, stop_when_settled=False)
         m = rec.metrics()
-        warm_metrics[name] = {k: m[k].cpu() for k in ("recovered", "altitude_lost_ft",
-                                                      "time_to_recover_s")}
+        warm_metrics[name] = {
+            k: m[k].cpu() for k in ("recovered", "altitude_lost_ft", "time_to_recover_s")
+        }
         warm_cmds[name] = knot_commands(rec, cfg.period, total)
         first[name] = rec.trajectory(0)
         log(f"warm start {name}: {int(m['recovered'].sum())}/{n} recovered")
@@ -145,12 +155,16 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
     for name, wm in warm_metrics.items():
         a = wm["altitude_lost_ft"].double()
         better = wm["recovered"] & ~(a >= lost)  # NaN-safe: not yet bounded, or lower
-        lost, t_rec = torch.where(better, a, lost), torch.where(better, wm["time_to_recover_s"]
-                                                               .double(), t_rec)
+        lost, t_rec = (
+            torch.where(better, a, lost),
+            torch.where(better, wm["time_to_recover_s"].double(), t_rec),
+        )
         for i in better.nonzero().flatten().tolist():
             source[i] = name
-    log(f"{len(rows_i)} rows to optimise ({len(warm_cmds)} warm starts x {len(fractions)} "
-        f"fractions x {restarts} restarts per recovered aircraft)")
+    log(
+        f"{len(rows_i)} rows to optimise ({len(warm_cmds)} warm starts x {len(fractions)} "
+        f"fractions x {restarts} restarts per recovered aircraft)"
+    )
 
     # 3. Optimise in chunks (padded to one shape, so a compiled step is built once).
     params = default_params(dtype=torch.float64)
@@ -164,44 +178,73 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
         idx = list(range(c0, min(c0 + width, B)))
         pad = idx + [idx[-1]] * (width - len(idx))
         T = max(rows_K[j] for j in pad) + hold + 1
-        z0 = torch.stack([torch.cat((rows_z[j], rows_z[j][-1:].expand(T - rows_z[j].shape[0],
-                                                                         3)))[:T] for j in pad])
+        z0 = torch.stack(
+            [
+                torch.cat((rows_z[j], rows_z[j][-1:].expand(T - rows_z[j].shape[0], 3)))[:T]
+                for j in pad
+            ]
+        )
         K = torch.tensor([rows_K[j] for j in pad])
         x0 = x_all[[rows_i[j] for j in pad]]
+
         def report(it, loss, met, best, idx=idx):
             if it % 25 == 0 or it == cfg.iterations:
                 n_ok = int(met[: len(idx)].sum())
                 b = best[: len(idx)]
-                low = f", lowest {float(b[torch.isfinite(b)].min()):,.0f} ft" if \
-                    torch.isfinite(b).any() else ""
-                log(f"  iteration {it}: {n_ok}/{len(idx)} rows meet the condition{low} "
-                    f"({time.perf_counter() - t0:.0f} s)")
+                low = (
+                    f", lowest {float(b[torch.isfinite(b)].min()):,.0f} ft"
+                    if torch.isfinite(b).any()
+                    else ""
+                )
+                log(
+                    f"  iteration {it}: {n_ok}/{len(idx)} rows meet the condition{low} "
+                    f"({time.perf_counter() - t0:.0f} s)"
+                )
 
-        res = optimise(x0, target_row.expand(len(pad), 3), z0, K, cfg, params=params, step=step,
-                       callback=report)
+        res = optimise(
+            x0,
+            target_row.expand(len(pad), 3),
+            z0,
+            K,
+            cfg,
+            params=params,
+            step=step,
+            callback=report,
+        )
         for a in range(len(idx)):
             best_rows.append(res.commands[a])
             model_lost.append(float(res.altitude_lost_ft[a]))
             final_K.append(int(res.knot[a]))
-        log(f"rows {c0 + 1}-{c0 + len(idx)}: met in the model "
+        log(
+            f"rows {c0 + 1}-{c0 + len(idx)}: met in the model "
             f"{int(res.recovered[: len(idx)].sum())}/{len(idx)}, "
-            f"{time.perf_counter() - t0:.0f} s")
+            f"{time.perf_counter() - t0:.0f} s"
+        )
 
     # 4. Re-fly every row open loop in the evaluation env; only that counts.
     rows_out: list[dict] = []
     if B:
         Tmax = max(c.shape[0] for c in best_rows)
         cmds = torch.stack([torch.cat((c, c[-1:].expand(Tmax - c.shape[0], 3))) for c in best_rows])
-        env = aircraft.env(torch.tensor(rows_i), seconds=min(seconds, Tmax * cfg.period + 5.0),
-                           period=cfg.period)
+        env = aircraft.env(
+            torch.tensor(rows_i), seconds=min(seconds, Tmax * cfg.period + 5.0), period=cfg.period
+        )
         rec = simulate(env, OpenLoop(cmds, cfg.period))
         m = rec.metrics()
         verified = m["recovered"].cpu()
-        rows_out = [{"aircraft": rows_i[j], "warm_start": rows_src[j], "fraction": rows_f[j],
-                     "start_knot": rows_K[j], "knot": final_K[j],
-                     "model_altitude_lost_ft": model_lost[j],
-                     "altitude_lost_ft": float(m["altitude_lost_ft"][j]),
-                     "time_to_recover_s": float(m["time_to_recover_s"][j])} for j in range(B)]
+        rows_out = [
+            {
+                "aircraft": rows_i[j],
+                "warm_start": rows_src[j],
+                "fraction": rows_f[j],
+                "start_knot": rows_K[j],
+                "knot": final_K[j],
+                "model_altitude_lost_ft": model_lost[j],
+                "altitude_lost_ft": float(m["altitude_lost_ft"][j]),
+                "time_to_recover_s": float(m["time_to_recover_s"][j]),
+            }
+            for j in range(B)
+        ]
         for j in range(B):
             i = rows_i[j]
             a = float(m["altitude_lost_ft"][j])
@@ -210,26 +253,49 @@ def best_known(aircraft: Aircraft, warm: list[str], cfg: OptimalConfig | None = 
                 source[i] = f"optimiser ({rows_src[j]} warm start)"
                 best_cmd_i = cmds[j]
                 if best_cmd.shape[1] < Tmax:
-                    best_cmd = torch.cat((best_cmd, best_cmd[:, -1:].expand(
-                        -1, Tmax - best_cmd.shape[1], -1)), 1)
+                    best_cmd = torch.cat(
+                        (best_cmd, best_cmd[:, -1:].expand(-1, Tmax - best_cmd.shape[1], -1)), 1
+                    )
                 best_cmd[i] = best_cmd_i
         log(f"re-flown: {int(verified.sum())}/{B} rows recovered in the env")
     return {
-        "key": bound_key(aircraft.states), "scenario": aircraft.name,
-        "states": aircraft.states.clone(), "altitude_lost_ft": lost, "time_to_recover_s": t_rec,
-        "recovered": torch.isfinite(lost), "source": source, "commands": best_cmd,
-        "warm_starts": warm_metrics, "rows": rows_out,
-        "settings": {"config": dataclasses.asdict(cfg), "fractions": list(fractions),
-                     "restarts": restarts, "warm": list(warm), "seconds": seconds,
-                     "rows": B, "wall_s": time.perf_counter() - t0},
+        "key": bound_key(aircraft.states),
+        "scenario": aircraft.name,
+        "states": aircraft.states.clone(),
+        "altitude_lost_ft": lost,
+        "time_to_recover_s": t_rec,
+        "recovered": torch.isfinite(lost),
+        "source": source,
+        "commands": best_cmd,
+        "warm_starts": warm_metrics,
+        "rows": rows_out,
+        "settings": {
+            "config": dataclasses.asdict(cfg),
+            "fractions": list(fractions),
+            "restarts": restarts,
+            "warm": list(warm),
+            "seconds": seconds,
+            "rows": B,
+            "wall_s": time.perf_counter() - t0,
+        },
     }, first
 
 
-def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, seed: int = 0,
-                initial_states: str | Path | None = None, warm: list[str] | None = None,
-                cfg: OptimalConfig | None = None, fractions: tuple[float, ...] = FRACTIONS,
-                restarts: int = 1, seconds: float = 90.0, compile: bool = True, log=print
-                ) -> dict:
+def run_optimal(
+    out: str | Path,
+    *,
+    scenario: str | None = "seed",
+    n: int = 16,
+    seed: int = 0,
+    initial_states: str | Path | None = None,
+    warm: list[str] | None = None,
+    cfg: OptimalConfig | None = None,
+    fractions: tuple[float, ...] = FRACTIONS,
+    restarts: int = 1,
+    seconds: float = 90.0,
+    compile: bool = True,
+    log=print,
+) -> dict:
     """``harv optimal``: bound the aircraft, write ``bound.pt``, ``optimal.json`` and (seed)
     the figures of the best-known recovery beside the warm starts'; register the bound in the
     cache for ``harv evaluate``."""
@@ -243,8 +309,17 @@ def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     aircraft = scenario_aircraft(scenario, n, seed=seed, initial_states=initial_states)
-    result, trajs = best_known(aircraft, warm, cfg, fractions=fractions, restarts=restarts,
-                               seconds=seconds, compile=compile, seed=seed, log=log)
+    result, trajs = best_known(
+        aircraft,
+        warm,
+        cfg,
+        fractions=fractions,
+        restarts=restarts,
+        seconds=seconds,
+        compile=compile,
+        seed=seed,
+        log=log,
+    )
     torch.save(result, out / "bound.pt")
     cached = bound_path(aircraft.states)
     if cached is not None:
@@ -253,20 +328,27 @@ def run_optimal(out: str | Path, *, scenario: str | None = "seed", n: int = 16, 
         torch.save(result, tmp)
         tmp.replace(cached)
     summary = {
-        "scenario": aircraft.name, "n": aircraft.states.shape[0], "seed": seed,
-        "key": result["key"], "settings": result["settings"],
-        "best_known": {"altitude_lost_ft": result["altitude_lost_ft"].tolist(),
-                       "time_to_recover_s": result["time_to_recover_s"].tolist(),
-                       "source": result["source"]},
-        "warm_starts": {k: {kk: vv.tolist() for kk, vv in v.items()}
-                        for k, v in result["warm_starts"].items()},
+        "scenario": aircraft.name,
+        "n": aircraft.states.shape[0],
+        "seed": seed,
+        "key": result["key"],
+        "settings": result["settings"],
+        "best_known": {
+            "altitude_lost_ft": result["altitude_lost_ft"].tolist(),
+            "time_to_recover_s": result["time_to_recover_s"].tolist(),
+            "source": result["source"],
+        },
+        "warm_starts": {
+            k: {kk: vv.tolist() for kk, vv in v.items()} for k, v in result["warm_starts"].items()
+        },
         "rows": result["rows"],
     }
     (out / "optimal.json").write_text(json.dumps(json_safe(summary), indent=2))
     if aircraft.name == "seed":  # the warm starts' flights, beside the best known
         if result["commands"].shape[1] > 1 and "optimiser" in result["source"][0]:
             env = seed_env(seconds=seconds, control_period=cfg.period)
-            trajs["best known"] = simulate(env, OpenLoop(result["commands"][:1], cfg.period)
-                                           ).trajectory(0)
+            trajs["best known"] = simulate(
+                env, OpenLoop(result["commands"][:1], cfg.period)
+            ).trajectory(0)
         paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0})
     return result

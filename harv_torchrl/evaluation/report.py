@@ -67,19 +67,22 @@ def _fmt(v, digits: int = 2) -> str:
 
 def _write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
     keys = list(METRIC_KEYS)
-    (out / "metrics.json").write_text(json.dumps(
-        {name: json_safe(row) for name, row in rows.items()}, indent=2))
+    (out / "metrics.json").write_text(
+        json.dumps({name: json_safe(row) for name, row in rows.items()}, indent=2)
+    )
     with (out / "metrics.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["controller", *keys])
         for name, row in rows.items():
             safe = json_safe(row)
             w.writerow([name, *(safe[k] if safe[k] is not None else "" for k in keys)])
-    head = ("| controller | recovered | time to recover (s) | altitude lost (ft) | bottom of "
-            "pull-out, altitude lost (ft) | min altitude (ft) | peak \\|omega\\| (rad/s) | "
-            "peak n_z (g) | effort (rad^2 s) | total variation "
-            "(rad) | final alpha err (deg) | final beta (deg) | final mu err (deg) |\n"
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
+    head = (
+        "| controller | recovered | time to recover (s) | altitude lost (ft) | bottom of "
+        "pull-out, altitude lost (ft) | min altitude (ft) | peak \\|omega\\| (rad/s) | "
+        "peak n_z (g) | effort (rad^2 s) | total variation "
+        "(rad) | final alpha err (deg) | final beta (deg) | final mu err (deg) |\n"
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    )
     lines = []
     for name, r in rows.items():
         deg = 180 / math.pi
@@ -90,11 +93,15 @@ def _write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
             f"{_fmt(r['peak_rate_rad_s'])} | {_fmt(r['peak_load_factor_g'])} | "
             f"{_fmt(r['control_effort'])} | {_fmt(r['control_total_variation'])} | "
             f"{_fmt(r['final_alpha_err_rad'] * deg)} | {_fmt(r['final_beta_err_rad'] * deg)} | "
-            f"{_fmt(r['final_mu_err_rad'] * deg)} |")
+            f"{_fmt(r['final_mu_err_rad'] * deg)} |"
+        )
     md = head + "\n".join(lines) + "\n"
     if any("x_best_known" in r for r in rows.values()):
-        md += ("\nAltitude lost x best known (`harv optimal`): "
-               + ", ".join(f"{k} {_fmt(r.get('x_best_known'))}" for k, r in rows.items()) + "\n")
+        md += (
+            "\nAltitude lost x best known (`harv optimal`): "
+            + ", ".join(f"{k} {_fmt(r.get('x_best_known'))}" for k, r in rows.items())
+            + "\n"
+        )
     (out / "metrics.md").write_text(md)
     return [out / "metrics.json", out / "metrics.csv", out / "metrics.md"]
 
@@ -106,8 +113,9 @@ def _percentiles(x: torch.Tensor) -> dict[str, float | None]:
     return {f"p{q}": float(torch.quantile(x, q / 100)) for q in PERCENTILES}
 
 
-def summarize_batch(metrics: dict[str, torch.Tensor],
-                    end_reason: torch.Tensor | None = None) -> dict:
+def summarize_batch(
+    metrics: dict[str, torch.Tensor], end_reason: torch.Tensor | None = None
+) -> dict:
     """Success rate, percentiles (over the recovered aircraft) and, given the
     :class:`Termination` codes ``end_reason`` ``(N,)``, how the other aircraft failed
     (``failures``: envelope exits by reason, and ``not_recovered_in_time`` for those still
@@ -121,7 +129,8 @@ def summarize_batch(metrics: dict[str, torch.Tensor],
                 failures[code.name.lower()] = int((bad & (end_reason == int(code))).sum())
         failures["not_recovered_in_time"] = int((bad & (end_reason == 0)).sum())
     return {
-        "n": int(rec.numel()), "recovered": int(rec.sum()),
+        "n": int(rec.numel()),
+        "recovered": int(rec.sum()),
         "success_rate": float(rec.double().mean()),
         "altitude_lost_ft": _percentiles(metrics["altitude_lost_ft"]),
         # the bottom of the pull-out: over the aircraft that levelled off after recovering
@@ -135,39 +144,62 @@ def summarize_batch(metrics: dict[str, torch.Tensor],
 
 
 def _mc_markdown(summary: dict[str, dict], title: str) -> str:
-    lines = [f"### {title}\n", "| controller | success | altitude lost p50 / p90 / p95 (ft) | "
-             "time to recover p50 / p90 / p95 (s) | peak n_z p50 / p90 (g) | levelled off, "
-             "bottom of pull-out p50 / p90 (ft lost) | failures |",
-             "|---|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        f"### {title}\n",
+        "| controller | success | altitude lost p50 / p90 / p95 (ft) | "
+        "time to recover p50 / p90 / p95 (s) | peak n_z p50 / p90 (g) | levelled off, "
+        "bottom of pull-out p50 / p90 (ft lost) | failures |",
+        "|---|---:|---:|---:|---:|---:|---|",
+    ]
     for name, s in summary.items():
         a, t, g = s["altitude_lost_ft"], s["time_to_recover_s"], s["peak_load_factor_g"]
         lines.append(
             f"| {name} | {s['success_rate'] * 100:.1f} % ({s['recovered']}/{s['n']}) | "
-            + " / ".join(_fmt(a[f'p{q}'], 0) for q in PERCENTILES) + " | "
-            + " / ".join(_fmt(t[f'p{q}'], 1) for q in PERCENTILES) + " | "
-            + " / ".join(_fmt(g[f'p{q}'], 2) for q in (50, 90)) + " | "
-            + f"{s['levelled_off']}: "
-            + " / ".join(_fmt(s["pullout_altitude_lost_ft"][f'p{q}'], 0) for q in (50, 90))
+            + " / ".join(_fmt(a[f"p{q}"], 0) for q in PERCENTILES)
             + " | "
-            + (", ".join(f"{k} {v}" for k, v in s["failures"].items() if v) or "-") + " |")
+            + " / ".join(_fmt(t[f"p{q}"], 1) for q in PERCENTILES)
+            + " | "
+            + " / ".join(_fmt(g[f"p{q}"], 2) for q in (50, 90))
+            + " | "
+            + f"{s['levelled_off']}: "
+            + " / ".join(_fmt(s["pullout_altitude_lost_ft"][f"p{q}"], 0) for q in (50, 90))
+            + " | "
+            + (", ".join(f"{k} {v}" for k, v in s["failures"].items() if v) or "-")
+            + " |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def _describe(name: str) -> tuple[str, dict]:
     if name == "box":
-        return ("Monte-Carlo: held-out box upsets (EVAL_UPSETS)",
-                {"upsets": {k: list(v) for k, v in EVAL_UPSETS.__dict__.items()}})
+        return (
+            "Monte-Carlo: held-out box upsets (EVAL_UPSETS)",
+            {"upsets": {k: list(v) for k, v in EVAL_UPSETS.__dict__.items()}},
+        )
     if name == "departures":
-        return ("Held-out departures (EVAL_DEPARTURES)",
-                {"departures": dataclasses.asdict(EVAL_DEPARTURES)})
+        return (
+            "Held-out departures (EVAL_DEPARTURES)",
+            {"departures": dataclasses.asdict(EVAL_DEPARTURES)},
+        )
     if name == "spins":
         return "Held-out developed spins (SPINS)", {"departures": dataclasses.asdict(SPINS)}
     return "Initial states from a file", {}
 
 
-def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.Tensor, *,
-           seed: int, seconds: float, robust: bool, progress: bool, out: Path,
-           source: str | None = None, throttle: bool = False) -> tuple[dict, str]:
+def _batch(
+    controllers: dict,
+    name: str,
+    states: torch.Tensor,
+    surfaces: torch.Tensor,
+    *,
+    seed: int,
+    seconds: float,
+    robust: bool,
+    progress: bool,
+    out: Path,
+    source: str | None = None,
+    throttle: bool = False,
+) -> tuple[dict, str]:
     """Fly every controller from the same ``states`` and write ``<tag>.{json,md}`` + a map."""
     stem = "monte_carlo" if name == "box" else name
     tag = ("robustness" if name == "box" else f"{stem}_robust") if robust else stem
@@ -175,28 +207,45 @@ def _batch(controllers: dict, name: str, states: torch.Tensor, surfaces: torch.T
     n = states.shape[0]
     bound = None if robust else load_bound(states)
     for cname, ctrl in controllers.items():
-        env = states_env(states, surfaces, seconds=seconds, robust=robust, seed=seed,
-                         control_period=control_period_of(ctrl), throttle=throttle)
-        rec = simulate(env, ctrl, stop_when_settled=True, progress=progress,
-                       desc=f"{tag} {cname}")
+        env = states_env(
+            states,
+            surfaces,
+            seconds=seconds,
+            robust=robust,
+            seed=seed,
+            control_period=control_period_of(ctrl),
+            throttle=throttle,
+        )
+        rec = simulate(env, ctrl, stop_when_settled=True, progress=progress, desc=f"{tag} {cname}")
         m = rec.metrics()
         summary[cname] = summarize_batch(m, rec.end_reason.cpu())
         if bound is not None:
             summary[cname]["x_best_known"] = _percentiles(
-                ratio(m["altitude_lost_ft"].cpu().double(), bound["altitude_lost_ft"]))
+                ratio(m["altitude_lost_ft"].cpu().double(), bound["altitude_lost_ft"])
+            )
         recovered[cname] = m["recovered"].cpu()
         initial = rec.initial.cpu()
     title, what = _describe(name)
     if robust:
         title += "; +/-20 % derivatives, mass, inertia; rate-limited actuators"
-    png_name = ("success_map_robust.png" if robust else "success_map.png") if name == "box" \
+    png_name = (
+        ("success_map_robust.png" if robust else "success_map.png")
+        if name == "box"
         else f"success_map_{tag}.png"
+    )
     png = success_map(initial, recovered, out / png_name, title=f"{title}, N = {n}, seed {seed}")
-    meta = {"scenario": name, "n": n, "seed": seed, "seconds": seconds,
-            "target_alpha_rad": EVAL_TARGET_ALPHA, **what,
-            "param_spread": ROBUST_SPREAD if robust else None,
-            "actuator": "rate_limited" if robust else "ideal", "throttle": throttle,
-            "controllers": summary}
+    meta = {
+        "scenario": name,
+        "n": n,
+        "seed": seed,
+        "seconds": seconds,
+        "target_alpha_rad": EVAL_TARGET_ALPHA,
+        **what,
+        "param_spread": ROBUST_SPREAD if robust else None,
+        "actuator": "rate_limited" if robust else "ideal",
+        "throttle": throttle,
+        "controllers": summary,
+    }
     if source is not None:
         meta["initial_states"] = source
     (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
@@ -212,9 +261,11 @@ def _bound_markdown(summary: dict, bound: dict) -> str:
     """The ``x best known`` line of a batch (median over aircraft both recovered)."""
     p50 = _fmt(_percentiles(bound["altitude_lost_ft"])["p50"], 0)
     parts = [f"{k} {_fmt(s['x_best_known']['p50'])}" for k, s in summary.items()]
-    return (f"\nBest known (`harv optimal`, {int(bound['recovered'].sum())} of "
-            f"{bound['recovered'].numel()} bounded): altitude lost p50 {p50} ft; each "
-            f"controller's altitude lost x best known, p50: {', '.join(parts)}\n")
+    return (
+        f"\nBest known (`harv optimal`, {int(bound['recovered'].sum())} of "
+        f"{bound['recovered'].numel()} bounded): altitude lost p50 {p50} ft; each "
+        f"controller's altitude lost x best known, p50: {', '.join(parts)}\n"
+    )
 
 
 def parse_scenarios(text: str) -> list[str]:
@@ -222,8 +273,9 @@ def parse_scenarios(text: str) -> list[str]:
     names = [s.strip() for s in str(text).split(",") if s.strip()]
     bad = [s for s in names if s not in SCENARIOS]
     if not names or bad:
-        raise ValueError(f"--scenario {text!r}: unknown {bad or 'empty'}; choose from "
-                         f"{', '.join(SCENARIOS)}")
+        raise ValueError(
+            f"--scenario {text!r}: unknown {bad or 'empty'}; choose from {', '.join(SCENARIOS)}"
+        )
     return list(dict.fromkeys(names))
 
 
@@ -233,11 +285,21 @@ MAX_AIRCRAFT: int = 20_000
 MAX_SECONDS: float = 600.0
 
 
-def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 90.0,
-                   monte_carlo: int = 0, seed: int = 0, robustness: bool = False,
-                   mc_seconds: float | None = None, progress: bool = True,
-                   scenarios: list[str] | None = None, n: int = 1000,
-                   initial_states: str | Path | None = None, throttle: bool = False) -> dict:
+def run_evaluation(
+    controllers: list[str],
+    out: str | Path,
+    *,
+    seconds: float = 90.0,
+    monte_carlo: int = 0,
+    seed: int = 0,
+    robustness: bool = False,
+    mc_seconds: float | None = None,
+    progress: bool = True,
+    scenarios: list[str] | None = None,
+    n: int = 1000,
+    initial_states: str | Path | None = None,
+    throttle: bool = False,
+) -> dict:
     """Build the controllers (bad names and paths fail here, before any flight), run them and
     write the report into ``out``.
 
@@ -279,19 +341,23 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
     out.mkdir(parents=True, exist_ok=True)
 
     result: dict = {}
-    sections = ["# Recovery benchmark\n",
-                f"Controllers: {', '.join(f'`{s}`' for s in controllers)}; alpha_d = "
-                f"{EVAL_TARGET_ALPHA} rad for every aircraft.\n"]
+    sections = [
+        "# Recovery benchmark\n",
+        f"Controllers: {', '.join(f'`{s}`' for s in controllers)}; alpha_d = "
+        f"{EVAL_TARGET_ALPHA} rad for every aircraft.\n",
+    ]
     if "seed" in scenarios:
         rows, trajs = {}, {}
         for name, ctrl in built.items():
-            env = seed_env(seconds=seconds, control_period=control_period_of(ctrl),
-                           throttle=throttle)
+            env = seed_env(
+                seconds=seconds, control_period=control_period_of(ctrl), throttle=throttle
+            )
             rec = simulate(env, ctrl, progress=progress, desc=f"seed {name}")
             rows[name] = _row(rec.metrics())
             trajs[name] = rec.trajectory(0)
-        figs = paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0,
-                                                  "mu": 0.0})
+        figs = paper_figures(
+            trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0}
+        )
         bound = load_bound(seed_aircraft().states)
         if bound is not None:
             best = bound["altitude_lost_ft"][:1]
@@ -301,10 +367,14 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
             result["seed_best_known_ft"] = float(best[0])
         _write_seed_tables(rows, out)
         result["seed"] = rows
-        sections += [f"Seed spin: s0 at 15,000 ft, 30 s pro-spin hold, handover, "
-                     f"{seconds:g} s after handover.\n", "## Seed spin metrics\n",
-                     (out / "metrics.md").read_text(), "\n(also [metrics.csv](metrics.csv), "
-                     "[metrics.json](metrics.json))\n", "## Figures (paper figures 3-6)\n"]
+        sections += [
+            f"Seed spin: s0 at 15,000 ft, 30 s pro-spin hold, handover, "
+            f"{seconds:g} s after handover.\n",
+            "## Seed spin metrics\n",
+            (out / "metrics.md").read_text(),
+            "\n(also [metrics.csv](metrics.csv), [metrics.json](metrics.json))\n",
+            "## Figures (paper figures 3-6)\n",
+        ]
         sections += [f"![{p.stem}]({p.name})\n" for p in figs]
     mc_s = mc_seconds if mc_seconds is not None else seconds
     batches = [s for s in scenarios if s != "seed"]
@@ -323,12 +393,25 @@ def run_evaluation(controllers: list[str], out: str | Path, *, seconds: float = 
         # The box alone under --robustness (no --monte-carlo, no --scenario box) is the
         # robust variant only, as before; every other scenario is flown nominal, then robust.
         robust_only = name == "box" and not monte_carlo and "box" not in scenarios
-        for robust in ([True] if robust_only else [False, True] if robustness else [False]):
-            tag = ("robustness" if name == "box" else f"{name}_robust") if robust else \
-                ("monte_carlo" if name == "box" else name)
-            result[tag], md = _batch(built, name, states, surfaces, seed=seed, seconds=mc_s,
-                                     robust=robust, progress=progress, out=out, source=source,
-                                     throttle=throttle)
+        for robust in [True] if robust_only else [False, True] if robustness else [False]:
+            tag = (
+                ("robustness" if name == "box" else f"{name}_robust")
+                if robust
+                else ("monte_carlo" if name == "box" else name)
+            )
+            result[tag], md = _batch(
+                built,
+                name,
+                states,
+                surfaces,
+                seed=seed,
+                seconds=mc_s,
+                robust=robust,
+                progress=progress,
+                out=out,
+                source=source,
+                throttle=throttle,
+            )
             sections.append(md)
     (out / "index.md").write_text("\n".join(sections))
     return result

@@ -52,8 +52,12 @@ from ..envs.terms import Envelope
 
 #: Held-out departures: a wider entry box than training's DepartureDistribution() defaults.
 EVAL_DEPARTURES = dataclasses.replace(
-    DepartureDistribution(), V=(180.0, 650.0), h=(10_000.0, 32_000.0), hold=(2.0, 12.0),
-    de_deg=(-25.0, -12.0))
+    DepartureDistribution(),
+    V=(180.0, 650.0),
+    h=(10_000.0, 32_000.0),
+    hold=(2.0, 12.0),
+    de_deg=(-25.0, -12.0),
+)
 #: Generator seeds of the held-out sets (``+ --seed``); training's departure bank uses seed 0.
 DEPARTURE_SEED: int = 1_000_003
 SPIN_SEED: int = 2_000_003
@@ -63,17 +67,24 @@ SCENARIOS: tuple[str, ...] = ("seed", "departures", "spins", "box")
 STATE_COLUMNS: tuple[str, ...] = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma", "h")
 
 EVAL_UPSETS = UpsetDistribution(
-    V=(150.0, 450.0), alpha=(25.0 * DEG, 88.0 * DEG), beta=(-20.0 * DEG, 20.0 * DEG),
-    p=(-2.0, 2.0), q=(-0.5, 0.5), r=(-2.5, 2.5), mu=(-180.0 * DEG, 180.0 * DEG),
-    gamma=(-90.0 * DEG, 0.0), h=(20_000.0, 25_000.0),
+    V=(150.0, 450.0),
+    alpha=(25.0 * DEG, 88.0 * DEG),
+    beta=(-20.0 * DEG, 20.0 * DEG),
+    p=(-2.0, 2.0),
+    q=(-0.5, 0.5),
+    r=(-2.5, 2.5),
+    mu=(-180.0 * DEG, 180.0 * DEG),
+    gamma=(-90.0 * DEG, 0.0),
+    h=(20_000.0, 25_000.0),
 )
 
 #: Relative half-widths of the robustness study's per-aircraft perturbations.
 ROBUST_SPREAD: dict[str, float] = {"coef": 0.2, "mass": 0.2, "inertia": 0.2}
 
 
-def disjoint_from_training(dist: UpsetDistribution = EVAL_UPSETS,
-                           train: UpsetDistribution = UpsetDistribution()) -> bool:
+def disjoint_from_training(
+    dist: UpsetDistribution = EVAL_UPSETS, train: UpsetDistribution = UpsetDistribution()
+) -> bool:
     """True when the two boxes share no interior point (some coordinate's ranges are apart)."""
     a, b = dist.bounds(), train.bounds()
     return bool(((a[:, 0] >= b[:, 1]) | (a[:, 1] <= b[:, 0])).any())
@@ -94,8 +105,9 @@ def control_period_of(controller) -> float:
 EVAL_TARGET_ALPHA: float = 0.3
 
 
-def seed_env(env_cfg: Mapping | None = None, *, seconds: float = 90.0, device: str = "cpu",
-             **overrides) -> HarvSpinEnv:
+def seed_env(
+    env_cfg: Mapping | None = None, *, seconds: float = 90.0, device: str = "cpu", **overrides
+) -> HarvSpinEnv:
     """One aircraft at the noise-free seed handover, alpha_d = 0.3 rad, ``seconds`` of flight,
     the ground a failure, the nominal airframe with ideal actuators: ``harv evaluate``'s seed
     spin and the trainer's periodic evaluation (which passes its ``cfg.env``, as a plain dict,
@@ -107,10 +119,22 @@ def seed_env(env_cfg: Mapping | None = None, *, seconds: float = 90.0, device: s
     limits, sensor noise, delay) is off. ``overrides`` (e.g. ``actuator``, ``control_period``,
     ``throttle``) go to the env last; the control period defaults to
     :data:`DEFAULT_CONTROL_PERIOD` when neither gives one."""
-    kwargs = dict(reset_mode="spin", bank_size=1, bank_noise=0.0, handover_noise=0.0,
-                  target_alpha=EVAL_TARGET_ALPHA, max_seconds=seconds, num_envs=1,
-                  stagger_start=False, compile_plant=False, ground="terminate",
-                  param_spread=None, actuator="ideal", obs_noise=0.0, action_delay=0)
+    kwargs = dict(
+        reset_mode="spin",
+        bank_size=1,
+        bank_noise=0.0,
+        handover_noise=0.0,
+        target_alpha=EVAL_TARGET_ALPHA,
+        max_seconds=seconds,
+        num_envs=1,
+        stagger_start=False,
+        compile_plant=False,
+        ground="terminate",
+        param_spread=None,
+        actuator="ideal",
+        obs_noise=0.0,
+        action_delay=0,
+    )
     if "control_period" not in dict(env_cfg or {}):
         kwargs["control_period"] = DEFAULT_CONTROL_PERIOD
     return env_from_config(env_cfg, device=device, seed=0, **(kwargs | overrides))
@@ -125,8 +149,7 @@ def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, 
     """``n`` body states ``(n, 13)`` float64 of a named batch scenario and the surfaces each
     starts with ``(n, 3)`` (the held departure input; zeros for ``box``)."""
     if name == "departures":
-        x, u = departure_bank(n, EVAL_DEPARTURES, seed=DEPARTURE_SEED + seed,
-                              dtype=torch.float64)
+        x, u = departure_bank(n, EVAL_DEPARTURES, seed=DEPARTURE_SEED + seed, dtype=torch.float64)
         return x, u[:, :3]
     if name == "spins":
         x, u = departure_bank(n, SPINS, seed=SPIN_SEED + seed, dtype=torch.float64)
@@ -135,24 +158,40 @@ def scenario_states(name: str, n: int, *, seed: int = 0) -> tuple[torch.Tensor, 
         from ..envs.initial_conditions import sample_upsets
 
         gen = torch.Generator().manual_seed(seed)
-        return sample_upsets(n, gen, EVAL_UPSETS, dtype=torch.float64), torch.zeros(n, 3,
-                                                                                   dtype=torch.float64)
+        return sample_upsets(n, gen, EVAL_UPSETS, dtype=torch.float64), torch.zeros(
+            n, 3, dtype=torch.float64
+        )
     raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS[1:])}")
 
 
-def states_env(states: torch.Tensor, surfaces: torch.Tensor | None = None, *,
-               seconds: float = 90.0, robust: bool = False,
-               control_period: float = DEFAULT_CONTROL_PERIOD, seed: int = 0,
-               compile_plant: bool | str = False, throttle: bool = False) -> HarvSpinEnv:
+def states_env(
+    states: torch.Tensor,
+    surfaces: torch.Tensor | None = None,
+    *,
+    seconds: float = 90.0,
+    robust: bool = False,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    seed: int = 0,
+    compile_plant: bool | str = False,
+    throttle: bool = False,
+) -> HarvSpinEnv:
     """One aircraft per row of ``states`` (body, ``(n, 13)``), alpha_d = 0.3 rad, the ground
     a failure; ``robust`` adds :data:`ROBUST_SPREAD` and rate-limited surfaces (and engine
     spool-up with ``throttle``)."""
-    return HarvSpinEnv(num_envs=states.shape[0], reset_mode="states", initial_states=states,
-                       initial_surfaces=surfaces, target_alpha=EVAL_TARGET_ALPHA,
-                       max_seconds=seconds, param_spread=ROBUST_SPREAD if robust else None,
-                       actuator="rate_limited" if robust else "ideal", seed=seed,
-                       control_period=control_period, compile_plant=compile_plant,
-                       throttle=throttle)
+    return HarvSpinEnv(
+        num_envs=states.shape[0],
+        reset_mode="states",
+        initial_states=states,
+        initial_surfaces=surfaces,
+        target_alpha=EVAL_TARGET_ALPHA,
+        max_seconds=seconds,
+        param_spread=ROBUST_SPREAD if robust else None,
+        actuator="rate_limited" if robust else "ideal",
+        seed=seed,
+        control_period=control_period,
+        compile_plant=compile_plant,
+        throttle=throttle,
+    )
 
 
 def load_initial_states(path: str | Path) -> torch.Tensor:
@@ -176,8 +215,10 @@ def load_initial_states(path: str | Path) -> torch.Tensor:
             if lines and not _is_number(lines[0].split(",")[0]):
                 header = tuple(c.strip() for c in lines[0].split(","))
                 if header != STATE_COLUMNS:
-                    raise ValueError(f"--initial-states {str(p)!r}: header {list(header)} is not "
-                                     f"{list(STATE_COLUMNS)}")
+                    raise ValueError(
+                        f"--initial-states {str(p)!r}: header {list(header)} is not "
+                        f"{list(STATE_COLUMNS)}"
+                    )
                 lines = lines[1:]
             rows = []
             for i, ln in enumerate(lines):
@@ -185,48 +226,60 @@ def load_initial_states(path: str | Path) -> torch.Tensor:
                 try:
                     rows.append([float(c) for c in cells])
                 except ValueError:
-                    raise ValueError(f"--initial-states {str(p)!r}: row {i} has a cell that is "
-                                     f"not a number: {ln!r}") from None
+                    raise ValueError(
+                        f"--initial-states {str(p)!r}: row {i} has a cell that is "
+                        f"not a number: {ln!r}"
+                    ) from None
                 if len(cells) != len(STATE_COLUMNS):
-                    raise ValueError(f"--initial-states {str(p)!r}: row {i} has {len(cells)} "
-                                     f"columns, expected {len(STATE_COLUMNS)} "
-                                     f"({', '.join(STATE_COLUMNS)})")
+                    raise ValueError(
+                        f"--initial-states {str(p)!r}: row {i} has {len(cells)} "
+                        f"columns, expected {len(STATE_COLUMNS)} "
+                        f"({', '.join(STATE_COLUMNS)})"
+                    )
             data = torch.tensor(rows, dtype=torch.float64).reshape(-1, len(STATE_COLUMNS))
         elif suffix == ".npy":
             data = torch.from_numpy(np.load(p, allow_pickle=False)).double()
         elif suffix == ".pt":
             data = torch.load(p, map_location="cpu", weights_only=True)
             if not isinstance(data, torch.Tensor):
-                raise ValueError(f"--initial-states {str(p)!r} holds a {type(data).__name__}, "
-                                 "not a tensor")
+                raise ValueError(
+                    f"--initial-states {str(p)!r} holds a {type(data).__name__}, not a tensor"
+                )
             data = data.double()
         else:
-            raise ValueError(f"--initial-states {str(p)!r}: unknown format {suffix!r}; use "
-                             ".csv, .npy or .pt")
+            raise ValueError(
+                f"--initial-states {str(p)!r}: unknown format {suffix!r}; use .csv, .npy or .pt"
+            )
     except ValueError:
         raise
     except Exception as err:  # unreadable file
-        raise ValueError(f"--initial-states {str(p)!r} could not be read: "
-                         f"{type(err).__name__}: {err}") from None
+        raise ValueError(
+            f"--initial-states {str(p)!r} could not be read: {type(err).__name__}: {err}"
+        ) from None
     if data.dim() != 2 or data.shape[1] != len(STATE_COLUMNS) or data.shape[0] == 0:
-        raise ValueError(f"--initial-states {str(p)!r}: shape {tuple(data.shape)}, expected "
-                         f"(n >= 1, {len(STATE_COLUMNS)}) columns {', '.join(STATE_COLUMNS)}")
+        raise ValueError(
+            f"--initial-states {str(p)!r}: shape {tuple(data.shape)}, expected "
+            f"(n >= 1, {len(STATE_COLUMNS)}) columns {', '.join(STATE_COLUMNS)}"
+        )
     env = Envelope()
-    checks = (("V", 60.0, 1_500.0), ("alpha", env.alpha_min, env.alpha_max),
-              ("h", 0.0, 60_000.0))
+    checks = (("V", 60.0, 1_500.0), ("alpha", env.alpha_min, env.alpha_max), ("h", 0.0, 60_000.0))
     bad = ~torch.isfinite(data)
     if bad.any():
         i, j = (int(v) for v in bad.nonzero()[0])
-        raise ValueError(f"--initial-states {str(p)!r}: row {i} column {STATE_COLUMNS[j]} is "
-                         f"{float(data[i, j])}, not finite")
+        raise ValueError(
+            f"--initial-states {str(p)!r}: row {i} column {STATE_COLUMNS[j]} is "
+            f"{float(data[i, j])}, not finite"
+        )
     for col, lo, hi in checks:
         j = STATE_COLUMNS.index(col)
         out = (data[:, j] < lo) | (data[:, j] > hi)
         if out.any():
             i = int(out.nonzero()[0])
-            raise ValueError(f"--initial-states {str(p)!r}: row {i} column {col} = "
-                             f"{float(data[i, j]):g} is outside [{lo:g}, {hi:g}]"
-                             + (" rad" if col == "alpha" else ""))
+            raise ValueError(
+                f"--initial-states {str(p)!r}: row {i} column {col} = "
+                f"{float(data[i, j]):g} is outside [{lo:g}, {hi:g}]"
+                + (" rad" if col == "alpha" else "")
+            )
     xw = torch.cat((data[:, :8], torch.zeros_like(data[:, :1]), data[:, 8:]), -1)
     return wind_to_body(xw)
 
@@ -240,8 +293,9 @@ def save_initial_states(states: torch.Tensor, path: str | Path) -> Path:
     data = y[:, cols]
     p = Path(path)
     if p.suffix == ".csv":
-        lines = [",".join(STATE_COLUMNS)] + [",".join(repr(float(v)) for v in row)
-                                             for row in data.tolist()]
+        lines = [",".join(STATE_COLUMNS)] + [
+            ",".join(repr(float(v)) for v in row) for row in data.tolist()
+        ]
         p.write_text("\n".join(lines) + "\n")
     elif p.suffix == ".npy":
         np.save(p, data.numpy())
@@ -282,8 +336,9 @@ def seed_aircraft() -> Aircraft:
     return Aircraft("seed", td["plant_state"].clone(), td["surfaces"].clone())
 
 
-def scenario_aircraft(scenario: str | None, n: int, *, seed: int = 0,
-                      initial_states: str | Path | None = None) -> Aircraft:
+def scenario_aircraft(
+    scenario: str | None, n: int, *, seed: int = 0, initial_states: str | Path | None = None
+) -> Aircraft:
     """The aircraft of a named scenario (``seed`` or a batch one) or of a states file."""
     if initial_states is not None:
         return Aircraft("states", load_initial_states(initial_states).float(), None)

@@ -49,29 +49,46 @@ class Record:
 
     def metrics(self) -> dict[str, torch.Tensor]:
         """:func:`trajectory_metrics` of every aircraft, ``(N,)`` tensors."""
-        return trajectory_metrics(self.t, self.outputs, self.surfaces, self.target,
-                                  alive=self.alive, load_factor=self.load_factor)
+        return trajectory_metrics(
+            self.t,
+            self.outputs,
+            self.surfaces,
+            self.target,
+            alive=self.alive,
+            load_factor=self.load_factor,
+        )
 
     def trajectory(self, i: int = 0, *, handover: float = 30.0) -> Trajectory:
         """Aircraft ``i`` (alive samples) as a :class:`Trajectory` with the hold's time offset."""
         n = int(self.alive[i].sum())
         thrust = self.thrust[i, :n].unsqueeze(-1)
-        return Trajectory((self.t[:n] + handover).double(), self.outputs[i, :n].double(),
-                          torch.cat((self.surfaces[i, :n], thrust), -1).double(),
-                          handover=handover)
+        return Trajectory(
+            (self.t[:n] + handover).double(),
+            self.outputs[i, :n].double(),
+            torch.cat((self.surfaces[i, :n], thrust), -1).double(),
+            handover=handover,
+        )
 
 
 def _sample(td: TensorDictBase, env: HarvSpinEnv):
     y = torch.cat([td["flight", k] for k in OUTPUTS], -1)
     nz = normal_load_factor(td["plant_state"], td["surfaces"], env._plant_params(td["params"]))
     idle = td["params", "thrust"].unsqueeze(-1)
-    thrust = env._thrust(td["plant_state"][:, H:H + 1], idle, td["throttle"]) if env.throttle \
-        else idle
+    thrust = (
+        env._thrust(td["plant_state"][:, H : H + 1], idle, td["throttle"]) if env.throttle else idle
+    )
     return y, td["surfaces"], nz, thrust.squeeze(-1)
 
 
-def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
-             stop_when_settled: bool = False, progress: bool = False, desc: str = "") -> Record:
+def simulate(
+    env: HarvSpinEnv,
+    policy: Policy,
+    *,
+    seconds: float | None = None,
+    stop_when_settled: bool = False,
+    progress: bool = False,
+    desc: str = "",
+) -> Record:
     """Reset ``env`` and fly ``policy`` for ``seconds`` (default ``env.max_seconds``)."""
     seconds = env.max_seconds if seconds is None else seconds
     steps = round(seconds / env.control_period)
@@ -110,7 +127,16 @@ def simulate(env: HarvSpinEnv, policy: Policy, *, seconds: float | None = None,
         bar.close()
     # A row that ended keeps the sample on which it ended (``seen``), so ground impact appears
     # in the figures; everything after it is masked.
-    return Record(torch.tensor(ts, dtype=torch.float64), torch.stack(ys, 1), torch.stack(us, 1),
-                  torch.stack(nzs, 1), torch.stack(alives, 1), target, initial,
-                  torch.stack(fs, 1),
-                  td["time_to_recover"].squeeze(-1), td["altitude_lost"].squeeze(-1), end_reason)
+    return Record(
+        torch.tensor(ts, dtype=torch.float64),
+        torch.stack(ys, 1),
+        torch.stack(us, 1),
+        torch.stack(nzs, 1),
+        torch.stack(alives, 1),
+        target,
+        initial,
+        torch.stack(fs, 1),
+        td["time_to_recover"].squeeze(-1),
+        td["altitude_lost"].squeeze(-1),
+        end_reason,
+    )

@@ -34,8 +34,13 @@ from torchrl.objectives.value import TDLambdaEstimator
 
 from .errors import require
 
-DEFAULTS = {"horizon": 16, "critic_lr": 1.0e-3, "critic_epochs": 4, "lmbda": 0.95,
-            "norm_warmup_steps": 40}
+DEFAULTS = {
+    "horizon": 16,
+    "critic_lr": 1.0e-3,
+    "critic_epochs": 4,
+    "lmbda": 0.95,
+    "norm_warmup_steps": 40,
+}
 
 
 def validate_apg(block) -> dict:
@@ -45,11 +50,15 @@ def validate_apg(block) -> dict:
     require(not unknown, f"unknown algo.apg keys {unknown}; allowed: {sorted(DEFAULTS)}")
     require(int(cfg["horizon"]) >= 1, f"algo.apg.horizon must be >= 1, got {cfg['horizon']}")
     require(cfg["critic_lr"] > 0, f"algo.apg.critic_lr must be > 0, got {cfg['critic_lr']}")
-    require(int(cfg["critic_epochs"]) >= 1,
-            f"algo.apg.critic_epochs must be >= 1, got {cfg['critic_epochs']}")
+    require(
+        int(cfg["critic_epochs"]) >= 1,
+        f"algo.apg.critic_epochs must be >= 1, got {cfg['critic_epochs']}",
+    )
     require(0 <= cfg["lmbda"] <= 1, f"algo.apg.lmbda must be in [0, 1], got {cfg['lmbda']}")
-    require(int(cfg["norm_warmup_steps"]) >= 0,
-            f"algo.apg.norm_warmup_steps must be >= 0, got {cfg['norm_warmup_steps']}")
+    require(
+        int(cfg["norm_warmup_steps"]) >= 0,
+        f"algo.apg.norm_warmup_steps must be >= 0, got {cfg['norm_warmup_steps']}",
+    )
     return cfg
 
 
@@ -63,14 +72,18 @@ class APG:
         self.gamma, self.max_grad_norm = float(algo["gamma"]), float(algo["max_grad_norm"])
         self.actor_opt = torch.optim.Adam(actor.parameters(), lr=float(algo["lr"]))
         self.critic_opt = torch.optim.Adam(critic.parameters(), lr=float(self.cfg["critic_lr"]))
-        self.estimator = TDLambdaEstimator(gamma=self.gamma, lmbda=float(self.cfg["lmbda"]),
-                                           value_network=critic)
+        self.estimator = TDLambdaEstimator(
+            gamma=self.gamma, lmbda=float(self.cfg["lmbda"]), value_network=critic
+        )
         self.td = None
         self.skipped = 0
 
     def state_dict(self) -> dict:
-        return {"actor_opt": self.actor_opt.state_dict(),
-                "critic_opt": self.critic_opt.state_dict(), "skipped": self.skipped}
+        return {
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "skipped": self.skipped,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.actor_opt.load_state_dict(state["actor_opt"])
@@ -139,15 +152,21 @@ class APG:
             torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
             self.critic_opt.step()
         self.td = td.detach()
-        stats = {"apg/actor_loss": float(loss.detach()), "apg/grad_norm": float(gn),
-                 "apg/critic_loss": float(closs.detach()), "apg/skipped": float(self.skipped),
-                 "apg/reward_mean": float(batch["next", "reward"].mean()),
-                 "time/forward_s": t_fwd - t0, "time/backward_s": t_bwd - t_fwd,
-                 "charts/lr": lr}
+        stats = {
+            "apg/actor_loss": float(loss.detach()),
+            "apg/grad_norm": float(gn),
+            "apg/critic_loss": float(closs.detach()),
+            "apg/skipped": float(self.skipped),
+            "apg/reward_mean": float(batch["next", "reward"].mean()),
+            "time/forward_s": t_fwd - t0,
+            "time/backward_s": t_bwd - t_fwd,
+            "charts/lr": lr,
+        }
         return batch.numel(), stats, batch
 
-    def windows(self, total: int, lr: Callable[[], float], stop: Callable[[], bool]
-                ) -> Iterator[tuple[int, dict[str, float], object]]:
+    def windows(
+        self, total: int, lr: Callable[[], float], stop: Callable[[], bool]
+    ) -> Iterator[tuple[int, dict[str, float], object]]:
         """Windows until ``total`` frames or ``stop()``."""
         done = 0
         while done < total and not stop():

@@ -35,8 +35,12 @@ from ..envs.config import env_from_config
 from ..transforms import REWARDS, observation_norm, reward_transforms
 from .errors import ConfigError, require
 
-ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU,
-                                           "silu": nn.SiLU}
+ACTIVATIONS: dict[str, type[nn.Module]] = {
+    "tanh": nn.Tanh,
+    "relu": nn.ReLU,
+    "elu": nn.ELU,
+    "silu": nn.SiLU,
+}
 NET_SPEC = re.compile(r"^\d+(x\d+)*$")
 
 
@@ -61,6 +65,8 @@ class SoftBound(nn.Module):
 
     def extra_repr(self) -> str:
         return f"bound={self.bound:g}"
+
+
 #: ``net.recurrent`` values: none (an MLP policy, the paper's), or a recurrent cell before it.
 RECURRENT_CELLS: tuple[str, ...] = ("gru", "lstm")
 
@@ -87,8 +93,9 @@ def parse_net_spec(spec: str) -> list[int]:
     return widths
 
 
-def make_base_env(env_cfg: Mapping, *, device: str = "cpu", seed: int = 0,
-                  **overrides) -> HarvSpinEnv:
+def make_base_env(
+    env_cfg: Mapping, *, device: str = "cpu", seed: int = 0, **overrides
+) -> HarvSpinEnv:
     """The physics env from ``cfg.env`` (keys are ``HarvSpinEnv`` keyword arguments;
     :func:`~harv_torchrl.envs.config.env_from_config` with config errors as ``ConfigError``)."""
     try:
@@ -97,8 +104,16 @@ def make_base_env(env_cfg: Mapping, *, device: str = "cpu", seed: int = 0,
         raise ConfigError(f"env config: {err}") from None
 
 
-def make_env(env_cfg: Mapping, reward_cfg: Mapping, *, gamma: float, device: str = "cpu",
-             seed: int = 0, normalize: bool = True, **overrides) -> TransformedEnv:
+def make_env(
+    env_cfg: Mapping,
+    reward_cfg: Mapping,
+    *,
+    gamma: float,
+    device: str = "cpu",
+    seed: int = 0,
+    normalize: bool = True,
+    **overrides,
+) -> TransformedEnv:
     """Physics env + named reward transforms + observation norm + episode return/length."""
     reward = _plain(reward_cfg)
     name = reward.pop("name", "pbrs")
@@ -122,17 +137,25 @@ def _recurrent(net: dict) -> str | None:
     cell = net.get("recurrent")
     if cell in (None, "none", False):
         return None
-    require(cell in RECURRENT_CELLS, f"unknown net.recurrent {cell!r}; choose one of "
-                                     f"{', '.join(RECURRENT_CELLS)} or null")
+    require(
+        cell in RECURRENT_CELLS,
+        f"unknown net.recurrent {cell!r}; choose one of {', '.join(RECURRENT_CELLS)} or null",
+    )
     size = net.get("recurrent_size", 128)
-    require(isinstance(size, int) and size >= 1,
-            f"net.recurrent_size must be an integer >= 1, got {size!r}")
+    require(
+        isinstance(size, int) and size >= 1,
+        f"net.recurrent_size must be an integer >= 1, got {size!r}",
+    )
     return cell
 
 
-def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
-                      critic_key: str | None = None,
-                      ) -> tuple[ProbabilisticActor, ValueOperator]:
+def make_actor_critic(
+    net_cfg: Mapping,
+    env,
+    *,
+    obs_key: str = "observation",
+    critic_key: str | None = None,
+) -> tuple[ProbabilisticActor, ValueOperator]:
     """Actor: MLP (-> :class:`SoftBound` with ``net.loc_bound``) -> loc, state-independent
     scale (lower-bounded, as TorchRL's PPO recipes) -> TanhNormal within the action bounds;
     reads ``obs_key``. With ``net.recurrent`` (``gru`` or
@@ -145,11 +168,15 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
     hidden = net.get("hidden")
     if isinstance(hidden, str):
         hidden = parse_net_spec(hidden)
-    require(bool(hidden) and all(int(w) > 0 for w in hidden),
-            f"net.hidden must be a non-empty list of positive widths, got {hidden!r}")
+    require(
+        bool(hidden) and all(int(w) > 0 for w in hidden),
+        f"net.hidden must be a non-empty list of positive widths, got {hidden!r}",
+    )
     act = net.get("activation", "tanh")
-    require(act in ACTIVATIONS, f"unknown net.activation {act!r}; choose one of "
-                                f"{', '.join(ACTIVATIONS)}")
+    require(
+        act in ACTIVATIONS,
+        f"unknown net.activation {act!r}; choose one of {', '.join(ACTIVATIONS)}",
+    )
     cell = _recurrent(net)
     spec = env.action_spec_unbatched
     n_obs = env.observation_spec["observation"].shape[-1]
@@ -159,42 +186,64 @@ def make_actor_critic(net_cfg: Mapping, env, *, obs_key: str = "observation",
     if critic_key is None:
         critic_key = obs_key
     else:
-        require(critic_key in env.observation_spec.keys(),
-                f"critic input {critic_key!r} is not an env output; choose one of "
-                f"{', '.join(CRITIC_INPUTS)}")
+        require(
+            critic_key in env.observation_spec.keys(),
+            f"critic input {critic_key!r} is not an env output; choose one of "
+            f"{', '.join(CRITIC_INPUTS)}",
+        )
 
     def mlp(out, n_in=n_obs):
-        return MLP(in_features=n_in, out_features=out, num_cells=list(hidden),
-                   activation_class=ACTIVATIONS[act], device=dev)
+        return MLP(
+            in_features=n_in,
+            out_features=out,
+            num_cells=list(hidden),
+            activation_class=ACTIVATIONS[act],
+            device=dev,
+        )
 
     size = int(net.get("recurrent_size", 128))
     policy_net = mlp(n_act, size if cell else n_obs)
     bound = net.get("loc_bound")  # None: an unbounded mean (policies trained before it)
-    require(bound is None or float(bound) > 0,
-            f"net.loc_bound must be > 0 (or null for an unbounded mean), got {bound!r}")
+    require(
+        bound is None or float(bound) > 0,
+        f"net.loc_bound must be > 0 (or null for an unbounded mean), got {bound!r}",
+    )
     low, high = spec.space.low, spec.space.high
     neutral = ((torch.zeros_like(low) - (low + high) / 2) / ((high - low) / 2)).clamp(-0.99, 0.99)
     bias = torch.atanh(neutral)
     with torch.no_grad():  # the initial mean action is neutral surfaces, not mid-range
         policy_net[-1].weight.mul_(0.01)
-        policy_net[-1].bias.copy_(bias if bound is None
-                                  else float(bound) * torch.atanh(bias / float(bound)))
+        policy_net[-1].bias.copy_(
+            bias if bound is None else float(bound) * torch.atanh(bias / float(bound))
+        )
     if bound is not None:
         policy_net = nn.Sequential(policy_net, SoftBound(float(bound)))
-    body = nn.Sequential(policy_net, AddStateIndependentNormalScale(
-        n_act, scale_lb=float(net.get("scale_lb", 1e-4)),
-        init_value=float(net.get("init_log_std", 0.0)), device=dev))
+    body = nn.Sequential(
+        policy_net,
+        AddStateIndependentNormalScale(
+            n_act,
+            scale_lb=float(net.get("scale_lb", 1e-4)),
+            init_value=float(net.get("init_log_std", 0.0)),
+            device=dev,
+        ),
+    )
     if cell is None:
         module = TensorDictModule(body, in_keys=[obs_key], out_keys=["loc", "scale"])
     else:
         rnn = (GRUModule if cell == "gru" else LSTMModule)(
-            input_size=n_obs, hidden_size=size, in_key=obs_key, out_key="embed", device=dev)
+            input_size=n_obs, hidden_size=size, in_key=obs_key, out_key="embed", device=dev
+        )
         module = TensorDictSequential(
-            rnn, TensorDictModule(body, in_keys=["embed"], out_keys=["loc", "scale"]))
+            rnn, TensorDictModule(body, in_keys=["embed"], out_keys=["loc", "scale"])
+        )
     actor = ProbabilisticActor(
-        module, in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
+        module,
+        in_keys=["loc", "scale"],
+        spec=spec,
+        distribution_class=TanhNormal,
         distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
-        return_log_prob=True)
+        return_log_prob=True,
+    )
     n_critic = n_obs if critic_key == obs_key else env.observation_spec[critic_key].shape[-1]
     critic = ValueOperator(mlp(1, n_critic), in_keys=[critic_key])
     return actor, critic
@@ -243,8 +292,10 @@ class Stateful(nn.Module):
         if not self.state_keys:
             return self.policy(td)
         if "time" not in td.keys():
-            raise KeyError("a recurrent policy outside a recurrent env needs \"time\" (s since "
-                           "handover) in its input to know where each flight starts")
+            raise KeyError(
+                'a recurrent policy outside a recurrent env needs "time" (s since '
+                "handover) in its input to know where each flight starts"
+            )
         first = (td["time"] <= 0).reshape(td.shape + (1,))
         work = td.select(*(k for k in td.keys() if k not in self.state_keys)).clone(False)
         work.set("is_init", first)
@@ -261,24 +312,32 @@ def validate_algo(algo: Mapping) -> dict:
     a = _plain(algo)
     require(a["lr"] > 0, f"algo.lr must be > 0, got {a['lr']}")
     require(0 < a["gamma"] <= 1, f"algo.gamma must be in (0, 1], got {a['gamma']}")
-    require(0 <= a["gae_lambda"] <= 1, f"algo.gae_lambda must be in [0, 1], got "
-                                       f"{a['gae_lambda']}")
+    require(0 <= a["gae_lambda"] <= 1, f"algo.gae_lambda must be in [0, 1], got {a['gae_lambda']}")
     require(a["clip_epsilon"] > 0, f"algo.clip_epsilon must be > 0, got {a['clip_epsilon']}")
     require(a["epochs"] >= 1, f"algo.epochs must be >= 1, got {a['epochs']}")
-    require(a["frames_per_batch"] >= 1 and a["minibatch_size"] >= 1,
-            "algo.frames_per_batch and algo.minibatch_size must be >= 1")
-    require(a["minibatch_size"] <= a["frames_per_batch"],
-            f"algo.minibatch_size {a['minibatch_size']} exceeds frames_per_batch "
-            f"{a['frames_per_batch']}")
-    require(a["lr_schedule"] in ("constant", "linear"),
-            f"unknown algo.lr_schedule {a['lr_schedule']!r}; choose constant or linear")
+    require(
+        a["frames_per_batch"] >= 1 and a["minibatch_size"] >= 1,
+        "algo.frames_per_batch and algo.minibatch_size must be >= 1",
+    )
+    require(
+        a["minibatch_size"] <= a["frames_per_batch"],
+        f"algo.minibatch_size {a['minibatch_size']} exceeds frames_per_batch "
+        f"{a['frames_per_batch']}",
+    )
+    require(
+        a["lr_schedule"] in ("constant", "linear"),
+        f"unknown algo.lr_schedule {a['lr_schedule']!r}; choose constant or linear",
+    )
     mode = a.get("behaviour_log_prob", "collected")
-    require(mode in BEHAVIOUR_LOG_PROB,
-            f"unknown algo.behaviour_log_prob {mode!r}; choose one of "
-            f"{', '.join(BEHAVIOUR_LOG_PROB)}")
-    require(a.get("critic_input", "observation") in CRITIC_INPUTS,
-            f"unknown algo.critic_input {a.get('critic_input')!r}; choose one of "
-            f"{', '.join(CRITIC_INPUTS)}")
+    require(
+        mode in BEHAVIOUR_LOG_PROB,
+        f"unknown algo.behaviour_log_prob {mode!r}; choose one of {', '.join(BEHAVIOUR_LOG_PROB)}",
+    )
+    require(
+        a.get("critic_input", "observation") in CRITIC_INPUTS,
+        f"unknown algo.critic_input {a.get('critic_input')!r}; choose one of "
+        f"{', '.join(CRITIC_INPUTS)}",
+    )
     return a
 
 
@@ -286,25 +345,35 @@ def make_loss(algo: Mapping, actor, critic) -> tuple[ClipPPOLoss, GAE]:
     """``ClipPPOLoss`` (advantage normalised, smooth-L1 critic) and ``GAE``."""
     a = validate_algo(algo)
     gae = GAE(gamma=a["gamma"], lmbda=a["gae_lambda"], value_network=critic, average_gae=False)
-    loss = ClipPPOLoss(actor_network=actor, critic_network=critic,
-                       clip_epsilon=a["clip_epsilon"], entropy_coeff=a["entropy_coeff"],
-                       critic_coeff=a["critic_coeff"], normalize_advantage=True,
-                       loss_critic_type=a.get("loss_critic_type", "smooth_l1"))
+    loss = ClipPPOLoss(
+        actor_network=actor,
+        critic_network=critic,
+        clip_epsilon=a["clip_epsilon"],
+        entropy_coeff=a["entropy_coeff"],
+        critic_coeff=a["critic_coeff"],
+        normalize_advantage=True,
+        loss_critic_type=a.get("loss_critic_type", "smooth_l1"),
+    )
     return loss, gae
 
 
-def make_collector(env, actor, algo: Mapping, *, total_frames: int | None = None,
-                   device: str = "cpu") -> Collector:
+def make_collector(
+    env, actor, algo: Mapping, *, total_frames: int | None = None, device: str = "cpu"
+) -> Collector:
     """A single-process TorchRL ``Collector`` over the batched env."""
     a = _plain(algo)
     n = env.batch_size.numel()
     fpb = int(a["frames_per_batch"])
     if fpb % n:
         raise ConfigError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
-    return Collector(env, actor, frames_per_batch=fpb,
-                     total_frames=int(total_frames if total_frames is not None
-                                      else a["total_frames"]), device=device,
-                     auto_register_policy_transforms=False)
+    return Collector(
+        env,
+        actor,
+        frames_per_batch=fpb,
+        total_frames=int(total_frames if total_frames is not None else a["total_frames"]),
+        device=device,
+        auto_register_policy_transforms=False,
+    )
 
 
 def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
@@ -313,7 +382,20 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 
 __all__ = [
-    "ACTIVATIONS", "RECURRENT_CELLS", "ConfigError", "SoftBound", "Stateful", "make_actor_critic",
-    "loc_scale_module", "make_base_env", "make_collector", "make_env", "make_loss",
-    "make_optimizer", "parse_net_spec", "recurrent_module", "recurrent_transforms", "validate_algo",
+    "ACTIVATIONS",
+    "RECURRENT_CELLS",
+    "ConfigError",
+    "SoftBound",
+    "Stateful",
+    "make_actor_critic",
+    "loc_scale_module",
+    "make_base_env",
+    "make_collector",
+    "make_env",
+    "make_loss",
+    "make_optimizer",
+    "parse_net_spec",
+    "recurrent_module",
+    "recurrent_transforms",
+    "validate_algo",
 ]

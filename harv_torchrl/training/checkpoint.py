@@ -90,14 +90,19 @@ def load(path: str | Path, name: str = CHECKPOINT_NAME) -> dict:
         obj = torch.load(p, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:  # the restricted unpickler met a non-data global
         first = str(err).strip().splitlines()
-        why = next((ln.strip() for ln in first if "GLOBAL" in ln or "global" in ln),
-                   first[0] if first else "")
-        raise CheckpointError(f"refusing to load {str(p)!r}: it is not plain data (tensors, "
-                              f"numbers, strings, containers) and loading it could run code; "
-                              f"{why}") from None
+        why = next(
+            (ln.strip() for ln in first if "GLOBAL" in ln or "global" in ln),
+            first[0] if first else "",
+        )
+        raise CheckpointError(
+            f"refusing to load {str(p)!r}: it is not plain data (tensors, "
+            f"numbers, strings, containers) and loading it could run code; "
+            f"{why}"
+        ) from None
     except Exception as err:  # truncated, not a torch file, ...
-        raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or unreadable: "
-                              f"{type(err).__name__}: {err}") from None
+        raise CheckpointError(
+            f"checkpoint {str(p)!r} is corrupt or unreadable: {type(err).__name__}: {err}"
+        ) from None
     if not isinstance(obj, dict) or obj.get("format") != FORMAT:
         raise CheckpointError(f"{str(p)!r} is not a harv_torchrl checkpoint")
     return obj

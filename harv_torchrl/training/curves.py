@@ -5,9 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-DEFAULT_TAGS: tuple[str, ...] = ("train/recovery_rate", "train/altitude_lost_ft",
-                                 "eval/validation_success_rate",
-                                 "eval/validation_altitude_lost_p50_ft")
+DEFAULT_TAGS: tuple[str, ...] = (
+    "train/recovery_rate",
+    "train/altitude_lost_ft",
+    "eval/validation_success_rate",
+    "eval/validation_altitude_lost_p50_ft",
+)
 
 
 def read_scalars(run_dir: str | Path, tags) -> dict[str, tuple[list[int], list[float]]]:
@@ -30,8 +33,9 @@ def read_scalars(run_dir: str | Path, tags) -> dict[str, tuple[list[int], list[f
     return out
 
 
-def plot_curves(runs: dict[str, str | Path], path: str | Path, *,
-                tags=DEFAULT_TAGS, title: str = "") -> Path:
+def plot_curves(
+    runs: dict[str, str | Path], path: str | Path, *, tags=DEFAULT_TAGS, title: str = ""
+) -> Path:
     """One panel per tag, one line per run; writes ``path`` (PNG)."""
     import matplotlib.pyplot as plt
 
@@ -44,9 +48,15 @@ def plot_curves(runs: dict[str, str | Path], path: str | Path, *,
         for i, (name, scalars) in enumerate(data.items()):
             if tag in scalars:
                 steps, vals = scalars[tag]
-                ax.plot([s / 1e6 for s in steps], vals, label=name, lw=1.2,
-                        color=colors[i % len(colors)],
-                        marker="o" if len(steps) < 20 else None, ms=3)
+                ax.plot(
+                    [s / 1e6 for s in steps],
+                    vals,
+                    label=name,
+                    lw=1.2,
+                    color=colors[i % len(colors)],
+                    marker="o" if len(steps) < 20 else None,
+                    ms=3,
+                )
         ax.set_title(tag, fontsize=10)
         ax.set_xlabel("frames (millions)")
         ax.grid(alpha=0.3)

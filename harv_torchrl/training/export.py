@@ -32,6 +32,7 @@ from .policy_io import load_policy
 FORMATS: tuple[str, ...] = ("torchscript", "onnx")
 SUFFIX = {"torchscript": ".torchscript.pt", "onnx": ".onnx"}
 
+
 def observation_names(throttle: bool = False) -> list[str]:
     """``"<name> <unit>"`` of each observation entry (:func:`observation_layout`)."""
     return [f"{k} {OBSERVATION_UNITS[k]}" for k in observation_layout(throttle)]
@@ -56,13 +57,16 @@ def deterministic_policy(path: str | Path) -> tuple[DeterministicPolicy, dict]:
     policy, info = load_policy(path)
     actor = policy[1]
     if recurrent_module(actor) is not None:
-        raise ValueError(f"{str(path)!r} is a recurrent policy (net.recurrent="
-                         f"{info['net_cfg'].get('recurrent')!r}); only MLP policies export")
+        raise ValueError(
+            f"{str(path)!r} is a recurrent policy (net.recurrent="
+            f"{info['net_cfg'].get('recurrent')!r}); only MLP policies export"
+        )
     norm = policy[0].module
     body = loc_scale_module(actor).module
     spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
-    return DeterministicPolicy(norm.loc, norm.scale, body[0], spec.space.low,
-                               spec.space.high).eval(), info
+    return DeterministicPolicy(
+        norm.loc, norm.scale, body[0], spec.space.low, spec.space.high
+    ).eval(), info
 
 
 def metadata(info: dict, run: str | Path) -> dict:
@@ -71,10 +75,12 @@ def metadata(info: dict, run: str | Path) -> dict:
     cfg = Path(run) / "config.yaml" if Path(run).is_dir() else Path(run).with_name("config.yaml")
     digest = hashlib.sha256(cfg.read_bytes()).hexdigest() if cfg.exists() else None
     return {
-        "format": "harv_torchrl policy", "control_period_s": env.get("control_period"),
+        "format": "harv_torchrl policy",
+        "control_period_s": env.get("control_period"),
         "observation": observation_names(throttle),
         "action": ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())],
-        "frames": info.get("frames"), "config_sha256": digest,
+        "frames": info.get("frames"),
+        "config_sha256": digest,
         "deterministic": "tanh(mean) squashed into the action bounds",
     }
 
@@ -88,8 +94,11 @@ def export(run: str | Path, fmt: str = "torchscript", out: str | Path | None = N
     except ckpt.CheckpointError as err:
         raise ValueError(str(err)) from None
     run_path = Path(run)
-    out = Path(out) if out is not None else (
-        run_path if run_path.is_dir() else run_path.parent) / f"policy{SUFFIX[fmt]}"
+    out = (
+        Path(out)
+        if out is not None
+        else (run_path if run_path.is_dir() else run_path.parent) / f"policy{SUFFIX[fmt]}"
+    )
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {str(out)!r} is a directory; give a file path")
     if not out.parent.exists():
@@ -110,8 +119,9 @@ def _export_onnx(module: nn.Module, n_obs: int, meta: dict, path: Path) -> None:
     try:
         import onnx
     except ImportError:
-        raise ValueError("--format onnx needs onnx, onnxscript and onnxruntime: "
-                         "pip install -e '.[export]'") from None
+        raise ValueError(
+            "--format onnx needs onnx, onnxscript and onnxruntime: pip install -e '.[export]'"
+        ) from None
     import contextlib
     import io
     import logging
@@ -120,9 +130,13 @@ def _export_onnx(module: nn.Module, n_obs: int, meta: dict, path: Path) -> None:
 
     with contextlib.redirect_stdout(io.StringIO()):  # the exporter's progress lines
         program = torch.onnx.export(
-            module, (torch.zeros(1, n_obs),), dynamo=True, input_names=["observation"],
+            module,
+            (torch.zeros(1, n_obs),),
+            dynamo=True,
+            input_names=["observation"],
             output_names=["action"],
-            dynamic_shapes={"observation": {0: torch.export.Dim("batch")}})
+            dynamic_shapes={"observation": {0: torch.export.Dim("batch")}},
+        )
     model = program.model_proto
     entry = model.metadata_props.add()
     entry.key, entry.value = "harv_torchrl", json.dumps(meta)

@@ -55,8 +55,9 @@ class RunLogger:
     """Scalars and images to a TorchRL logger; a no-op for ``backend="none"``."""
 
     def __init__(self, backend: LoggerName, run_dir: str | Path) -> None:
-        require(backend in LOGGERS, f"unknown logger {backend!r}; choose one of "
-                                    f"{', '.join(LOGGERS)}")
+        require(
+            backend in LOGGERS, f"unknown logger {backend!r}; choose one of {', '.join(LOGGERS)}"
+        )
         self.backend = backend
         self._logger = None
         if backend == "tensorboard":
@@ -83,18 +84,21 @@ class RunLogger:
         img = mpimg.imread(str(png_path))
         if img.dtype != np.uint8:
             img = (img * 255).astype(np.uint8)
-        self._logger.experiment.add_image(tag, img[..., :3], global_step=step,
-                                          dataformats="HWC")
+        self._logger.experiment.add_image(tag, img[..., :3], global_step=step, dataformats="HWC")
 
     def hparams(self, params: dict, metrics: dict[str, float]) -> None:
         """One TensorBoard HParams summary for the run (its config and final metrics), so a
         sweep is compared in TensorBoard's HParams tab; a no-op for the other backends."""
         if self.backend != "tensorboard":
             return
-        clean = {k: (v if isinstance(v, (int, float, str, bool)) else str(v))
-                 for k, v in params.items()}
-        finite = {k: float(v) for k, v in metrics.items()
-                  if isinstance(v, (int, float)) and np.isfinite(v)}
+        clean = {
+            k: (v if isinstance(v, (int, float, str, bool)) else str(v)) for k, v in params.items()
+        }
+        finite = {
+            k: float(v)
+            for k, v in metrics.items()
+            if isinstance(v, (int, float)) and np.isfinite(v)
+        }
         # The summary goes into the run's own event file (SummaryWriter.add_hparams would open
         # a second writer and file in the same directory).
         from torch.utils.tensorboard.summary import hparams as hparams_summary

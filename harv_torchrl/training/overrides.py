@@ -37,14 +37,17 @@ def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path) -> list[str
                 widths = ", ".join(choice.split("x"))
                 path = generated_dir / "net" / f"{choice}.yaml"
                 path.parent.mkdir(parents=True, exist_ok=True)
-                path.write_text(f"# generated from net={choice}\nhidden: [{widths}]\n"
-                                "activation: tanh\ninit_log_std: -0.5\nscale_lb: 1.0e-4\n"
-                                "loc_bound: null\n")
+                path.write_text(
+                    f"# generated from net={choice}\nhidden: [{widths}]\n"
+                    "activation: tanh\ninit_log_std: -0.5\nscale_lb: 1.0e-4\n"
+                    "loc_bound: null\n"
+                )
                 generated = True
                 continue
             extra = " or a WIDTHxWIDTH... spec such as 400x300" if group == "net" else ""
-            raise ValueError(f"unknown {group} {choice!r}; valid options: "
-                             f"{', '.join(valid)}{extra}")
+            raise ValueError(
+                f"unknown {group} {choice!r}; valid options: {', '.join(valid)}{extra}"
+            )
         out.append(arg)
     if generated:
         out.append(f"hydra.searchpath=[file://{generated_dir.resolve()}]")

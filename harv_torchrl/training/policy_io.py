@@ -38,17 +38,33 @@ class _Normalize(torch.nn.Module):
         return (obs - self.loc) / self.scale
 
 
-def export_policy(run_dir: Path, actor, env, cfg_yaml: str, net_cfg: dict, env_cfg: dict,
-                  frames: int, *, name: str = ckpt.POLICY_NAME) -> Path:
+def export_policy(
+    run_dir: Path,
+    actor,
+    env,
+    cfg_yaml: str,
+    net_cfg: dict,
+    env_cfg: dict,
+    frames: int,
+    *,
+    name: str = ckpt.POLICY_NAME,
+) -> Path:
     """Write ``name`` (default ``policy.pt``, atomic) and ``config.yaml`` into ``run_dir``."""
     norm = find_obs_norm(env)
     loc = scale = None
     if norm is not None and norm.initialized:
         loc = norm.loc["observation"].detach().clone()
         scale = norm.scale["observation"].detach().clone()
-    obj = {"format": ckpt.FORMAT, "kind": "policy", "actor": actor.state_dict(),
-           "net_cfg": net_cfg, "env_cfg": env_cfg, "obs_loc": loc, "obs_scale": scale,
-           "frames": frames}
+    obj = {
+        "format": ckpt.FORMAT,
+        "kind": "policy",
+        "actor": actor.state_dict(),
+        "net_cfg": net_cfg,
+        "env_cfg": env_cfg,
+        "obs_loc": loc,
+        "obs_scale": scale,
+        "frames": frames,
+    }
     path = ckpt.atomic_save(obj, Path(run_dir) / name)
     (Path(run_dir) / "config.yaml").write_text(cfg_yaml)
     return path
@@ -68,8 +84,13 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     if obj.get("kind") != "policy":
         raise ckpt.CheckpointError(f"{str(path)!r} holds a training checkpoint, not a policy")
     env_cfg = obj.get("env_cfg") or {}
-    probe = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0, device=device,
-                        throttle=bool(env_cfg.get("throttle", False)))
+    probe = HarvSpinEnv(
+        num_envs=1,
+        reset_mode="upset",
+        seed=0,
+        device=device,
+        throttle=bool(env_cfg.get("throttle", False)),
+    )
     try:
         actor, _ = make_actor_critic(obj["net_cfg"], probe, obs_key="observation_norm")
     except ConfigError as err:
@@ -78,8 +99,10 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     n = probe.observation_spec["observation"].shape[-1]
     loc = obj["obs_loc"] if obj["obs_loc"] is not None else torch.zeros(n)
     scale = obj["obs_scale"] if obj["obs_scale"] is not None else torch.ones(n)
-    norm = TensorDictModule(_Normalize(loc.to(device), scale.to(device)),
-                            in_keys=["observation"], out_keys=["observation_norm"])
+    norm = TensorDictModule(
+        _Normalize(loc.to(device), scale.to(device)),
+        in_keys=["observation"],
+        out_keys=["observation_norm"],
+    )
     policy = TensorDictSequential(norm, actor)
-    return policy, {"frames": obj["frames"], "env_cfg": obj["env_cfg"],
-                    "net_cfg": obj["net_cfg"]}
+    return policy, {"frames": obj["frames"], "env_cfg": obj["env_cfg"], "net_cfg": obj["net_cfg"]}

@@ -6,9 +6,17 @@ import csv
 import json
 from pathlib import Path
 
-COLUMNS = ("recovered", "time_to_recover_s", "altitude_lost_ft", "min_altitude_ft",
-           "peak_rate_rad_s", "final_alpha_err_rad", "validation_success_rate",
-           "validation_altitude_lost_p50_ft", "frames")
+COLUMNS = (
+    "recovered",
+    "time_to_recover_s",
+    "altitude_lost_ft",
+    "min_altitude_ft",
+    "peak_rate_rad_s",
+    "final_alpha_err_rad",
+    "validation_success_rate",
+    "validation_altitude_lost_p50_ft",
+    "frames",
+)
 
 
 def _overrides(run: Path) -> str:
@@ -28,8 +36,13 @@ def collect(root: str | Path) -> list[dict]:
     for metrics in sorted(root.rglob("metrics.json")):
         run = metrics.parent
         m = json.loads(metrics.read_text())
-        rows.append({"run": str(run.relative_to(root)) or ".", "overrides": _overrides(run),
-                     **{k: m.get(k) for k in COLUMNS}})
+        rows.append(
+            {
+                "run": str(run.relative_to(root)) or ".",
+                "overrides": _overrides(run),
+                **{k: m.get(k) for k in COLUMNS},
+            }
+        )
     if not rows:
         raise ValueError(f"no runs with metrics.json under {str(root)!r}")
     return rows

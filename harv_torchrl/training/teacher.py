@@ -44,13 +44,19 @@ def validate_teacher(cfg) -> dict | None:
     t = dict(cfg)
     if t.get("name") in (None, "none", False):
         return None
-    require(t["name"] in TEACHERS, f"unknown algo.teacher.name {t['name']!r}; choose one of "
-                                   f"{', '.join(TEACHERS)} or null")
+    require(
+        t["name"] in TEACHERS,
+        f"unknown algo.teacher.name {t['name']!r}; choose one of {', '.join(TEACHERS)} or null",
+    )
     for key in ("iterations", "steps", "epochs", "minibatch_size", "max_samples"):
-        require(isinstance(t.get(key), int) and t[key] >= 1,
-                f"algo.teacher.{key} must be an integer >= 1, got {t.get(key)!r}")
-    require(0 <= float(t["beta_end"]) <= 1,
-            f"algo.teacher.beta_end must be in [0, 1], got {t['beta_end']}")
+        require(
+            isinstance(t.get(key), int) and t[key] >= 1,
+            f"algo.teacher.{key} must be an integer >= 1, got {t.get(key)!r}",
+        )
+    require(
+        0 <= float(t["beta_end"]) <= 1,
+        f"algo.teacher.beta_end must be in [0, 1], got {t['beta_end']}",
+    )
     require(float(t["lr"]) > 0, f"algo.teacher.lr must be > 0, got {t['lr']}")
     require(float(t["init_std"]) > 0, f"algo.teacher.init_std must be > 0, got {t['init_std']}")
     return t
@@ -95,8 +101,9 @@ def _normalize(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
     return (obs - obs_norm_module.loc["observation"]) / obs_norm_module.scale["observation"]
 
 
-def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
-           should_stop=None) -> dict:
+def dagger(
+    env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0, should_stop=None
+) -> dict:
     """Run the warm start on ``env`` (the training ``TransformedEnv``); returns statistics
     (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions).
     ``should_stop()`` is polled every step (Ctrl-C): the warm start then ends after fitting
@@ -143,8 +150,12 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
             for _ in range(steps):
                 # The env's normaliser rewrites "observation" in place: the teacher reads the
                 # raw one, rebuilt from the flight outputs and the target.
-                raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]]
-                                + ([td["throttle"]] if throttled else []), -1)
+                raw = torch.cat(
+                    [td["flight", k] for k in OUTPUTS[:8]]
+                    + [td["target"]]
+                    + ([td["throttle"]] if throttled else []),
+                    -1,
+                )
                 a_t = teacher(td.clone(False).set("observation", raw))["action"]
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     if rnn is None:
@@ -177,21 +188,35 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
             n_samples = x.shape[0]
         else:
             T = len(seq_obs)
-            rounds.append(TensorDict(
-                {"raw": torch.stack(seq_obs, 1), "is_init": torch.stack(seq_init, 1),
-                 "teacher": torch.stack(seq_act, 1)}
-                | {k: torch.cat((v.unsqueeze(1), torch.zeros_like(v).unsqueeze(1).expand(
-                    -1, T - 1, *v.shape[1:])), 1) for k, v in start.items()},
-                batch_size=(td.shape[0], T)))
-            while (len(rounds) > 1 and sum(r.numel() for r in rounds[1:])
-                   >= int(cfg["max_samples"])):
+            rounds.append(
+                TensorDict(
+                    {
+                        "raw": torch.stack(seq_obs, 1),
+                        "is_init": torch.stack(seq_init, 1),
+                        "teacher": torch.stack(seq_act, 1),
+                    }
+                    | {
+                        k: torch.cat(
+                            (
+                                v.unsqueeze(1),
+                                torch.zeros_like(v).unsqueeze(1).expand(-1, T - 1, *v.shape[1:]),
+                            ),
+                            1,
+                        )
+                        for k, v in start.items()
+                    },
+                    batch_size=(td.shape[0], T),
+                )
+            )
+            while len(rounds) > 1 and sum(r.numel() for r in rounds[1:]) >= int(cfg["max_samples"]):
                 rounds.pop(0)
             n_samples = sum(r.numel() for r in rounds)
         total, count = 0.0, 0
         for _ in range(int(cfg["epochs"])):
             if rnn is None:
                 for idx in torch.randperm(x.shape[0], device=x.device).split(
-                        int(cfg["minibatch_size"])):
+                    int(cfg["minibatch_size"])
+                ):
                     pred = _mean_action(actor, x[idx])
                     loss = (((pred - act[idx]) / half) ** 2).mean()
                     opt.zero_grad(set_to_none=True)
@@ -212,10 +237,15 @@ def dagger(env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0,
                     torch.nn.utils.clip_grad_norm_(params, 1.0)
                     opt.step()
                     total, count = total + float(loss.detach()), count + 1
-        stats = {"teacher/imitation_loss": total / max(count, 1), "teacher/beta": beta,
-                 "teacher/teacher_share": teacher_steps, "teacher/frames": frames,
-                 "teacher/samples": n_samples, "teacher/iteration": it + 1,
-                 "teacher/elapsed_s": time.perf_counter() - t0}
+        stats = {
+            "teacher/imitation_loss": total / max(count, 1),
+            "teacher/beta": beta,
+            "teacher/teacher_share": teacher_steps,
+            "teacher/frames": frames,
+            "teacher/samples": n_samples,
+            "teacher/iteration": it + 1,
+            "teacher/elapsed_s": time.perf_counter() - t0,
+        }
         if not math.isfinite(stats["teacher/imitation_loss"]):
             raise FloatingPointError("imitation loss became non-finite; lower algo.teacher.lr")
         if log is not None:

@@ -98,13 +98,16 @@ def _episode_stats(batch) -> dict[str, float]:
         reasons = nxt["termination_reason"].squeeze(-1)[done]
         for reason in Termination:
             if reason is not Termination.NONE:
-                out[f"train/ended_{reason.name.lower()}"] = float((reasons == reason).float()
-                                                                 .mean())
+                out[f"train/ended_{reason.name.lower()}"] = float(
+                    (reasons == reason).float().mean()
+                )
         if rec.any():
-            out["train/altitude_lost_ft"] = float(nxt["altitude_lost"].squeeze(-1)[done][rec]
-                                                  .mean())
-            out["train/time_to_recover_s"] = float(nxt["time_to_recover"].squeeze(-1)[done][rec]
-                                                   .mean())
+            out["train/altitude_lost_ft"] = float(
+                nxt["altitude_lost"].squeeze(-1)[done][rec].mean()
+            )
+            out["train/time_to_recover_s"] = float(
+                nxt["time_to_recover"].squeeze(-1)[done][rec].mean()
+            )
     return out
 
 
@@ -122,19 +125,25 @@ class Trainer:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         require(cfg.threads >= 1, f"threads must be >= 1, got {cfg.threads}")
-        require(cfg.device in ("cpu", "cuda") or str(cfg.device).startswith("cuda:"),
-                f"device {cfg.device!r} is not cpu or cuda[:N]")
+        require(
+            cfg.device in ("cpu", "cuda") or str(cfg.device).startswith("cuda:"),
+            f"device {cfg.device!r} is not cpu or cuda[:N]",
+        )
         if str(cfg.device).startswith("cuda") and not torch.cuda.is_available():
-            raise ConfigError(f"device={cfg.device} requested but CUDA is not available "
-                              "(torch.cuda.is_available() is False); use device=cpu")
+            raise ConfigError(
+                f"device={cfg.device} requested but CUDA is not available "
+                "(torch.cuda.is_available() is False); use device=cpu"
+            )
         torch.set_num_threads(int(cfg.threads))
         torch.manual_seed(int(cfg.seed))
         self.algo = validate_algo(cfg.algo)
         self.device = str(cfg.device)
-        self.env = make_env(cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device,
-                            seed=int(cfg.seed))
+        self.env = make_env(
+            cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device, seed=int(cfg.seed)
+        )
         self.actor, self.critic = make_actor_critic(
-            cfg.net, self.env, critic_key=self.algo.get("critic_input", "observation"))
+            cfg.net, self.env, critic_key=self.algo.get("critic_input", "observation")
+        )
         # A recurrent actor: zero hidden states at every reset, carried by the collector.
         self.recurrent = recurrent_module(self.actor) is not None
         for t in recurrent_transforms(self.actor):
@@ -145,17 +154,19 @@ class Trainer:
         if self.algo.get("name") == "apg":  # analytic policy gradients through the env
             from .apg import APG
 
-            require(not self.recurrent, "algo=apg trains MLP policies only (net.recurrent "
-                                        "must be null)")
+            require(
+                not self.recurrent, "algo=apg trains MLP policies only (net.recurrent must be null)"
+            )
             self.apg = APG(self.env, self.actor, self.critic, self.algo, find_obs_norm(self.env))
         self.frames, self.iteration = 0, 0
         self.best_score: tuple | None = None
         self._val_base = None
         val = cfg.eval.get("validation") or {}
         self.val_n, self.val_every = int(val.get("n", 0) or 0), int(val.get("every", 1) or 1)
-        require(self.val_n >= 0 and self.val_every >= 1,
-                f"eval.validation.n must be >= 0 and every >= 1, got {self.val_n}, "
-                f"{self.val_every}")
+        require(
+            self.val_n >= 0 and self.val_every >= 1,
+            f"eval.validation.n must be >= 0 and every >= 1, got {self.val_n}, {self.val_every}",
+        )
         self.history: list[dict[str, float]] = []  # each iteration's logged scalars
         self._eval_base = None
         self._eval_frames = -1
@@ -163,21 +174,28 @@ class Trainer:
         self.teacher = validate_teacher(self.algo.get("teacher"))
         self.teacher_stats: dict = {}
         self.critic_warmup = int(self.algo.get("critic_warmup_iters", 0) or 0)
-        require(self.critic_warmup >= 0, f"algo.critic_warmup_iters must be >= 0, got "
-                                         f"{self.critic_warmup}")
+        require(
+            self.critic_warmup >= 0,
+            f"algo.critic_warmup_iters must be >= 0, got {self.critic_warmup}",
+        )
         if cfg.get("resume"):
             self._restore(cfg.resume)
 
     # ---------------------------------------------------------------- state
     def state(self) -> dict:
         return {
-            "format": ckpt.FORMAT, "kind": "training", "frames": self.frames,
-            "iteration": self.iteration, "actor": self.actor.state_dict(),
+            "format": ckpt.FORMAT,
+            "kind": "training",
+            "frames": self.frames,
+            "iteration": self.iteration,
+            "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
-            "optimizer": (self.apg.state_dict() if self.apg is not None
-                          else self.optim.state_dict()),
+            "optimizer": (
+                self.apg.state_dict() if self.apg is not None else self.optim.state_dict()
+            ),
             "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
-            "torch_rng": torch.get_rng_state(), "env_rng": self.env.base_env.rng.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "env_rng": self.env.base_env.rng.get_state(),
             "config": OmegaConf.to_yaml(self.cfg),
         }
 
@@ -187,20 +205,24 @@ class Trainer:
     def _restore(self, path) -> None:
         obj = ckpt.load(path)
         if obj.get("kind") != "training":
-            raise ckpt.CheckpointError(f"{str(path)!r} is a policy export, not a training "
-                                       "checkpoint")
+            raise ckpt.CheckpointError(
+                f"{str(path)!r} is a policy export, not a training checkpoint"
+            )
         try:
             self.actor.load_state_dict(obj["actor"])
             self.critic.load_state_dict(obj["critic"])
             (self.apg or self.optim).load_state_dict(obj["optimizer"])
         except (RuntimeError, ValueError, KeyError) as err:
             first = str(err).strip().splitlines()
-            detail = next((ln.strip() for ln in first if "size mismatch" in ln),
-                          first[0] if first else type(err).__name__)
+            detail = next(
+                (ln.strip() for ln in first if "size mismatch" in ln),
+                first[0] if first else type(err).__name__,
+            )
             raise ckpt.CheckpointError(
                 f"checkpoint {str(path)!r} does not fit this run's networks (net.hidden="
                 f"{list(self.cfg.net.hidden)}, critic_input={self.algo.get('critic_input')}): "
-                f"{detail}; resume with the net it was trained with") from None
+                f"{detail}; resume with the net it was trained with"
+            ) from None
         if self.obs_norm is not None and obj["obs_norm"] is not None:
             self.obs_norm.load_state_dict(obj["obs_norm"])
         torch.set_rng_state(obj["torch_rng"])
@@ -221,18 +243,25 @@ class Trainer:
         if self._eval_base is None:  # built once, so a compiled plant is compiled once
             self._eval_base = seed_env(
                 OmegaConf.to_container(self.cfg.env, resolve=True),
-                seconds=float(self.cfg.eval.seconds), device=self.device,
-                compile_plant=self.cfg.env.get("compile_plant", False))
+                seconds=float(self.cfg.eval.seconds),
+                device=self.device,
+                compile_plant=self.cfg.env.get("compile_plant", False),
+            )
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(TransformedEnv(self._eval_base, Compose(*parts)), Stateful(self.actor))
-        metrics: dict = {k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
-                         for k, v in rec.metrics().items()}
+        metrics: dict = {
+            k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
+            for k, v in rec.metrics().items()
+        }
         metrics["flight_time_s"] = float(rec.t[rec.alive[0]].max())
         metrics["termination_reason"] = int(rec.end_reason[0])
         path = self.run_dir / f"{tag}_figure.png"
-        twelve_panel({"PPO": rec.trajectory(0, handover=base_hold(self.cfg))}, path,
-                     title=f"Seed spin recovery after {self.frames:,} frames",
-                     targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0})
+        twelve_panel(
+            {"PPO": rec.trajectory(0, handover=base_hold(self.cfg))},
+            path,
+            title=f"Seed spin recovery after {self.frames:,} frames",
+            targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0},
+        )
         return metrics | {"figure": str(path)}
 
     def validate(self) -> dict[str, float]:
@@ -258,37 +287,47 @@ class Trainer:
             if n_spin:
                 from ..envs.seed import PRO_SPIN_SURFACES
 
-                spins = spin_bank(n_spin + 1, seed=VALIDATION_SEED,
-                                  hold=float(self.cfg.env.get("hold_seconds", 30.0)))[1:]
+                spins = spin_bank(
+                    n_spin + 1,
+                    seed=VALIDATION_SEED,
+                    hold=float(self.cfg.env.get("hold_seconds", 30.0)),
+                )[1:]
                 x = torch.cat((x, spins))
                 u = torch.cat((u, torch.tensor(PRO_SPIN_SURFACES).expand(n_spin, 3)))
-            self._val_base = states_env(x, u, seconds=float(val.get("seconds", 60)),
-                                        control_period=float(self.cfg.env.control_period),
-                                        compile_plant=self.cfg.env.get("compile_plant", False),
-                                        throttle=bool(self.cfg.env.get("throttle", False)))
+            self._val_base = states_env(
+                x,
+                u,
+                seconds=float(val.get("seconds", 60)),
+                control_period=float(self.cfg.env.control_period),
+                compile_plant=self.cfg.env.get("compile_plant", False),
+                throttle=bool(self.cfg.env.get("throttle", False)),
+            )
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
-        rec = simulate(TransformedEnv(self._val_base, Compose(*parts)), Stateful(self.actor),
-                       stop_when_settled=True)
+        rec = simulate(
+            TransformedEnv(self._val_base, Compose(*parts)),
+            Stateful(self.actor),
+            stop_when_settled=True,
+        )
         m = rec.metrics()
         out = {"success_rate": float(m["recovered"].double().mean())}
-        groups = {"": slice(0, n_dep)} | ({"spins_": slice(n_dep, n_dep + n_spin)}
-                                          if n_spin else {})
+        groups = {"": slice(0, n_dep)} | (
+            {"spins_": slice(n_dep, n_dep + n_spin)} if n_spin else {}
+        )
         logs = []
         for prefix, rows in groups.items():
             s = summarize_batch({k: v[rows] for k, v in m.items()}, rec.end_reason[rows])
             p50 = s["altitude_lost_ft"]["p50"]
-            out[f"{prefix}success_rate" if prefix else "departures_success_rate"] = \
-                s["success_rate"]
+            out[f"{prefix}success_rate" if prefix else "departures_success_rate"] = s[
+                "success_rate"
+            ]
             out[f"{prefix}altitude_lost_p50_ft"] = p50 if p50 is not None else float("nan")
-            out[f"{prefix}time_to_recover_p50_s"] = (s["time_to_recover_s"]["p50"]
-                                                     or float("nan"))
+            out[f"{prefix}time_to_recover_p50_s"] = s["time_to_recover_s"]["p50"] or float("nan")
             logs.append(math.log(p50) if p50 else math.inf)
         out["score"] = -sum(logs) / len(logs)
         return out
 
     # ---------------------------------------------------------------- loop
-    def fit(self, callback: Callable[[dict[str, float]], None] | None = None
-            ) -> dict[str, float]:
+    def fit(self, callback: Callable[[dict[str, float]], None] | None = None) -> dict[str, float]:
         """Train to ``algo.total_frames`` (or a stop); ``callback(stats)`` after each
         iteration gets that iteration's scalars (with ``eval/recovered`` when it evaluated)."""
         a = self.algo
@@ -297,21 +336,41 @@ class Trainer:
         remaining = total - self.frames
         metrics: dict[str, float] = {}
         with _StopFlag() as flag:
-            if (self.teacher is not None and self.frames == 0 and self.iteration == 0
-                    and remaining > 0):
+            if (
+                self.teacher is not None
+                and self.frames == 0
+                and self.iteration == 0
+                and remaining > 0
+            ):
                 t0 = time.perf_counter()
-                self.teacher_stats = dagger(self.env, self.actor, self.obs_norm, self.teacher,
-                                            log=logger.scalars, seed=int(self.cfg.seed),
-                                            should_stop=lambda: flag.stop)
-                tqdm.write(f"teacher {self.teacher['name']}: "
-                           f"{self.teacher_stats['teacher/frames']:,} frames, imitation loss "
-                           f"{self.teacher_stats['teacher/imitation_loss']:.4f}, "
-                           f"{time.perf_counter() - t0:.0f} s")
+                self.teacher_stats = dagger(
+                    self.env,
+                    self.actor,
+                    self.obs_norm,
+                    self.teacher,
+                    log=logger.scalars,
+                    seed=int(self.cfg.seed),
+                    should_stop=lambda: flag.stop,
+                )
+                tqdm.write(
+                    f"teacher {self.teacher['name']}: "
+                    f"{self.teacher_stats['teacher/frames']:,} frames, imitation loss "
+                    f"{self.teacher_stats['teacher/imitation_loss']:.4f}, "
+                    f"{time.perf_counter() - t0:.0f} s"
+                )
             if remaining > 0 and not flag.stop:
-                steps = (self._apg_steps(remaining, lambda: flag.stop) if self.apg is not None
-                         else self._ppo_steps(remaining))
-                bar = tqdm(total=total, initial=self.frames, unit="frame", dynamic_ncols=True,
-                           disable=not self.cfg.progress)
+                steps = (
+                    self._apg_steps(remaining, lambda: flag.stop)
+                    if self.apg is not None
+                    else self._ppo_steps(remaining)
+                )
+                bar = tqdm(
+                    total=total,
+                    initial=self.frames,
+                    unit="frame",
+                    dynamic_ncols=True,
+                    disable=not self.cfg.progress,
+                )
                 stop_when_recovered = bool(self.cfg.eval.get("stop_when_recovered", False))
                 t_start = t_last = time.perf_counter()
                 for n, stats in steps:
@@ -323,20 +382,29 @@ class Trainer:
                     evaluate = self.iteration % int(self.cfg.eval.every) == 0
                     validate = self.val_n > 0 and self.iteration % self.val_every == 0
                     if evaluate or validate:
-                        metrics = self._log_eval(logger, seed_spin=evaluate or not metrics,
-                                                 validation=validate, last=metrics)
+                        metrics = self._log_eval(
+                            logger,
+                            seed_spin=evaluate or not metrics,
+                            validation=validate,
+                            last=metrics,
+                        )
                         stats["time/eval_s"] = time.perf_counter() - now
                     t_last = time.perf_counter()
                     stats["time/elapsed_s"] = t_last - t_start
-                    self.history.append(stats | {"eval/recovered": float(metrics["recovered"])}
-                                        if evaluate else stats)
+                    self.history.append(
+                        stats | {"eval/recovered": float(metrics["recovered"])}
+                        if evaluate
+                        else stats
+                    )
                     logger.scalars(stats, self.frames)
                     if callback is not None:
                         callback(self.history[-1])
                     bar.update(n)
-                    bar.set_postfix(fps=f"{stats['charts/fps']:.0f}",
-                                    rec=f"{stats.get('train/recovery_rate', float('nan')):.2f}",
-                                    ret=f"{stats.get('train/episode_return', float('nan')):.0f}")
+                    bar.set_postfix(
+                        fps=f"{stats['charts/fps']:.0f}",
+                        rec=f"{stats.get('train/recovery_rate', float('nan')):.2f}",
+                        ret=f"{stats.get('train/episode_return', float('nan')):.0f}",
+                    )
                     if self.iteration % int(self.cfg.checkpoint.every) == 0:
                         self.save()
                     if flag.stop or (evaluate and stop_when_recovered and metrics["recovered"]):
@@ -346,24 +414,45 @@ class Trainer:
         self.save()
         if self._eval_frames != self.frames:  # the final policy is evaluated once
             metrics = self._log_eval(logger, validation=self.val_n > 0)
-        export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
-                      OmegaConf.to_container(self.cfg.net, resolve=True),
-                      OmegaConf.to_container(self.cfg.env, resolve=True), self.frames)
-        keys = ("recovered", "altitude_lost_ft", "time_to_recover_s", "validation_score",
-                "validation_success_rate", "validation_altitude_lost_p50_ft",
-                "validation_spins_altitude_lost_p50_ft")
+        export_policy(
+            self.run_dir,
+            self.actor,
+            self.env,
+            OmegaConf.to_yaml(self.cfg),
+            OmegaConf.to_container(self.cfg.net, resolve=True),
+            OmegaConf.to_container(self.cfg.env, resolve=True),
+            self.frames,
+        )
+        keys = (
+            "recovered",
+            "altitude_lost_ft",
+            "time_to_recover_s",
+            "validation_score",
+            "validation_success_rate",
+            "validation_altitude_lost_p50_ft",
+            "validation_spins_altitude_lost_p50_ft",
+        )
         final = {f"hparam/{k}": float(metrics[k]) for k in keys if k in metrics}
         final |= {"hparam/objective": objective(metrics), "hparam/frames": float(self.frames)}
         logger.hparams(flat_config(self.cfg), final)
         logger.close()
         return metrics
 
-    def _log_eval(self, logger: RunLogger, *, seed_spin: bool = True, validation: bool = False,
-                  last: dict | None = None) -> dict[str, float]:
+    def _log_eval(
+        self,
+        logger: RunLogger,
+        *,
+        seed_spin: bool = True,
+        validation: bool = False,
+        last: dict | None = None,
+    ) -> dict[str, float]:
         """Seed-spin evaluation and/or validation; logs ``eval/*`` and keeps the best policy
         (chosen on validation when it is on, else on the seed spin)."""
-        m = self.evaluate() if seed_spin else {
-            k: v for k, v in (last or {}).items() if not k.startswith("validation_")}
+        m = (
+            self.evaluate()
+            if seed_spin
+            else {k: v for k, v in (last or {}).items() if not k.startswith("validation_")}
+        )
         if validation:
             m |= {f"validation_{k}": v for k, v in self.validate().items()}
         self._eval_frames = self.frames
@@ -371,16 +460,31 @@ class Trainer:
             score = _eval_score(m)
             if self.best_score is None or score > self.best_score:
                 self.best_score = score
-                export_policy(self.run_dir, self.actor, self.env, OmegaConf.to_yaml(self.cfg),
-                              OmegaConf.to_container(self.cfg.net, resolve=True),
-                              OmegaConf.to_container(self.cfg.env, resolve=True), self.frames,
-                              name=BEST_POLICY_NAME)
+                export_policy(
+                    self.run_dir,
+                    self.actor,
+                    self.env,
+                    OmegaConf.to_yaml(self.cfg),
+                    OmegaConf.to_container(self.cfg.net, resolve=True),
+                    OmegaConf.to_container(self.cfg.env, resolve=True),
+                    self.frames,
+                    name=BEST_POLICY_NAME,
+                )
                 best_fig = self.run_dir / "best_eval_figure.png"
                 shutil.copyfile(m["figure"], best_fig)
-                (self.run_dir / "best_metrics.json").write_text(json.dumps(
-                    json_safe(m) | {"frames": self.frames, "figure": str(best_fig)}, indent=2))
-        logger.scalars({f"eval/{k}": float(v) for k, v in m.items() if k != "figure"
-                        and (seed_spin or k.startswith("validation_"))}, self.frames)
+                (self.run_dir / "best_metrics.json").write_text(
+                    json.dumps(
+                        json_safe(m) | {"frames": self.frames, "figure": str(best_fig)}, indent=2
+                    )
+                )
+        logger.scalars(
+            {
+                f"eval/{k}": float(v)
+                for k, v in m.items()
+                if k != "figure" and (seed_spin or k.startswith("validation_"))
+            },
+            self.frames,
+        )
         if seed_spin:
             logger.image("eval/figure", m["figure"], self.frames)
         return m
@@ -388,8 +492,9 @@ class Trainer:
     def _ppo_steps(self, remaining: int):
         """PPO iterations: ``(frames, stats)`` per collected batch (the collector is shut down
         when the generator is closed)."""
-        collector = make_collector(self.env, self.actor, self.algo, total_frames=remaining,
-                                   device=self.device)
+        collector = make_collector(
+            self.env, self.actor, self.algo, total_frames=remaining, device=self.device
+        )
         try:
             t0 = time.perf_counter()
             for batch in collector:
@@ -480,13 +585,18 @@ class Trainer:
                         loss = loss + out["loss_entropy"]
                 self.optim.zero_grad(set_to_none=True)
                 loss.backward()
-                gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(),
-                                                    float(a["max_grad_norm"]))
+                gn = torch.nn.utils.clip_grad_norm_(
+                    self.loss.parameters(), float(a["max_grad_norm"])
+                )
                 self.optim.step()
                 count += 1
-                for key, name in (("loss_objective", "policy"), ("loss_critic", "value"),
-                                  ("entropy", "entropy"), ("kl_approx", "approx_kl"),
-                                  ("clip_fraction", "clipfrac")):
+                for key, name in (
+                    ("loss_objective", "policy"),
+                    ("loss_critic", "value"),
+                    ("entropy", "entropy"),
+                    ("kl_approx", "approx_kl"),
+                    ("clip_fraction", "clipfrac"),
+                ):
                     if key in out.keys():
                         sums[name] = sums.get(name, 0.0) + float(out[key].detach().mean())
                 sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(gn)

@@ -109,11 +109,11 @@ def validate_config(cfg: DictConfig) -> None:
     dt = float(env.get("dt", 0.01))
     period = float(env.control_period)
     if dt <= 0 or abs(period / dt - round(period / dt)) > 1e-6:
-        raise ConfigError(f"env.control_period={period} must be a positive multiple of "
-                          f"env.dt={dt}")
+        raise ConfigError(f"env.control_period={period} must be a positive multiple of env.dt={dt}")
     fpb, n = int(algo.frames_per_batch), int(env.num_envs)
     if fpb % n:
         raise ConfigError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
     if int(algo.minibatch_size) > fpb:
-        raise ConfigError(f"algo.minibatch_size {algo.minibatch_size} exceeds frames_per_batch "
-                          f"{fpb}")
+        raise ConfigError(
+            f"algo.minibatch_size {algo.minibatch_size} exceeds frames_per_batch {fpb}"
+        )

@@ -15,9 +15,14 @@ REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
 
 
 def reward_transforms(
-    name: RewardName = "pbrs", *, gamma: float = 0.99, two_phase: dict | None = None,
-    shaping: dict | None = None, action_rate: dict | None = None,
-    altitude: dict | None = None, altitude_relative: dict | None = None,
+    name: RewardName = "pbrs",
+    *,
+    gamma: float = 0.99,
+    two_phase: dict | None = None,
+    shaping: dict | None = None,
+    action_rate: dict | None = None,
+    altitude: dict | None = None,
+    altitude_relative: dict | None = None,
 ) -> Compose:
     """The transforms of a named reward: ``pbrs`` (paper: two-phase + shaping), ``two_phase``
     (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights;
@@ -36,13 +41,21 @@ def reward_transforms(
     if altitude_relative is not None:
         spec = dict(altitude_relative)
         if spec.get("scale_ft") is None:
-            raise ValueError("reward altitude_relative needs scale_ft (ft), e.g. "
-                             "{weight: 300, scale_ft: 300}")
+            raise ValueError(
+                "reward altitude_relative needs scale_ft (ft), e.g. {weight: 300, scale_ft: 300}"
+            )
         parts.append(AltitudePenalty(name="altitude_relative", **spec))
     return Compose(*parts)
 
 
 __all__ = [
-    "REWARDS", "ActionRatePenalty", "AltitudePenalty", "PotentialShaping", "TwoPhaseReward",
-    "load_norm_state", "norm_state", "observation_norm", "reward_transforms",
+    "REWARDS",
+    "ActionRatePenalty",
+    "AltitudePenalty",
+    "PotentialShaping",
+    "TwoPhaseReward",
+    "load_norm_state",
+    "norm_state",
+    "observation_norm",
+    "reward_transforms",
 ]

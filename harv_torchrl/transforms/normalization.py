@@ -8,12 +8,17 @@ import torch
 from torchrl.envs.transforms import VecNormV2
 
 
-def observation_norm(*, decay: float = 0.99999, eps: float = 1e-4,
-                     keys: tuple[str, ...] = ("observation", "privileged")) -> VecNormV2:
+def observation_norm(
+    *,
+    decay: float = 0.99999,
+    eps: float = 1e-4,
+    keys: tuple[str, ...] = ("observation", "privileged"),
+) -> VecNormV2:
     """Running mean/std normalisation of ``keys`` in place (each with its own statistics),
     pooled over the batch of aircraft (``reduce_batch_dims=True``)."""
-    return VecNormV2(in_keys=list(keys), out_keys=list(keys), decay=decay, eps=eps,
-                     reduce_batch_dims=True)
+    return VecNormV2(
+        in_keys=list(keys), out_keys=list(keys), decay=decay, eps=eps, reduce_batch_dims=True
+    )
 
 
 def _detached_copy(value: Any) -> Any:

@@ -87,8 +87,9 @@ class _AdditiveReward(Transform):
         ref = observation_spec[self.in_keys[0]]
         leaf = Unbounded(shape=ref.shape, device=ref.device, dtype=ref.dtype)
         if "reward_parts" not in observation_spec.keys():
-            observation_spec["reward_parts"] = Composite(shape=shape,
-                                                         device=observation_spec.device)
+            observation_spec["reward_parts"] = Composite(
+                shape=shape, device=observation_spec.device
+            )
         observation_spec["reward_parts", self.part_name] = leaf
         return observation_spec
 
@@ -104,18 +105,37 @@ class TwoPhaseReward(_AdditiveReward):
     part_name = "two_phase"
 
     def __init__(
-        self, *, w_p1: float = 0.3, w_p21: float = 0.3, w_p22: float = 0.05,
-        threshold: float = 0.17, indicator: Literal["rate_norm", "rate_max"] = "rate_norm",
-        bonus_tol: float = 0.017, bonus_alpha: float = 5.0, bonus_beta: float = 3.0,
-        bonus_mu: float = 3.0, w_action: float = 1.0, bonus_in_phase1: bool = False,
-        w_alpha: float = 1.0, w_beta: float = 0.0, w_mu: float = 0.0,
+        self,
+        *,
+        w_p1: float = 0.3,
+        w_p21: float = 0.3,
+        w_p22: float = 0.05,
+        threshold: float = 0.17,
+        indicator: Literal["rate_norm", "rate_max"] = "rate_norm",
+        bonus_tol: float = 0.017,
+        bonus_alpha: float = 5.0,
+        bonus_beta: float = 3.0,
+        bonus_mu: float = 3.0,
+        w_action: float = 1.0,
+        bonus_in_phase1: bool = False,
+        w_alpha: float = 1.0,
+        w_beta: float = 0.0,
+        w_mu: float = 0.0,
     ) -> None:
         if indicator not in ("rate_norm", "rate_max"):
             raise ValueError(f"indicator={indicator!r} is not one of ('rate_norm', 'rate_max')")
         if threshold <= 0:
             raise ValueError(f"threshold must be > 0 rad/s, got {threshold}")
-        names = ("rate_sq", "coupling", "alpha_err", "beta_err", "mu_err", "alpha_err_q",
-                 "action_energy", indicator)
+        names = (
+            "rate_sq",
+            "coupling",
+            "alpha_err",
+            "beta_err",
+            "mu_err",
+            "alpha_err_q",
+            "action_energy",
+            indicator,
+        )
         super().__init__([_term(n) for n in names])
         self.w_p1, self.w_p21, self.w_p22 = w_p1, w_p21, w_p22
         self.threshold, self.indicator, self.bonus_tol = threshold, indicator, bonus_tol
@@ -130,14 +150,20 @@ class TwoPhaseReward(_AdditiveReward):
         t = {k[-1]: next_tensordict.get(k) for k in self.in_keys}
         e_a = t["alpha_err"]
         r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
-        r2 = (-self.w_alpha * e_a**2 - self.w_p21 * t["alpha_err_q"]
-              - self.w_p22 * (t["rate_sq"] + t["coupling"])
-              - self.w_beta * t["beta_err"] ** 2 - self.w_mu * t["mu_err"] ** 2)
+        r2 = (
+            -self.w_alpha * e_a**2
+            - self.w_p21 * t["alpha_err_q"]
+            - self.w_p22 * (t["rate_sq"] + t["coupling"])
+            - self.w_beta * t["beta_err"] ** 2
+            - self.w_mu * t["mu_err"] ** 2
+        )
         tol = self.bonus_tol
-        extra = (self.bonus_alpha * (e_a.abs() < tol)
-                 + self.bonus_beta * (t["beta_err"].abs() < tol)
-                 + self.bonus_mu * (t["mu_err"].abs() < tol)
-                 - self.w_action * t["action_energy"])
+        extra = (
+            self.bonus_alpha * (e_a.abs() < tol)
+            + self.bonus_beta * (t["beta_err"].abs() < tol)
+            + self.bonus_mu * (t["mu_err"].abs() < tol)
+            - self.w_action * t["action_energy"]
+        )
         phase2 = t[self.indicator] < self.threshold
         if self.bonus_in_phase1:
             return torch.where(phase2, r2, r1) + extra
@@ -159,24 +185,31 @@ class PotentialShaping(_AdditiveReward):
 
     part_name = "shaping"
 
-    def __init__(self, *, gamma: float = 0.99, w_p21: float = 0.3,
-                 terminal_potential: Literal["zero", "last"] = "zero",
-                 scale: float = 1.0, w_beta: float = 0.0, w_mu: float = 0.0) -> None:
+    def __init__(
+        self,
+        *,
+        gamma: float = 0.99,
+        w_p21: float = 0.3,
+        terminal_potential: Literal["zero", "last"] = "zero",
+        scale: float = 1.0,
+        w_beta: float = 0.0,
+        w_mu: float = 0.0,
+    ) -> None:
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
         if terminal_potential not in ("zero", "last"):
-            raise ValueError(f"terminal_potential={terminal_potential!r} is not one of "
-                             "('zero', 'last')")
+            raise ValueError(
+                f"terminal_potential={terminal_potential!r} is not one of ('zero', 'last')"
+            )
         if scale <= 0:
             raise ValueError(f"scale must be > 0, got {scale}")
-        super().__init__([_term("alpha_err"), _term("rate_sq"), _term("beta_err"),
-                          _term("mu_err")])
+        super().__init__([_term("alpha_err"), _term("rate_sq"), _term("beta_err"), _term("mu_err")])
         self.gamma, self.w_p21, self.terminal_potential = gamma, w_p21, terminal_potential
         self.scale, self.w_beta, self.w_mu = scale, w_beta, w_mu
 
     def potential(self, td: TensorDictBase) -> torch.Tensor:
         """``scale * sigma`` of the state whose reward terms ``td`` holds, ``(..., 1)``."""
-        sigma = -td.get(_term("alpha_err")) ** 2 - self.w_p21 * td.get(_term("rate_sq"))
+        sigma = -(td.get(_term("alpha_err")) ** 2) - self.w_p21 * td.get(_term("rate_sq"))
         if self.w_beta:
             sigma = sigma - self.w_beta * td.get(_term("beta_err")) ** 2
         if self.w_mu:
@@ -185,8 +218,10 @@ class PotentialShaping(_AdditiveReward):
 
     def part(self, tensordict, next_tensordict):
         if tensordict is None:
-            raise RuntimeError("PotentialShaping needs the transition's state s: call it on a "
-                               "tensordict with a 'next' entry (forward) or inside an env")
+            raise RuntimeError(
+                "PotentialShaping needs the transition's state s: call it on a "
+                "tensordict with a 'next' entry (forward) or inside an env"
+            )
         sigma_next = self.potential(next_tensordict)
         if self.terminal_potential == "zero":
             terminated = next_tensordict.get("terminated")
@@ -223,13 +258,20 @@ class AltitudePenalty(_AdditiveReward):
 
     part_name = "altitude"
 
-    def __init__(self, *, weight: float = 0.005, until_recovered: bool = True,
-                 scale_ft: float | None = None, name: str = "altitude") -> None:
+    def __init__(
+        self,
+        *,
+        weight: float = 0.005,
+        until_recovered: bool = True,
+        scale_ft: float | None = None,
+        name: str = "altitude",
+    ) -> None:
         if not weight >= 0:
             raise ValueError(f"altitude weight must be >= 0, got {weight}")
         if scale_ft is not None and not scale_ft > 0:
-            raise ValueError(f"altitude scale_ft must be > 0 (or null for the linear cost), "
-                             f"got {scale_ft}")
+            raise ValueError(
+                f"altitude scale_ft must be > 0 (or null for the linear cost), got {scale_ft}"
+            )
         super().__init__([_term("sink_rate")])
         self.weight, self.until_recovered, self.scale_ft = weight, until_recovered, scale_ft
         self.part_name = name  # ("reward_parts", name): two of them (linear + relative) can stack
@@ -239,8 +281,10 @@ class AltitudePenalty(_AdditiveReward):
             cost = next_tensordict.get(_term("sink_rate")).clamp_min(0.0)
         else:
             if tensordict is None:
-                raise RuntimeError("AltitudePenalty(scale_ft=...) needs the transition's state "
-                                   "s: call it inside an env")
+                raise RuntimeError(
+                    "AltitudePenalty(scale_ft=...) needs the transition's state "
+                    "s: call it inside an env"
+                )
             c = self.scale_ft
             lost = next_tensordict.get("altitude_loss").clamp_min(0.0)
             before = tensordict.get("altitude_loss").clamp_min(0.0)

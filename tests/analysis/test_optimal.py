@@ -60,8 +60,9 @@ def test_objective_gradient_matches_finite_differences_on_a_tiny_problem():
     step = make_step(default_params(), cfg.period, cfg.substeps)
     x0 = _state()
     K = torch.tensor([1])
-    z = (0.3 * torch.randn(1, 3, 3, generator=torch.Generator().manual_seed(0),
-                           dtype=torch.float64)).requires_grad_(True)
+    z = (
+        0.3 * torch.randn(1, 3, 3, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    ).requires_grad_(True)
 
     def f(z):
         y = rollout(x0, to_commands(z), step)
@@ -91,8 +92,13 @@ def test_optimise_rejects_bad_shapes_and_knots():
     with pytest.raises(ValueError, match="z0 must be"):
         optimise(x0, TARGET, torch.zeros(2, 30, 3, dtype=torch.float64), torch.tensor([5]))
     with pytest.raises(ValueError, match="recovery knots must be in"):
-        optimise(x0, TARGET, torch.zeros(1, 30, 3, dtype=torch.float64), torch.tensor([25]),
-                 OptimalConfig(iterations=0))
+        optimise(
+            x0,
+            TARGET,
+            torch.zeros(1, 30, 3, dtype=torch.float64),
+            torch.tensor([25]),
+            OptimalConfig(iterations=0),
+        )
     with pytest.raises(ValueError, match="margin"):
         OptimalConfig(margin=1.5)
 
@@ -107,10 +113,10 @@ def test_optimiser_recovers_earlier_than_the_policy_it_starts_from():
     from harv_torchrl.evaluation.scenarios import states_env
     from harv_torchrl.evaluation.simulate import simulate
 
-    x0 = _state(V=280.0, alpha=0.4, beta=0.03, p=0.3, q=0.05, r=0.2, mu=0.3, gamma=-0.3,
-                h=8_000.0)
-    rec = simulate(states_env(x0.float(), seconds=5.0, control_period=0.1),
-                   make_controller(f"rl={GENERALIST}"))
+    x0 = _state(V=280.0, alpha=0.4, beta=0.03, p=0.3, q=0.05, r=0.2, mu=0.3, gamma=-0.3, h=8_000.0)
+    rec = simulate(
+        states_env(x0.float(), seconds=5.0, control_period=0.1), make_controller(f"rl={GENERALIST}")
+    )
     m = rec.metrics()
     assert bool(m["recovered"][0])
     cfg = OptimalConfig(iterations=10, ratchet_every=2)
@@ -120,9 +126,12 @@ def test_optimiser_recovers_earlier_than_the_policy_it_starts_from():
     res = optimise(x0, TARGET, from_commands(guess), torch.tensor([kc]), cfg)
     assert bool(res.recovered[0]) and int(res.knot[0]) < kc
     assert torch.isfinite(res.loss).all()
-    fly = simulate(states_env(x0.float(), seconds=5.0, control_period=cfg.period),
-                   OpenLoop(res.commands, cfg.period)).metrics()
+    fly = simulate(
+        states_env(x0.float(), seconds=5.0, control_period=cfg.period),
+        OpenLoop(res.commands, cfg.period),
+    ).metrics()
     assert bool(fly["recovered"][0])
     assert float(fly["altitude_lost_ft"][0]) < float(m["altitude_lost_ft"][0]) - 5.0
-    assert float(fly["altitude_lost_ft"][0]) == pytest.approx(float(res.altitude_lost_ft[0]),
-                                                              abs=5.0)
+    assert float(fly["altitude_lost_ft"][0]) == pytest.approx(
+        float(res.altitude_lost_ft[0]), abs=5.0
+    )

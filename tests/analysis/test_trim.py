@@ -88,8 +88,9 @@ def test_linearization_matches_finite_differences(spin):
         torch.testing.assert_close(A[:, j], fd, rtol=1e-6, atol=1e-8)
     e = torch.zeros(4, dtype=torch.float64)
     e[0] = eps
-    torch.testing.assert_close(B[:, 0], (f(x8, u + e) - f(x8, u - e)) / (2 * eps),
-                               rtol=1e-6, atol=1e-8)
+    torch.testing.assert_close(
+        B[:, 0], (f(x8, u + e) - f(x8, u - e)) / (2 * eps), rtol=1e-6, atol=1e-8
+    )
 
 
 @pytest.mark.parametrize(

@@ -16,8 +16,9 @@ from harv_torchrl.bench.common import run_cell
 
 
 def test_env_cell_runs_the_real_env_in_a_fresh_process_and_reports_memory():
-    spec = dict(threads=1, device="cpu", seconds=0.05, control_period=0.1, gamma=0.995, n=3,
-                compiled=False)
+    spec = dict(
+        threads=1, device="cpu", seconds=0.05, control_period=0.1, gamma=0.995, n=3, compiled=False
+    )
     row = run_cell("env", spec)
     assert row["kind"] == "env" and row["n"] == 3 and row["mode"] == "eager"
     # N aircraft per call: the aircraft rate is N times the call rate
@@ -26,24 +27,49 @@ def test_env_cell_runs_the_real_env_in_a_fresh_process_and_reports_memory():
 
 
 def test_gym_cell_steps_the_registered_twin():
-    row = run_cell("gym", dict(threads=1, device="cpu", seconds=0.05, control_period=0.1,
-                               gamma=0.995))
+    row = run_cell(
+        "gym", dict(threads=1, device="cpu", seconds=0.05, control_period=0.1, gamma=0.995)
+    )
     assert row["kind"] == "gym" and row["n"] == 1 and row["steps_per_s"] > 0
 
 
 def test_numpy_cell_steps_the_numpy_baseline():
-    row = run_cell("numpy", dict(threads=1, device="cpu", seconds=0.05, control_period=0.1,
-                                 gamma=0.995))
+    row = run_cell(
+        "numpy", dict(threads=1, device="cpu", seconds=0.05, control_period=0.1, gamma=0.995)
+    )
     assert row["kind"] == "numpy" and row["n"] == 1 and row["steps_per_s"] > 0
 
 
 def _rows():
-    return [dict(kind="numpy", n=1, mode="NumPy baseline", steps_per_s=800.0, step_ms=1.25,
-                 first_step_s=None, peak_rss_mb=250.0),
-            dict(kind="gym", n=1, mode="gym twin", steps_per_s=20.0, step_ms=50.0,
-                 first_step_s=None, peak_rss_mb=300.0),
-            dict(kind="env", n=4096, mode="compile", steps_per_s=40_000.0, step_ms=102.4,
-                 first_step_s=41.0, peak_rss_mb=900.0)]
+    return [
+        dict(
+            kind="numpy",
+            n=1,
+            mode="NumPy baseline",
+            steps_per_s=800.0,
+            step_ms=1.25,
+            first_step_s=None,
+            peak_rss_mb=250.0,
+        ),
+        dict(
+            kind="gym",
+            n=1,
+            mode="gym twin",
+            steps_per_s=20.0,
+            step_ms=50.0,
+            first_step_s=None,
+            peak_rss_mb=300.0,
+        ),
+        dict(
+            kind="env",
+            n=4096,
+            mode="compile",
+            steps_per_s=40_000.0,
+            step_ms=102.4,
+            first_step_s=41.0,
+            peak_rss_mb=900.0,
+        ),
+    ]
 
 
 def test_env_table_ratios_are_against_the_numpy_and_gym_twin_rows():
@@ -54,16 +80,36 @@ def test_env_table_ratios_are_against_the_numpy_and_gym_twin_rows():
 
 
 def test_ppo_report_ratio_profile_and_extrapolation_come_from_the_measured_cells():
-    ours = dict(num_envs=1024, fps=9000.0, frames_per_batch=32768, collect_s=2.0,
-                update_s=1.5, first_iteration_s=60.0, peak_rss_mb=1500.0)
-    sb3 = dict(num_envs=1, fps=15.0, frames_per_batch=2048, collect_s=130.0, update_s=5.0,
-               first_iteration_s=None, peak_rss_mb=400.0)
-    profile = dict(n=1024, substeps=10, plant_ms=40.0, policy_ms=5.0, env_step_ms=50.0,
-                   steps_per_batch=32)
-    ppo = dict(ours=ours, sb3=sb3, profile=profile,
-               first_ours=dict(recovered=True, wall_s=300.0, frames=1_800_000),
-               first_sb3=dict(recovered=False, wall_s=870.0, frames=12_288, timed_out=True,
-                              budget_s=900.0))
+    ours = dict(
+        num_envs=1024,
+        fps=9000.0,
+        frames_per_batch=32768,
+        collect_s=2.0,
+        update_s=1.5,
+        first_iteration_s=60.0,
+        peak_rss_mb=1500.0,
+    )
+    sb3 = dict(
+        num_envs=1,
+        fps=15.0,
+        frames_per_batch=2048,
+        collect_s=130.0,
+        update_s=5.0,
+        first_iteration_s=None,
+        peak_rss_mb=400.0,
+    )
+    profile = dict(
+        n=1024, substeps=10, plant_ms=40.0, policy_ms=5.0, env_step_ms=50.0, steps_per_batch=32
+    )
+    ppo = dict(
+        ours=ours,
+        sb3=sb3,
+        profile=profile,
+        first_ours=dict(recovered=True, wall_s=300.0, frames=1_800_000),
+        first_sb3=dict(
+            recovered=False, wall_s=870.0, frames=12_288, timed_out=True, budget_s=900.0
+        ),
+    )
     text = "\n".join(bench.render_ppo(ppo, markdown=False))
     assert "600x" in text  # 9000 / 15
     assert "300 s (1.80M frames)" in text
@@ -78,11 +124,23 @@ def test_report_reprints_a_saved_result(tmp_path):
     import json
 
     saved = tmp_path / "bench.json"
-    saved.write_text(json.dumps(dict(machine=dict(cpu="x", cores=2, threads=1, device="cpu",
-                                                  torch="2", python="3", load_1min=0.1),
-                                     control_period=0.1, env=_rows(), total_s=1.0)))
-    proc = subprocess.run([sys.executable, "-m", "harv_torchrl.bench", "report", str(saved),
-                           "--markdown"], capture_output=True, text=True)
+    saved.write_text(
+        json.dumps(
+            dict(
+                machine=dict(
+                    cpu="x", cores=2, threads=1, device="cpu", torch="2", python="3", load_1min=0.1
+                ),
+                control_period=0.1,
+                env=_rows(),
+                total_s=1.0,
+            )
+        )
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "harv_torchrl.bench", "report", str(saved), "--markdown"],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| 4096 | compile | 40.00k | 50x | 2,000x |" in proc.stdout
 
@@ -93,23 +151,41 @@ def test_plot_writes_a_png(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.mark.parametrize(("argv", "message"), [
-    (["env", "--sizes", "0,64"], "'0,64': sizes must be integers >= 1"),
-    (["env", "--sizes", "a"], "'a' is not a comma list of integers"),
-    (["env", "--threads", "0"], "--threads must be >= 1, got 0"),
-])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["env", "--sizes", "0,64"], "'0,64': sizes must be integers >= 1"),
+        (["env", "--sizes", "a"], "'a' is not a comma list of integers"),
+        (["env", "--threads", "0"], "--threads must be >= 1, got 0"),
+    ],
+)
 def test_bad_arguments_exit_non_zero_naming_the_value(argv, message):
-    proc = subprocess.run([sys.executable, "-m", "harv_torchrl.bench", *argv],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "harv_torchrl.bench", *argv], capture_output=True, text=True
+    )
     assert proc.returncode != 0
     assert message in proc.stderr
 
 
 def test_ppo_report_adds_the_numpy_baseline_row_and_its_ratio():
-    ours = dict(num_envs=1024, fps=9000.0, frames_per_batch=32768, collect_s=2.0,
-                update_s=1.5, first_iteration_s=60.0, peak_rss_mb=1500.0)
-    sb3 = dict(num_envs=1, fps=15.0, frames_per_batch=2048, collect_s=130.0, update_s=5.0,
-               first_iteration_s=None, peak_rss_mb=400.0)
+    ours = dict(
+        num_envs=1024,
+        fps=9000.0,
+        frames_per_batch=32768,
+        collect_s=2.0,
+        update_s=1.5,
+        first_iteration_s=60.0,
+        peak_rss_mb=1500.0,
+    )
+    sb3 = dict(
+        num_envs=1,
+        fps=15.0,
+        frames_per_batch=2048,
+        collect_s=130.0,
+        update_s=5.0,
+        first_iteration_s=None,
+        peak_rss_mb=400.0,
+    )
     base = dict(sb3, fps=500.0, collect_s=4.0)
     text = "\n".join(bench.render_ppo(dict(ours=ours, sb3=sb3, sb3_numpy=base), markdown=True))
     assert "| train.py (TorchRL) | 1,024 | 9,000 | 600x | 18x |" in text

@@ -20,12 +20,12 @@ from harv_torchrl.dynamics.integrators import plant_step
 def random_states():
     g = torch.Generator().manual_seed(7)
     # wind-axis boxes across the whole data range, every attitude, 1,000-40,000 ft
-    lo = torch.tensor([100, -0.2, -0.3, -2, -1, -2, -3.1, -1.5, -3.1, 1_000.0],
-                      dtype=torch.float64)
+    lo = torch.tensor([100, -0.2, -0.3, -2, -1, -2, -3.1, -1.5, -3.1, 1_000.0], dtype=torch.float64)
     hi = torch.tensor([900, 1.5, 0.3, 2, 1, 2, 3.1, 1.5, 3.1, 40_000.0], dtype=torch.float64)
     x = wind_to_body(lo + (hi - lo) * torch.rand(48, 10, generator=g, dtype=torch.float64))
-    u = (torch.rand(48, 4, generator=g, dtype=torch.float64)
-         * torch.tensor([0.6, 0.8, 1.0, 20_000.0]) - torch.tensor([0.43, 0.4, 0.5, 0.0]))
+    u = torch.rand(48, 4, generator=g, dtype=torch.float64) * torch.tensor(
+        [0.6, 0.8, 1.0, 20_000.0]
+    ) - torch.tensor([0.43, 0.4, 0.5, 0.0])
     return x, u
 
 
@@ -56,9 +56,18 @@ def test_gym_env_passes_the_checker_and_flies_the_torch_envs_spin():
 
     from harv_torchrl.envs import HarvSpinEnv
 
-    torch_env = HarvSpinEnv(num_envs=1, reset_mode="spin", bank_size=1, bank_noise=0.0,
-                            handover_noise=0.0, dtype=torch.float64, seed=0,
-                            control_period=0.1, stagger_start=False, target_alpha=0.3)
+    torch_env = HarvSpinEnv(
+        num_envs=1,
+        reset_mode="spin",
+        bank_size=1,
+        bank_noise=0.0,
+        handover_noise=0.0,
+        dtype=torch.float64,
+        seed=0,
+        control_period=0.1,
+        stagger_start=False,
+        target_alpha=0.3,
+    )
     td = torch_env.reset()
     env = NumpyHarvGymEnv(td["plant_state"].numpy())
     check_env(env, skip_render_check=True)

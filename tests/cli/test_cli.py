@@ -71,9 +71,14 @@ def test_simulate_stops_at_the_ground_and_bounds_the_flight(tmp_path, capsys):
 
     # s0 at 250 ft: an hour is asked for, the flight ends at the first sample below ground
     seen = []
-    traj = simulate(seed_state(altitude=250.0), fixed(PRO_SPIN_SURFACES), 3_600.0,
-                    stop_at_ground=True, record_every=10,
-                    on_sample=lambda t, y, u: seen.append((t, float(y[12]))))
+    traj = simulate(
+        seed_state(altitude=250.0),
+        fixed(PRO_SPIN_SURFACES),
+        3_600.0,
+        stop_at_ground=True,
+        record_every=10,
+        on_sample=lambda t, y, u: seen.append((t, float(y[12]))),
+    )
     assert traj.outputs[-1, 12] < 0 <= traj.outputs[-2, 12]
     assert float(traj.t[-1]) < 5.0 and seen[-1][1] < 0 <= seen[-2][1]
     # on_sample saw every 0.01 s step, the trajectory every 10th (and the last)

@@ -42,8 +42,11 @@ def test_fixed_references_hold_their_surfaces(upset_td):
 
 
 def test_unknown_controller_name_is_a_clear_value_error():
-    with pytest.raises(ValueError, match=r"unknown controller 'lqr'.*smc, pare, neutral, "
-                                         r"prospin, rl=<path>"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown controller 'lqr'.*smc, pare, neutral, "
+        r"prospin, rl=<path>",
+    ):
         make_controller("lqr")
     with pytest.raises(ValueError, match="rl needs a path"):
         make_controller("rl=")

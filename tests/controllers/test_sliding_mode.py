@@ -29,8 +29,10 @@ def test_effectiveness_matrix_matches_central_differences():
     for j in range(3):
         e = torch.zeros_like(u)
         e[:, j] = h
-        fd = (state_derivative(x, torch.cat((u + e, T), -1), params)[:, 3:6]
-              - state_derivative(x, torch.cat((u - e, T), -1), params)[:, 3:6]) / (2 * h)
+        fd = (
+            state_derivative(x, torch.cat((u + e, T), -1), params)[:, 3:6]
+            - state_derivative(x, torch.cat((u - e, T), -1), params)[:, 3:6]
+        ) / (2 * h)
         torch.testing.assert_close(G[:, :, j], fd, rtol=1e-6, atol=1e-9)
     torch.testing.assert_close(f, state_derivative(x, torch.cat((u, T), -1), params)[:, 3:6])
 
@@ -38,14 +40,18 @@ def test_effectiveness_matrix_matches_central_differences():
 def test_rudder_opposes_the_left_spin_in_this_sign_convention():
     """d(r_dot)/d(dr) < 0 at the handover: rudder of the same sign as r (< 0) raises r_dot."""
     x, u = _handover()
-    _, G, _ = rate_dynamics(x, u, torch.tensor([[1000.0]], dtype=torch.float64),
-                            default_params())
+    _, G, _ = rate_dynamics(x, u, torch.tensor([[1000.0]], dtype=torch.float64), default_params())
     assert float(x[0, 5]) < 0 and float(G[0, 2, 2]) < 0
 
 
 def test_batched_action_equals_per_aircraft_actions():
-    env = HarvSpinEnv(num_envs=4, reset_mode="upset", target_alpha=0.3, seed=1,
-                      param_spread={"coef": 0.2, "mass": 0.2, "inertia": 0.2})
+    env = HarvSpinEnv(
+        num_envs=4,
+        reset_mode="upset",
+        target_alpha=0.3,
+        seed=1,
+        param_spread={"coef": 0.2, "mass": 0.2, "inertia": 0.2},
+    )
     td = env.reset()
     smc = SlidingModeController()
     batched = smc(td.clone())["action"]
@@ -66,8 +72,9 @@ def test_zero_effectiveness_gives_a_bounded_command():
     torch.testing.assert_close(SlidingModeController()(td.clone())["action"], nominal)
 
 
-@pytest.mark.parametrize("bad", [{"phi": 0.0}, {"k_alpha": -1.0}, {"damping": -1.0},
-                                 {"model": "true"}])
+@pytest.mark.parametrize(
+    "bad", [{"phi": 0.0}, {"k_alpha": -1.0}, {"damping": -1.0}, {"model": "true"}]
+)
 def test_invalid_gains_are_rejected(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         SlidingModeController(**bad)

@@ -30,8 +30,12 @@ def test_rate_bounds_are_the_harv_surface_rates():
 
 def test_saturation_clamps_each_surface_to_its_own_limits():
     cmd = torch.stack((deg(-90.0, 90.0, -90.0), deg(90.0, -90.0, 90.0)))
-    torch.testing.assert_close(saturate(cmd, LO, HI), torch.stack((
-        deg(-25.0, 25.0, -30.0), deg(10.0, -25.0, 30.0))), rtol=0.0, atol=0.0)
+    torch.testing.assert_close(
+        saturate(cmd, LO, HI),
+        torch.stack((deg(-25.0, 25.0, -30.0), deg(10.0, -25.0, 30.0))),
+        rtol=0.0,
+        atol=0.0,
+    )
 
 
 def test_saturation_passes_commands_inside_the_limits_unchanged():

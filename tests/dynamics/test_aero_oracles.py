@@ -29,15 +29,30 @@ ALPHA_SWEEP = torch.arange(-14.0, 90.5, 1.0, dtype=torch.float64) * DEG
 MIRRORED_SWEEP = torch.arange(-14.0, 38.5, 1.0, dtype=torch.float64) * DEG
 
 
-def symmetric_state(alpha: torch.Tensor, q: float = 0.2, gamma: float = -0.3,
-                    V: float = 400.0, h: float = 15_000.0) -> torch.Tensor:
+def symmetric_state(
+    alpha: torch.Tensor, q: float = 0.2, gamma: float = -0.3, V: float = 400.0, h: float = 15_000.0
+) -> torch.Tensor:
     """Wings-level body states with beta = p = r = 0: velocity in the x-z plane and attitude a
     pure pitch rotation theta = alpha + gamma (quaternion (cos(theta/2), 0, sin(theta/2), 0))."""
     theta = alpha + gamma
     z = torch.zeros_like(alpha)
     return torch.stack(
-        (V * torch.cos(alpha), z, V * torch.sin(alpha), z, z + q, z,
-         torch.cos(theta / 2), z, torch.sin(theta / 2), z, z, z, z + h), dim=-1,
+        (
+            V * torch.cos(alpha),
+            z,
+            V * torch.sin(alpha),
+            z,
+            z + q,
+            z,
+            torch.cos(theta / 2),
+            z,
+            torch.sin(theta / 2),
+            z,
+            z,
+            z,
+            z + h,
+        ),
+        dim=-1,
     )
 
 
@@ -84,8 +99,14 @@ def test_symmetric_flight_with_neutral_stabilator_stays_in_the_symmetry_plane():
     # vdot = Y/m + g*2(e2 e3 + e0 e1) - (r u - p w) = 0; pdot, rdot have l = n = 0 and every
     # inertial coupling term carries p or r; e1dot = (e0 p + e2 r - e3 q)/2 = 0,
     # e3dot = (e0 r + e1 q - e2 p)/2 = 0; the east rate is 2(e1 e2 + e0 e3) u + ... = 0.
-    for i, name in ((1, "vdot"), (3, "pdot"), (5, "rdot"), (7, "e1dot"), (9, "e3dot"),
-                    (11, "east_dot")):
+    for i, name in (
+        (1, "vdot"),
+        (3, "pdot"),
+        (5, "rdot"),
+        (7, "e1dot"),
+        (9, "e3dot"),
+        (11, "east_dot"),
+    ):
         torch.testing.assert_close(dx[..., i], zero, rtol=0.0, atol=0.0, msg=name)
     assert torch.all(dx[..., 4] != 0)  # the pitch dynamics are not trivially zero
 
@@ -106,12 +127,12 @@ def test_symmetric_flight_with_deflected_stabilator_has_zero_lateral_loads_up_to
     n = len(MIRRORED_SWEEP)
     c = coefficients_at(MIRRORED_SWEEP, surfaces=(de_deg * DEG, 0.0, 0.0))
     for coeff in (c.CY, c.Cl, c.Cn):
-        torch.testing.assert_close(coeff, torch.zeros(n, dtype=torch.float64), rtol=0.0,
-                                   atol=0.0)
+        torch.testing.assert_close(coeff, torch.zeros(n, dtype=torch.float64), rtol=0.0, atol=0.0)
     dx = state_derivative(symmetric_state(MIRRORED_SWEEP), controls(de_deg, n), PARAMS)
     for i in (1, 3, 5):  # vdot, pdot, rdot
-        torch.testing.assert_close(dx[..., i], torch.zeros(n, dtype=torch.float64), rtol=0.0,
-                                   atol=0.0)
+        torch.testing.assert_close(
+            dx[..., i], torch.zeros(n, dtype=torch.float64), rtol=0.0, atol=0.0
+        )
 
 
 def test_symmetric_stabilator_yaw_above_38_deg_is_the_tables_left_right_sum():
@@ -122,8 +143,9 @@ def test_symmetric_stabilator_yaw_above_38_deg_is_the_tables_left_right_sum():
     i = BREAKPOINTS_DEG.index(50.0)
     expected = -25.0 * (COLS["cn_del"][i] + COLS["cn_der"][i])
     assert expected == pytest.approx(-7.605025e-3, rel=1e-12)
-    c = coefficients_at(torch.tensor(50.0 * DEG, dtype=torch.float64),
-                        surfaces=(-25.0 * DEG, 0.0, 0.0))
+    c = coefficients_at(
+        torch.tensor(50.0 * DEG, dtype=torch.float64), surfaces=(-25.0 * DEG, 0.0, 0.0)
+    )
     assert c.Cn.item() == pytest.approx(expected, rel=1e-12)
     assert c.Cl.item() == 0.0
 
@@ -169,12 +191,15 @@ def test_each_input_scales_its_own_table_column():
     assert c.Cn.item() == pytest.approx(-20.0 * col["cn_dr"], rel=rel)
 
     c = coefficients_at(a, V=V, surfaces=(-10.0 * DEG, 0.0, 0.0))
-    assert c.CD.item() == pytest.approx(col["cd0"] - 10.0 * (col["cd_del"] + col["cd_der"]),
-                                        rel=rel)
+    assert c.CD.item() == pytest.approx(
+        col["cd0"] - 10.0 * (col["cd_del"] + col["cd_der"]), rel=rel
+    )
     assert c.CL.item() == pytest.approx(
-        col["clift0"] - 10.0 * (col["clift_del"] + col["clift_der"]), rel=rel)
-    assert c.Cm.item() == pytest.approx(col["cm0"] - 10.0 * (col["cm_del"] + col["cm_der"]),
-                                        rel=rel)
+        col["clift0"] - 10.0 * (col["clift_del"] + col["clift_der"]), rel=rel
+    )
+    assert c.Cm.item() == pytest.approx(
+        col["cm0"] - 10.0 * (col["cm_del"] + col["cm_der"]), rel=rel
+    )
 
 
 def test_table_interpolation_hits_breakpoint_values():
@@ -182,8 +207,7 @@ def test_table_interpolation_hits_breakpoint_values():
     # steepest column (clift0) changes by < 0.5 per 4 deg, so the lookup may miss a row by
     # < 7e-15*0.125 = 9e-16.
     alpha = PARAMS.alpha_deg * DEG
-    torch.testing.assert_close(interpolate_table(alpha, PARAMS), PARAMS.table, rtol=0.0,
-                               atol=1e-15)
+    torch.testing.assert_close(interpolate_table(alpha, PARAMS), PARAMS.table, rtol=0.0, atol=1e-15)
     raw_rows = torch.tensor(list(COLS.values()), dtype=torch.float64).T
     torch.testing.assert_close(PARAMS.table, raw_rows, rtol=0.0, atol=0.0)
 
@@ -197,8 +221,9 @@ def test_table_interpolation_is_linear_between_breakpoints(fraction):
     expected = lo + fraction * (hi - lo)
     torch.testing.assert_close(interpolate_table(alpha, PARAMS), expected, rtol=0.0, atol=1e-14)
     if fraction == 0.5:
-        torch.testing.assert_close(interpolate_table(alpha, PARAMS), 0.5 * (lo + hi), rtol=0.0,
-                                   atol=1e-14)
+        torch.testing.assert_close(
+            interpolate_table(alpha, PARAMS), 0.5 * (lo + hi), rtol=0.0, atol=1e-14
+        )
 
 
 def test_table_values_are_held_outside_the_data_range():
@@ -221,8 +246,9 @@ def test_moment_reference_offset_is_one_lever_arm_for_all_three_axes():
     # r = (-xref, 0, -zref):
     #   r x F = (-rz*Y, rz*X - rx*Z, rx*Y) = (zref*Y, -zref*X + xref*Z, -xref*Y).
     alpha = torch.tensor([5.0, 33.0, 71.0], dtype=torch.float64) * DEG
-    c = coefficients_at(alpha, beta=6.0 * DEG, omega=(0.3, -0.2, 0.5),
-                        surfaces=(-5.0 * DEG, 8.0 * DEG, -12.0 * DEG))
+    c = coefficients_at(
+        alpha, beta=6.0 * DEG, omega=(0.3, -0.2, 0.5), surfaces=(-5.0 * DEG, 8.0 * DEG, -12.0 * DEG)
+    )
     qbar = torch.tensor([120.0, 60.0, 25.0], dtype=torch.float64)
     f = aero.loads(c, alpha, qbar, PARAMS)
     qS = qbar * 400.0  # S = 400 ft^2

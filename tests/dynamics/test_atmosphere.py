@@ -123,8 +123,11 @@ def test_check_altitude_passes_in_range_values_through():
 
 
 def test_density_gradient_is_finite_negative_and_matches_finite_differences():
-    h = torch.tensor([0.0, 15_000.0, geometric_ft(11_000.0), 60_000.0, 200_000.0],
-                     dtype=torch.float64, requires_grad=True)
+    h = torch.tensor(
+        [0.0, 15_000.0, geometric_ft(11_000.0), 60_000.0, 200_000.0],
+        dtype=torch.float64,
+        requires_grad=True,
+    )
     (grad,) = torch.autograd.grad(density(h).sum(), h)
     assert torch.all(torch.isfinite(grad))
     assert torch.all(grad < 0)

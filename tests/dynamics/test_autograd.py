@@ -23,8 +23,10 @@ PARAMS = default_params()
 
 
 def generic_state() -> torch.Tensor:
-    xw = torch.tensor([[420.0, 23.0 * DEG, 4.0 * DEG, 0.3, -0.2, 0.45, 0.35, -0.25, 0.8,
-                        15_000.0]], dtype=torch.float64)
+    xw = torch.tensor(
+        [[420.0, 23.0 * DEG, 4.0 * DEG, 0.3, -0.2, 0.45, 0.35, -0.25, 0.8, 15_000.0]],
+        dtype=torch.float64,
+    )
     return wind_to_body(xw)
 
 
@@ -35,22 +37,25 @@ def generic_controls() -> torch.Tensor:
 def test_state_derivative_gradients_match_finite_differences_in_the_state():
     u = generic_controls()
     x = generic_state().requires_grad_(True)
-    assert gradcheck(lambda x_: state_derivative(x_, u, PARAMS), (x,), eps=1e-6, atol=1e-6,
-                     rtol=1e-5)
+    assert gradcheck(
+        lambda x_: state_derivative(x_, u, PARAMS), (x,), eps=1e-6, atol=1e-6, rtol=1e-5
+    )
 
 
 def test_state_derivative_gradients_match_finite_differences_in_the_controls():
     x = generic_state()
     u = generic_controls().requires_grad_(True)
-    assert gradcheck(lambda u_: state_derivative(x, u_, PARAMS), (u,), eps=1e-6, atol=1e-6,
-                     rtol=1e-5)
+    assert gradcheck(
+        lambda u_: state_derivative(x, u_, PARAMS), (u,), eps=1e-6, atol=1e-6, rtol=1e-5
+    )
 
 
 def test_rk4_plant_step_gradients_match_finite_differences():
     x = generic_state().requires_grad_(True)
     u = generic_controls().requires_grad_(True)
-    assert gradcheck(lambda x_, u_: plant_step(x_, u_, PARAMS, 0.01), (x, u), eps=1e-6,
-                     atol=1e-6, rtol=1e-5)
+    assert gradcheck(
+        lambda x_, u_: plant_step(x_, u_, PARAMS, 0.01), (x, u), eps=1e-6, atol=1e-6, rtol=1e-5
+    )
 
 
 def test_thrust_enters_only_the_body_x_acceleration_at_one_over_mass():
@@ -58,7 +63,8 @@ def test_thrust_enters_only_the_body_x_acceleration_at_one_over_mass():
     # has no moment arm, so no other derivative depends on T.
     x = generic_state()
     jac = torch.autograd.functional.jacobian(
-        lambda u_: state_derivative(x, u_, PARAMS), generic_controls())[0, :, 0, 3]
+        lambda u_: state_derivative(x, u_, PARAMS), generic_controls()
+    )[0, :, 0, 3]
     expected = torch.zeros(13, dtype=torch.float64)
     expected[0] = 1.0 / 1111.74
     torch.testing.assert_close(jac, expected, rtol=1e-12, atol=1e-18)
@@ -68,9 +74,11 @@ def test_position_does_not_feed_back_except_through_altitude():
     # Flat earth, still air: north and east never enter the derivative; altitude does (density).
     x = generic_state()
     jac = torch.autograd.functional.jacobian(
-        lambda x_: state_derivative(x_, generic_controls(), PARAMS), x)[0, :, 0, :]
-    torch.testing.assert_close(jac[:, 10:12], torch.zeros(13, 2, dtype=torch.float64), rtol=0.0,
-                               atol=0.0)
+        lambda x_: state_derivative(x_, generic_controls(), PARAMS), x
+    )[0, :, 0, :]
+    torch.testing.assert_close(
+        jac[:, 10:12], torch.zeros(13, 2, dtype=torch.float64), rtol=0.0, atol=0.0
+    )
     assert jac[0, 12].item() != 0.0
 
 

@@ -51,10 +51,15 @@ def test_cpu_results_do_not_depend_on_batch_size():
         # Row 0 of a batch whose other rows differ (not copies: a broadcast bug would show).
         xb, ub = random_batch(n, seed=3)
         xb[0], ub[0] = x[0], u[0]
-        torch.testing.assert_close(state_derivative(xb, ub, PARAMS)[0], ref, rtol=1e-12,
-                                   atol=1e-12, msg=f"batch {n}")
-        torch.testing.assert_close(plant_step(xb, ub, PARAMS, 0.01)[0],
-                                   plant_step(x, u, PARAMS, 0.01)[0], rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(
+            state_derivative(xb, ub, PARAMS)[0], ref, rtol=1e-12, atol=1e-12, msg=f"batch {n}"
+        )
+        torch.testing.assert_close(
+            plant_step(xb, ub, PARAMS, 0.01)[0],
+            plant_step(x, u, PARAMS, 0.01)[0],
+            rtol=1e-12,
+            atol=1e-12,
+        )
 
 
 def test_float32_agrees_with_float64():
@@ -77,12 +82,14 @@ def test_extra_leading_dimensions_are_batch_dimensions():
     x23, u23 = x.reshape(2, 3, 13), u.reshape(2, 3, 4)
     d = state_derivative(x23, u23, PARAMS)
     assert d.shape == (2, 3, 13)
-    torch.testing.assert_close(d.reshape(6, 13), state_derivative(x, u, PARAMS), rtol=1e-12,
-                               atol=1e-12)
+    torch.testing.assert_close(
+        d.reshape(6, 13), state_derivative(x, u, PARAMS), rtol=1e-12, atol=1e-12
+    )
     step = plant_step(x23, u23, PARAMS, 0.01)
     assert step.shape == (2, 3, 13)
-    torch.testing.assert_close(step.reshape(6, 13), plant_step(x, u, PARAMS, 0.01), rtol=1e-12,
-                               atol=1e-12)
+    torch.testing.assert_close(
+        step.reshape(6, 13), plant_step(x, u, PARAMS, 0.01), rtol=1e-12, atol=1e-12
+    )
     assert body_to_wind(x23).shape == (2, 3, 10)
     assert flight_outputs(x23).shape == (2, 3, 13)
     torch.testing.assert_close(wind_to_body(body_to_wind(x23)), x23, rtol=1e-12, atol=1e-12)
@@ -96,7 +103,8 @@ def test_per_aircraft_parameters_broadcast_over_the_batch():
     ixx = torch.tensor([20_000.0, 22_632.6, 30_000.0], dtype=torch.float64)
     batched = state_derivative(x, u, PARAMS.replace(mass=masses, Ixx=ixx))
     for i in range(3):
-        single = state_derivative(x[i], u[i], PARAMS.replace(mass=masses[i].item(),
-                                                             Ixx=ixx[i].item()))
+        single = state_derivative(
+            x[i], u[i], PARAMS.replace(mass=masses[i].item(), Ixx=ixx[i].item())
+        )
         torch.testing.assert_close(batched[i], single, rtol=1e-12, atol=1e-12)
     assert not torch.allclose(batched[0, :3], batched[2, :3])

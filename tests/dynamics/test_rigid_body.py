@@ -27,8 +27,12 @@ PARAMS = default_params()
 def inertia(params) -> torch.Tensor:
     ixz = 0.0 if params.principal_axes else params.Ixz.item()
     return torch.tensor(
-        [[params.Ixx.item(), 0.0, -ixz], [0.0, params.Iyy.item(), 0.0],
-         [-ixz, 0.0, params.Izz.item()]], dtype=torch.float64,
+        [
+            [params.Ixx.item(), 0.0, -ixz],
+            [0.0, params.Iyy.item(), 0.0],
+            [-ixz, 0.0, params.Izz.item()],
+        ],
+        dtype=torch.float64,
     )
 
 
@@ -37,11 +41,14 @@ def tumbling_states() -> torch.Tensor:
     x = torch.zeros(3, 13, dtype=torch.float64)
     x[:, 0:3] = torch.tensor([[300.0, 10.0, 40.0], [150.0, -30.0, 200.0], [500.0, 0.0, -20.0]])
     x[:, 3:6] = torch.tensor([[0.5, 0.3, -1.2], [2.0, 0.05, 0.1], [0.02, 1.0, 0.01]])
-    x[:, 6:10] = quat_.from_euler(torch.tensor([0.3, 0.0, 1.0], dtype=torch.float64),
-                                  torch.tensor([0.2, -0.5, 0.1], dtype=torch.float64),
-                                  torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64))
-    x[:, 10:13] = torch.tensor([[0.0, 0.0, 10_000.0], [100.0, -50.0, 20_000.0],
-                                [0.0, 0.0, 5_000.0]])
+    x[:, 6:10] = quat_.from_euler(
+        torch.tensor([0.3, 0.0, 1.0], dtype=torch.float64),
+        torch.tensor([0.2, -0.5, 0.1], dtype=torch.float64),
+        torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64),
+    )
+    x[:, 10:13] = torch.tensor(
+        [[0.0, 0.0, 10_000.0], [100.0, -50.0, 20_000.0], [0.0, 0.0, 5_000.0]]
+    )
     return x
 
 
@@ -156,9 +163,11 @@ def test_without_air_the_trajectory_is_a_free_fall_parabola(tumble):
     g = PARAMS.g.item()
     v_ned0 = (quat_.to_dcm(x0[..., 6:10]) @ x0[..., 0:3].unsqueeze(-1)).squeeze(-1)
     v_ned1 = (quat_.to_dcm(x1[..., 6:10]) @ x1[..., 0:3].unsqueeze(-1)).squeeze(-1)
-    torch.testing.assert_close(v_ned1, v_ned0 + torch.tensor([0.0, 0.0, g * t]), rtol=0.0,
-                               atol=1e-4)
+    torch.testing.assert_close(
+        v_ned1, v_ned0 + torch.tensor([0.0, 0.0, g * t]), rtol=0.0, atol=1e-4
+    )
     torch.testing.assert_close(x1[..., 10], x0[..., 10] + v_ned0[..., 0] * t, rtol=0.0, atol=1e-3)
     torch.testing.assert_close(x1[..., 11], x0[..., 11] + v_ned0[..., 1] * t, rtol=0.0, atol=1e-3)
-    torch.testing.assert_close(x1[..., 12], x0[..., 12] - v_ned0[..., 2] * t - 0.5 * g * t**2,
-                               rtol=0.0, atol=1e-3)
+    torch.testing.assert_close(
+        x1[..., 12], x0[..., 12] - v_ned0[..., 2] * t - 0.5 * g * t**2, rtol=0.0, atol=1e-3
+    )

@@ -38,6 +38,7 @@ PRO_SPIN, NEUTRAL = 0, 1
 
 def make_step(x, u, params):
     """``x -> plant_step(x, u, params, DT)``, traced when TorchScript is available."""
+
     def step(x_):
         return plant_step(x_, u, params, DT)
 
@@ -58,8 +59,10 @@ def seed_spin():
     """
     params = default_params()
     x0 = wind_to_body(torch.tensor([S0, S0], dtype=torch.float64))
-    u = torch.tensor([[-25.0 * DEG, 0.0, 0.0, IDLE_THRUST_LBF],
-                      [0.0, 0.0, 0.0, IDLE_THRUST_LBF]], dtype=torch.float64)
+    u = torch.tensor(
+        [[-25.0 * DEG, 0.0, 0.0, IDLE_THRUST_LBF], [0.0, 0.0, 0.0, IDLE_THRUST_LBF]],
+        dtype=torch.float64,
+    )
     with torch.no_grad():
         step = make_step(x0, u, params)
         torch.testing.assert_close(step(x0), plant_step(x0, u, params, DT), rtol=1e-14, atol=0.0)
@@ -89,8 +92,12 @@ def test_seed_state_maps_to_the_papers_spin_conditions():
     assert out[0].item() == pytest.approx(207.576, rel=1e-12)
     assert out[1].item() / DEG == pytest.approx(70.90, abs=0.01)
     assert torch.linalg.vector_norm(out[3:6]).item() == pytest.approx(1.599, abs=1e-3)
-    torch.testing.assert_close(out[[0, 1, 2, 3, 4, 5, 6, 7, 8, 12]],
-                               torch.tensor(S0, dtype=torch.float64), rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(
+        out[[0, 1, 2, 3, 4, 5, 6, 7, 8, 12]],
+        torch.tensor(S0, dtype=torch.float64),
+        rtol=1e-12,
+        atol=1e-12,
+    )
 
 
 def test_pro_spin_controls_hold_the_aircraft_in_the_spin_for_30_s(seed_spin):

@@ -48,8 +48,12 @@ def random_wind_states(n: int = N, seed: int = 0) -> tuple[torch.Tensor, torch.T
 def test_wind_to_body_and_back_is_the_identity():
     xw, _ = random_wind_states()
     x = wind_to_body(xw, north=120.0, east=-40.0)
-    torch.testing.assert_close(torch.linalg.vector_norm(x[..., 6:10], dim=-1),
-                               torch.ones(N, dtype=torch.float64), rtol=0.0, atol=1e-15)
+    torch.testing.assert_close(
+        torch.linalg.vector_norm(x[..., 6:10], dim=-1),
+        torch.ones(N, dtype=torch.float64),
+        rtol=0.0,
+        atol=1e-15,
+    )
     torch.testing.assert_close(x[..., 10], torch.full((N,), 120.0, dtype=torch.float64))
     torch.testing.assert_close(x[..., 11], torch.full((N,), -40.0, dtype=torch.float64))
     # Angles are drawn inside (-pi, pi], so atan2 returns them without wrapping.
@@ -70,7 +74,8 @@ def test_wind_axis_velocity_is_along_the_flight_path():
     v_ned = (quat_.to_dcm(x[..., 6:10]) @ x[..., 0:3].unsqueeze(-1)).squeeze(-1)
     V, gam, chi = xw[..., 0], xw[..., 7], xw[..., 8]
     expected = V.unsqueeze(-1) * torch.stack(
-        (torch.cos(gam) * torch.cos(chi), torch.cos(gam) * torch.sin(chi), -torch.sin(gam)), -1)
+        (torch.cos(gam) * torch.cos(chi), torch.cos(gam) * torch.sin(chi), -torch.sin(gam)), -1
+    )
     torch.testing.assert_close(v_ned, expected, rtol=0.0, atol=1e-10)
 
 
@@ -103,12 +108,20 @@ def vertical_descent_state() -> torch.Tensor:
     """A flat-spin-like body state whose velocity points straight down in NED (gamma = -90 deg):
     alpha near 80 deg, spinning at r = -1.4 rad/s, with the body velocity C^T (0, 0, V)."""
     theta = torch.tensor(-10.0 * DEG, dtype=torch.float64)
-    e = quat_.from_euler(torch.tensor(0.2, dtype=torch.float64), theta,
-                         torch.tensor(0.7, dtype=torch.float64))
-    v_body = quat_.to_dcm(e).transpose(-1, -2) @ torch.tensor([0.0, 0.0, 210.0],
-                                                              dtype=torch.float64)
-    return torch.cat((v_body, torch.tensor([-0.6, 0.18, -1.4], dtype=torch.float64), e,
-                      torch.tensor([0.0, 0.0, 15_000.0], dtype=torch.float64))).unsqueeze(0)
+    e = quat_.from_euler(
+        torch.tensor(0.2, dtype=torch.float64), theta, torch.tensor(0.7, dtype=torch.float64)
+    )
+    v_body = quat_.to_dcm(e).transpose(-1, -2) @ torch.tensor(
+        [0.0, 0.0, 210.0], dtype=torch.float64
+    )
+    return torch.cat(
+        (
+            v_body,
+            torch.tensor([-0.6, 0.18, -1.4], dtype=torch.float64),
+            e,
+            torch.tensor([0.0, 0.0, 15_000.0], dtype=torch.float64),
+        )
+    ).unsqueeze(0)
 
 
 def test_quaternion_plant_is_finite_at_a_vertical_flight_path():
@@ -121,5 +134,9 @@ def test_quaternion_plant_is_finite_at_a_vertical_flight_path():
         for _ in range(50):
             x = plant_step(x, u, PARAMS, 0.01)
             assert torch.all(torch.isfinite(x))
-    torch.testing.assert_close(torch.linalg.vector_norm(x[..., 6:10], dim=-1),
-                               torch.ones(1, dtype=torch.float64), rtol=0.0, atol=1e-15)
+    torch.testing.assert_close(
+        torch.linalg.vector_norm(x[..., 6:10], dim=-1),
+        torch.ones(1, dtype=torch.float64),
+        rtol=0.0,
+        atol=1e-15,
+    )

@@ -10,8 +10,9 @@ from harv_torchrl.envs import UpsetDistribution
 BANK_SIZE = 8
 
 #: A benign point: 300 ft/s, alpha 10 deg, wings level, level flight at 10,000 ft.
-BENIGN = dict(V=300.0, alpha=10.0 * DEG, beta=0.0, p=0.0, q=0.0, r=0.0, mu=0.0, gamma=0.0,
-              h=10_000.0)
+BENIGN = dict(
+    V=300.0, alpha=10.0 * DEG, beta=0.0, p=0.0, q=0.0, r=0.0, mu=0.0, gamma=0.0, h=10_000.0
+)
 
 
 def at_state(**overrides: float) -> UpsetDistribution:

@@ -17,25 +17,38 @@ from harv_torchrl.envs.options import GROUND_MODES
 from harv_torchrl.transforms import reward_transforms
 
 N = 4
-configs = st.fixed_dictionaries({
-    "reset_mode": st.sampled_from(["spin", "upset", "departure", "mixed"]),
-    "actuator": st.sampled_from(["ideal", "rate_limited"]),
-    "param_spread": st.one_of(st.none(), st.fixed_dictionaries({
-        "coef": st.floats(0, 0.3), "mass": st.floats(0, 0.3), "inertia": st.floats(0, 0.3)})),
-    "ground": st.sampled_from(GROUND_MODES),
-    "control_period": st.sampled_from([0.01, 0.05, 0.1]),
-    "obs_noise": st.sampled_from([0.0, 1.0, 5.0]),
-    "action_delay": st.sampled_from([0, 1]),
-    "throttle": st.booleans(),
-    "target_alpha": st.one_of(st.none(), st.floats(-0.08, 0.7)),
-    "seed": st.integers(0, 2**31 - 1),
-})
+configs = st.fixed_dictionaries(
+    {
+        "reset_mode": st.sampled_from(["spin", "upset", "departure", "mixed"]),
+        "actuator": st.sampled_from(["ideal", "rate_limited"]),
+        "param_spread": st.one_of(
+            st.none(),
+            st.fixed_dictionaries(
+                {"coef": st.floats(0, 0.3), "mass": st.floats(0, 0.3), "inertia": st.floats(0, 0.3)}
+            ),
+        ),
+        "ground": st.sampled_from(GROUND_MODES),
+        "control_period": st.sampled_from([0.01, 0.05, 0.1]),
+        "obs_noise": st.sampled_from([0.0, 1.0, 5.0]),
+        "action_delay": st.sampled_from([0, 1]),
+        "throttle": st.booleans(),
+        "target_alpha": st.one_of(st.none(), st.floats(-0.08, 0.7)),
+        "seed": st.integers(0, 2**31 - 1),
+    }
+)
 REASONS = {int(r) for r in Termination}
 
 
 def _env(cfg: dict, n: int = N) -> TransformedEnv:
-    base = HarvSpinEnv(num_envs=n, bank_size=2, departure_bank_size=8, handover_noise=0.5,
-                       max_seconds=2.0, validate_actions=False, **cfg)
+    base = HarvSpinEnv(
+        num_envs=n,
+        bank_size=2,
+        departure_bank_size=8,
+        handover_noise=0.5,
+        max_seconds=2.0,
+        validate_actions=False,
+        **cfg,
+    )
     return TransformedEnv(base, reward_transforms("pbrs", altitude={"weight": 0.02}))
 
 
@@ -73,8 +86,12 @@ def fly(cfg: dict, commands: torch.Tensor, poison: int) -> int:
 
 
 @settings(max_examples=12, deadline=None, database=None)
-@given(cfg=configs, scale=st.sampled_from([0.3, 1.0, 10.0]), poison=st.integers(0, N - 1),
-       data=st.data())
+@given(
+    cfg=configs,
+    scale=st.sampled_from([0.3, 1.0, 10.0]),
+    poison=st.integers(0, N - 1),
+    data=st.data(),
+)
 def test_random_configs_and_commands_stay_finite_and_isolated(cfg, scale, poison, data):
     steps = 3
     g = torch.Generator().manual_seed(data.draw(st.integers(0, 2**31 - 1)))
@@ -95,9 +112,13 @@ def test_ten_thousand_random_episodes():
             "reset_mode": rng.choice(["spin", "upset", "departure", "mixed"]),
             "actuator": rng.choice(["ideal", "rate_limited"]),
             "param_spread": rng.choice([None, {"coef": 0.2, "mass": 0.2, "inertia": 0.2}]),
-            "ground": rng.choice(GROUND_MODES), "control_period": rng.choice([0.05, 0.1]),
-            "obs_noise": rng.choice([0.0, 1.0]), "action_delay": rng.choice([0, 1]),
-            "target_alpha": rng.choice([None, 0.3]), "seed": i}
+            "ground": rng.choice(GROUND_MODES),
+            "control_period": rng.choice([0.05, 0.1]),
+            "obs_noise": rng.choice([0.0, 1.0]),
+            "action_delay": rng.choice([0, 1]),
+            "target_alpha": rng.choice([None, 0.3]),
+            "seed": i,
+        }
         steps = round(8.0 / cfg["control_period"])
         g = torch.Generator().manual_seed(i)
         commands = 2 * (2 * torch.rand(steps, n, 3, generator=g) - 1)

@@ -43,18 +43,21 @@ def test_departures_are_finite_inside_the_data_post_stall_and_high_enough(bank):
     assert ((y[:, 1] >= env.alpha_min) & (y[:, 1] <= env.alpha_max)).all()
     assert ((y[:, 0] >= env.v_min) & (y[:, 0] <= env.v_max)).all()
     post_stall = (y[:, 1] >= SMALL.post_stall_alpha_deg * DEG) | (
-        x[:, 3:6].norm(dim=-1) >= SMALL.post_stall_rate)
+        x[:, 3:6].norm(dim=-1) >= SMALL.post_stall_rate
+    )
     assert post_stall.all()
     assert (y[:, 12] >= SMALL.min_handover_altitude).all()
     # The held inputs are the distribution's: aft stick, surfaces within their ranges.
-    assert ((u[:, 0] >= SMALL.de_deg[0] * DEG - 1e-12) & (u[:, 0] <= SMALL.de_deg[1] * DEG + 1e-12)
-            ).all()
+    assert (
+        (u[:, 0] >= SMALL.de_deg[0] * DEG - 1e-12) & (u[:, 0] <= SMALL.de_deg[1] * DEG + 1e-12)
+    ).all()
     # They are departures, not the entry condition: every state has left wings-level flight.
     assert (y[:, 1] > SMALL.alpha_deg[1] * DEG).float().mean() > 0.9
 
 
-def test_same_seed_same_bank_other_seed_other_bank_and_the_disk_cache_is_used(bank, tmp_path,
-                                                                              monkeypatch):
+def test_same_seed_same_bank_other_seed_other_bank_and_the_disk_cache_is_used(
+    bank, tmp_path, monkeypatch
+):
     monkeypatch.setenv("HARV_CACHE_DIR", str(tmp_path))
     D._bank_cpu.cache_clear()
     again = D.departure_bank(SIZE, SMALL, seed=3, dtype=torch.float64)
@@ -78,16 +81,22 @@ def test_same_seed_same_bank_other_seed_other_bank_and_the_disk_cache_is_used(ba
 
 def test_a_distribution_that_keeps_nothing_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setenv("HARV_CACHE_DIR", "off")
-    hopeless = dataclasses.replace(SMALL, hold=(0.1, 0.1), post_stall_alpha_deg=89.0,
-                                   post_stall_rate=50.0)
+    hopeless = dataclasses.replace(
+        SMALL, hold=(0.1, 0.1), post_stall_alpha_deg=89.0, post_stall_rate=50.0
+    )
     with pytest.raises(ValueError, match="accepted 0 of"):
         D.departure_bank(2, hopeless, seed=0)
 
 
-@pytest.mark.parametrize("bad, match", [
-    ({"V": (300.0, 200.0)}, "V=.*low <= high"), ({"hold": (0.0, 1.0)}, "hold"),
-    ({"V": (10.0, 200.0)}, ">= 60 ft/s"), ({"speed": (1, 2)}, "speed"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"V": (300.0, 200.0)}, "V=.*low <= high"),
+        ({"hold": (0.0, 1.0)}, "hold"),
+        ({"V": (10.0, 200.0)}, ">= 60 ft/s"),
+        ({"speed": (1, 2)}, "speed"),
+    ],
+)
 def test_bad_departure_ranges_name_the_field(bad, match):
     with pytest.raises(ValueError, match=match):
         D.DepartureDistribution.from_config(bad)
@@ -95,16 +104,26 @@ def test_bad_departure_ranges_name_the_field(bad, match):
 
 def test_departure_and_mixed_resets_draw_from_their_sources(bank, monkeypatch, tmp_path):
     monkeypatch.setenv("HARV_CACHE_DIR", str(tmp_path))
-    kw = dict(departures=SMALL, departure_bank_size=SIZE, departure_seed=3, bank_size=2,
-              dtype=torch.float64)
+    kw = dict(
+        departures=SMALL,
+        departure_bank_size=SIZE,
+        departure_seed=3,
+        bank_size=2,
+        dtype=torch.float64,
+    )
     dep = HarvSpinEnv(num_envs=16, reset_mode="departure", seed=0, **kw).reset()
     # every departure reset is a bank row, with the held input as its starting surfaces
     dist = torch.cdist(dep["plant_state"], bank[0])
     assert (dist.min(-1).values < 1e-9).all()
     rows = dist.argmin(-1)
     assert torch.allclose(dep["surfaces"], bank[1][rows, :3])
-    mixed = HarvSpinEnv(num_envs=64, reset_mode="mixed", seed=0,
-                        mixture={"spin": 1.0, "departure": 1.0, "upset": 0.0}, **kw).reset()
+    mixed = HarvSpinEnv(
+        num_envs=64,
+        reset_mode="mixed",
+        seed=0,
+        mixture={"spin": 1.0, "departure": 1.0, "upset": 0.0},
+        **kw,
+    ).reset()
     from_bank = torch.cdist(mixed["plant_state"], bank[0]).min(-1).values < 1e-9
     assert 0 < int(from_bank.sum()) < 64  # both sources drawn, no box upset
     with pytest.raises(ValueError, match="mixture keys"):

@@ -16,8 +16,19 @@ from harv_torchrl.envs import HarvSpinEnv
 
 N = 3
 STEPS = 6
-STATE_KEYS = ("plant_state", "surfaces", "prev_action", "target", "time", "h_handover",
-              "cond_time", "recovered", "observation", ("params", "mass"), ("params", "thrust"))
+STATE_KEYS = (
+    "plant_state",
+    "surfaces",
+    "prev_action",
+    "target",
+    "time",
+    "h_handover",
+    "cond_time",
+    "recovered",
+    "observation",
+    ("params", "mass"),
+    ("params", "thrust"),
+)
 
 
 def fixed_actions(steps: int, n: int, seed: int = 0) -> list[torch.Tensor]:
@@ -39,8 +50,14 @@ def trajectory(env: HarvSpinEnv, actions: list[torch.Tensor]):
 
 
 def upset_env(seed: int, **kw) -> HarvSpinEnv:
-    return HarvSpinEnv(num_envs=N, reset_mode="upset", target_alpha=None, seed=seed,
-                       param_spread={"coef": 0.1, "mass": 0.05}, **kw)
+    return HarvSpinEnv(
+        num_envs=N,
+        reset_mode="upset",
+        target_alpha=None,
+        seed=seed,
+        param_spread={"coef": 0.1, "mass": 0.05},
+        **kw,
+    )
 
 
 def test_same_seed_and_actions_give_identical_trajectories():
@@ -61,8 +78,9 @@ def test_different_seeds_give_different_initial_states():
         assert (a[key] != b[key]).any(-1).all(), key
 
 
-@pytest.mark.parametrize("select_reset_only", [False, True],
-                         ids=["full_state_given", "reset_keys_only"])
+@pytest.mark.parametrize(
+    "select_reset_only", [False, True], ids=["full_state_given", "reset_keys_only"]
+)
 def test_partial_reset_redraws_only_masked_envs(select_reset_only):
     env = HarvSpinEnv(num_envs=4, reset_mode="upset", seed=1)
     td = env.reset()
@@ -101,7 +119,7 @@ def test_collector_resets_only_the_envs_whose_episode_ended():
         ended, going = done[:, t], ~done[:, t]
         # ended envs restart at time 0; the others continue from their own next state
         assert (batch["time"][ended, t + 1] == 0).all()
-        assert torch.equal(batch["plant_state"][going, t + 1],
-                           batch["next", "plant_state"][going, t])
-        torch.testing.assert_close(batch["time"][going, t + 1],
-                                   batch["next", "time"][going, t])
+        assert torch.equal(
+            batch["plant_state"][going, t + 1], batch["next", "plant_state"][going, t]
+        )
+        torch.testing.assert_close(batch["time"][going, t + 1], batch["next", "time"][going, t])

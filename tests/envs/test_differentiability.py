@@ -24,8 +24,15 @@ STEPS = 50
 
 
 def two_phase_env(dtype: torch.dtype) -> TransformedEnv:
-    base = HarvSpinEnv(num_envs=1, reset_mode="upset", control_period=0.01, target_alpha=0.3,
-                       upsets=at_state(alpha=20 * DEG, p=0.3, r=0.2), dtype=dtype, seed=0)
+    base = HarvSpinEnv(
+        num_envs=1,
+        reset_mode="upset",
+        control_period=0.01,
+        target_alpha=0.3,
+        upsets=at_state(alpha=20 * DEG, p=0.3, r=0.2),
+        dtype=dtype,
+        seed=0,
+    )
     return TransformedEnv(base, reward_transforms("two_phase"))
 
 

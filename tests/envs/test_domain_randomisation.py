@@ -15,8 +15,9 @@ def env(**kw):
 
 def test_observation_noise_has_the_documented_std_and_leaves_the_critic_input_clean():
     td = env(obs_noise=2.0).reset()
-    clean = torch.cat([td["flight", k] for k in ("V", "alpha", "beta", "p", "q", "r", "mu",
-                                                 "gamma")], -1)
+    clean = torch.cat(
+        [td["flight", k] for k in ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")], -1
+    )
     err = td["observation"][:, :8] - clean
     std = torch.tensor(OBS_NOISE_STD, dtype=torch.float64)
     ratio = err.std(0) / (2.0 * std)
@@ -24,8 +25,12 @@ def test_observation_noise_has_the_documented_std_and_leaves_the_critic_input_cl
     assert torch.equal(td["privileged"][:, :8], clean)
     assert torch.equal(td["observation"][:, 8:], td["target"])
     quiet = env().reset()
-    assert torch.equal(quiet["observation"][:, :8], torch.cat(
-        [quiet["flight", k] for k in ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")], -1))
+    assert torch.equal(
+        quiet["observation"][:, :8],
+        torch.cat(
+            [quiet["flight", k] for k in ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma")], -1
+        ),
+    )
 
 
 def test_one_step_action_delay_applies_the_previous_command():
@@ -42,8 +47,9 @@ def test_one_step_action_delay_applies_the_previous_command():
     assert torch.allclose(td_n["surfaces"], a1)
 
 
-@pytest.mark.parametrize("kw, match", [({"obs_noise": -1.0}, "obs_noise"),
-                                       ({"action_delay": 2}, "action_delay")])
+@pytest.mark.parametrize(
+    "kw, match", [({"obs_noise": -1.0}, "obs_noise"), ({"action_delay": 2}, "action_delay")]
+)
 def test_bad_randomisation_options_are_named(kw, match):
     with pytest.raises(ValueError, match=match):
         env(**kw)

@@ -22,8 +22,11 @@ from ._states import BANK_SIZE
 
 #: check_env's advice that does not apply: the paper's action limits are asymmetric radians and
 #: the terminal observation may lie outside Table 1's ranges, so the Box is unbounded.
-ADVISORY = ("symmetric and normalized space", "minimum value is -infinity",
-            "maximum value is infinity")
+ADVISORY = (
+    "symmetric and normalized space",
+    "minimum value is -infinity",
+    "maximum value is infinity",
+)
 
 
 def test_gym_twin_passes_gymnasium_env_checker(spin_env_factory):
@@ -31,8 +34,7 @@ def test_gym_twin_passes_gymnasium_env_checker(spin_env_factory):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)  # raises on a failed check (e.g. reset not seed-deterministic)
-    unexpected = [str(w.message) for w in caught
-                  if not any(a in str(w.message) for a in ADVISORY)]
+    unexpected = [str(w.message) for w in caught if not any(a in str(w.message) for a in ADVISORY)]
     assert unexpected == []
     torchrl_env = spin_env_factory(1, seed=0)
     np.testing.assert_array_equal(env.action_space.low, torchrl_env.action_spec.space.low[0])
@@ -42,8 +44,9 @@ def test_gym_twin_passes_gymnasium_env_checker(spin_env_factory):
 def test_gym_twin_trajectory_equals_torchrl_env_trajectory(spin_env_factory):
     kwargs = dict(handover_noise=1.0, target_alpha=None)  # both draw from the seeded generator
     gym_env = gymnasium.make(ENV_ID, bank_size=BANK_SIZE, reward="pbrs", gamma=0.99, **kwargs)
-    torchrl_env = TransformedEnv(spin_env_factory(1, seed=5, **kwargs),
-                                 reward_transforms("pbrs", gamma=0.99))
+    torchrl_env = TransformedEnv(
+        spin_env_factory(1, seed=5, **kwargs), reward_transforms("pbrs", gamma=0.99)
+    )
     actions = np.random.default_rng(0).uniform(-0.8, 0.8, size=(8, 3)).astype(np.float32)
 
     obs, _ = gym_env.reset(seed=5)
@@ -65,8 +68,7 @@ def test_stable_baselines3_ppo_trains_on_gym_twin(spin_env_factory):
     sb3 = pytest.importorskip("stable_baselines3")
     # 2 s episodes at 0.01 s per action: about ten episodes in 2048 steps
     env = gymnasium.make(ENV_ID, bank_size=BANK_SIZE, control_period=0.01, max_seconds=2.0)
-    model = sb3.PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0,
-                    device="cpu")
+    model = sb3.PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0, device="cpu")
     from stable_baselines3.common.logger import Logger
 
     model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> dir in /tmp

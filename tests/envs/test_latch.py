@@ -14,8 +14,15 @@ def _fly_latch(cond: torch.Tensor, h: torch.Tensor, period: float, hold: int) ->
     latch = initial_latch(h[:, :1])
     for k in range(steps):
         t = torch.full((n, 1), k * period)
-        latch = update_latch(latch, cond[:, k : k + 1], t, h[:, k : k + 1], h[:, :1],
-                             period=period, hold_periods=hold)
+        latch = update_latch(
+            latch,
+            cond[:, k : k + 1],
+            t,
+            h[:, k : k + 1],
+            h[:, :1],
+            period=period,
+            hold_periods=hold,
+        )
     return latch
 
 
@@ -32,8 +39,9 @@ def test_online_latch_matches_the_offline_recovery_index():
     assert 0.2 < rec.float().mean() < 0.9  # both outcomes are exercised
     assert torch.equal(latch["recovered"].squeeze(1), rec)
     t_off = k[rec].double() * period
-    torch.testing.assert_close(latch["time_to_recover"].squeeze(1)[rec].double(), t_off,
-                               rtol=0, atol=1e-4)
+    torch.testing.assert_close(
+        latch["time_to_recover"].squeeze(1)[rec].double(), t_off, rtol=0, atol=1e-4
+    )
     lost = h[:, 0] - h.gather(1, k.clamp_min(0)[:, None]).squeeze(1)
     torch.testing.assert_close(latch["altitude_lost"].squeeze(1)[rec], lost[rec])
     assert (latch["time_to_recover"][~rec] == -1).all()

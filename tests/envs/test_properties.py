@@ -31,8 +31,13 @@ commands = arrays(np.float32, (STEPS, N, 3), elements=st.floats(-3.0, 3.0, width
 
 @pytest.fixture(scope="module")
 def env():
-    base = HarvSpinEnv(num_envs=N, reset_mode="upset", target_alpha=None,
-                       param_spread={"coef": 0.2, "mass": 0.1, "inertia": 0.1}, seed=0)
+    base = HarvSpinEnv(
+        num_envs=N,
+        reset_mode="upset",
+        target_alpha=None,
+        param_spread={"coef": 0.2, "mass": 0.1, "inertia": 0.1},
+        seed=0,
+    )
     return TransformedEnv(base, reward_transforms("pbrs_smooth"))
 
 
@@ -58,14 +63,14 @@ def test_random_upsets_and_commands_never_produce_nan(env, seed, actions):
 
 
 wind_state = st.tuples(
-    st.floats(80.0, 1400.0),                       # V, ft/s
-    st.floats(-12 * DEG, 88 * DEG),                # alpha
-    st.floats(-30 * DEG, 30 * DEG),                # beta
-    *[st.floats(-3.0, 3.0)] * 3,                   # p, q, r, rad/s
-    st.floats(-math.pi, math.pi),                  # mu
-    st.floats(-math.pi / 2, math.pi / 2),          # gamma
-    st.floats(-math.pi, math.pi),                  # chi
-    st.floats(2_000.0, 40_000.0),                  # h, ft
+    st.floats(80.0, 1400.0),  # V, ft/s
+    st.floats(-12 * DEG, 88 * DEG),  # alpha
+    st.floats(-30 * DEG, 30 * DEG),  # beta
+    *[st.floats(-3.0, 3.0)] * 3,  # p, q, r, rad/s
+    st.floats(-math.pi, math.pi),  # mu
+    st.floats(-math.pi / 2, math.pi / 2),  # gamma
+    st.floats(-math.pi, math.pi),  # chi
+    st.floats(2_000.0, 40_000.0),  # h, ft
 )
 
 

@@ -30,10 +30,16 @@ def trim():
 
 def trimmed_env(trim) -> HarvSpinEnv:
     alpha = trim.state["alpha"]
-    return HarvSpinEnv(num_envs=1, reset_mode="upset", target_alpha=alpha,
-                       upsets=at_state(V=500.0, alpha=alpha, h=10_000.0),
-                       thrust=trim.controls["thrust"], recovery=RecoveryCriteria(hold_s=HOLD_S),
-                       control_period=PERIOD, seed=0)
+    return HarvSpinEnv(
+        num_envs=1,
+        reset_mode="upset",
+        target_alpha=alpha,
+        upsets=at_state(V=500.0, alpha=alpha, h=10_000.0),
+        thrust=trim.controls["thrust"],
+        recovery=RecoveryCriteria(hold_s=HOLD_S),
+        control_period=PERIOD,
+        seed=0,
+    )
 
 
 def test_recovered_latches_after_hold_with_zero_time_and_altitude_lost(trim):

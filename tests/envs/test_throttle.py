@@ -20,8 +20,14 @@ from ._states import at_state
 
 def _env(**kw):
     """Two aircraft at 300 ft/s, alpha 10 deg, level at 10,000 ft."""
-    kw = {"num_envs": 2, "reset_mode": "upset", "upsets": at_state(), "dtype": torch.float64,
-          "seed": 0, "control_period": 0.1} | kw
+    kw = {
+        "num_envs": 2,
+        "reset_mode": "upset",
+        "upsets": at_state(),
+        "dtype": torch.float64,
+        "seed": 0,
+        "control_period": 0.1,
+    } | kw
     return HarvSpinEnv(**kw)
 
 
@@ -40,11 +46,11 @@ def test_spec_bounds_and_observation():
     assert float(spec.space.low[0, 3]) == 0.0 and float(spec.space.high[0, 3]) == 1.0
     td = env.reset()
     assert td["observation"].shape == (2, 12) and td["privileged"].shape == (2, 14)
-    td["action"] = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.3]],
-                                dtype=torch.float64)
+    td["action"] = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.3]], dtype=torch.float64)
     nxt = env.step(td)["next"]
-    torch.testing.assert_close(nxt["throttle"].squeeze(-1),
-                               torch.tensor([1.0, 0.3], dtype=torch.float64))
+    torch.testing.assert_close(
+        nxt["throttle"].squeeze(-1), torch.tensor([1.0, 0.3], dtype=torch.float64)
+    )
     torch.testing.assert_close(nxt["observation"][:, 11], nxt["throttle"].squeeze(-1))
     with pytest.raises(ValueError, match=r"shape \(2, 4\) \[de, da, dr, throttle\], got \(2, 3\)"):
         env.step(td.set("action", torch.zeros(2, 3, dtype=torch.float64)))
@@ -67,14 +73,15 @@ def test_full_power_accelerates_by_thrust_over_mass():
     (T_mil - T_idle) cos(alpha) cos(beta) / m dt to first order."""
     env = _env(throttle=True)
     td = env.reset()
-    td["action"] = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]],
-                                dtype=torch.float64)
+    td["action"] = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]], dtype=torch.float64)
     nxt = env.step(td)["next"]
     dV = float(nxt["flight", "V"][0] - nxt["flight", "V"][1])
     alpha, h = float(td["flight", "alpha"][0]), float(td["flight", "h"][0])
-    thrust = env._thrust(torch.tensor([[h]], dtype=torch.float64),
-                         torch.tensor([[IDLE_THRUST_LBF]], dtype=torch.float64),
-                         torch.ones(1, 1, dtype=torch.float64))
+    thrust = env._thrust(
+        torch.tensor([[h]], dtype=torch.float64),
+        torch.tensor([[IDLE_THRUST_LBF]], dtype=torch.float64),
+        torch.ones(1, 1, dtype=torch.float64),
+    )
     mass = float(td["params", "mass"][0])
     expected = float(thrust - IDLE_THRUST_LBF) * math.cos(alpha) / mass * 0.1
     assert math.isclose(dV, expected, rel_tol=0.02), (dV, expected)
@@ -106,6 +113,6 @@ def test_throttle_procedure_is_idle_until_the_recovered_latch():
     assert ctrl(td)["action"].shape == (2, 4)
     assert (td["action"][:, 3] == 0).all()
     td.set("recovered", torch.tensor([[True], [False]]))
-    torch.testing.assert_close(ctrl(td)["action"][:, 3],
-                               torch.tensor([1.0, 0.0], dtype=torch.float64))
-
+    torch.testing.assert_close(
+        ctrl(td)["action"][:, 3], torch.tensor([1.0, 0.0], dtype=torch.float64)
+    )

@@ -12,19 +12,56 @@ from harv_torchrl.envs.initial_conditions import UpsetDistribution
 from harv_torchrl.evaluation import EVAL_UPSETS
 from harv_torchrl.evaluation.scenarios import disjoint_from_training
 
-REQUIRED = ("recovered", "time_to_recover_s", "altitude_lost_ft", "min_altitude_ft",
-            "peak_rate_rad_s", "peak_load_factor_g", "control_effort", "control_total_variation")
-FILES = ("index.md", "metrics.md", "metrics.csv", "metrics.json", "fig3_V_alpha_beta.png",
-         "fig4_p_q_r.png", "fig5_mu_gamma_h.png", "fig6_de_da_dr.png", "twelve_panel.png",
-         "monte_carlo.md", "monte_carlo.json", "success_map.png", "robustness.md",
-         "robustness.json", "success_map_robust.png")
+REQUIRED = (
+    "recovered",
+    "time_to_recover_s",
+    "altitude_lost_ft",
+    "min_altitude_ft",
+    "peak_rate_rad_s",
+    "peak_load_factor_g",
+    "control_effort",
+    "control_total_variation",
+)
+FILES = (
+    "index.md",
+    "metrics.md",
+    "metrics.csv",
+    "metrics.json",
+    "fig3_V_alpha_beta.png",
+    "fig4_p_q_r.png",
+    "fig5_mu_gamma_h.png",
+    "fig6_de_da_dr.png",
+    "twelve_panel.png",
+    "monte_carlo.md",
+    "monte_carlo.json",
+    "success_map.png",
+    "robustness.md",
+    "robustness.json",
+    "success_map_robust.png",
+)
 
 
 def test_evaluate_writes_every_promised_file(tmp_path, tiny_policy_dir, capsys):
     out = tmp_path / "report"
-    rc = main(["evaluate", "--controllers", f"smc,pare,neutral,rl={tiny_policy_dir}",
-               "--out", str(out), "--seconds", "2", "--monte-carlo", "16", "--mc-seconds", "1",
-               "--robustness", "--seed", "1", "--no-progress"])
+    rc = main(
+        [
+            "evaluate",
+            "--controllers",
+            f"smc,pare,neutral,rl={tiny_policy_dir}",
+            "--out",
+            str(out),
+            "--seconds",
+            "2",
+            "--monte-carlo",
+            "16",
+            "--mc-seconds",
+            "1",
+            "--robustness",
+            "--seed",
+            "1",
+            "--no-progress",
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     for name in FILES:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
@@ -39,18 +76,22 @@ def test_evaluate_writes_every_promised_file(tmp_path, tiny_policy_dir, capsys):
         assert {"ground", "alpha_envelope", "not_recovered_in_time"} <= set(s["failures"])
     assert json.loads((out / "robustness.json").read_text())["actuator"] == "rate_limited"
     index = (out / "index.md").read_text()
-    for png in ("fig3_V_alpha_beta.png", "fig6_de_da_dr.png", "success_map.png",
-                "success_map_robust.png"):
+    for png in (
+        "fig3_V_alpha_beta.png",
+        "fig6_de_da_dr.png",
+        "success_map.png",
+        "success_map_robust.png",
+    ):
         assert f"]({png})" in index
     assert "| smc |" in index
 
 
-@pytest.mark.parametrize("spec, needle", [("smc,lqr", "unknown controller 'lqr'"),
-                                          ("rl={missing}", "does not exist")])
+@pytest.mark.parametrize(
+    "spec, needle", [("smc,lqr", "unknown controller 'lqr'"), ("rl={missing}", "does not exist")]
+)
 def test_bad_controller_is_a_one_line_error(spec, needle, tmp_path, capsys):
     spec = spec.format(missing=tmp_path / "nope" / "policy.pt")
-    rc = main(["evaluate", "--controllers", spec, "--out", str(tmp_path / "r"),
-               "--no-progress"])
+    rc = main(["evaluate", "--controllers", spec, "--out", str(tmp_path / "r"), "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2 and needle in err and err.count("\n") == 1
     assert not (tmp_path / "r").exists()  # failed before flying or writing anything

@@ -35,15 +35,18 @@ def test_each_format_round_trips(states, tmp_path, suffix):
     assert torch.allclose(back[:, 12], states[:, 12])
 
 
-@pytest.mark.parametrize("content, match", [
-    ("V,alpha,beta\n" + ROW, r"header \['V', 'alpha', 'beta'\] is not"),
-    (ROW + ",1.0", "row 0 has 10 columns, expected 9"),
-    (ROW + "\n" + ROW.replace("1.2", "x"), "row 1 has a cell that is not a number"),
-    (ROW.replace("250.0", "nan"), "row 0 column V is nan, not finite"),
-    (ROW.replace("1.2,", "1.7,"), r"row 0 column alpha = 1.7 is outside \[-0.244346, 1.5708\]"),
-    (ROW.replace("250.0", "20.0"), r"row 0 column V = 20 is outside \[60, 1500\]"),
-    (ROW.replace("8000.0", "-5.0"), r"row 0 column h = -5 is outside"),
-])
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        ("V,alpha,beta\n" + ROW, r"header \['V', 'alpha', 'beta'\] is not"),
+        (ROW + ",1.0", "row 0 has 10 columns, expected 9"),
+        (ROW + "\n" + ROW.replace("1.2", "x"), "row 1 has a cell that is not a number"),
+        (ROW.replace("250.0", "nan"), "row 0 column V is nan, not finite"),
+        (ROW.replace("1.2,", "1.7,"), r"row 0 column alpha = 1.7 is outside \[-0.244346, 1.5708\]"),
+        (ROW.replace("250.0", "20.0"), r"row 0 column V = 20 is outside \[60, 1500\]"),
+        (ROW.replace("8000.0", "-5.0"), r"row 0 column h = -5 is outside"),
+    ],
+)
 def test_bad_csv_files_name_the_bad_row_or_column(tmp_path, content, match):
     path = tmp_path / "bad.csv"
     path.write_text(content + "\n")
@@ -68,8 +71,20 @@ def test_bad_files_of_other_kinds(tmp_path):
 def test_harv_evaluate_flies_the_file_and_a_bad_file_is_one_line(states, tmp_path, capsys):
     path = save_initial_states(states[:3], tmp_path / "mine.csv")
     out = tmp_path / "report"
-    rc = harv(["evaluate", "--controllers", "smc,neutral", "--initial-states", str(path),
-               "--out", str(out), "--seconds", "1", "--no-progress"])
+    rc = harv(
+        [
+            "evaluate",
+            "--controllers",
+            "smc,neutral",
+            "--initial-states",
+            str(path),
+            "--out",
+            str(out),
+            "--seconds",
+            "1",
+            "--no-progress",
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     meta = json.loads((out / "states.json").read_text())
     assert meta["n"] == 3 and meta["initial_states"] == str(path)
@@ -79,8 +94,18 @@ def test_harv_evaluate_flies_the_file_and_a_bad_file_is_one_line(states, tmp_pat
     bad = tmp_path / "bad.csv"
     bad.write_text(",".join(STATE_COLUMNS) + "\n" + ROW.replace("8000.0", "inf") + "\n")
     capsys.readouterr()
-    rc = harv(["evaluate", "--controllers", "smc", "--initial-states", str(bad), "--out",
-               str(out), "--no-progress"])
+    rc = harv(
+        [
+            "evaluate",
+            "--controllers",
+            "smc",
+            "--initial-states",
+            str(bad),
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("harv: error: --initial-states") and "column h" in err
     assert err.strip().count("\n") == 0

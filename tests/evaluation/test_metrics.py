@@ -40,9 +40,9 @@ def test_recovery_time_altitude_loss_effort_and_total_variation():
     nz = torch.linspace(1.0, 2.0, 10, dtype=torch.float64)
     m = trajectory_metrics(t, y, u, TARGET, load_factor=nz)
     assert bool(m["recovered"])
-    assert float(m["time_to_recover_s"]) == 6.0        # t[6] - t[0]
-    assert float(m["altitude_lost_ft"]) == 600.0       # 1000 - 400
-    assert float(m["min_altitude_ft"]) == 100.0        # h[9]
+    assert float(m["time_to_recover_s"]) == 6.0  # t[6] - t[0]
+    assert float(m["altitude_lost_ft"]) == 600.0  # 1000 - 400
+    assert float(m["min_altitude_ft"]) == 100.0  # h[9]
     assert float(m["peak_rate_rad_s"]) == 1.0
     assert float(m["peak_load_factor_g"]) == 2.0
     # effort: sum_{k=0..8} (de^2 + da^2) * 1 s = 0.25 + 1.25 + 7 * 0.25 = 3.25
@@ -92,8 +92,10 @@ def test_load_factor_in_level_trim_is_cos_alpha():
     """Level trim: body-z force balance (L cos a + D sin a) = m g cos(theta), theta = alpha."""
     tr = trim_level(600.0, 15_000.0)
     s, c = tr.state, tr.controls
-    xw = torch.tensor([s["V"], s["alpha"], s["beta"], s["p"], s["q"], s["r"], s["mu"],
-                       s["gamma"], 0.0, 15_000.0], dtype=torch.float64)
+    xw = torch.tensor(
+        [s["V"], s["alpha"], s["beta"], s["p"], s["q"], s["r"], s["mu"], s["gamma"], 0.0, 15_000.0],
+        dtype=torch.float64,
+    )
     x = wind_to_body(xw)
     u = torch.tensor([c["de"], c["da"], c["dr"]], dtype=torch.float64)
     nz = normal_load_factor(x, u, default_params())

@@ -27,12 +27,26 @@ def states_file(tmp_path, monkeypatch):
     return path
 
 
-def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file, tmp_path,
-                                                                   capsys):
+def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file, tmp_path, capsys):
     out = tmp_path / "opt"
-    rc = harv(["optimal", "--initial-states", str(states_file), "--warm-start",
-               f"rl={GENERALIST}", "--iterations", "6", "--fractions", "1.0", "--seconds", "5",
-               "--no-compile", "--out", str(out)])
+    rc = harv(
+        [
+            "optimal",
+            "--initial-states",
+            str(states_file),
+            "--warm-start",
+            f"rl={GENERALIST}",
+            "--iterations",
+            "6",
+            "--fractions",
+            "1.0",
+            "--seconds",
+            "5",
+            "--no-compile",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "aircraft 0: best known" in text
@@ -49,16 +63,28 @@ def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file,
     assert load_bound(bound["states"]) is not None
     assert load_bound(bound["states"] + 1.0) is None  # other aircraft: no bound
 
-    rc = harv(["evaluate", "--controllers", f"rl={GENERALIST}", "--initial-states",
-               str(states_file), "--seconds", "5", "--no-progress", "--out",
-               str(tmp_path / "ev")])
+    rc = harv(
+        [
+            "evaluate",
+            "--controllers",
+            f"rl={GENERALIST}",
+            "--initial-states",
+            str(states_file),
+            "--seconds",
+            "5",
+            "--no-progress",
+            "--out",
+            str(tmp_path / "ev"),
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "x best known" in text
     report = json.loads((tmp_path / "ev" / "states.json").read_text())
     x = report["controllers"]["rl"]["x_best_known"]["p50"]
-    assert x == pytest.approx(float(warm["altitude_lost_ft"][0])
-                              / float(bound["altitude_lost_ft"][0]), rel=1e-6)
+    assert x == pytest.approx(
+        float(warm["altitude_lost_ft"][0]) / float(bound["altitude_lost_ft"][0]), rel=1e-6
+    )
     assert x >= 1.0
 
 
@@ -67,8 +93,9 @@ def test_open_loop_replays_rows_and_holds_the_last_command():
     ol = OpenLoop(cmds, 0.1)
     from tensordict import TensorDict
 
-    td = TensorDict({"time": torch.tensor([[0.0], [0.1]]), "plant_state": torch.zeros(2, 13)},
-                    batch_size=[2])
+    td = TensorDict(
+        {"time": torch.tensor([[0.0], [0.1]]), "plant_state": torch.zeros(2, 13)}, batch_size=[2]
+    )
     assert ol(td)["action"].tolist() == [[0, 1, 2], [9, 10, 11]]
     td["time"] = torch.tensor([[5.0], [5.0]])
     assert ol(td)["action"].tolist() == [[3, 4, 5], [9, 10, 11]]
@@ -81,13 +108,16 @@ def test_bound_key_and_ratio():
     assert r[0] == 2.0 and r[1].isnan() and r[2].isnan()
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--fractions", "1.5"], "fractions must be in (0, 1]"),
-    (["--fractions", "a,b"], "--fractions 'a,b' is not"),
-    (["--scenario", "nope"], "--scenario 'nope': choose one of"),
-    (["--iterations", "-1"], "--iterations must be >= 0"),
-    (["--warm-start", "lqr"], "unknown controller 'lqr'"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--fractions", "1.5"], "fractions must be in (0, 1]"),
+        (["--fractions", "a,b"], "--fractions 'a,b' is not"),
+        (["--scenario", "nope"], "--scenario 'nope': choose one of"),
+        (["--iterations", "-1"], "--iterations must be >= 0"),
+        (["--warm-start", "lqr"], "unknown controller 'lqr'"),
+    ],
+)
 def test_bad_options_are_one_line_errors(argv, needle, capsys, tmp_path):
     rc = harv(["optimal", *argv, "--out", str(tmp_path), "--no-compile"])
     err = capsys.readouterr().err

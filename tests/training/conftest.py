@@ -11,21 +11,39 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: Overrides that make a run take seconds: 4 aircraft, 2 batches of 64 frames, 2 s evaluation.
 TINY = [
-    "env.num_envs=4", "env.bank_size=2", "env.compile_plant=false", "algo.frames_per_batch=64",
+    "env.num_envs=4",
+    "env.bank_size=2",
+    "env.compile_plant=false",
+    "algo.frames_per_batch=64",
     "algo.minibatch_size=32",
-    "algo.total_frames=128", "algo.epochs=2", "eval.seconds=2", "eval.every=1",
-    "eval.validation.n=2", "eval.validation.spins=1", "eval.validation.every=2",
+    "algo.total_frames=128",
+    "algo.epochs=2",
+    "eval.seconds=2",
+    "eval.every=1",
+    "eval.validation.n=2",
+    "eval.validation.spins=1",
+    "eval.validation.every=2",
     "eval.validation.seconds=2",
-    "env.departure_bank_size=16", "algo.teacher.iterations=1", "algo.teacher.steps=4",
+    "env.departure_bank_size=16",
+    "algo.teacher.iterations=1",
+    "algo.teacher.steps=4",
     "algo.critic_warmup_iters=1",
-    "checkpoint.every=1", "progress=false", "threads=1",
+    "checkpoint.every=1",
+    "progress=false",
+    "threads=1",
 ]
 
 
 def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subprocess.CompletedProcess:
     env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
-    return subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.fixture(scope="session")

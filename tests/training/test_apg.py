@@ -40,8 +40,13 @@ def _return(env, actor, states_seed: int, steps: int) -> float:
 
 def test_apg_windows_improve_the_return_from_fixed_states_with_finite_gradients():
     torch.manual_seed(0)
-    cfg = _cfg("env.num_envs=8", "env.compile_plant=false", "env.stagger_start=false",
-               "algo.apg.horizon=8", "algo.apg.norm_warmup_steps=8")
+    cfg = _cfg(
+        "env.num_envs=8",
+        "env.compile_plant=false",
+        "env.stagger_start=false",
+        "algo.apg.horizon=8",
+        "algo.apg.norm_warmup_steps=8",
+    )
     env = make_env(cfg.env, cfg.reward, gamma=float(cfg.algo.gamma), seed=0)
     actor, critic = make_actor_critic(cfg.net, env, critic_key="privileged")
     algo = dict(cfg.algo)
@@ -63,29 +68,51 @@ def test_apg_windows_improve_the_return_from_fixed_states_with_finite_gradients(
 def test_trainer_runs_apg_with_the_ppo_logging_and_checkpoints(tmp_path):
     from harv_torchrl.training import checkpoint as ckpt
 
-    tiny = [o for o in TINY if not o.startswith(("algo.frames_per_batch", "algo.minibatch",
-                                                  "algo.total_frames", "algo.teacher",
-                                                  "algo.critic_warmup", "eval.validation",
-                                                  "env.departure_bank_size"))]
-    cfg = _cfg(*tiny, "algo.total_frames=64", "algo.apg.horizon=4", "eval.every=4",
-               "algo.apg.norm_warmup_steps=2", "eval.validation.n=0", "logger=csv")
+    tiny = [
+        o
+        for o in TINY
+        if not o.startswith(
+            (
+                "algo.frames_per_batch",
+                "algo.minibatch",
+                "algo.total_frames",
+                "algo.teacher",
+                "algo.critic_warmup",
+                "eval.validation",
+                "env.departure_bank_size",
+            )
+        )
+    ]
+    cfg = _cfg(
+        *tiny,
+        "algo.total_frames=64",
+        "algo.apg.horizon=4",
+        "eval.every=4",
+        "algo.apg.norm_warmup_steps=2",
+        "eval.validation.n=0",
+        "logger=csv",
+    )
     trainer = Trainer(cfg, tmp_path / "run")
     history = []
     trainer.fit(callback=history.append)
     assert trainer.frames == 64 and len(history) == 4  # 4 windows of 4 steps of 4 aircraft
     assert all(math.isfinite(h["apg/grad_norm"]) for h in history)
     assert {"apg/actor_loss", "apg/critic_loss", "charts/fps", "time/backward_s"} <= set(
-        history[-1])
+        history[-1]
+    )
     state = ckpt.load(tmp_path / "run" / ckpt.CHECKPOINT_NAME)
     assert set(state["optimizer"]) == {"actor_opt", "critic_opt", "skipped"}
     assert (tmp_path / "run" / "policy.pt").is_file()
 
 
-@pytest.mark.parametrize("block, needle", [
-    ({"horizon": 0}, "algo.apg.horizon must be >= 1"),
-    ({"lmbda": 2.0}, "algo.apg.lmbda must be in [0, 1]"),
-    ({"windo": 3}, "unknown algo.apg keys ['windo']"),
-])
+@pytest.mark.parametrize(
+    "block, needle",
+    [
+        ({"horizon": 0}, "algo.apg.horizon must be >= 1"),
+        ({"lmbda": 2.0}, "algo.apg.lmbda must be in [0, 1]"),
+        ({"windo": 3}, "unknown algo.apg keys ['windo']"),
+    ],
+)
 def test_bad_apg_settings_are_one_line_errors(block, needle):
     with pytest.raises(ConfigError, match=needle.replace("[", r"\[").replace("]", r"\]")):
         validate_apg(block)

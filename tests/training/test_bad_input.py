@@ -22,18 +22,25 @@ CASES = [
     ("seed=abc", "train.py: error: seed must be an integer, got 'abc'"),
     ("seed=1.5", "train.py: error: seed must be an integer, got 1.5"),
     ("env.num_envs=0", "train.py: error: env.num_envs must be in [1, 1e+06], got 0"),
-    ("env.control_period=0.033",
-     "train.py: error: env.control_period=0.033 must be a positive multiple of env.dt=0.01"),
+    (
+        "env.control_period=0.033",
+        "train.py: error: env.control_period=0.033 must be a positive multiple of env.dt=0.01",
+    ),
     ("checkpoint.every=0", "train.py: error: checkpoint.every must be in [1, inf], got 0"),
     ("eval.every=0", "train.py: error: eval.every must be in [1, inf], got 0"),
-    ("algo.total_frames=-5",
-     "train.py: error: algo.total_frames must be in [1, 1e+10], got -5"),
+    ("algo.total_frames=-5", "train.py: error: algo.total_frames must be in [1, 1e+10], got -5"),
     ("progress=maybe", "train.py: error: progress must be true or false, got 'maybe'"),
     ("env.action_delay=3", "train.py: error: env.action_delay must be in [0, 1], got 3"),
-    ("env.reset_mode=spun", "train.py: error: env config: reset_mode='spun' is not one of "
-                            "('spin', 'upset', 'departure', 'mixed', 'states')"),
-    ("+env.mixture.spinn=1", "train.py: error: env config: mixture keys ['spinn'] are not among "
-                            "('spin', 'departure', 'upset')"),
+    (
+        "env.reset_mode=spun",
+        "train.py: error: env config: reset_mode='spun' is not one of "
+        "('spin', 'upset', 'departure', 'mixed', 'states')",
+    ),
+    (
+        "+env.mixture.spinn=1",
+        "train.py: error: env config: mixture keys ['spinn'] are not among "
+        "('spin', 'departure', 'upset')",
+    ),
 ]
 
 
@@ -54,8 +61,10 @@ def test_resuming_with_another_net_is_one_line(tiny_run, tmp_path, capsys):
     code, _ = main_entry(cfg, tmp_path / "run")
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.count("\n") == 0
-    assert err.startswith(f"train.py: error: checkpoint '{tiny_run}' does not "
-                          "fit this run's networks (net.hidden=[64, 64]")
+    assert err.startswith(
+        f"train.py: error: checkpoint '{tiny_run}' does not "
+        "fit this run's networks (net.hidden=[64, 64]"
+    )
     assert "size mismatch" in err and "resume with the net it was trained with" in err
 
 

@@ -43,7 +43,10 @@ def test_defaults_are_the_papers_choices():
     assert paper.lr == 5e-5 and paper.gamma == 0.99  # the paper's PPO settings
     printed = _compose(["reward=paper"]).reward  # the paper's reward weights exactly
     assert (printed.two_phase.w_alpha, printed.two_phase.w_beta, printed.two_phase.w_mu) == (
-        1.0, 0.0, 0.0)
+        1.0,
+        0.0,
+        0.0,
+    )
     assert (printed.shaping.scale, printed.shaping.w_beta, printed.shaping.w_mu) == (1.0, 0, 0)
     assert printed.altitude is None  # the paper's reward never sees altitude
     assert printed.action_rate is None
@@ -52,9 +55,18 @@ def test_defaults_are_the_papers_choices():
 
 @pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(CONF, g)])
 def test_each_option_composes_and_builds(group, option):
-    cfg = _compose([f"{group}={option}", "env.num_envs=2", "env.bank_size=2",
-                    "env.compile_plant=false", "algo.frames_per_batch=8", "algo.minibatch_size=4",
-                    "algo.total_frames=8", "++env.departure_bank_size=16"])
+    cfg = _compose(
+        [
+            f"{group}={option}",
+            "env.num_envs=2",
+            "env.bank_size=2",
+            "env.compile_plant=false",
+            "algo.frames_per_batch=8",
+            "algo.minibatch_size=4",
+            "algo.total_frames=8",
+            "++env.departure_bank_size=16",
+        ]
+    )
     assert cfg[group] is not None
     env = make_env(cfg.env, cfg.reward, gamma=cfg.algo.gamma, seed=0)
     actor, critic = make_actor_critic(cfg.net, env, critic_key=cfg.algo.critic_input)
@@ -79,8 +91,11 @@ def test_each_option_composes_and_builds(group, option):
     assert out["loss_objective"].isfinite() and out["loss_critic"].isfinite()
     # The reward option swaps transforms, never physics: the parts present follow the name.
     parts = set(batch["next", "reward_parts"].keys())
-    expect = {"pbrs": {"two_phase", "shaping"}, "two_phase": {"two_phase"},
-              "pbrs_smooth": {"two_phase", "shaping", "action_rate"}}[cfg.reward.name]
+    expect = {
+        "pbrs": {"two_phase", "shaping"},
+        "two_phase": {"two_phase"},
+        "pbrs_smooth": {"two_phase", "shaping", "action_rate"},
+    }[cfg.reward.name]
     for extra in ("altitude", "action_rate"):
         if cfg.reward.get(extra) is not None:
             expect = expect | {extra}
@@ -89,8 +104,9 @@ def test_each_option_composes_and_builds(group, option):
     paper = group == "reward" and option == "paper"
     assert ("altitude" in parts) == (not paper) and ("action_rate" in parts) == (not paper)
     if "action_rate" in parts:  # the default's light anti-chatter weight; pbrs_smooth's 1.0
-        weight = next(t.weight for t in env.transform.modules()
-                      if type(t).__name__ == "ActionRatePenalty")
+        weight = next(
+            t.weight for t in env.transform.modules() if type(t).__name__ == "ActionRatePenalty"
+        )
         assert weight == (1.0 if cfg.reward.name == "pbrs_smooth" else 0.01)
     if group == "net":
         mlp = next(m for m in actor.modules() if isinstance(m, MLP))

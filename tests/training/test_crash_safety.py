@@ -19,11 +19,22 @@ from .conftest import ROOT, TINY, run_train
 
 def test_sigkill_mid_training_then_resume_continues_from_the_last_checkpoint(tmp_path):
     run = tmp_path / "run"
-    args = [*TINY, "algo.total_frames=64000", "checkpoint.every=1", "eval.every=1000",
-            "eval.validation.n=0", "logger=none", f"hydra.run.dir={run}"]
-    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
-                            env=os.environ | {"PYTHONWARNINGS": "ignore"},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    args = [
+        *TINY,
+        "algo.total_frames=64000",
+        "checkpoint.every=1",
+        "eval.every=1000",
+        "eval.validation.n=0",
+        "logger=none",
+        f"hydra.run.dir={run}",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "train.py"), *args],
+        cwd=ROOT,
+        env=os.environ | {"PYTHONWARNINGS": "ignore"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not (run / "checkpoint.pt").exists():
         time.sleep(0.2)
@@ -35,8 +46,16 @@ def test_sigkill_mid_training_then_resume_continues_from_the_last_checkpoint(tmp
     frames = ck["frames"]
     assert 0 < frames < 64000 and frames % 64 == 0
     resumed = tmp_path / "resumed"
-    out = run_train([*TINY, f"algo.total_frames={frames + 128}", f"resume={run}",
-                     "eval.validation.n=0", "logger=none", f"hydra.run.dir={resumed}"])
+    out = run_train(
+        [
+            *TINY,
+            f"algo.total_frames={frames + 128}",
+            f"resume={run}",
+            "eval.validation.n=0",
+            "logger=none",
+            f"hydra.run.dir={resumed}",
+        ]
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     after = load(resumed)
     assert after["frames"] == frames + 128 and after["iteration"] == ck["iteration"] + 2

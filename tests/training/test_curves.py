@@ -11,8 +11,12 @@ def test_curves_reads_the_runs_events_and_writes_a_png(tiny_run, tmp_path, capsy
     steps, values = scalars["charts/fps"]
     assert steps == [64, 128] and all(v > 0 for v in values) and "no/such_tag" not in scalars
     out = tmp_path / "c.png"
-    assert harv(["curves", f"a={tiny_run}", f"b={tiny_run}", "--tags", "charts/fps",
-                 "--out", str(out)]) == 0
+    assert (
+        harv(
+            ["curves", f"a={tiny_run}", f"b={tiny_run}", "--tags", "charts/fps", "--out", str(out)]
+        )
+        == 0
+    )
     assert out.read_bytes()[:4] == b"\x89PNG"
 
 

@@ -14,8 +14,10 @@ from harv_torchrl.training.export import export
 
 from .conftest import ROOT
 
-SHIPPED = {"generalist": ROOT / "docs" / "policies" / "generalist",
-           "throttle": ROOT / "docs" / "policies" / "throttle"}
+SHIPPED = {
+    "generalist": ROOT / "docs" / "policies" / "generalist",
+    "throttle": ROOT / "docs" / "policies" / "throttle",
+}
 LOW = torch.tensor([150.0, -0.2, -0.3, -2.0, -1.0, -2.0, -3.1, -1.5, -0.08, 0.0, 0.0, 0.0])
 HIGH = torch.tensor([700.0, 1.5, 0.3, 2.0, 1.0, 2.0, 3.1, 0.5, 0.7, 0.0, 0.0, 1.0])
 
@@ -29,11 +31,9 @@ def _load(path, fmt):
     import onnx
     import onnxruntime as ort
 
-    meta = json.loads({p.key: p.value for p in onnx.load(str(path)).metadata_props}[
-        "harv_torchrl"])
+    meta = json.loads({p.key: p.value for p in onnx.load(str(path)).metadata_props}["harv_torchrl"])
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    return (lambda obs: torch.from_numpy(sess.run(None, {"observation": obs.numpy()})[0]),
-            meta)
+    return (lambda obs: torch.from_numpy(sess.run(None, {"observation": obs.numpy()})[0]), meta)
 
 
 @pytest.mark.parametrize("fmt", ["torchscript", "onnx"])
@@ -65,8 +65,7 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     cases = [
         ((str(SHIPPED["generalist"]), "--format", "tflite"), "--format 'tflite' is not one of"),
         ((str(tmp_path / "missing"),), "does not exist"),
-        ((str(SHIPPED["generalist"]), "--out", str(tmp_path / "no" / "p.pt")),
-         "does not exist"),
+        ((str(SHIPPED["generalist"]), "--out", str(tmp_path / "no" / "p.pt")), "does not exist"),
         ((str(SHIPPED["generalist"]), "--out", str(tmp_path)), "is a directory"),
     ]
     for args, match in cases:

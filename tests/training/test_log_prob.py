@@ -27,8 +27,11 @@ NET = {"hidden": [16], "activation": "tanh", "init_log_std": -0.5}
 def _saturate(actor, raw: float = 20.0) -> None:
     """A bang-bang mean: the last layer's bias at ``raw`` (pre-tanh, before any bound)."""
     net = loc_scale_module(actor).module[0]
-    last = net[0][-1] if isinstance(net, torch.nn.Sequential) and isinstance(
-        net[-1], SoftBound) else net[-1]
+    last = (
+        net[0][-1]
+        if isinstance(net, torch.nn.Sequential) and isinstance(net[-1], SoftBound)
+        else net[-1]
+    )
     with torch.no_grad():
         last.weight.zero_()
         last.bias.fill_(raw)
@@ -75,10 +78,18 @@ def test_a_bad_loc_bound_is_named():
 
 def _saturated_batch(tmp_path, mode: str, raw: float = 20.0):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config",
-                      overrides=[*TINY, "net.loc_bound=null", "logger=none", "env.num_envs=32",
-                                 "algo.frames_per_batch=256", "algo.minibatch_size=256",
-                                 f"algo.behaviour_log_prob={mode}"])
+        cfg = compose(
+            config_name="config",
+            overrides=[
+                *TINY,
+                "net.loc_bound=null",
+                "logger=none",
+                "env.num_envs=32",
+                "algo.frames_per_batch=256",
+                "algo.minibatch_size=256",
+                f"algo.behaviour_log_prob={mode}",
+            ],
+        )
     trainer = Trainer(cfg, tmp_path)
     _saturate(trainer.actor, raw)
     collector = make_collector(trainer.env, trainer.actor, trainer.algo, total_frames=256)
@@ -92,8 +103,9 @@ def _saturated_batch(tmp_path, mode: str, raw: float = 20.0):
 @pytest.mark.parametrize("mode", ["collected", "rescored", "drop_unscorable"])
 def test_behaviour_log_prob_modes_set_the_first_ratios(tmp_path, mode):
     # a mean of 7.4 (pre-tanh): about 60 % of the frames have a sample that rounds to a bound
-    trainer, batch = _saturated_batch(tmp_path, mode, raw=20.0 if mode != "drop_unscorable"
-                                      else 7.4)
+    trainer, batch = _saturated_batch(
+        tmp_path, mode, raw=20.0 if mode != "drop_unscorable" else 7.4
+    )
     key = trainer.loss.tensor_keys.sample_log_prob
     with torch.no_grad():
         own = trainer.actor.get_dist(batch).log_prob(batch["action"]).reshape(batch[key].shape)

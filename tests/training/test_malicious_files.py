@@ -53,8 +53,18 @@ def test_harv_evaluate_refuses_a_policy_that_runs_code(tmp_path, capsys, as_dir)
     marker = tmp_path / "ran"
     _plant(tmp_path / "policy.pt", marker, "policy")
     spec = tmp_path if as_dir else tmp_path / "policy.pt"
-    rc = harv(["evaluate", "--controllers", f"rl={spec}", "--out", str(tmp_path / "report"),
-               "--seconds", "1", "--no-progress"])
+    rc = harv(
+        [
+            "evaluate",
+            "--controllers",
+            f"rl={spec}",
+            "--out",
+            str(tmp_path / "report"),
+            "--seconds",
+            "1",
+            "--no-progress",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("harv: error: refusing to load")
     assert err.strip().count("\n") == 0

@@ -30,17 +30,32 @@ from harv_torchrl.training.trainer import Trainer
 
 from .conftest import ROOT, TINY
 
-ALGO = {"frames_per_batch": 96, "total_frames": 96, "lr": 3e-4, "gamma": 0.99,
-        "gae_lambda": 0.95, "clip_epsilon": 0.2, "epochs": 1, "minibatch_size": 96,
-        "lr_schedule": "constant", "entropy_coeff": 0.0, "critic_coeff": 0.5}
+ALGO = {
+    "frames_per_batch": 96,
+    "total_frames": 96,
+    "lr": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_epsilon": 0.2,
+    "epochs": 1,
+    "minibatch_size": 96,
+    "lr_schedule": "constant",
+    "entropy_coeff": 0.0,
+    "critic_coeff": 0.5,
+}
 
 
 def _setup(cell: str, num_envs: int = 6):
     torch.manual_seed(0)
-    env = make_env({"num_envs": num_envs, "reset_mode": "upset", "max_seconds": 0.8,
-                    "control_period": 0.1}, {"name": "pbrs"}, gamma=0.99, seed=3)
-    actor, critic = make_actor_critic({"hidden": [32], "recurrent": cell, "recurrent_size": 16},
-                                      env, critic_key="privileged")
+    env = make_env(
+        {"num_envs": num_envs, "reset_mode": "upset", "max_seconds": 0.8, "control_period": 0.1},
+        {"name": "pbrs"},
+        gamma=0.99,
+        seed=3,
+    )
+    actor, critic = make_actor_critic(
+        {"hidden": [32], "recurrent": cell, "recurrent_size": 16}, env, critic_key="privileged"
+    )
     for t in recurrent_transforms(actor):
         env.append_transform(t)
     with torch.no_grad():  # the initial policy barely reads its input; make the state matter
@@ -105,22 +120,38 @@ def test_stateful_flies_the_benchmark_loop_like_the_recurrent_env(cell):
     # a fresh reset zeroes the state again: the second flight repeats the first
     again = simulate(plain, policy)
     torch.testing.assert_close(again.surfaces, rec.surfaces)
-    with pytest.raises(KeyError, match="needs \"time\""):
+    with pytest.raises(KeyError, match='needs "time"'):
         policy(ref[:, 0].exclude("time"))
 
 
 def test_dagger_fits_a_recurrent_student(tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[
-            *TINY, "net=gru", "net.recurrent_size=32", "net.hidden=[64]", "env.num_envs=16",
-            "algo.teacher.iterations=3", "algo.teacher.steps=12", "algo.teacher.epochs=6",
-            "algo.teacher.minibatch_size=64", "logger=none"])
+        cfg = compose(
+            config_name="config",
+            overrides=[
+                *TINY,
+                "net=gru",
+                "net.recurrent_size=32",
+                "net.hidden=[64]",
+                "env.num_envs=16",
+                "algo.teacher.iterations=3",
+                "algo.teacher.steps=12",
+                "algo.teacher.epochs=6",
+                "algo.teacher.minibatch_size=64",
+                "logger=none",
+            ],
+        )
     trainer = Trainer(cfg, tmp_path)
     rnn = recurrent_module(trainer.actor)
     before = [p.clone() for p in rnn.parameters()]
     logs = []
-    dagger(trainer.env, trainer.actor, trainer.obs_norm, trainer.teacher,
-           log=lambda s, f: logs.append(s))
+    dagger(
+        trainer.env,
+        trainer.actor,
+        trainer.obs_norm,
+        trainer.teacher,
+        log=lambda s, f: logs.append(s),
+    )
     losses = [s["teacher/imitation_loss"] for s in logs]
     assert len(losses) == 3 and all(torch.isfinite(torch.tensor(losses)))
     assert losses[0] > losses[1] > losses[2] and losses[-1] < 0.7 * losses[0], losses
@@ -130,8 +161,10 @@ def test_dagger_fits_a_recurrent_student(tmp_path):
 
 def test_a_trained_gru_policy_exports_loads_and_evaluates(tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[
-            *TINY, "net=gru", "net.recurrent_size=16", "net.hidden=[32]", "logger=none"])
+        cfg = compose(
+            config_name="config",
+            overrides=[*TINY, "net=gru", "net.recurrent_size=16", "net.hidden=[32]", "logger=none"],
+        )
     metrics = Trainer(cfg, tmp_path).fit()
     assert "validation_success_rate" in metrics
     ctrl = make_controller(f"rl={tmp_path}")

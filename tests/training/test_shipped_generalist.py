@@ -27,8 +27,9 @@ FIXED = ROOT / "tests" / "data" / "fixed_departures.csv"
 
 def _fly(states, seconds=40.0, robust=False):
     policy = make_controller(f"rl={SHIPPED}")
-    env = states_env(states, seconds=seconds, robust=robust,
-                     control_period=control_period_of(policy))
+    env = states_env(
+        states, seconds=seconds, robust=robust, control_period=control_period_of(policy)
+    )
     return simulate(env, policy, stop_when_settled=True).metrics()
 
 

@@ -18,10 +18,20 @@ from harv_torchrl.training.trainer import Trainer
 
 from .conftest import ROOT, TINY
 
-TEACHER = ["algo=ppo_teacher", "env.num_envs=16", "algo.frames_per_batch=64",
-           "algo.total_frames=192", "algo.teacher.iterations=3", "algo.teacher.steps=12",
-           "algo.teacher.minibatch_size=64", "algo.teacher.epochs=8",
-           "algo.critic_warmup_iters=2", "eval.every=100", "eval.validation.n=0", "logger=none"]
+TEACHER = [
+    "algo=ppo_teacher",
+    "env.num_envs=16",
+    "algo.frames_per_batch=64",
+    "algo.total_frames=192",
+    "algo.teacher.iterations=3",
+    "algo.teacher.steps=12",
+    "algo.teacher.minibatch_size=64",
+    "algo.teacher.epochs=8",
+    "algo.critic_warmup_iters=2",
+    "eval.every=100",
+    "eval.validation.n=0",
+    "logger=none",
+]
 
 
 def _cfg(extra=()):
@@ -44,9 +54,13 @@ def test_warm_start_imitates_the_teacher_then_warms_up_the_critic_alone(tmp_path
     snapshots = []
 
     def snap(stats):
-        snapshots.append(({k: v.clone() for k, v in trainer.actor.state_dict().items()},
-                          {k: v.clone() for k, v in trainer.critic.state_dict().items()},
-                          stats["losses/critic_only"]))
+        snapshots.append(
+            (
+                {k: v.clone() for k, v in trainer.actor.state_dict().items()},
+                {k: v.clone() for k, v in trainer.critic.state_dict().items()},
+                stats["losses/critic_only"],
+            )
+        )
 
     trainer.fit(callback=snap)
     assert trainer.teacher_stats["teacher/frames"] == 3 * 12 * 16
@@ -60,15 +74,19 @@ def test_warm_start_imitates_the_teacher_then_warms_up_the_critic_alone(tmp_path
     assert all(torch.equal(a1[k], a2[k]) for k in a1)
     assert not all(torch.equal(c1[k], c2[k]) for k in c1)
     assert not all(torch.equal(a2[k], a3[k]) for k in a2)
-    assert torch.allclose(next(v for k, v in a1.items() if "scale" in k),
-                          torch.full_like(scale, math.log(0.2)))
+    assert torch.allclose(
+        next(v for k, v in a1.items() if "scale" in k), torch.full_like(scale, math.log(0.2))
+    )
 
 
-@pytest.mark.parametrize("override, match", [
-    ("algo.teacher.name=lqr", "unknown algo.teacher.name 'lqr'"),
-    ("algo.teacher.iterations=0", "algo.teacher.iterations must be an integer >= 1, got 0"),
-    ("algo.teacher.beta_end=2", r"algo.teacher.beta_end must be in \[0, 1\], got 2"),
-])
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ("algo.teacher.name=lqr", "unknown algo.teacher.name 'lqr'"),
+        ("algo.teacher.iterations=0", "algo.teacher.iterations must be an integer >= 1, got 0"),
+        ("algo.teacher.beta_end=2", r"algo.teacher.beta_end must be in \[0, 1\], got 2"),
+    ],
+)
 def test_bad_teacher_settings_are_named(tmp_path, override, match):
     with pytest.raises(ConfigError, match=match):
         Trainer(_cfg([override]), tmp_path)

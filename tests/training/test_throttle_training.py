@@ -18,16 +18,20 @@ def test_a_throttle_policy_trains_exports_and_is_benchmarked_with_the_procedure(
     actions; harv evaluate flies it beside the SMC, which gets the procedure, and reports the
     bottom of the pull-out."""
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*TINY, "env.throttle=true",
-                                                       "logger=none"])
+        cfg = compose(config_name="config", overrides=[*TINY, "env.throttle=true", "logger=none"])
     Trainer(cfg, tmp_path / "run").fit()
     ctrl = make_controller(f"rl={tmp_path / 'run'}")
     assert ctrl.info["env_cfg"]["throttle"] is True
     # beside it the SMC and the shipped (surface-only) generalist, both with the procedure
     shipped = ROOT / "docs" / "policies" / "generalist"
-    result = run_evaluation(["smc", f"rl={tmp_path / 'run'}", f"rl={shipped}"],
-                            tmp_path / "eval", seconds=4.0, scenarios=["departures"], n=2,
-                            progress=False)
+    result = run_evaluation(
+        ["smc", f"rl={tmp_path / 'run'}", f"rl={shipped}"],
+        tmp_path / "eval",
+        seconds=4.0,
+        scenarios=["departures"],
+        n=2,
+        progress=False,
+    )
     meta = json.loads((tmp_path / "eval" / "departures.json").read_text())
     assert meta["throttle"] is True
     assert len(result["departures"]["controllers"]) == 3

@@ -16,13 +16,32 @@ from harv_torchrl.training.checkpoint import load
 from .conftest import TINY, run_train
 
 EXPECTED_TAGS = {
-    "train/episode_return", "train/recovery_rate", "reward/rate_sq", "reward/alpha_err",
-    "reward/part_two_phase", "reward/part_shaping", "losses/approx_kl", "losses/clipfrac",
-    "losses/explained_variance", "losses/entropy", "losses/policy", "losses/value",
-    "losses/grad_norm", "charts/lr", "charts/fps", "eval/recovered", "eval/altitude_lost_ft",
-    "time/collect_s", "time/update_s", "time/eval_s", "time/elapsed_s",
-    "eval/validation_success_rate", "eval/validation_altitude_lost_p50_ft",
-    "eval/validation_spins_success_rate", "eval/validation_score", "reward/part_altitude",
+    "train/episode_return",
+    "train/recovery_rate",
+    "reward/rate_sq",
+    "reward/alpha_err",
+    "reward/part_two_phase",
+    "reward/part_shaping",
+    "losses/approx_kl",
+    "losses/clipfrac",
+    "losses/explained_variance",
+    "losses/entropy",
+    "losses/policy",
+    "losses/value",
+    "losses/grad_norm",
+    "charts/lr",
+    "charts/fps",
+    "eval/recovered",
+    "eval/altitude_lost_ft",
+    "time/collect_s",
+    "time/update_s",
+    "time/eval_s",
+    "time/elapsed_s",
+    "eval/validation_success_rate",
+    "eval/validation_altitude_lost_p50_ft",
+    "eval/validation_spins_success_rate",
+    "eval/validation_score",
+    "reward/part_altitude",
 }
 
 
@@ -49,16 +68,18 @@ def test_tiny_run_writes_events_checkpoint_figure_and_policy(tiny_run):
 
 def test_resume_continues_from_saved_frames_with_the_same_optimizer_state(tiny_run, tmp_path):
     before = load(tiny_run)
-    proc = run_train([*TINY, "algo.total_frames=192", f"resume={tiny_run}",
-                      f"hydra.run.dir={tmp_path}"])
+    proc = run_train(
+        [*TINY, "algo.total_frames=192", f"resume={tiny_run}", f"hydra.run.dir={tmp_path}"]
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     after = load(tmp_path)
     assert after["frames"] == 192 and after["iteration"] == 3
     # Adam's step count continued from the saved state: one more batch of 2 epochs x 2 minibatches.
     steps_before = before["optimizer"]["state"][0]["step"]
     assert after["optimizer"]["state"][0]["step"] == steps_before + 4
-    assert not torch.equal(next(iter(after["actor"].values())),
-                           next(iter(before["actor"].values())))
+    assert not torch.equal(
+        next(iter(after["actor"].values())), next(iter(before["actor"].values()))
+    )
 
 
 def test_resume_from_a_missing_checkpoint_is_a_clear_error(tmp_path):
@@ -80,12 +101,25 @@ def test_optuna_search_runs_trials_and_each_run_has_an_hparams_summary(tmp_path,
     ``train.py`` returns; the study's best parameters are the ones ``conf/sweep/ppo.yaml`` names,
     its best value is the lower of the two runs' objectives, and each run's TensorBoard events
     carry an HParams summary with that objective."""
-    proc = run_train(["-m", "hydra/sweeper=optuna", "+sweep=ppo", "hydra.sweeper.n_trials=2",
-                      *TINY, "algo.total_frames=64", f"hydra.sweep.dir={tmp_path}"])
+    proc = run_train(
+        [
+            "-m",
+            "hydra/sweeper=optuna",
+            "+sweep=ppo",
+            "hydra.sweeper.n_trials=2",
+            *TINY,
+            "algo.total_frames=64",
+            f"hydra.sweep.dir={tmp_path}",
+        ]
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = yaml.safe_load((tmp_path / "optimization_results.yaml").read_text())
-    assert set(result["best_params"]) == {"algo.lr", "algo.entropy_coeff", "algo.clip_epsilon",
-                                          "reward.action_rate.weight"}
+    assert set(result["best_params"]) == {
+        "algo.lr",
+        "algo.entropy_coeff",
+        "algo.clip_epsilon",
+        "reward.action_rate.weight",
+    }
     assert 1e-4 <= result["best_params"]["algo.lr"] <= 1e-3
     runs = sorted(p for p in tmp_path.iterdir() if p.is_dir() and (p / "tb").is_dir())
     assert len(runs) == 2
@@ -123,8 +157,9 @@ def test_bad_override_exits_non_zero_with_one_line_naming_it(override, needle, t
 
 
 def test_free_form_net_spec_builds_that_network(tmp_path):
-    proc = run_train([*TINY, "net=48x24", "algo.total_frames=64", "logger=none",
-                      f"hydra.run.dir={tmp_path}"])
+    proc = run_train(
+        [*TINY, "net=48x24", "algo.total_frames=64", "logger=none", f"hydra.run.dir={tmp_path}"]
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     weights = [v.shape for k, v in load(tmp_path)["actor"].items() if k.endswith("weight")]
     assert [s[0] for s in weights[:2]] == [48, 24]
@@ -132,14 +167,27 @@ def test_free_form_net_spec_builds_that_network(tmp_path):
 
 def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path, capsys):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
-    proc = run_train(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY,
-                      "algo.total_frames=64", "logger=none", "seed=3,4",
-                      f"hydra.sweep.dir={tmp_path}"])
+    proc = run_train(
+        [
+            "-m",
+            "hydra/launcher=joblib",
+            "hydra.launcher.n_jobs=2",
+            *TINY,
+            "algo.total_frames=64",
+            "logger=none",
+            "seed=3,4",
+            f"hydra.sweep.dir={tmp_path}",
+        ]
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     done = sorted(p.parent for p in tmp_path.rglob("metrics.json"))
     assert len(done) == 2
-    seeds = sorted(ln.strip() for d in done for ln in (d / ".hydra" / "overrides.yaml")
-                   .read_text().splitlines() if "seed=" in ln)
+    seeds = sorted(
+        ln.strip()
+        for d in done
+        for ln in (d / ".hydra" / "overrides.yaml").read_text().splitlines()
+        if "seed=" in ln
+    )
     assert seeds == ["- seed=3", "- seed=4"]
     # many overrides: the directory name is cut with a hash, never past the file-name limit
     assert all(len(d.name) <= 210 for d in done)
@@ -154,8 +202,7 @@ def test_joblib_launcher_runs_two_jobs_in_parallel_processes(tmp_path, capsys):
 
 def test_slurm_launcher_config_composes(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
-    proc = run_train(["hydra/launcher=slurm", "--cfg", "hydra", "--package",
-                      "hydra.launcher"])
+    proc = run_train(["hydra/launcher=slurm", "--cfg", "hydra", "--package", "hydra.launcher"])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "SlurmLauncher" in proc.stdout and "timeout_min: 240" in proc.stdout
 
@@ -169,11 +216,22 @@ def test_sigint_writes_a_checkpoint_and_exits_cleanly(tmp_path):
 
     from .conftest import ROOT
 
-    args = [*TINY, "algo.total_frames=64000", "checkpoint.every=1000", "eval.every=1000",
-            "logger=none", f"hydra.run.dir={tmp_path}"]
-    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
-                            env=os.environ | {"PYTHONWARNINGS": "ignore"},
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = [
+        *TINY,
+        "algo.total_frames=64000",
+        "checkpoint.every=1000",
+        "eval.every=1000",
+        "logger=none",
+        f"hydra.run.dir={tmp_path}",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "train.py"), *args],
+        cwd=ROOT,
+        env=os.environ | {"PYTHONWARNINGS": "ignore"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # Wait until training is under way (the Hydra log file exists and some time has passed).
     deadline = time.time() + 120
     while time.time() < deadline and not (tmp_path / "train.log").exists():
@@ -217,10 +275,18 @@ def test_loading_a_missing_policy_is_a_clear_error(tmp_path):
 def test_seed_evaluation_ignores_training_only_env_options():
     from harv_torchrl.evaluation.scenarios import seed_env
 
-    env = seed_env({"stagger_start": True, "compile_plant": True, "max_seconds": 60.0,
-                         "param_spread": {"coef": 0.2, "mass": 0.2, "inertia": 0.2},
-                         "actuator": "rate_limited", "obs_noise": 1.0, "action_delay": 1},
-                        seconds=90.0)
+    env = seed_env(
+        {
+            "stagger_start": True,
+            "compile_plant": True,
+            "max_seconds": 60.0,
+            "param_spread": {"coef": 0.2, "mass": 0.2, "inertia": 0.2},
+            "actuator": "rate_limited",
+            "obs_noise": 1.0,
+            "action_delay": 1,
+        },
+        seconds=90.0,
+    )
     td = env.reset()
     # The full 90 s are flown (900 periods of 0.05 s by default), uncompiled, from the seed.
     assert td["time_limit"].item() == round(90.0 / env.control_period)

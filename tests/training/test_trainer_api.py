@@ -11,8 +11,10 @@ from .conftest import ROOT, TINY
 
 def test_fit_calls_back_each_iteration_with_its_scalars_and_timings(tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config",
-                      overrides=[*TINY, "algo.total_frames=192", "eval.every=2", "logger=none"])
+        cfg = compose(
+            config_name="config",
+            overrides=[*TINY, "algo.total_frames=192", "eval.every=2", "logger=none"],
+        )
     seen = []
     trainer = Trainer(cfg, tmp_path)
     metrics = trainer.fit(callback=seen.append)

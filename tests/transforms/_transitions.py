@@ -26,15 +26,27 @@ def terms(batch: int, dtype: torch.dtype, **values) -> TensorDict:
     return TensorDict({k: column(values.get(k, 0.0)) for k in TERM_NAMES}, batch_size=[batch])
 
 
-def transition(next_terms: dict, state_terms: dict | None = None, *, batch: int = 1,
-               reward: float = 0.0, terminated=False,
-               dtype: torch.dtype = torch.float32) -> TensorDict:
+def transition(
+    next_terms: dict,
+    state_terms: dict | None = None,
+    *,
+    batch: int = 1,
+    reward: float = 0.0,
+    terminated=False,
+    dtype: torch.dtype = torch.float32,
+) -> TensorDict:
     """One transition (or ``batch`` of them) from ``state_terms`` to ``next_terms``."""
     flag = torch.as_tensor(terminated).reshape(-1, 1).expand(batch, 1).clone()
-    nxt = TensorDict({
-        "reward_terms": terms(batch, dtype, **next_terms),
-        "reward": torch.full((batch, 1), reward, dtype=dtype),
-        "terminated": flag, "truncated": torch.zeros_like(flag),
-    }, batch_size=[batch])
-    return TensorDict({"reward_terms": terms(batch, dtype, **(state_terms or {})), "next": nxt},
-                      batch_size=[batch])
+    nxt = TensorDict(
+        {
+            "reward_terms": terms(batch, dtype, **next_terms),
+            "reward": torch.full((batch, 1), reward, dtype=dtype),
+            "terminated": flag,
+            "truncated": torch.zeros_like(flag),
+        },
+        batch_size=[batch],
+    )
+    return TensorDict(
+        {"reward_terms": terms(batch, dtype, **(state_terms or {})), "next": nxt},
+        batch_size=[batch],
+    )

@@ -19,8 +19,9 @@ def _with_latch(td, recovered):
 
 
 def test_sink_before_the_latch_costs_weight_per_ft_s_climb_and_after_the_latch_cost_nothing():
-    td = _with_latch(transition({"sink_rate": [250.0, -40.0, 250.0]}, batch=3),
-                     [False, False, True])
+    td = _with_latch(
+        transition({"sink_rate": [250.0, -40.0, 250.0]}, batch=3), [False, False, True]
+    )
     AltitudePenalty(weight=0.01)(td)
     part = td["next", "reward_parts", "altitude"].squeeze(-1)
     assert torch.allclose(part, torch.tensor([-2.5, 0.0, 0.0]))
@@ -89,8 +90,9 @@ def test_relative_cost_telescopes_to_the_log_of_the_altitude_lost():
 
 
 def test_a_relative_cost_stacks_beside_the_linear_one():
-    stack = reward_transforms("pbrs", altitude={"weight": 0.02},
-                              altitude_relative={"weight": 300.0, "scale_ft": 300.0})
+    stack = reward_transforms(
+        "pbrs", altitude={"weight": 0.02}, altitude_relative={"weight": 300.0, "scale_ft": 300.0}
+    )
     names = [t.part_name for t in stack if isinstance(t, AltitudePenalty)]
     assert names == ["altitude", "altitude_relative"]
     td = _loss_step([100.0], [400.0])

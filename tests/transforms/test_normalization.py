@@ -40,8 +40,10 @@ def test_restored_statistics_reproduce_the_normalised_observation(tmp_path):
     for env in (trained, fresh, untouched):
         env.set_seed(11)  # the same raw reset observation for all three
     raw = HarvSpinEnv(num_envs=2, reset_mode="upset", target_alpha=None, seed=11).reset()
-    obs = {name: env.reset()["observation"]
-           for name, env in (("trained", trained), ("fresh", fresh), ("untouched", untouched))}
+    obs = {
+        name: env.reset()["observation"]
+        for name, env in (("trained", trained), ("fresh", fresh), ("untouched", untouched))
+    }
 
     torch.testing.assert_close(obs["fresh"], obs["trained"], rtol=0, atol=0)
     assert not torch.allclose(obs["untouched"], obs["trained"])  # the statistics matter

@@ -28,7 +28,7 @@ S_NEXT = dict(alpha_err=0.1, rate_sq=0.5)
 
 def sigma(terms) -> torch.Tensor:
     """The potential from reward terms, in float64."""
-    return -terms["alpha_err"].double() ** 2 - W_P21 * terms["rate_sq"].double()
+    return -(terms["alpha_err"].double() ** 2) - W_P21 * terms["rate_sq"].double()
 
 
 def shaping(transform, **kw) -> float:
@@ -67,22 +67,35 @@ def test_terminal_step_uses_zero_potential():
 
 
 def point(**state) -> UpsetDistribution:
-    base = dict(V=300.0, alpha=10 * DEG, beta=0.0, p=0.5, q=0.1, r=-0.4, mu=0.0, gamma=0.0,
-                h=10_000.0) | state
+    base = (
+        dict(V=300.0, alpha=10 * DEG, beta=0.0, p=0.5, q=0.1, r=-0.4, mu=0.0, gamma=0.0, h=10_000.0)
+        | state
+    )
     return UpsetDistribution(**{k: (v, v) for k, v in base.items()})
 
 
-@pytest.mark.parametrize(("upsets", "max_seconds", "ending"), [
-    # 40 ft up descending at 150 ft/s: hits the ground after about 0.27 s (6 steps)
-    (point(h=40.0, gamma=-30 * DEG), 10.0, Termination.GROUND),
-    (point(), 0.3, Termination.NONE),  # truncated after 6 steps: sigma(s_T) is kept
-], ids=["terminated", "truncated"])
+@pytest.mark.parametrize(
+    ("upsets", "max_seconds", "ending"),
+    [
+        # 40 ft up descending at 150 ft/s: hits the ground after about 0.27 s (6 steps)
+        (point(h=40.0, gamma=-30 * DEG), 10.0, Termination.GROUND),
+        (point(), 0.3, Termination.NONE),  # truncated after 6 steps: sigma(s_T) is kept
+    ],
+    ids=["terminated", "truncated"],
+)
 def test_episode_shaping_telescopes_to_endpoint_potentials(upsets, max_seconds, ending):
     gamma = 0.9
     env = TransformedEnv(
-        HarvSpinEnv(num_envs=1, reset_mode="upset", upsets=upsets, target_alpha=0.3,
-                    max_seconds=max_seconds, seed=0),
-        PotentialShaping(gamma=gamma))
+        HarvSpinEnv(
+            num_envs=1,
+            reset_mode="upset",
+            upsets=upsets,
+            target_alpha=0.3,
+            max_seconds=max_seconds,
+            seed=0,
+        ),
+        PotentialShaping(gamma=gamma),
+    )
     roll = env.rollout(50, policy=lambda td: td.set("action", torch.zeros(1, 3)))[0]
     T = roll.shape[0]
     assert roll["next", "done"][-1].item()
@@ -98,7 +111,8 @@ def test_episode_shaping_telescopes_to_endpoint_potentials(upsets, max_seconds, 
     # over the episode: sum_t Gamma^t F_t = Gamma^T sigma_T - sigma_0
     discount = gamma ** torch.arange(T, dtype=torch.float64).unsqueeze(-1)
     assert (discount * F).sum().item() == pytest.approx(
-        gamma**T * s_next[-1].item() - s_t[0].item(), rel=1e-5)
+        gamma**T * s_next[-1].item() - s_t[0].item(), rel=1e-5
+    )
 
 
 def test_shaping_keeps_the_order_of_trajectories_with_the_same_endpoints():
@@ -112,8 +126,10 @@ def test_shaping_keeps_the_order_of_trajectories_with_the_same_endpoints():
         return dict(rate_sq=rate_sq, rate_norm=rate_sq**0.5, alpha_err=alpha_err)
 
     s0, s3 = state(1.0, 0.5), state(0.04, 0.1)  # sigma: -0.55 and -0.022
-    paths = {"A": [s0, state(0.5, 0.4), state(0.25, 0.2), s3],
-             "B": [s0, state(0.8, 0.0), state(0.6, 0.0), s3]}  # B passes higher potentials
+    paths = {
+        "A": [s0, state(0.5, 0.4), state(0.25, 0.2), s3],
+        "B": [s0, state(0.8, 0.0), state(0.6, 0.0), s3],
+    }  # B passes higher potentials
     returns = {}
     for name, path in paths.items():
         cols = [{k: [p[k] for p in states] for k in s0} for states in (path[:-1], path[1:])]

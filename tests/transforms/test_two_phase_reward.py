@@ -27,11 +27,27 @@ from harv_torchrl.transforms import (
 from ._transitions import transition
 
 # Phase 1: |w| = 0.5 rad/s; |w|^2 = 0.25; coupling 0.1.
-SPIN = dict(rate_norm=0.5, rate_max=0.4, rate_sq=0.25, coupling=0.1, alpha_err=0.2,
-            beta_err=0.1, mu_err=0.3, alpha_err_q=0.2 * 0.3)
+SPIN = dict(
+    rate_norm=0.5,
+    rate_max=0.4,
+    rate_sq=0.25,
+    coupling=0.1,
+    alpha_err=0.2,
+    beta_err=0.1,
+    mu_err=0.3,
+    alpha_err_q=0.2 * 0.3,
+)
 # Phase 2: |w| = 0.1; |w|^2 = 0.01; coupling 0.002; e_a = e_b = e_mu = 0.05 (no bonus); q = 0.02.
-CALM = dict(rate_norm=0.1, rate_max=0.08, rate_sq=0.01, coupling=0.002, alpha_err=0.05,
-            beta_err=0.05, mu_err=0.05, alpha_err_q=0.05 * 0.02)
+CALM = dict(
+    rate_norm=0.1,
+    rate_max=0.08,
+    rate_sq=0.01,
+    coupling=0.002,
+    alpha_err=0.05,
+    beta_err=0.05,
+    mu_err=0.05,
+    alpha_err_q=0.05 * 0.02,
+)
 # r2(CALM) = -0.05^2 - 0.3 * 0.001 - 0.05 * (0.01 + 0.002) = -0.0025 - 0.0003 - 0.0006
 CALM_R2 = -0.0034
 
@@ -50,8 +66,9 @@ def test_phase1_penalises_rate_and_coupling():
 
 
 def test_phase1_pays_no_bonus_or_action_penalty_unless_asked():
-    tight = SPIN | dict(alpha_err=0.001, alpha_err_q=0.0003, beta_err=0.0, mu_err=0.0,
-                        action_energy=0.5)
+    tight = SPIN | dict(
+        alpha_err=0.001, alpha_err_q=0.0003, beta_err=0.0, mu_err=0.0, action_energy=0.5
+    )
     assert two_phase(tight)["reward"].item() == pytest.approx(-0.28)
     # bonus_in_phase1: -0.28 + 5 + 3 + 3 - 0.5 = 10.22
     both = TwoPhaseReward(bonus_in_phase1=True)
@@ -62,17 +79,21 @@ def test_phase2_penalises_tracking_error_rate_and_coupling():
     assert two_phase(CALM)["reward"].item() == pytest.approx(CALM_R2)
 
 
-@pytest.mark.parametrize(("change", "expected"), [
-    # e_a = 0.01, e_a q = 0.0002: -0.0001 - 0.3 * 0.0002 - 0.0006 + 5 = 4.99924
-    (dict(alpha_err=0.01, alpha_err_q=0.01 * 0.02), 4.99924),
-    (dict(beta_err=0.01), CALM_R2 + 3),     # 2.9966
-    (dict(beta_err=-0.0169), CALM_R2 + 3),  # |e_b| counts, both signs
-    (dict(mu_err=0.016), CALM_R2 + 3),      # 2.9966
-    (dict(beta_err=0.0171), CALM_R2),       # just outside 0.017: no bonus
-    (dict(mu_err=-0.0171), CALM_R2),
-    # all three: -0.0001 - 0.00006 - 0.0006 + 5 + 3 + 3 = 10.99924
-    (dict(alpha_err=0.01, alpha_err_q=0.0002, beta_err=0.0, mu_err=0.0), 10.99924),
-], ids=["alpha+5", "beta+3", "beta_negative+3", "mu+3", "beta_outside", "mu_outside", "all"])
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        # e_a = 0.01, e_a q = 0.0002: -0.0001 - 0.3 * 0.0002 - 0.0006 + 5 = 4.99924
+        (dict(alpha_err=0.01, alpha_err_q=0.01 * 0.02), 4.99924),
+        (dict(beta_err=0.01), CALM_R2 + 3),  # 2.9966
+        (dict(beta_err=-0.0169), CALM_R2 + 3),  # |e_b| counts, both signs
+        (dict(mu_err=0.016), CALM_R2 + 3),  # 2.9966
+        (dict(beta_err=0.0171), CALM_R2),  # just outside 0.017: no bonus
+        (dict(mu_err=-0.0171), CALM_R2),
+        # all three: -0.0001 - 0.00006 - 0.0006 + 5 + 3 + 3 = 10.99924
+        (dict(alpha_err=0.01, alpha_err_q=0.0002, beta_err=0.0, mu_err=0.0), 10.99924),
+    ],
+    ids=["alpha+5", "beta+3", "beta_negative+3", "mu+3", "beta_outside", "mu_outside", "all"],
+)
 def test_phase2_bonus_below_0017_rad(change, expected):
     assert two_phase(CALM | change)["reward"].item() == pytest.approx(expected, abs=1e-6)
 
@@ -95,8 +116,15 @@ def test_phase2_tracking_weights_scale_the_quadratic_errors():
 
 def test_phase_switches_below_threshold_exactly_at_0p17():
     # float64 so 0.17 is the threshold itself; |w|^2 = 0.0289, coupling 0.01.
-    at = dict(rate_norm=0.17, rate_sq=0.0289, coupling=0.01, alpha_err=0.05, alpha_err_q=0.001,
-              beta_err=0.05, mu_err=0.05)
+    at = dict(
+        rate_norm=0.17,
+        rate_sq=0.0289,
+        coupling=0.01,
+        alpha_err=0.05,
+        alpha_err_q=0.001,
+        beta_err=0.05,
+        mu_err=0.05,
+    )
     below = at | dict(rate_norm=0.1699)
     # at 0.17, phase 1: -0.0289 - 0.3 * 0.01 = -0.0319
     assert two_phase(at, dtype=torch.float64)["reward"].item() == pytest.approx(-0.0319)
@@ -107,8 +135,16 @@ def test_phase_switches_below_threshold_exactly_at_0p17():
 def test_rate_max_indicator_option():
     # w = (0.15, 0.1, 0.1): |w|^2 = 0.0425, |w| = 0.206 (phase 1), max|w_i| = 0.15 (phase 2);
     # coupling = 0.015 + 0.01 + 0.015 = 0.04; e_a = 0.1, q = 0.1.
-    state = dict(rate_sq=0.0425, rate_norm=0.0425**0.5, rate_max=0.15, coupling=0.04,
-                 alpha_err=0.1, alpha_err_q=0.01, beta_err=0.05, mu_err=0.05)
+    state = dict(
+        rate_sq=0.0425,
+        rate_norm=0.0425**0.5,
+        rate_max=0.15,
+        coupling=0.04,
+        alpha_err=0.1,
+        alpha_err_q=0.01,
+        beta_err=0.05,
+        mu_err=0.05,
+    )
     # by the norm, phase 1: -0.0425 - 0.3 * 0.04 = -0.0545
     assert two_phase(state)["reward"].item() == pytest.approx(-0.0545)
     # by the largest rate, phase 2: -0.01 - 0.3 * 0.01 - 0.05 * 0.0825 = -0.017125
@@ -137,8 +173,7 @@ def test_batched_rows_are_rewarded_independently():
     rows = [SPIN, CALM, CALM | dict(beta_err=0.01)]
     batched = {k: [r[k] for r in rows] for k in SPIN}
     nxt = two_phase(batched, batch=3)
-    torch.testing.assert_close(nxt["reward"].flatten(),
-                               torch.tensor([-0.28, CALM_R2, CALM_R2 + 3]))
+    torch.testing.assert_close(nxt["reward"].flatten(), torch.tensor([-0.28, CALM_R2, CALM_R2 + 3]))
 
 
 def test_named_reward_configurations():
@@ -146,21 +181,23 @@ def test_named_reward_configurations():
     pbrs = reward_transforms("pbrs", gamma=0.9)
     assert [type(t) for t in pbrs] == [TwoPhaseReward, PotentialShaping]
     assert pbrs[1].gamma == 0.9
-    smooth = reward_transforms("pbrs_smooth", two_phase={"w_p1": 0.5},
-                               action_rate={"weight": 0.1})
+    smooth = reward_transforms("pbrs_smooth", two_phase={"w_p1": 0.5}, action_rate={"weight": 0.1})
     assert [type(t) for t in smooth] == [TwoPhaseReward, PotentialShaping, ActionRatePenalty]
     assert smooth[0].w_p1 == 0.5 and smooth[2].weight == 0.1
 
 
-@pytest.mark.parametrize(("build", "named"), [
-    (lambda: reward_transforms("shaped"), "'shaped'"),
-    (lambda: TwoPhaseReward(indicator="rate_l1"), "indicator='rate_l1'"),
-    (lambda: TwoPhaseReward(threshold=0.0), "threshold must be > 0 rad/s, got 0.0"),
-    (lambda: PotentialShaping(gamma=1.5), "gamma must be in (0, 1], got 1.5"),
-    (lambda: PotentialShaping(terminal_potential="none"), "terminal_potential='none'"),
-    (lambda: ActionRatePenalty(weight=-1.0), "weight must be >= 0, got -1.0"),
-    (lambda: TwoPhaseReward(w_mu=-2.0), "w_mu must be >= 0, got -2.0"),
-])
+@pytest.mark.parametrize(
+    ("build", "named"),
+    [
+        (lambda: reward_transforms("shaped"), "'shaped'"),
+        (lambda: TwoPhaseReward(indicator="rate_l1"), "indicator='rate_l1'"),
+        (lambda: TwoPhaseReward(threshold=0.0), "threshold must be > 0 rad/s, got 0.0"),
+        (lambda: PotentialShaping(gamma=1.5), "gamma must be in (0, 1], got 1.5"),
+        (lambda: PotentialShaping(terminal_potential="none"), "terminal_potential='none'"),
+        (lambda: ActionRatePenalty(weight=-1.0), "weight must be >= 0, got -1.0"),
+        (lambda: TwoPhaseReward(w_mu=-2.0), "w_mu must be >= 0, got -2.0"),
+    ],
+)
 def test_bad_hyperparameters_are_rejected_by_name(build, named):
     with pytest.raises(ValueError, match=re.escape(named)):
         build()
