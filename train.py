@@ -1,7 +1,8 @@
 """Train a PPO spin-recovery policy: ``python train.py reward=pbrs net=256x128``.
 
-Configuration: ``conf/`` (Hydra). Sweeps: ``python train.py -m net=64x64,256x128 seed=0,1,2``,
-or a search: ``python train.py -m hydra/sweeper=optuna +sweep=ppo`` (``conf/sweep/``).
+Configuration: ``harv_torchrl/conf/`` (Hydra, shipped in the package). Sweeps:
+``python train.py -m net=64x64,256x128 seed=0,1,2``, or a search:
+``python train.py -m hydra/sweeper=optuna +sweep=ppo`` (``harv_torchrl/conf/sweep/``).
 The builders live in ``harv_torchrl.training``; this file is only the entry point.
 """
 
@@ -14,14 +15,15 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.training import main_entry
 from harv_torchrl.training.logging import objective
 from harv_torchrl.training.overrides import preprocess
 
-CONF = Path(__file__).resolve().parent / "conf"
+CONF = CONF_DIR
 
 
-@hydra.main(config_path="conf", config_name="config", version_base="1.3")
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     code, metrics = main_entry(cfg, HydraConfig.get().runtime.output_dir)
     if code:

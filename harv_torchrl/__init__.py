@@ -9,7 +9,13 @@ Layers, bottom up:
 
 from __future__ import annotations
 
+from pathlib import Path
+
 __version__ = "0.1.0"
+
+#: The Hydra configuration (``config.yaml`` and its groups), shipped inside the package so that
+#: ``train.py``, ``harv`` and the benchmarks find it from an installed wheel.
+CONF_DIR = Path(__file__).resolve().parent / "conf"
 
 
 def _register_gymnasium() -> None:

@@ -24,14 +24,10 @@ from .common import emit, peak_cuda_mb, peak_rss_mb
 
 
 def conf_dir() -> Path:
-    """``conf/`` of the checkout this package runs from, else of the working directory."""
-    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
-        if (root / "conf" / "config.yaml").is_file():
-            return root / "conf"
-    raise FileNotFoundError(
-        "conf/config.yaml not found next to the package or in the working "
-        "directory; run the benchmark from the repository root"
-    )
+    """The package's Hydra configuration (:data:`harv_torchrl.CONF_DIR`)."""
+    from .. import CONF_DIR
+
+    return CONF_DIR
 
 
 #: The benchmark's task, whatever train.py's default: pure PPO on the seed spin (the task of the

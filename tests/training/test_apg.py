@@ -11,17 +11,18 @@ import torch
 from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.training.apg import APG, validate_apg
 from harv_torchrl.training.builders import make_actor_critic, make_env
 from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.training.policy_io import find_obs_norm
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import ROOT, TINY
+from .conftest import TINY
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name="config", overrides=["env=spin", "algo=apg", *overrides])
 
 

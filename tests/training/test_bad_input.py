@@ -7,13 +7,14 @@ from __future__ import annotations
 import pytest
 from hydra import compose, initialize_config_dir
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.training import main_entry
 
-from .conftest import ROOT, TINY, run_train
+from .conftest import TINY, run_train
 
 
 def _compose(overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name="config", overrides=overrides)
 
 

@@ -7,6 +7,7 @@ from hydra import compose, initialize_config_dir
 from torchrl.modules import MLP, set_recurrent_mode
 from torchrl.objectives import ClipPPOLoss
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.training.builders import (
     make_actor_critic,
     make_collector,
@@ -17,9 +18,7 @@ from harv_torchrl.training.builders import (
 )
 from harv_torchrl.training.overrides import GROUPS, options
 
-from .conftest import ROOT
-
-CONF = ROOT / "conf"
+CONF = CONF_DIR
 
 
 def _compose(overrides):

@@ -9,6 +9,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.training.builders import (
     SoftBound,
@@ -19,7 +20,7 @@ from harv_torchrl.training.builders import (
 from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import ROOT, TINY
+from .conftest import TINY
 
 NET = {"hidden": [16], "activation": "tanh", "init_log_std": -0.5}
 
@@ -77,7 +78,7 @@ def test_a_bad_loc_bound_is_named():
 
 
 def _saturated_batch(tmp_path, mode: str, raw: float = 20.0):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(
             config_name="config",
             overrides=[

@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import set_recurrent_mode
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.evaluation.scenarios import scenario_states, states_env
 from harv_torchrl.evaluation.simulate import simulate
@@ -28,7 +29,7 @@ from harv_torchrl.training.export import export
 from harv_torchrl.training.teacher import dagger
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import ROOT, TINY
+from .conftest import TINY
 
 ALGO = {
     "frames_per_batch": 96,
@@ -125,7 +126,7 @@ def test_stateful_flies_the_benchmark_loop_like_the_recurrent_env(cell):
 
 
 def test_dagger_fits_a_recurrent_student(tmp_path):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(
             config_name="config",
             overrides=[
@@ -160,7 +161,7 @@ def test_dagger_fits_a_recurrent_student(tmp_path):
 
 
 def test_a_trained_gru_policy_exports_loads_and_evaluates(tmp_path):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(
             config_name="config",
             overrides=[*TINY, "net=gru", "net.recurrent_size=16", "net.hidden=[32]", "logger=none"],

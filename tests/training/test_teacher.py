@@ -10,13 +10,14 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.dynamics.state import OUTPUTS
 from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.training.teacher import _mean_action
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import ROOT, TINY
+from .conftest import TINY
 
 TEACHER = [
     "algo=ppo_teacher",
@@ -35,7 +36,7 @@ TEACHER = [
 
 
 def _cfg(extra=()):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name="config", overrides=[*TINY, *TEACHER, *extra])
 
 

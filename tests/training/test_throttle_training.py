@@ -6,6 +6,7 @@ import json
 
 from hydra import compose, initialize_config_dir
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.evaluation.report import run_evaluation
 from harv_torchrl.training.trainer import Trainer
@@ -17,7 +18,7 @@ def test_a_throttle_policy_trains_exports_and_is_benchmarked_with_the_procedure(
     """A tiny env.throttle=true run (teacher = SMC + the procedure): its policy commands 4
     actions; harv evaluate flies it beside the SMC, which gets the procedure, and reports the
     bottom of the pull-out."""
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[*TINY, "env.throttle=true", "logger=none"])
     Trainer(cfg, tmp_path / "run").fit()
     ctrl = make_controller(f"rl={tmp_path / 'run'}")

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from hydra import compose, initialize_config_dir
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import ROOT, TINY
+from .conftest import TINY
 
 
 def test_fit_calls_back_each_iteration_with_its_scalars_and_timings(tmp_path):
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(
             config_name="config",
             overrides=[*TINY, "algo.total_frames=192", "eval.every=2", "logger=none"],
