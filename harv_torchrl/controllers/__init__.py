@@ -17,9 +17,11 @@ from .fixed import FixedSurfaces, neutral, pro_spin
 from .pare import PareController
 from .rl import RLController
 from .sliding_mode import SlidingModeController
+from .switching import SpinSwitchController
 
 _FACTORIES: dict[str, Callable[..., torch.nn.Module]] = {
     "smc": SlidingModeController,
+    "pare_smc": SpinSwitchController,
     "pare": PareController,
     "neutral": neutral,
     "prospin": pro_spin,

@@ -34,7 +34,7 @@ from ..controllers import make_controller
 from ..dynamics.state import OUTPUTS
 from .errors import ConfigError, require
 
-TEACHERS: tuple[str, ...] = ("smc", "pare")
+TEACHERS: tuple[str, ...] = ("smc", "pare", "pare_smc")
 
 
 def validate_teacher(cfg) -> dict | None:
