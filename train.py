@@ -9,7 +9,6 @@ The builders live in ``harv_torchrl.training``; this file is only the entry poin
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -33,7 +32,7 @@ def main(cfg: DictConfig) -> float:
 
 if __name__ == "__main__":
     try:
-        sys.argv[1:] = preprocess(sys.argv[1:], CONF, Path("outputs/.generated_conf"))
+        sys.argv[1:] = preprocess(sys.argv[1:], CONF)
     except ValueError as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         sys.exit(2)

@@ -32,7 +32,7 @@ from torchrl.objectives.value import GAE
 
 from ..envs import HarvSpinEnv
 from ..envs.config import env_from_config
-from ..transforms import REWARDS, observation_norm, reward_transforms
+from ..transforms import observation_norm
 from .errors import ConfigError, require
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
@@ -114,16 +114,52 @@ def make_env(
     normalize: bool = True,
     **overrides,
 ) -> TransformedEnv:
-    """Physics env + named reward transforms + observation norm + episode return/length."""
-    reward = _plain(reward_cfg)
-    name = reward.pop("name", "pbrs")
-    require(name in REWARDS, f"unknown reward {name!r}; choose one of {', '.join(REWARDS)}")
+    """Physics env + the reward's transforms (:func:`reward_stack`) + observation norm +
+    episode return/length."""
     base = make_base_env(env_cfg, device=device, seed=seed, **overrides)
-    parts = [reward_transforms(name, gamma=gamma, **reward)]
+    parts = [reward_stack(reward_cfg, gamma=gamma)]
     if normalize:
         parts.append(observation_norm())
     parts += [RewardSum(), StepCounter()]
     return TransformedEnv(base, Compose(*parts))
+
+
+def reward_stack(reward_cfg: Mapping, *, gamma: float) -> Compose:
+    """The reward transforms of ``cfg.reward`` (``conf/reward/*.yaml``), in order: every entry
+    but ``name`` is a node with a ``_target_`` (a TorchRL ``Transform`` class, e.g.
+    :class:`~harv_torchrl.transforms.RewardTerm` subclasses) and its keyword arguments, built by
+    ``hydra.utils.instantiate``; ``null`` entries are off. ``gamma`` goes to any transform
+    whose constructor takes one that the entry does not set (potential shaping must use the
+    algorithm's discount)."""
+    import inspect
+
+    from hydra.utils import get_class, instantiate
+    from torchrl.envs import Transform
+
+    parts = []
+    for key, entry in _plain(reward_cfg).items():
+        if key == "name" or entry is None:
+            continue
+        require(
+            isinstance(entry, Mapping) and "_target_" in entry,
+            f"reward.{key} needs a _target_ (a transform class) and its arguments, e.g. "
+            f"{{_target_: harv_torchrl.transforms.AltitudePenalty, weight: 0.02}}; got {entry!r}",
+        )
+        try:
+            cls = get_class(entry["_target_"])
+            kwargs = {}
+            if "gamma" in inspect.signature(cls).parameters and "gamma" not in entry:
+                kwargs["gamma"] = gamma
+            term = instantiate(entry, **kwargs)
+        except Exception as err:  # an unknown class, bad arguments (the class's own checks)
+            cause = err.__cause__ or err
+            raise ConfigError(f"reward.{key}: {cause}") from None
+        require(
+            isinstance(term, Transform),
+            f"reward.{key}: {entry['_target_']} is not a TorchRL Transform",
+        )
+        parts.append(term)
+    return Compose(*parts)
 
 
 CRITIC_INPUTS = ("observation", "privileged")

@@ -1,7 +1,9 @@
 """Checks of Hydra group overrides before composition, for one-line errors.
 
-``net=400x300`` (any WIDTHxWIDTH... spec) is accepted by generating ``net/400x300.yaml`` in a
-config directory added to Hydra's search path, so it works in sweeps and with every launcher.
+``net=400x300`` (any WIDTHxWIDTH... spec that is not a file of ``conf/net/``) is shorthand for
+``net.hidden=[400,300]`` on the default net; a sweep ``net=48x24,400x300`` becomes
+``net.hidden=[48,24],[400,300]``. Nothing is written to disk, so it works in sweeps and with
+every launcher.
 """
 
 from __future__ import annotations
@@ -17,12 +19,17 @@ def options(conf_dir: Path, group: str) -> list[str]:
     return sorted(p.stem for p in (conf_dir / group).glob("*.yaml"))
 
 
-def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path) -> list[str]:
-    """Validate ``group=a,b`` overrides; return argv with a search-path override if needed.
+def _hidden(spec: str) -> str:
+    return "[" + ",".join(spec.split("x")) + "]"
+
+
+def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path | None = None) -> list[str]:
+    """Validate ``group=a,b`` overrides and expand ``net=WIDTHxWIDTH`` specs (module
+    docstring); ``generated_dir`` is unused (kept for callers of the earlier signature).
 
     Raises ``ValueError`` with a one-line message naming the bad value and the valid options.
     """
-    out, generated = [], False
+    out = []
     for arg in argv:
         key, sep, value = arg.partition("=")
         group = key.lstrip("+~")
@@ -30,25 +37,22 @@ def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path) -> list[str
             out.append(arg)
             continue
         valid = options(conf_dir, group)
-        for choice in value.split(","):
-            if choice in valid:
-                continue
-            if group == "net" and NET_SPEC.match(choice):
-                widths = ", ".join(choice.split("x"))
-                path = generated_dir / "net" / f"{choice}.yaml"
-                path.parent.mkdir(parents=True, exist_ok=True)
-                path.write_text(
-                    f"# generated from net={choice}\nhidden: [{widths}]\n"
-                    "activation: tanh\ninit_log_std: -0.5\nscale_lb: 1.0e-4\n"
-                    "loc_bound: null\n"
+        choices = value.split(",")
+        specs = [c for c in choices if c not in valid]
+        for choice in specs:
+            if group != "net" or not NET_SPEC.match(choice):
+                extra = " or a WIDTHxWIDTH... spec such as 400x300" if group == "net" else ""
+                raise ValueError(
+                    f"unknown {group} {choice!r}; valid options: {', '.join(valid)}{extra}"
                 )
-                generated = True
-                continue
-            extra = " or a WIDTHxWIDTH... spec such as 400x300" if group == "net" else ""
+        if not specs:
+            out.append(arg)
+            continue
+        named = [c for c in choices if c in valid and not NET_SPEC.match(c)]
+        if named:
             raise ValueError(
-                f"unknown {group} {choice!r}; valid options: {', '.join(valid)}{extra}"
+                f"net={value!r} mixes named nets ({', '.join(named)}) with WIDTHxWIDTH specs; "
+                "sweep them in separate runs, or give every net as a spec"
             )
-        out.append(arg)
-    if generated:
-        out.append(f"hydra.searchpath=[file://{generated_dir.resolve()}]")
+        out.append("net.hidden=" + ",".join(_hidden(c) for c in choices))
     return out

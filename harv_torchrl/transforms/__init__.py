@@ -1,5 +1,10 @@
 """TorchRL transforms: the paper's reward, potential-based shaping, action-rate penalty,
-observation normalisation, and the named reward configurations of ``conf/reward/``."""
+altitude cost, observation normalisation.
+
+``train.py`` builds its reward from ``conf/reward/*.yaml`` (each entry a ``_target_``,
+:func:`harv_torchrl.training.builders.reward_stack`). :func:`reward_transforms` gives the paper's
+stacks by name for use outside Hydra (the Gymnasium twin, tests): ``two_phase``, ``pbrs``,
+``pbrs_smooth``, with the project's additions (altitude, action rate) only when asked for."""
 
 from __future__ import annotations
 
@@ -8,7 +13,13 @@ from typing import Literal
 from torchrl.envs.transforms import Compose, Transform
 
 from .normalization import load_norm_state, norm_state, observation_norm
-from .rewards import ActionRatePenalty, AltitudePenalty, PotentialShaping, TwoPhaseReward
+from .rewards import (
+    ActionRatePenalty,
+    AltitudePenalty,
+    PotentialShaping,
+    RewardTerm,
+    TwoPhaseReward,
+)
 
 RewardName = Literal["pbrs", "two_phase", "pbrs_smooth"]
 REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
@@ -53,6 +64,7 @@ __all__ = [
     "ActionRatePenalty",
     "AltitudePenalty",
     "PotentialShaping",
+    "RewardTerm",
     "TwoPhaseReward",
     "load_norm_state",
     "norm_state",

@@ -52,8 +52,15 @@ def _term(name: str) -> tuple[str, str]:
     return ("reward_terms", name)
 
 
-class _AdditiveReward(Transform):
-    """Adds ``self.part(next_td)`` to ``"reward"`` and records it under ``("reward_parts", ..)``."""
+class RewardTerm(Transform):
+    """A reward term: adds ``self.part(tensordict, next_tensordict)`` (``(N, 1)``) to
+    ``"reward"`` and records it under ``("reward_parts", part_name)``.
+
+    Subclass it, call ``super().__init__(in_keys)`` with the entries ``part`` reads (e.g.
+    ``("reward_terms", "rate_norm")``, the env's :data:`~harv_torchrl.envs.terms.TERM_NAMES`)
+    and set ``part_name``; one entry with its ``_target_`` in ``conf/reward/*.yaml`` (or
+    ``+reward.<name>=...`` on the command line) puts it in training (README "Reward terms").
+    ``tensordict`` is the transition's state before the step (``None`` offline)."""
 
     part_name: str = "part"
 
@@ -99,7 +106,7 @@ class _AdditiveReward(Transform):
         return tensordict_reset
 
 
-class TwoPhaseReward(_AdditiveReward):
+class TwoPhaseReward(RewardTerm):
     """The paper's two-phase reward (module docstring); weights are the paper's defaults."""
 
     part_name = "two_phase"
@@ -170,7 +177,7 @@ class TwoPhaseReward(_AdditiveReward):
         return torch.where(phase2, r2 + extra, r1)
 
 
-class PotentialShaping(_AdditiveReward):
+class PotentialShaping(RewardTerm):
     """``Gamma * sigma(s') - sigma(s)``, ``sigma = -e_a^2 - w_p21 |w|^2`` (module docstring).
 
     ``scale`` multiplies the potential (paper: 1); ``w_beta`` and ``w_mu`` add
@@ -229,7 +236,7 @@ class PotentialShaping(_AdditiveReward):
         return self.gamma * sigma_next - self.potential(tensordict)
 
 
-class ActionRatePenalty(_AdditiveReward):
+class ActionRatePenalty(RewardTerm):
     """``-weight * sum_i ((a_i - a_prev_i) / u_max_i)^2`` (paper section V's proposed fix)."""
 
     part_name = "action_rate"
@@ -244,7 +251,7 @@ class ActionRatePenalty(_AdditiveReward):
         return -self.weight * next_tensordict.get(_term("action_rate"))
 
 
-class AltitudePenalty(_AdditiveReward):
+class AltitudePenalty(RewardTerm):
     """``-weight * max(sink_rate, 0)`` (sink rate in ft/s, the env's ``sink_rate`` term) on every
     step before the recovered latch (``until_recovered``; after it the idle glide is free, as the
     benchmark measures altitude lost only up to recovery) or on every step.
@@ -292,3 +299,6 @@ class AltitudePenalty(_AdditiveReward):
         if self.until_recovered:
             cost = torch.where(next_tensordict.get("recovered"), torch.zeros_like(cost), cost)
         return -self.weight * cost
+
+
+_AdditiveReward = RewardTerm  # the earlier name
