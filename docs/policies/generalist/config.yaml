@@ -145,6 +145,7 @@ net:
   activation: tanh
   init_log_std: -0.5
   scale_lb: 0.0001
+  loc_bound: null
 algo:
   lr: 0.0003
   lr_schedule: linear
@@ -157,11 +158,12 @@ algo:
   critic_coeff: 0.5
   loss_critic_type: smooth_l1
   max_grad_norm: 0.5
+  behaviour_log_prob: collected
   frames_per_batch: 32768
   total_frames: 10000000
   critic_input: privileged
   teacher:
-    name: smc
+    name: pare_smc
     iterations: 8
     steps: 64
     epochs: 4
@@ -176,7 +178,7 @@ logger:
 seed: 0
 device: cpu
 threads: 1
-progress: true
+progress: false
 resume: null
 eval:
   every: 15

@@ -22,7 +22,7 @@ critic_input: privileged      # observation | privileged: the critic also sees a
 # rounds of `steps` control periods of every training aircraft, the teacher's share beta from 1
 # down to beta_end, the actor's mean fit to the teacher's actions on everything visited.
 teacher:
-  name: null                  # smc | pare | null (pure PPO); algo=ppo_teacher sets smc
+  name: null                  # smc | pare | pare_smc | null (pure PPO); algo=ppo_teacher: pare_smc
   iterations: 8
   steps: 64                   # control periods per round (x env.num_envs aircraft)
   epochs: 4                   # passes over the aggregated data per round
