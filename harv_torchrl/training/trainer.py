@@ -414,15 +414,7 @@ class Trainer:
         self.save()
         if self._eval_frames != self.frames:  # the final policy is evaluated once
             metrics = self._log_eval(logger, validation=self.val_n > 0)
-        export_policy(
-            self.run_dir,
-            self.actor,
-            self.env,
-            OmegaConf.to_yaml(self.cfg),
-            OmegaConf.to_container(self.cfg.net, resolve=True),
-            OmegaConf.to_container(self.cfg.env, resolve=True),
-            self.frames,
-        )
+        self._export()
         keys = (
             "recovered",
             "altitude_lost_ft",
@@ -460,16 +452,7 @@ class Trainer:
             score = _eval_score(m)
             if self.best_score is None or score > self.best_score:
                 self.best_score = score
-                export_policy(
-                    self.run_dir,
-                    self.actor,
-                    self.env,
-                    OmegaConf.to_yaml(self.cfg),
-                    OmegaConf.to_container(self.cfg.net, resolve=True),
-                    OmegaConf.to_container(self.cfg.env, resolve=True),
-                    self.frames,
-                    name=BEST_POLICY_NAME,
-                )
+                self._export(BEST_POLICY_NAME)
                 best_fig = self.run_dir / "best_eval_figure.png"
                 shutil.copyfile(m["figure"], best_fig)
                 (self.run_dir / "best_metrics.json").write_text(
@@ -488,6 +471,19 @@ class Trainer:
         if seed_spin:
             logger.image("eval/figure", m["figure"], self.frames)
         return m
+
+    def _export(self, name: str | None = None) -> None:
+        """The current policy with its config into the run dir (``policy.pt`` or ``name``)."""
+        export_policy(
+            self.run_dir,
+            self.actor,
+            self.env,
+            OmegaConf.to_yaml(self.cfg),
+            OmegaConf.to_container(self.cfg.net, resolve=True),
+            OmegaConf.to_container(self.cfg.env, resolve=True),
+            self.frames,
+            **({"name": name} if name else {}),
+        )
 
     def _ppo_steps(self, remaining: int):
         """PPO iterations: ``(frames, stats)`` per collected batch (the collector is shut down
