@@ -135,6 +135,7 @@ def test_dagger_fits_a_recurrent_student(tmp_path):
                 "net.recurrent_size=32",
                 "net.hidden=[64]",
                 "env.num_envs=16",
+                "algo.teacher.name=smc",  # the fit of a recurrent student, against a smooth law
                 "algo.teacher.iterations=3",
                 "algo.teacher.steps=12",
                 "algo.teacher.epochs=6",
