@@ -1,9 +1,10 @@
 """Opt-in (``pytest -m slow``): ``python train.py`` on its default configuration trains the
 generalist.
 
-About 15 minutes on a 2-core CPU. The criteria are the README's: evaluated deterministically,
-the final policy recovers the seed spin (alpha_d = 0.3 rad: |omega| < 0.17 rad/s, alpha within
-2 deg of alpha_d, |beta| < 2 deg, |mu| < 5 deg, held 2 s), and the policy kept as
+15-21 minutes on a 2-core CPU. The criteria are the README's: evaluated deterministically,
+the final policy recovers the seed spin within the paper's ~4,000 ft (alpha_d = 0.3 rad:
+|omega| < 0.17 rad/s, alpha within 2 deg of alpha_d, |beta| < 2 deg, |mu| < 5 deg, held 2 s),
+and the policy kept as
 ``best_policy.pt`` recovers at least 95 % of the validation split (departures and noisy spins
 of the training distribution, a seed of their own). The idle glide after a recovery reaches the
 ground within the 90 s, so the minimum altitude is not a criterion.
@@ -23,7 +24,7 @@ def test_default_training_run_trains_the_generalist(tmp_path):
     proc = run_train(["progress=false", f"hydra.run.dir={tmp_path}"], timeout=4 * 3600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((tmp_path / "metrics.json").read_text())
-    assert m["recovered"] and 0 < m["altitude_lost_ft"] < 7_000, m
+    assert m["recovered"] and 0 < m["altitude_lost_ft"] < 4_000, m  # shipped run: 3,424 ft
     best = json.loads((tmp_path / "best_metrics.json").read_text())
     assert best["validation_success_rate"] >= 0.95, best
     assert (tmp_path / "best_policy.pt").exists() and (tmp_path / "policy.pt").exists()
