@@ -49,5 +49,5 @@ class LazyCompiled:
             return self.fn(*args, **kwargs)
 
     @property
-    def __name__(self) -> str:  # noqa: D401  (the wrapped function's name, for messages)
+    def __name__(self) -> str:  # the wrapped function's name, for messages
         return getattr(self.fn, "__name__", type(self).__name__)

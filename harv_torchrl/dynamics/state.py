@@ -116,8 +116,6 @@ OBSERVATION_UNITS: Final = {
 OBS: Final = {name: i for i, name in enumerate(OBSERVATION)}
 #: Index of each :data:`BODY_STATE` entry (``x[..., BODY["w"]]``).
 BODY: Final = {name: i for i, name in enumerate(BODY_STATE)}
-#: Slice of the target inside the observation.
-OBS_TARGET: Final = slice(len(OBSERVED), len(OBSERVED) + len(TARGET))
 
 
 def observation_layout(throttle: bool = False) -> tuple[str, ...]:

@@ -116,8 +116,8 @@ def make_env(
 ) -> TransformedEnv:
     """Physics env + the reward's transforms (:func:`reward_stack`) + observation norm +
     episode return/length."""
+    parts = [reward_stack(reward_cfg, gamma=gamma)]  # first: a bad entry fails before any work
     base = make_base_env(env_cfg, device=device, seed=seed, **overrides)
-    parts = [reward_stack(reward_cfg, gamma=gamma)]
     if normalize:
         parts.append(observation_norm())
     parts += [RewardSum(), StepCounter()]

@@ -23,9 +23,9 @@ def _hidden(spec: str) -> str:
     return "[" + ",".join(spec.split("x")) + "]"
 
 
-def preprocess(argv: list[str], conf_dir: Path, generated_dir: Path | None = None) -> list[str]:
+def preprocess(argv: list[str], conf_dir: Path) -> list[str]:
     """Validate ``group=a,b`` overrides and expand ``net=WIDTHxWIDTH`` specs (module
-    docstring); ``generated_dir`` is unused (kept for callers of the earlier signature).
+    docstring).
 
     Raises ``ValueError`` with a one-line message naming the bad value and the valid options.
     """

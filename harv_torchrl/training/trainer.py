@@ -528,15 +528,20 @@ class Trainer:
         ratio starts at 1; ``drop_unscorable`` also rescores, then frames whose two values
         differ by more than :data:`UNSCORABLE_NATS` get a ratio of exp(-50): no policy gradient
         (they still train the critic). ``net.loc_bound`` keeps samples where tanh inverts.
-        Logs ``losses/unscorable_fraction`` (frames over that gap) in every mode."""
+        Logs ``losses/unscorable_fraction`` (frames over that gap) in every mode; with
+        ``collected``, which changes nothing, it is estimated on the first aircraft's rows
+        (about 4,096 frames; scoring the whole 32,768-frame batch cost 68 ms, 3 % of an
+        iteration on one CPU thread)."""
         key = self.loss.tensor_keys.sample_log_prob
+        mode = self.algo.get("behaviour_log_prob", "collected")
+        if mode == "collected":  # (N aircraft, T steps): whole rows, so recurrent actors work too
+            batch = batch[: max(1, -(-_DIAGNOSTIC_FRAMES // batch.shape[-1]))]
         with set_recurrent_mode(self.recurrent):
             lp = self.actor.get_dist(batch).log_prob(batch["action"])
         old = batch.get(key)
         lp = lp.reshape(old.shape)
         unscorable = (lp - old).abs() > UNSCORABLE_NATS
         self._unscorable = float(unscorable.float().mean())
-        mode = self.algo.get("behaviour_log_prob", "collected")
         if mode == "rescored":
             batch.set(key, lp)
         elif mode == "drop_unscorable":
@@ -607,6 +612,8 @@ BEST_POLICY_NAME = "best_policy.pt"
 #: Gap (nats) between the collector's and the loss's log-probability of a frame beyond which
 #: the frame counts as unscorable (``algo.behaviour_log_prob``).
 UNSCORABLE_NATS: float = 1.0
+#: Frames ``losses/unscorable_fraction`` is estimated on when the log-probabilities are kept.
+_DIAGNOSTIC_FRAMES: int = 4096
 
 
 #: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).

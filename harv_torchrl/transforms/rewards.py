@@ -299,6 +299,3 @@ class AltitudePenalty(RewardTerm):
         if self.until_recovered:
             cost = torch.where(next_tensordict.get("recovered"), torch.zeros_like(cost), cost)
         return -self.weight * cost
-
-
-_AdditiveReward = RewardTerm  # the earlier name
