@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ..checks import Limit, check_value
 from ..dynamics import IDLE_THRUST_LBF, MILITARY_THRUST_LBF
 from .departures import DepartureDistribution
 from .initial_conditions import UpsetDistribution
@@ -53,6 +54,29 @@ OBS_NOISE_STD: tuple[float, ...] = (
     0.01,
     1.0 * math.pi / 180,
     0.5 * math.pi / 180,
+)
+
+
+#: Type and range of the numeric and boolean options (``check_value``), checked first.
+LIMITS: tuple[Limit, ...] = (
+    ("num_envs", "int", 1, 1_000_000, False),
+    ("control_period", "num", 0, 10, True),
+    ("dt", "num", 0, 1, True),
+    ("max_seconds", "num", 0, 3_600, True),
+    ("failure_penalty", "num", 0, None, False),
+    ("handover_noise", "num", 0, None, False),
+    ("bank_size", "int", 1, 1_000_000, False),
+    ("bank_noise", "num", 0, None, False),
+    ("hold_seconds", "num", 0, 300, False),
+    ("thrust", "num", 0, 50_000, False),
+    ("obs_noise", "num", 0, 100, False),
+    ("action_delay", "int", 0, 1, False),
+    ("throttle", "bool", None, None, False),
+    ("max_thrust", "num", 0, 100_000, True),
+    ("departure_bank_size", "int", 1, 1_000_000, False),
+    ("departure_seed", "int", 0, 2**63 - 1, False),
+    ("validate_actions", "bool", None, None, False),
+    ("stagger_start", "bool", None, None, False),
 )
 
 
@@ -134,6 +158,8 @@ class EnvOptions:
     compile_plant: bool | str = False
     stagger_start: bool = False
     ground: GroundMode = "terminate"
+    #: the config group's label (``conf/env/<name>.yaml``); informational only.
+    name: str = "custom"
     #: ``mixture`` weights in :data:`MIXTURE_SOURCES` order (mode ``mixed``; not normalised).
     mixture_weights: tuple[float, ...] | None = field(default=None, init=False)
 
@@ -141,8 +167,8 @@ class EnvOptions:
         def put(name, value):
             object.__setattr__(self, name, value)
 
-        if self.num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        for key, kind, lo, hi, lo_open in LIMITS:
+            check_value(key, getattr(self, key), kind, lo, hi, lo_open)
         _choice("reset_mode", self.reset_mode, RESET_MODES)
         _choice("actuator", self.actuator, ("ideal", "rate_limited"))
         _choice("integrator", self.integrator, ("rk4", "euler"))
@@ -153,21 +179,11 @@ class EnvOptions:
             raise ValueError(
                 f"control_period={self.control_period} must be a positive multiple of dt={self.dt}"
             )
-        if self.max_seconds <= 0:
-            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
-        if self.action_delay not in (0, 1):
-            raise ValueError(
-                f"action_delay must be 0 or 1 control periods, got {self.action_delay}"
-            )
-        if not isinstance(self.throttle, bool):
-            raise ValueError(f"throttle must be true or false, got {self.throttle!r}")
         if not (self.max_thrust >= self.thrust and math.isfinite(self.max_thrust)):
             raise ValueError(
                 f"max_thrust={self.max_thrust} lbf must be finite and >= the idle "
                 f"thrust {self.thrust} lbf"
             )
-        if not (self.obs_noise >= 0 and math.isfinite(self.obs_noise)):
-            raise ValueError(f"obs_noise must be a finite number >= 0, got {self.obs_noise}")
         if not isinstance(self.upsets, UpsetDistribution):
             put("upsets", UpsetDistribution(**{k: tuple(v) for k, v in dict(self.upsets).items()}))
         put("departures", DepartureDistribution.from_config(self.departures))
@@ -200,6 +216,7 @@ class EnvOptions:
 __all__ = [
     "COMPILE_MODES",
     "GROUND_MODES",
+    "LIMITS",
     "MIXTURE_SOURCES",
     "OBS_NOISE_STD",
     "RESET_MODES",

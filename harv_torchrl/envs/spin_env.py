@@ -79,7 +79,8 @@ class HarvSpinEnv(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([opts.num_envs]))
         self.options, self.dtype = opts, dtype
         for f in dataclasses.fields(opts):
-            setattr(self, f.name, getattr(opts, f.name))
+            if f.name != "name":
+                setattr(self, f.name, getattr(opts, f.name))
         self.substeps, self.n_act = opts.substeps, 4 if opts.throttle else 3
         dev = self.device
         self.resets = ResetSampler(

@@ -30,8 +30,7 @@ from torchrl.modules import (
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ..envs import HarvSpinEnv
-from ..envs.config import env_from_config
+from ..envs import EnvConfigError, HarvSpinEnv, env_from_config
 from ..transforms import observation_norm
 from .errors import ConfigError, require
 
@@ -96,12 +95,13 @@ def parse_net_spec(spec: str) -> list[int]:
 def make_base_env(
     env_cfg: Mapping, *, device: str = "cpu", seed: int = 0, **overrides
 ) -> HarvSpinEnv:
-    """The physics env from ``cfg.env`` (keys are ``HarvSpinEnv`` keyword arguments;
-    :func:`~harv_torchrl.envs.config.env_from_config` with config errors as ``ConfigError``)."""
+    """The physics env from ``cfg.env`` (a structured config of
+    :class:`~harv_torchrl.envs.EnvOptions`: :func:`~harv_torchrl.envs.env_from_config`), its
+    one-line errors as ``ConfigError``."""
     try:
-        return env_from_config(_plain(env_cfg), device=device, seed=seed, **overrides)
-    except (TypeError, ValueError) as err:  # unknown keys; the env's own range checks
-        raise ConfigError(f"env config: {err}") from None
+        return env_from_config(env_cfg, device=device, seed=seed, **overrides)
+    except EnvConfigError as err:
+        raise ConfigError(str(err)) from None
 
 
 def make_env(
@@ -412,6 +412,19 @@ def make_collector(
     )
 
 
+def make_logger(logger_cfg: Mapping, run_dir):
+    """The run logger of ``cfg.logger``: ``hydra.utils.instantiate`` of its ``_target_`` (default
+    :class:`~.logging.RunLogger`) with ``run_dir``; any class with ``scalars(values, step)``,
+    ``image(tag, png_path, step)``, ``hparams(params, metrics)`` and ``close()`` will do."""
+    from hydra.utils import instantiate
+
+    cfg = {"_target_": "harv_torchrl.training.logging.RunLogger"} | _plain(logger_cfg)
+    try:
+        return instantiate(cfg, run_dir=str(run_dir))
+    except Exception as err:  # an unknown class or backend (the class's own check)
+        raise ConfigError(f"logger: {err.__cause__ or err}") from None
+
+
 def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
     a = _plain(algo)
     return torch.optim.Adam(loss.parameters(), lr=float(a["lr"]), eps=1e-5)
@@ -428,6 +441,7 @@ __all__ = [
     "make_base_env",
     "make_collector",
     "make_env",
+    "make_logger",
     "make_loss",
     "make_optimizer",
     "parse_net_spec",

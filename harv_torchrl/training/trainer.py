@@ -39,6 +39,7 @@ from .builders import (
     make_actor_critic,
     make_collector,
     make_env,
+    make_logger,
     make_loss,
     make_optimizer,
     recurrent_module,
@@ -332,7 +333,7 @@ class Trainer:
         iteration gets that iteration's scalars (with ``eval/recovered`` when it evaluated)."""
         a = self.algo
         total = int(a["total_frames"])
-        logger = RunLogger(self.cfg.logger.backend, self.run_dir)
+        logger = make_logger(self.cfg.logger, self.run_dir)
         remaining = total - self.frames
         metrics: dict[str, float] = {}
         with _StopFlag() as flag:

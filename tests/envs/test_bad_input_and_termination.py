@@ -108,8 +108,10 @@ def test_diverging_dynamics_terminate_that_row_as_numerical_and_keep_its_last_st
         (dict(control_period=0.05, dt=0.02), "control_period=0.05"),
         (dict(actuator="servo"), "actuator='servo'"),
         (dict(integrator="rk45"), "integrator='rk45'"),
-        (dict(num_envs=0), "num_envs must be >= 1, got 0"),
-        (dict(max_seconds=0.0), "max_seconds must be > 0, got 0.0"),
+        (dict(num_envs=0), "num_envs must be in [1, 1e+06], got 0"),
+        (dict(num_envs="4"), "num_envs must be an integer, got '4'"),
+        (dict(max_seconds=0.0), "max_seconds must be in (0, 3600], got 0.0"),
+        (dict(throttle="yes"), "throttle must be true or false, got 'yes'"),
         (dict(param_spread={"wing": 0.1}), "['wing']"),
     ],
 )

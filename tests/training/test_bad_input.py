@@ -25,7 +25,7 @@ CASES = [
     ("env.num_envs=0", "train.py: error: env.num_envs must be in [1, 1e+06], got 0"),
     (
         "env.control_period=0.033",
-        "train.py: error: env.control_period=0.033 must be a positive multiple of env.dt=0.01",
+        "train.py: error: env.control_period=0.033 must be a positive multiple of dt=0.01",
     ),
     ("checkpoint.every=0", "train.py: error: checkpoint.every must be in [1, inf], got 0"),
     ("eval.every=0", "train.py: error: eval.every must be in [1, inf], got 0"),
@@ -34,12 +34,12 @@ CASES = [
     ("env.action_delay=3", "train.py: error: env.action_delay must be in [0, 1], got 3"),
     (
         "env.reset_mode=spun",
-        "train.py: error: env config: reset_mode='spun' is not one of "
+        "train.py: error: env.reset_mode='spun' is not one of "
         "('spin', 'upset', 'departure', 'mixed', 'states')",
     ),
     (
         "+env.mixture.spinn=1",
-        "train.py: error: env config: mixture keys ['spinn'] are not among "
+        "train.py: error: env.mixture keys ['spinn'] are not among "
         "('spin', 'departure', 'upset')",
     ),
 ]

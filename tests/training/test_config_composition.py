@@ -112,3 +112,25 @@ def test_each_option_composes_and_builds(group, option):
         widths = [m.out_features for m in mlp if hasattr(m, "out_features")]
         assert widths[:-1] == list(cfg.net.hidden)
         assert mlp[0].in_features == (cfg.net.recurrent_size if recurrent else 11)
+
+
+def test_env_and_logger_nodes_are_structured_configs_that_hydra_instantiates(tmp_path):
+    from hydra.utils import instantiate
+
+    from harv_torchrl.envs import EnvConfigError, EnvOptions, options_from_config
+    from harv_torchrl.training.builders import make_logger
+    from harv_torchrl.training.errors import ConfigError
+    from harv_torchrl.training.logging import RunLogger
+
+    cfg = _compose(["env=departure", "env.num_envs=8"])
+    opts = instantiate(cfg.env, _convert_="all")  # the node itself names its class
+    assert isinstance(opts, EnvOptions) and opts == options_from_config(cfg.env)
+    assert (opts.name, opts.reset_mode, opts.num_envs) == ("departure", "departure", 8)
+    with pytest.raises(EnvConfigError, match=r"^env\.num_env is not an env option; choose from"):
+        options_from_config(cfg.env, num_env=3)
+    with pytest.raises(EnvConfigError, match=r"not EnvOptions or a subclass"):
+        options_from_config({"_target_": "harv_torchrl.envs.HarvSpinEnv"})
+    logger = make_logger(_compose(["logger=csv"]).logger, tmp_path)
+    assert isinstance(logger, RunLogger) and logger.backend == "csv"
+    with pytest.raises(ConfigError, match="unknown logger 'wandb'"):
+        make_logger({"backend": "wandb"}, tmp_path)

@@ -1,4 +1,6 @@
-# The paper's scenario: handover after the 30 s pro-spin hold (HarvSpinEnv keyword arguments).
+# The paper's scenario: handover after the 30 s pro-spin hold. A structured config: the fields of
+# EnvOptions, which validates them (README "Bad input").
+_target_: harv_torchrl.envs.EnvOptions
 name: spin
 num_envs: 1024                # aircraft stepped in one batch
 reset_mode: spin
