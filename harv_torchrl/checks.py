@@ -9,7 +9,9 @@ import numbers
 Limit = tuple[str, str, "float | None", "float | None", bool]
 
 
-def check_value(key: str, value, kind: str, lo=None, hi=None, lo_open: bool = False, *, error=ValueError):
+def check_value(
+    key: str, value, kind: str, lo=None, hi=None, lo_open: bool = False, *, error=ValueError
+):
     """Raise ``error`` with one line naming ``key``, ``value`` and what is allowed, unless
     ``value`` is of ``kind`` ("int", "num" or "bool") and within ``[lo, hi]`` (``(lo, hi]``
     with ``lo_open``)."""

@@ -39,8 +39,7 @@ CASES = [
     ),
     (
         "+env.mixture.spinn=1",
-        "train.py: error: env.mixture keys ['spinn'] are not among "
-        "('spin', 'departure', 'upset')",
+        "train.py: error: env.mixture keys ['spinn'] are not among ('spin', 'departure', 'upset')",
     ),
 ]
 
