@@ -1,6 +1,13 @@
-"""Open-loop simulation of the paper's seed spin scenario (``docs/MODEL.md`` section 5) and the
-:class:`Trajectory` record. The scenario's constants live in :mod:`harv_torchrl.envs.seed` and are
-re-exported here.
+"""The plant-rate simulator: the paper's seed spin scenario (``docs/MODEL.md`` section 5) at the
+integration step, and the :class:`Trajectory` record. The scenario's constants live in
+:mod:`harv_torchrl.envs.seed` and are re-exported here.
+
+Controllers are the TensorDict modules of :mod:`harv_torchrl.controllers` (one interface for
+this simulator, the env and the benchmark): at every step a controller reads a tensordict with
+``"plant_state"``, ``"observation"`` (:data:`~harv_torchrl.dynamics.state.OBSERVATION`, the
+target alpha_d, 0, 0), ``"surfaces"`` (the surfaces now applied) and ``"time"`` (s since the
+handover), and writes ``"action"`` (surface commands, rad; saturated to the paper's limits).
+The nominal airframe is flown, as the controllers assume without ``"params"``.
 """
 
 from __future__ import annotations
@@ -11,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict, TensorDictBase
 
 from .dynamics import (
     IDLE_THRUST_LBF,
@@ -21,13 +29,13 @@ from .dynamics import (
     saturate,
     surface_bounds,
 )
-from .dynamics.state import OUT, OUTPUTS
-from .envs.seed import HOLD_SECONDS, PRO_SPIN_SURFACES, seed_state
+from .dynamics.state import OBSERVED, OUT, OUTPUTS
+from .envs.seed import EVAL_TARGET_ALPHA, HOLD_SECONDS, PRO_SPIN_SURFACES, seed_state
 
 DT: float = 0.01  # paper: 0.01 s integration step
 
-#: ``controller(t, x) -> surfaces (..., 3)`` in rad, with t the time since the start (s).
-Controller = Callable[[float, torch.Tensor], torch.Tensor]
+#: A controller: a TensorDict module (``td -> td`` writing ``"action"``; module docstring).
+Controller = Callable[[TensorDictBase], TensorDictBase]
 
 
 @dataclass
@@ -66,12 +74,11 @@ class Trajectory:
 
 
 def fixed(surfaces: tuple[float, float, float]) -> Controller:
-    """A controller that holds constant surface deflections (rad)."""
+    """A controller that holds constant surface deflections (rad):
+    :class:`~harv_torchrl.controllers.FixedSurfaces`."""
+    from .controllers.fixed import FixedSurfaces
 
-    def control(t: float, x: torch.Tensor) -> torch.Tensor:
-        return torch.tensor(surfaces, dtype=x.dtype, device=x.device).expand(*x.shape[:-1], 3)
-
-    return control
+    return FixedSurfaces(surfaces=tuple(surfaces))
 
 
 def simulate(
@@ -83,41 +90,57 @@ def simulate(
     params: HarvParams | None = None,
     thrust: float = IDLE_THRUST_LBF,
     hold: float = 0.0,
+    target: tuple[float, float, float] = (EVAL_TARGET_ALPHA, 0.0, 0.0),
     record_every: int = 1,
     stop_at_ground: bool = False,
     on_sample: Callable[[float, torch.Tensor, torch.Tensor], None] | None = None,
 ) -> Trajectory:
     """Integrate from body state ``x0`` (``(..., 13)``), pro-spin for ``hold`` s, then
-    ``controller`` for ``seconds`` s. Surface commands are saturated to the paper's limits.
+    ``controller`` (a TensorDict module, module docstring) for ``seconds`` s, commanding at
+    every ``dt`` step. ``target``: [alpha_d, beta_d, mu_d] in the controller's observation.
     ``stop_at_ground``: end at the first sample where every aircraft is below 0 ft.
     ``on_sample(t, outputs, controls)`` is called at *every* step (e.g. to stream it to disk),
     while the returned trajectory keeps every ``record_every``-th sample (and the last)."""
-    params = params or default_params(dtype=x0.dtype, device=x0.device)
-    lo, hi = surface_bounds(dtype=x0.dtype, device=x0.device)
+    dtype, dev = x0.dtype, x0.device
+    params = params or default_params(dtype=dtype, device=dev)
+    lo, hi = surface_bounds(dtype=dtype, device=dev)
     pro_spin = fixed(PRO_SPIN_SURFACES)
-    T = torch.full(x0.shape[:-1] + (1,), thrust, dtype=x0.dtype, device=x0.device)
+    batch = x0.shape[:-1]
+    T = torch.full(batch + (1,), thrust, dtype=dtype, device=dev)
+    goal = torch.tensor(target, dtype=dtype, device=dev).expand(*batch, 3).clone()
+    surfaces = saturate(torch.tensor(PRO_SPIN_SURFACES, dtype=dtype, device=dev), lo, hi)
+    surfaces = surfaces.expand(*batch, 3).clone()
     n = round((hold + seconds) / dt)
     x = x0
     ts, ys, us = [], [], []
     for k in range(n + 1):
         t = k * dt
-        surfaces = pro_spin(t, x) if t < hold - 1e-9 else controller(t, x)
-        u = torch.cat((saturate(surfaces, lo, hi), T), -1)
-        if k % record_every == 0 or stop_at_ground or on_sample is not None:
-            y = flight_outputs(x)
-            grounded = stop_at_ground and bool((y[..., OUT["h"]] < 0).all())
-            if on_sample is not None:
-                on_sample(t, y, u)
-            if k % record_every == 0 or grounded or k == n:
-                ts.append(t)
-                ys.append(y)
-                us.append(u)
-            if grounded:
-                break
+        y = flight_outputs(x)
+        td = TensorDict(
+            {
+                "plant_state": x,
+                "observation": torch.cat((y[..., : len(OBSERVED)], goal), -1),
+                "surfaces": surfaces,
+                "time": torch.full(batch + (1,), t - hold, dtype=dtype, device=dev),
+            },
+            batch_size=batch,
+        )
+        law = pro_spin if t < hold - 1e-9 else controller
+        surfaces = saturate(law(td)["action"][..., :3].to(dtype), lo, hi)
+        u = torch.cat((surfaces, T), -1)
+        grounded = stop_at_ground and bool((y[..., OUT["h"]] < 0).all())
+        if on_sample is not None:
+            on_sample(t, y, u)
+        if k % record_every == 0 or grounded or k == n:
+            ts.append(t)
+            ys.append(y)
+            us.append(u)
+        if grounded:
+            break
         if k < n:
             x = plant_step(x, u, params, dt)
     return Trajectory(
-        torch.tensor(ts, dtype=x0.dtype),
+        torch.tensor(ts, dtype=dtype),
         torch.stack(ys),
         torch.stack(us),
         handover=hold if hold > 0 else None,

@@ -35,7 +35,7 @@ from ..dynamics import IDLE_THRUST_LBF, HarvParams, default_params
 from ..dynamics.actuators import surface_bounds
 from ..dynamics.compile import LazyCompiled
 from ..dynamics.frames import flight_outputs
-from ..dynamics.integrators import plant_step
+from ..dynamics.integrators import integrate
 from ..dynamics.state import OUTPUTS
 from ..envs.terms import Envelope, RecoveryCriteria, recovery_errors
 
@@ -128,10 +128,7 @@ def make_step(
 
     def step(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         thrust = torch.full_like(u[..., :1], IDLE_THRUST_LBF)
-        uu = torch.cat((u, thrust), -1)
-        for _ in range(substeps):
-            x = plant_step(x, uu, params, dt)
-        return x
+        return integrate(x, torch.cat((u, thrust), -1), params, dt, substeps)
 
     return LazyCompiled(step, what="the optimiser's step") if compile else step
 

@@ -12,7 +12,7 @@ from .actuators import rate_bounds, rate_limited, saturate, surface_bounds
 from .atmosphere import ALTITUDE_RANGE_FT, atmosphere, density
 from .equations import state_derivative
 from .frames import air_data, body_to_wind, flight_outputs, wind_to_body
-from .integrators import euler, plant_step, rk4
+from .integrators import euler, integrate, plant_step, rk4
 from .params import (
     DEG,
     IDLE_THRUST_LBF,
@@ -41,6 +41,7 @@ __all__ = [
     "density",
     "euler",
     "flight_outputs",
+    "integrate",
     "plant_step",
     "rate_bounds",
     "rate_limited",

@@ -56,3 +56,22 @@ def plant_step(
         (x_next[..., :6], quat_.normalize(x_next[..., QUAT]), x_next[..., 10:]),
         dim=-1,
     )
+
+
+def integrate(
+    x: torch.Tensor,
+    u: torch.Tensor,
+    params: HarvParams,
+    dt: float,
+    steps: int,
+    *,
+    method: Method = "rk4",
+    rho: torch.Tensor | None = None,
+    step: Callable[..., torch.Tensor] = plant_step,
+) -> torch.Tensor:
+    """``steps`` plant steps of ``dt`` from ``x`` with the controls ``u`` held: the batched
+    open-loop flight (the pro-spin hold, the optimiser's knots, the env's control period with
+    ideal actuators). ``step`` may be a compiled :func:`plant_step`."""
+    for _ in range(int(steps)):
+        x = step(x, u, params, dt, method=method, **({} if rho is None else {"rho": rho}))
+    return x

@@ -23,7 +23,7 @@ from ..dynamics import (
     DEG,
     IDLE_THRUST_LBF,
     default_params,
-    plant_step,
+    integrate,
     saturate,
     surface_bounds,
     wind_to_body,
@@ -92,9 +92,7 @@ def _integrate_hold(
             torch.tensor((IDLE_THRUST_LBF,), dtype=torch.float64),
         )
     ).expand(size, 4)
-    for _ in range(round(hold / dt)):
-        x = plant_step(x, u, params, dt)
-    return x
+    return integrate(x, u, params, dt, round(hold / dt))
 
 
 def spin_bank(

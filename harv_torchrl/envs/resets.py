@@ -11,6 +11,7 @@ import torch
 
 from ..dynamics import body_to_wind, wind_to_body
 from ..dynamics.state import PAPER_STATE, POS, TARGET
+from .aircraft import sample_airframes
 from .departures import departure_bank
 from .initial_conditions import S0_NOISE_STD, sample_upsets, spin_bank
 from .options import EnvOptions
@@ -104,6 +105,14 @@ class ResetSampler:
         else:
             target[:, i] = self.opts.target_alpha
         return target
+
+    def airframes(self, n: int, base) -> dict:
+        """Per-aircraft airframe factors and idle thrust (:func:`.aircraft.sample_airframes`,
+        ``opts.param_spread`` around the plant ``base``)."""
+        o = self.opts
+        return sample_airframes(
+            n, base, o.param_spread, o.thrust, self.rng, dtype=self.dtype, device=self.device
+        )
 
     def time_limits(self, n: int) -> torch.Tensor:
         """Episode lengths ``(n, 1)`` in control periods: ``max_seconds``, or for the first

@@ -32,6 +32,9 @@ SEED_S0: tuple[float, ...] = (
 SEED_ALTITUDE_FT: float = 15_000.0
 #: Seconds the pro-spin controls are held before the handover.
 HOLD_SECONDS: float = 30.0
+#: alpha_d (rad) of every evaluated aircraft (the paper's evaluation): the seed spin, the
+#: benchmark's scenarios, the trainer's periodic evaluation and the open-loop simulator.
+EVAL_TARGET_ALPHA: float = 0.3
 #: The pro-spin surfaces held from s0: [de, da, dr] (rad).
 PRO_SPIN_SURFACES: tuple[float, float, float] = (-25.0 * DEG, 0.0, 0.0)
 
@@ -44,4 +47,11 @@ def seed_state(
     return wind_to_body(xw)
 
 
-__all__ = ["HOLD_SECONDS", "PRO_SPIN_SURFACES", "SEED_ALTITUDE_FT", "SEED_S0", "seed_state"]
+__all__ = [
+    "EVAL_TARGET_ALPHA",
+    "HOLD_SECONDS",
+    "PRO_SPIN_SURFACES",
+    "SEED_ALTITUDE_FT",
+    "SEED_S0",
+    "seed_state",
+]

@@ -31,28 +31,25 @@ import dataclasses
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ..dynamics import (
-    SPOOL_SECONDS,
     default_params,
     flight_outputs,
     plant_step,
     rate_bounds,
-    rate_limited,
     saturate,
     surface_bounds,
 )
 from ..dynamics.compile import LazyCompiled
 from ..dynamics.engine import throttle_thrust
-from ..dynamics.params import column_names
-from ..dynamics.state import OBSERVED, OUT, OUTPUTS, RATES, H, observation_layout, privileged_layout
+from ..dynamics.state import OUT, H
 from . import terms as T
-from .aircraft import PARAM_KEYS, airframe, sample_airframes
-from .latch import initial_latch, update_latch
+from .aircraft import airframe
+from .latch import initial_latch
 from .options import OBS_NOISE_STD, EnvOptions
 from .resets import ResetSampler
+from .task import CARRIED, env_specs, fly_period, observe
 
 
 class HarvSpinEnv(EnvBase):
@@ -104,64 +101,9 @@ class HarvSpinEnv(EnvBase):
         )
 
     def _make_specs(self) -> None:
-        N, dt, dev = self.num_envs, self.dtype, self.device
-
-        def vec(n):
-            return Unbounded(shape=(N, n), dtype=dt, device=dev)
-
-        scalar, flag = vec(1), Categorical(2, shape=(N, 1), dtype=torch.bool, device=dev)
-        self.observation_spec = Composite(
-            observation=vec(len(observation_layout(self.throttle))),
-            privileged=vec(len(privileged_layout(self.throttle))),
-            flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
-            reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
-            plant_state=vec(13),
-            target=vec(3),
-            recovered=flag.clone(),
-            **{k: vec(3) for k in ("surfaces", "prev_action", "applied_action", "pending_action")},
-            **{
-                k: scalar.clone()
-                for k in (
-                    "throttle",
-                    "pending_throttle",
-                    "time",
-                    "h_handover",
-                    "cond_time",
-                    "cond_start_t",
-                    "cond_start_h",
-                    "altitude_loss",
-                    "time_to_recover",
-                    "altitude_lost",
-                    "time_limit",
-                )
-            },
-            termination_reason=Categorical(
-                len(T.Termination), shape=(N, 1), dtype=torch.int64, device=dev
-            ),
-            params=Composite(
-                {
-                    k: Unbounded(
-                        shape=(N, len(column_names())) if k == "coef_scale" else (N,),
-                        dtype=dt,
-                        device=dev,
-                    )
-                    for k in PARAM_KEYS
-                },
-                shape=(N,),
-            ),
-            shape=(N,),
-        )
-        lo, hi = self._lo, self._hi
-        if self.throttle:
-            lo, hi = torch.cat((lo, lo.new_zeros(1))), torch.cat((hi, hi.new_ones(1)))
-        n = self.n_act
-        self.action_spec = Bounded(
-            low=lo.expand(N, n), high=hi.expand(N, n), shape=(N, n), dtype=dt, device=dev
-        )
-        self.reward_spec = Unbounded(shape=(N, 1), dtype=dt, device=dev)
-        self.done_spec = Composite(
-            done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(N,)
-        )
+        specs = env_specs(self.num_envs, self.dtype, self.device, self.throttle, self._lo, self._hi)
+        for name, spec in specs.items():
+            setattr(self, name, spec)
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
@@ -189,15 +131,7 @@ class HarvSpinEnv(EnvBase):
                 "h_handover": h0,
                 **initial_latch(h0),
                 "time_limit": self.resets.time_limits(N),
-                "params": sample_airframes(
-                    N,
-                    self._params,
-                    self.param_spread,
-                    self.thrust,
-                    self.rng,
-                    dtype=self.dtype,
-                    device=dev,
-                ),
+                "params": self.resets.airframes(N, self._params),
             },
             batch_size=(N,),
             device=dev,
@@ -233,18 +167,7 @@ class HarvSpinEnv(EnvBase):
         # Time is kept on the grid of whole control periods: float32 time summed step by step
         # drifts (20,000 steps of 0.01 s add up to 199.97 s), which shifted truncation.
         periods = torch.round(tensordict["time"] / self.control_period) + 1
-        state = tensordict.select(
-            "target",
-            "h_handover",
-            "cond_time",
-            "cond_start_t",
-            "cond_start_h",
-            "time_to_recover",
-            "altitude_lost",
-            "recovered",
-            "time_limit",
-            "params",
-        ).clone(False)
+        state = tensordict.select(*CARRIED).clone(False)
         state.update(
             {
                 "plant_state": x,
@@ -276,24 +199,20 @@ class HarvSpinEnv(EnvBase):
 
     def _integrate(self, x, surfaces, throttle, acting, thr_acting, params_td):
         """One control period of ``substeps`` plant steps with the commands held."""
-        params = self._plant_params(params_td)
-        idle = params_td["thrust"].unsqueeze(-1)
-        spool = self.dt / SPOOL_SECONDS
-        for _ in range(self.substeps):
-            if self.actuator == "ideal":
-                surfaces = acting
-            else:
-                surfaces = rate_limited(surfaces, acting, self._rate, self.dt, self._lo, self._hi)
-            thrust = idle
-            if self.throttle:
-                throttle = (
-                    thr_acting
-                    if self.actuator == "ideal"
-                    else throttle + (thr_acting - throttle).clamp(-spool, spool)
-                )
-                thrust = self._thrust(x[:, H : H + 1], idle, throttle)
-            x = self._step_plant(x, torch.cat((surfaces, thrust), -1), params)
-        return x, surfaces, throttle
+        return fly_period(
+            self._plant_step,
+            self.options,
+            x,
+            surfaces,
+            throttle,
+            acting,
+            thr_acting,
+            self._plant_params(params_td),
+            params_td["thrust"].unsqueeze(-1),
+            rate=self._rate,
+            lo=self._lo,
+            hi=self._hi,
+        )
 
     def _step_plant(self, x: torch.Tensor, u: torch.Tensor, params) -> torch.Tensor:
         return self._plant_step(x, u, params, self.dt, method=self.integrator)
@@ -301,66 +220,17 @@ class HarvSpinEnv(EnvBase):
     def _thrust(self, h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor):
         return throttle_thrust(h, idle, throttle, self.max_thrust)  # lbf
 
-    def _observe(
-        self,
-        state: TensorDictBase,
-        action: torch.Tensor,
-        prev_action: torch.Tensor,
-        reason: torch.Tensor,
-        y: torch.Tensor | None = None,
-        failure: torch.Tensor | None = None,
-    ) -> TensorDictBase:
-        """Outputs, reward terms, the latch and the observations of a (post-step) state; ``y``
-        its ``flight_outputs`` if known, ``failure`` whether the step failed (default: any
-        termination reason)."""
-        x = state["plant_state"]
-        y = flight_outputs(x) if y is None else y
-        flight = {k: y[:, i : i + 1] for i, k in enumerate(OUTPUTS)}
-        target = state["target"]
-        if failure is None:
-            failure = reason != int(T.Termination.NONE)
-        terms = T.reward_terms(
-            x[:, RATES],
-            flight["alpha"],
-            flight["beta"],
-            flight["mu"],
-            target,
-            state["surfaces"],
+    def _observe(self, state, action, prev_action, reason, y=None, failure=None):
+        """Outputs, reward terms, the latch and the observations (:func:`.task.observe`)."""
+        return observe(
+            self.options,
+            state,
             action,
             prev_action,
-            self._u_max,
+            reason,
+            y,
             failure,
-            sink_rate=-flight["V"] * torch.sin(flight["gamma"]),
+            u_max=self._u_max,
+            obs_std=self._obs_std,
+            rng=self.rng,
         )
-        h, h0 = flight["h"], state["h_handover"]
-        latch = update_latch(
-            state,
-            T.in_recovered_condition(terms, self.recovery),
-            state["time"],
-            h,
-            h0,
-            period=self.control_period,
-            hold_periods=self.options.periods(self.recovery.hold_s),
-        )
-        extra = (state["throttle"],) if self.throttle else ()
-        n = len(OBSERVED)
-        clean = torch.cat((y[:, :n], target, *extra), -1)
-        obs = clean
-        if self.obs_noise > 0:
-            eps = torch.randn(
-                y.shape[0], n, generator=self.rng, device=self.device, dtype=self.dtype
-            )
-            obs = torch.cat((y[:, :n] + self.obs_noise * self._obs_std * eps, target, *extra), -1)
-        state.update(
-            {
-                "observation": obs,
-                "privileged": torch.cat((clean, h, latch["recovered"].to(h.dtype)), -1),
-                "flight": flight,
-                "reward_terms": terms,
-                "applied_action": action,
-                **latch,
-                "altitude_loss": h0 - h,
-                "termination_reason": reason,
-            }
-        )
-        return state

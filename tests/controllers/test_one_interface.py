@@ -1,0 +1,42 @@
+"""One controller interface: the same TensorDict module flies the plant-rate simulator
+(:func:`harv_torchrl.scenario.simulate`) and the env, and both give it the same inputs, so a
+controller commanding at every 0.01 s step flies the same trajectory in either."""
+
+from __future__ import annotations
+
+import torch
+
+from harv_torchrl.controllers import make_controller
+from harv_torchrl.dynamics import flight_outputs
+from harv_torchrl.envs import HarvSpinEnv
+from harv_torchrl.envs.initial_conditions import spin_bank
+from harv_torchrl.envs.seed import EVAL_TARGET_ALPHA, PRO_SPIN_SURFACES
+from harv_torchrl.scenario import fixed, simulate
+
+
+def test_the_smc_flies_the_same_spin_recovery_in_the_simulator_and_in_the_env():
+    x0 = spin_bank(3, seed=7, hold=2.0).double()  # noisy s0, 2 s pro-spin: three different spins
+    steps = 150  # 1.5 s at 0.01 s, through the SMC's first full-deflection commands
+    smc = make_controller("smc")
+    traj = simulate(x0, smc, steps * 0.01, target=(EVAL_TARGET_ALPHA, 0.0, 0.0))
+    env = HarvSpinEnv(
+        num_envs=3,
+        reset_mode="states",
+        initial_states=x0,
+        initial_surfaces=torch.tensor(PRO_SPIN_SURFACES, dtype=torch.float64).expand(3, 3).clone(),
+        control_period=0.01,
+        target_alpha=EVAL_TARGET_ALPHA,
+        max_seconds=10.0,
+        dtype=torch.float64,
+        seed=0,
+    )
+    td = env.rollout(steps, policy=make_controller("smc"), break_when_any_done=False)
+    env_y = flight_outputs(td["next", "plant_state"]).transpose(0, 1)  # (T, 3, 13)
+    sim_y = traj.outputs[1:]  # sample 0 is x0
+    assert sim_y.shape == env_y.shape == (steps, 3, 13)
+    torch.testing.assert_close(sim_y, env_y, rtol=1e-9, atol=1e-9)
+    # the flight is not trivial: the SMC moved every surface and flew elsewhere than the hold
+    applied = td["applied_action"]
+    assert (applied.amax(1) - applied.amin(1)).min() > 0.05
+    held = simulate(x0, fixed(PRO_SPIN_SURFACES), steps * 0.01).outputs[-1]
+    assert ((held - sim_y[-1]).abs().amax(-1) > 0.05).all()
