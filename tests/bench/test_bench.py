@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from harv_torchrl.bench import __main__ as bench
+from harv_torchrl.bench import report
 from harv_torchrl.bench.common import run_cell
 
 
@@ -73,7 +73,7 @@ def _rows():
 
 
 def test_env_table_ratios_are_against_the_numpy_and_gym_twin_rows():
-    lines = bench.render_env(_rows(), markdown=True)
+    lines = report.render_env(_rows(), markdown=True)
     assert lines[0].startswith("| N | env | aircraft steps/s | vs NumPy | vs gym twin |")
     assert "| 4096 | compile | 40.00k | 50x | 2,000x |" in lines[-1]
     assert "| 1 | gym twin | 20.0 | 0.03x | 1.00x |" in lines[-2]
@@ -110,7 +110,7 @@ def test_ppo_report_ratio_profile_and_extrapolation_come_from_the_measured_cells
             recovered=False, wall_s=870.0, frames=12_288, timed_out=True, budget_s=900.0
         ),
     )
-    text = "\n".join(bench.render_ppo(ppo, markdown=False))
+    text = "\n".join(report.render_ppo(ppo, markdown=False))
     assert "600x" in text  # 9000 / 15
     assert "300 s (1.80M frames)" in text
     assert "not reached: budget of 900 s ran out (12.29k frames by 870 s)" in text
@@ -147,7 +147,7 @@ def test_report_reprints_a_saved_result(tmp_path):
 
 def test_plot_writes_a_png(tmp_path):
     out = tmp_path / "fig" / "steps.png"
-    bench.plot(_rows(), out)
+    report.plot(_rows(), out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -187,6 +187,6 @@ def test_ppo_report_adds_the_numpy_baseline_row_and_its_ratio():
         peak_rss_mb=400.0,
     )
     base = dict(sb3, fps=500.0, collect_s=4.0)
-    text = "\n".join(bench.render_ppo(dict(ours=ours, sb3=sb3, sb3_numpy=base), markdown=True))
+    text = "\n".join(report.render_ppo(dict(ours=ours, sb3=sb3, sb3_numpy=base), markdown=True))
     assert "| train.py (TorchRL) | 1,024 | 9,000 | 600x | 18x |" in text
     assert "| SB3 PPO + NumPy env | 1 | 500 | 33x | 1.00x |" in text
