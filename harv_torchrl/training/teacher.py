@@ -110,7 +110,7 @@ def dagger(
     what it has gathered.
 
     A recurrent actor (``net.recurrent``) flies with its hidden state carried by the env's
-    :func:`~harv_torchrl.training.builders.recurrent_transforms`, and is fit on each round's
+    :func:`~harv_torchrl.training.networks.recurrent_transforms`, and is fit on each round's
     rows (``steps`` consecutive control periods of one aircraft, from the hidden state it had at
     the round's start) by back-propagation through time instead of on shuffled frames."""
     from tensordict import TensorDict

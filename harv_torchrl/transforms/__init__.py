@@ -13,13 +13,8 @@ from typing import Literal
 from torchrl.envs.transforms import Compose, Transform
 
 from .normalization import load_norm_state, norm_state, observation_norm
-from .rewards import (
-    ActionRatePenalty,
-    AltitudePenalty,
-    PotentialShaping,
-    RewardTerm,
-    TwoPhaseReward,
-)
+from .reward_term import RewardTerm
+from .rewards import ActionRatePenalty, AltitudePenalty, PotentialShaping, TwoPhaseReward
 
 RewardName = Literal["pbrs", "two_phase", "pbrs_smooth"]
 REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
