@@ -1,13 +1,9 @@
 """``harv optimal``: the best-known recovery of each aircraft, the yardstick for the controllers.
 
-For every aircraft the controllers named as warm starts (default SMC and PARE; add the RL policy
-for a tighter bound) fly first, in the evaluation's env. Their applied surface histories, resampled
-to the optimiser's knots and time-compressed onto earlier recovery knots (``fractions`` of their
-own recovery time), plus perturbed restarts, are the rows of one batch that
-:func:`harv_torchrl.analysis.optimal.optimise` improves. Every row's best iterate is then flown
-open loop in the same env as the controllers (float32, 0.01 s RK4, the same metrics), and only
-that re-flight counts. Per aircraft the best verified loss, or the best warm start's own flight
-when no optimised row beats it, is the **best known** recovery: an upper bound on the optimum.
+The search (:func:`.bounding.best_known`) flies the warm-start controllers, optimises their
+time-compressed surface histories through the plant and re-flies every result open loop
+(:class:`.open_loop.OpenLoop`) in the evaluation env; per aircraft the best verified recovery is
+the **best known**: an upper bound on the optimum.
 
 The bound file (``bound.pt``: the initial states and, per aircraft, ``altitude_lost_ft``,
 ``time_to_recover_s``, ``recovered``, ``source``) is also stored under the cache directory, keyed
@@ -17,268 +13,19 @@ controller's altitude lost as ``x best known``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
-import time
 from pathlib import Path
 
 import torch
 
-from ..analysis.optimal import OptimalConfig, compress, from_commands, make_step, optimise
-from ..controllers import make_controller
-from ..dynamics import default_params
-from ..envs.terms import RecoveryCriteria
-from ..scenario import Trajectory
-from .bounds import bound_key, bound_path
+from ..analysis.optimal import OptimalConfig
+from .bounding import FRACTIONS, best_known, check_warm_starts
+from .bounds import bound_path
 from .figures import paper_figures
 from .metrics import json_safe
-from .scenarios import (
-    EVAL_TARGET_ALPHA,
-    SCENARIOS,
-    Aircraft,
-    control_period_of,
-    scenario_aircraft,
-    seed_env,
-)
-from .simulate import Record, simulate
-
-#: Default recovery-time fractions of each warm start tried.
-FRACTIONS: tuple[float, ...] = (0.55, 0.7, 0.85, 1.0)
-
-
-class OpenLoop:
-    """A controller that replays commands ``(N, T, 3)`` rad, one row per aircraft, knot ``k``
-    during ``[k, k + 1) * period`` (the last one held after ``T``)."""
-
-    def __init__(self, commands: torch.Tensor, period: float):
-        self.commands, self.control_period = commands, period
-
-    def __call__(self, td):
-        k = torch.round(td["time"].squeeze(-1).double() / self.control_period).long()
-        k = k.clamp(0, self.commands.shape[1] - 1)
-        rows = torch.arange(self.commands.shape[0])
-        td["action"] = self.commands[rows, k].to(td["plant_state"].dtype)
-        return td
-
-
-def knot_commands(rec: Record, period: float, total: int) -> torch.Tensor:
-    """Each aircraft's applied surfaces ``(N, total, 3)`` averaged over every knot of
-    ``period`` s (sample ``k`` of a record holds what acted over the interval before it)."""
-    dt = float(rec.t[1] - rec.t[0])
-    per = max(round(period / dt), 1)
-    s = rec.surfaces[:, 1:].double()  # what acted over [t_k, t_k+1)
-    n = s.shape[1] // per
-    s = s[:, : n * per].reshape(s.shape[0], n, per, 3).mean(2)
-    if n < total:
-        s = torch.cat((s, s[:, -1:].expand(-1, total - n, -1)), 1)
-    return s[:, :total]
-
-
-def _check(warm: list[str], fractions: tuple[float, ...], restarts: int) -> None:
-    if not warm:
-        raise ValueError("at least one warm-start controller is needed, e.g. smc")
-    bad = [f for f in fractions if not 0 < f <= 1]
-    if not fractions or bad:
-        raise ValueError(f"fractions must be in (0, 1], got {list(fractions)}")
-    if restarts < 1:
-        raise ValueError(f"restarts must be >= 1, got {restarts}")
-    for spec in warm:
-        make_controller(spec)  # a bad name or path fails here, before any flight
-
-
-def best_known(
-    aircraft: Aircraft,
-    warm: list[str],
-    cfg: OptimalConfig | None = None,
-    *,
-    fractions: tuple[float, ...] = FRACTIONS,
-    restarts: int = 1,
-    seconds: float = 90.0,
-    chunk: int = 256,
-    compile: bool = True,
-    seed: int = 0,
-    log=print,
-) -> tuple[dict, dict[str, Trajectory]]:
-    """Bound every aircraft (see the module docstring). Returns the bound, a dict of ``(n,)``
-    tensors ``altitude_lost_ft``, ``time_to_recover_s``, ``recovered``, the per-aircraft
-    ``source`` names, the best ``commands`` ``(n, T, 3)`` (meaningful where the source is the
-    optimiser), each warm start's own metrics and the run's settings (tensors and plain types
-    only, so ``torch.load(weights_only=True)`` reads it); and the first aircraft's warm-start
-    flights as :class:`Trajectory` objects, for its figure."""
-    cfg = OptimalConfig() if cfg is None else cfg
-    _check(warm, fractions, restarts)
-    t0 = time.perf_counter()
-    n = aircraft.states.shape[0]
-    crit = RecoveryCriteria()
-    hold = round(crit.hold_s / cfg.period)
-    total = round(seconds / cfg.period)
-
-    # 1. Warm starts: every controller in the evaluation env; its knot commands and metrics.
-    warm_cmds, warm_metrics, first = {}, {}, {}
-    for spec in warm:
-        ctrl = make_controller(spec)
-        name = "rl" if spec.startswith("rl=") else spec
-        env = aircraft.env(seconds=seconds, period=control_period_of(ctrl))
-        rec = simulate(env, ctrl, stop_when_settled=False)
-        m = rec.metrics()
-        warm_metrics[name] = {
-            k: m[k].cpu() for k in ("recovered", "altitude_lost_ft", "time_to_recover_s")
-        }
-        warm_cmds[name] = knot_commands(rec, cfg.period, total)
-        first[name] = rec.trajectory(0)
-        log(f"warm start {name}: {int(m['recovered'].sum())}/{n} recovered")
-
-    # 2. Rows: (aircraft, warm start, fraction, restart), each with its recovery knot.
-    gen = torch.Generator().manual_seed(seed)
-    rows_i, rows_K, rows_z, rows_src, rows_f = [], [], [], [], []
-    for name, cmds in warm_cmds.items():
-        wm = warm_metrics[name]
-        for i in range(n):
-            if not bool(wm["recovered"][i]):
-                continue
-            kc = max(round(float(wm["time_to_recover_s"][i]) / cfg.period), 1)
-            for f in fractions:
-                K = max(round(f * kc), 1)
-                guess = compress(cmds[i], kc, K, K + hold + 1)
-                for r in range(restarts):
-                    z = from_commands(guess)
-                    if r:
-                        z = z + 0.3 * torch.randn(z.shape, generator=gen, dtype=z.dtype)
-                    rows_i.append(i), rows_K.append(K), rows_z.append(z), rows_src.append(name)
-                    rows_f.append(f)
-    lost = torch.full((n,), math.nan, dtype=torch.float64)
-    t_rec = torch.full((n,), math.nan, dtype=torch.float64)
-    source = ["-"] * n
-    best_cmd = torch.zeros(n, 1, 3, dtype=torch.float64)
-    # The warm starts' own flights are known recoveries: the bound starts there.
-    for name, wm in warm_metrics.items():
-        a = wm["altitude_lost_ft"].double()
-        better = wm["recovered"] & ~(a >= lost)  # NaN-safe: not yet bounded, or lower
-        lost, t_rec = (
-            torch.where(better, a, lost),
-            torch.where(better, wm["time_to_recover_s"].double(), t_rec),
-        )
-        for i in better.nonzero().flatten().tolist():
-            source[i] = name
-    log(
-        f"{len(rows_i)} rows to optimise ({len(warm_cmds)} warm starts x {len(fractions)} "
-        f"fractions x {restarts} restarts per recovered aircraft)"
-    )
-
-    # 3. Optimise in chunks (padded to one shape, so a compiled step is built once).
-    params = default_params(dtype=torch.float64)
-    step = make_step(params, cfg.period, cfg.substeps, compile=compile)
-    x_all = aircraft.states.double()
-    target_row = torch.tensor([EVAL_TARGET_ALPHA, 0.0, 0.0], dtype=torch.float64)
-    best_rows, model_lost, final_K = [], [], []
-    B = len(rows_i)
-    width = chunk if B > chunk else B
-    for c0 in range(0, B, max(width, 1)):
-        idx = list(range(c0, min(c0 + width, B)))
-        pad = idx + [idx[-1]] * (width - len(idx))
-        T = max(rows_K[j] for j in pad) + hold + 1
-        z0 = torch.stack(
-            [
-                torch.cat((rows_z[j], rows_z[j][-1:].expand(T - rows_z[j].shape[0], 3)))[:T]
-                for j in pad
-            ]
-        )
-        K = torch.tensor([rows_K[j] for j in pad])
-        x0 = x_all[[rows_i[j] for j in pad]]
-
-        def report(it, loss, met, best, idx=idx):
-            if it % 25 == 0 or it == cfg.iterations:
-                n_ok = int(met[: len(idx)].sum())
-                b = best[: len(idx)]
-                low = (
-                    f", lowest {float(b[torch.isfinite(b)].min()):,.0f} ft"
-                    if torch.isfinite(b).any()
-                    else ""
-                )
-                log(
-                    f"  iteration {it}: {n_ok}/{len(idx)} rows meet the condition{low} "
-                    f"({time.perf_counter() - t0:.0f} s)"
-                )
-
-        res = optimise(
-            x0,
-            target_row.expand(len(pad), 3),
-            z0,
-            K,
-            cfg,
-            params=params,
-            step=step,
-            callback=report,
-        )
-        for a in range(len(idx)):
-            best_rows.append(res.commands[a])
-            model_lost.append(float(res.altitude_lost_ft[a]))
-            final_K.append(int(res.knot[a]))
-        log(
-            f"rows {c0 + 1}-{c0 + len(idx)}: met in the model "
-            f"{int(res.recovered[: len(idx)].sum())}/{len(idx)}, "
-            f"{time.perf_counter() - t0:.0f} s"
-        )
-
-    # 4. Re-fly every row open loop in the evaluation env; only that counts.
-    rows_out: list[dict] = []
-    if B:
-        Tmax = max(c.shape[0] for c in best_rows)
-        cmds = torch.stack([torch.cat((c, c[-1:].expand(Tmax - c.shape[0], 3))) for c in best_rows])
-        env = aircraft.env(
-            torch.tensor(rows_i), seconds=min(seconds, Tmax * cfg.period + 5.0), period=cfg.period
-        )
-        rec = simulate(env, OpenLoop(cmds, cfg.period))
-        m = rec.metrics()
-        verified = m["recovered"].cpu()
-        rows_out = [
-            {
-                "aircraft": rows_i[j],
-                "warm_start": rows_src[j],
-                "fraction": rows_f[j],
-                "start_knot": rows_K[j],
-                "knot": final_K[j],
-                "model_altitude_lost_ft": model_lost[j],
-                "altitude_lost_ft": float(m["altitude_lost_ft"][j]),
-                "time_to_recover_s": float(m["time_to_recover_s"][j]),
-            }
-            for j in range(B)
-        ]
-        for j in range(B):
-            i = rows_i[j]
-            a = float(m["altitude_lost_ft"][j])
-            if bool(verified[j]) and not a >= float(lost[i]):
-                lost[i], t_rec[i] = a, float(m["time_to_recover_s"][j])
-                source[i] = f"optimiser ({rows_src[j]} warm start)"
-                best_cmd_i = cmds[j]
-                if best_cmd.shape[1] < Tmax:
-                    best_cmd = torch.cat(
-                        (best_cmd, best_cmd[:, -1:].expand(-1, Tmax - best_cmd.shape[1], -1)), 1
-                    )
-                best_cmd[i] = best_cmd_i
-        log(f"re-flown: {int(verified.sum())}/{B} rows recovered in the env")
-    return {
-        "key": bound_key(aircraft.states),
-        "scenario": aircraft.name,
-        "states": aircraft.states.clone(),
-        "altitude_lost_ft": lost,
-        "time_to_recover_s": t_rec,
-        "recovered": torch.isfinite(lost),
-        "source": source,
-        "commands": best_cmd,
-        "warm_starts": warm_metrics,
-        "rows": rows_out,
-        "settings": {
-            "config": dataclasses.asdict(cfg),
-            "fractions": list(fractions),
-            "restarts": restarts,
-            "warm": list(warm),
-            "seconds": seconds,
-            "rows": B,
-            "wall_s": time.perf_counter() - t0,
-        },
-    }, first
+from .open_loop import OpenLoop, knot_commands
+from .scenarios import EVAL_TARGET_ALPHA, SCENARIOS, scenario_aircraft, seed_env
+from .simulate import simulate
 
 
 def run_optimal(
@@ -305,7 +52,7 @@ def run_optimal(
         raise ValueError(f"-n must be in [1, 4096] aircraft, got {n}")
     warm = list(warm or ["smc", "pare"])
     cfg = OptimalConfig() if cfg is None else cfg
-    _check(warm, fractions, restarts)
+    check_warm_starts(warm, fractions, restarts)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     aircraft = scenario_aircraft(scenario, n, seed=seed, initial_states=initial_states)
@@ -352,3 +99,6 @@ def run_optimal(
             ).trajectory(0)
         paper_figures(trajs, out, targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0})
     return result
+
+
+__all__ = ["FRACTIONS", "OpenLoop", "best_known", "knot_commands", "run_optimal"]

@@ -16,7 +16,8 @@ and ranges that training never uses:
 - ``box``: :data:`EVAL_UPSETS` below (the earlier Monte-Carlo; about half of it leaves the data
   before any controller can act, so it measures the box more than the controllers).
 
-``--initial-states FILE`` flies a user's own set (:func:`load_initial_states`).
+``--initial-states FILE`` flies a user's own set
+(:func:`~harv_torchrl.evaluation.initial_states.load_initial_states`).
 
 - :func:`seed_env`: one aircraft, the noise-free seed handover (s0 at 15,000 ft, 30 s pro-spin
   hold), alpha_d = 0.3 rad, ideal actuators, nominal airframe.
@@ -42,13 +43,12 @@ from pathlib import Path
 
 import torch
 
-from ..dynamics import DEG, wind_to_body
-from ..dynamics.frames import flight_outputs
+from ..dynamics import DEG
 from ..envs import HarvSpinEnv
 from ..envs.config import env_from_config
 from ..envs.departures import SPINS, DepartureDistribution, departure_bank
 from ..envs.initial_conditions import UpsetDistribution
-from ..envs.terms import Envelope
+from .initial_states import STATE_COLUMNS, load_initial_states, save_initial_states
 
 #: Held-out departures: a wider entry box than training's DepartureDistribution() defaults.
 EVAL_DEPARTURES = dataclasses.replace(
@@ -63,8 +63,6 @@ DEPARTURE_SEED: int = 1_000_003
 SPIN_SEED: int = 2_000_003
 #: Named batch scenarios of ``harv evaluate --scenario`` (``seed`` is the single seed spin).
 SCENARIOS: tuple[str, ...] = ("seed", "departures", "spins", "box")
-#: Columns of an ``--initial-states`` file: wind-axis states, ft/s, rad, rad/s, ft.
-STATE_COLUMNS: tuple[str, ...] = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma", "h")
 
 EVAL_UPSETS = UpsetDistribution(
     V=(150.0, 450.0),
@@ -194,126 +192,6 @@ def states_env(
     )
 
 
-def load_initial_states(path: str | Path) -> torch.Tensor:
-    """Body states ``(n, 13)`` float64 from a file of wind-axis rows :data:`STATE_COLUMNS`
-    ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma rad, h ft]`` (heading 0).
-
-    Formats: ``.csv`` (an optional header naming exactly those columns), ``.npy``, ``.pt`` (a
-    tensor, read with ``weights_only=True``). Raises ``ValueError`` naming the file and the bad
-    column or row: wrong column count, non-finite values, V outside [60, 1,500] ft/s, alpha
-    outside the data [-14, 90] deg, altitude outside [0, 60,000] ft.
-    """
-    import numpy as np
-
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"--initial-states {str(p)!r} does not exist")
-    suffix = p.suffix.lower()
-    try:
-        if suffix == ".csv":
-            lines = [ln for ln in p.read_text().splitlines() if ln.strip()]
-            if lines and not _is_number(lines[0].split(",")[0]):
-                header = tuple(c.strip() for c in lines[0].split(","))
-                if header != STATE_COLUMNS:
-                    raise ValueError(
-                        f"--initial-states {str(p)!r}: header {list(header)} is not "
-                        f"{list(STATE_COLUMNS)}"
-                    )
-                lines = lines[1:]
-            rows = []
-            for i, ln in enumerate(lines):
-                cells = ln.split(",")
-                try:
-                    rows.append([float(c) for c in cells])
-                except ValueError:
-                    raise ValueError(
-                        f"--initial-states {str(p)!r}: row {i} has a cell that is "
-                        f"not a number: {ln!r}"
-                    ) from None
-                if len(cells) != len(STATE_COLUMNS):
-                    raise ValueError(
-                        f"--initial-states {str(p)!r}: row {i} has {len(cells)} "
-                        f"columns, expected {len(STATE_COLUMNS)} "
-                        f"({', '.join(STATE_COLUMNS)})"
-                    )
-            data = torch.tensor(rows, dtype=torch.float64).reshape(-1, len(STATE_COLUMNS))
-        elif suffix == ".npy":
-            data = torch.from_numpy(np.load(p, allow_pickle=False)).double()
-        elif suffix == ".pt":
-            data = torch.load(p, map_location="cpu", weights_only=True)
-            if not isinstance(data, torch.Tensor):
-                raise ValueError(
-                    f"--initial-states {str(p)!r} holds a {type(data).__name__}, not a tensor"
-                )
-            data = data.double()
-        else:
-            raise ValueError(
-                f"--initial-states {str(p)!r}: unknown format {suffix!r}; use .csv, .npy or .pt"
-            )
-    except ValueError:
-        raise
-    except Exception as err:  # unreadable file
-        raise ValueError(
-            f"--initial-states {str(p)!r} could not be read: {type(err).__name__}: {err}"
-        ) from None
-    if data.dim() != 2 or data.shape[1] != len(STATE_COLUMNS) or data.shape[0] == 0:
-        raise ValueError(
-            f"--initial-states {str(p)!r}: shape {tuple(data.shape)}, expected "
-            f"(n >= 1, {len(STATE_COLUMNS)}) columns {', '.join(STATE_COLUMNS)}"
-        )
-    env = Envelope()
-    checks = (("V", 60.0, 1_500.0), ("alpha", env.alpha_min, env.alpha_max), ("h", 0.0, 60_000.0))
-    bad = ~torch.isfinite(data)
-    if bad.any():
-        i, j = (int(v) for v in bad.nonzero()[0])
-        raise ValueError(
-            f"--initial-states {str(p)!r}: row {i} column {STATE_COLUMNS[j]} is "
-            f"{float(data[i, j])}, not finite"
-        )
-    for col, lo, hi in checks:
-        j = STATE_COLUMNS.index(col)
-        out = (data[:, j] < lo) | (data[:, j] > hi)
-        if out.any():
-            i = int(out.nonzero()[0])
-            raise ValueError(
-                f"--initial-states {str(p)!r}: row {i} column {col} = "
-                f"{float(data[i, j]):g} is outside [{lo:g}, {hi:g}]"
-                + (" rad" if col == "alpha" else "")
-            )
-    xw = torch.cat((data[:, :8], torch.zeros_like(data[:, :1]), data[:, 8:]), -1)
-    return wind_to_body(xw)
-
-
-def save_initial_states(states: torch.Tensor, path: str | Path) -> Path:
-    """Write body states ``(n, 13)`` as an ``--initial-states`` file (by suffix: csv/npy/pt)."""
-    import numpy as np
-
-    y = flight_outputs(states.double())
-    cols = [0, 1, 2, 3, 4, 5, 6, 7, 12]
-    data = y[:, cols]
-    p = Path(path)
-    if p.suffix == ".csv":
-        lines = [",".join(STATE_COLUMNS)] + [
-            ",".join(repr(float(v)) for v in row) for row in data.tolist()
-        ]
-        p.write_text("\n".join(lines) + "\n")
-    elif p.suffix == ".npy":
-        np.save(p, data.numpy())
-    elif p.suffix == ".pt":
-        torch.save(data, p)
-    else:
-        raise ValueError(f"unknown initial-states format {p.suffix!r}; use .csv, .npy or .pt")
-    return p
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 @dataclasses.dataclass
 class Aircraft:
     """The aircraft to bound: body ``states`` ``(n, 13)`` float32 (as flown), initial ``surfaces``
@@ -346,3 +224,28 @@ def scenario_aircraft(
         return seed_aircraft()
     states, surfaces = scenario_states(scenario, n, seed=seed)
     return Aircraft(scenario, states.float(), surfaces.float())
+
+
+__all__ = [
+    "DEFAULT_CONTROL_PERIOD",
+    "DEPARTURE_SEED",
+    "EVAL_DEPARTURES",
+    "EVAL_TARGET_ALPHA",
+    "EVAL_UPSETS",
+    "ROBUST_SPREAD",
+    "SCENARIOS",
+    "SPINS",
+    "SPIN_SEED",
+    "STATE_COLUMNS",
+    "Aircraft",
+    "control_period_of",
+    "disjoint_from_training",
+    "load_initial_states",
+    "save_initial_states",
+    "scenario_aircraft",
+    "scenario_states",
+    "seed_aircraft",
+    "seed_env",
+    "states_env",
+    "throttle_of",
+]
