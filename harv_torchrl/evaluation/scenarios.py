@@ -48,6 +48,7 @@ from ..envs import HarvSpinEnv
 from ..envs.config import env_from_config
 from ..envs.departures import SPINS, DepartureDistribution, departure_bank
 from ..envs.initial_conditions import UpsetDistribution
+from ..envs.seed import EVAL_TARGET_ALPHA
 from .initial_states import STATE_COLUMNS, load_initial_states, save_initial_states
 
 #: Held-out departures: a wider entry box than training's DepartureDistribution() defaults.
@@ -96,11 +97,6 @@ DEFAULT_CONTROL_PERIOD: float = 0.05
 def control_period_of(controller) -> float:
     """The period (s) at which ``controller`` is meant to act."""
     return float(getattr(controller, "control_period", None) or DEFAULT_CONTROL_PERIOD)
-
-
-#: alpha_d (rad) of every evaluated aircraft: the seed spin, the batch scenarios, the trainer's
-#: periodic evaluation and its validation split.
-EVAL_TARGET_ALPHA: float = 0.3
 
 
 def seed_env(
