@@ -17,6 +17,7 @@ from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from ..checks import Limit, check_value
 from ..envs import EnvConfigError, HarvSpinEnv, env_from_config
 from ..transforms import observation_norm
 from .errors import ConfigError, require
@@ -112,17 +113,31 @@ def reward_stack(reward_cfg: Mapping, *, gamma: float) -> Compose:
 BEHAVIOUR_LOG_PROB = ("collected", "rescored", "drop_unscorable")
 
 
+#: Type and range of the numeric ``cfg.algo`` options (``check_value``), checked first.
+ALGO_LIMITS: tuple[Limit, ...] = (
+    ("lr", "num", 0, 1, True),
+    ("gamma", "num", 0, 1, True),
+    ("gae_lambda", "num", 0, 1, False),
+    ("clip_epsilon", "num", 0, None, True),
+    ("epochs", "int", 1, 1_000, False),
+    ("minibatch_size", "int", 1, None, False),
+    ("entropy_coeff", "num", 0, None, False),
+    ("critic_coeff", "num", 0, None, False),
+    ("max_grad_norm", "num", 0, None, True),
+    ("frames_per_batch", "int", 1, 100_000_000, False),
+    ("total_frames", "int", 1, 10_000_000_000, False),
+    ("critic_warmup_iters", "int", 0, None, False),
+)
+
+
 def validate_algo(algo: Mapping) -> dict:
+    """``cfg.algo`` as a plain dict, every rule on it checked here once (types and ranges of
+    :data:`ALGO_LIMITS`, the minibatch within the batch, the choices); ``ConfigError`` names
+    the first bad key."""
     a = _plain(algo)
-    require(a["lr"] > 0, f"algo.lr must be > 0, got {a['lr']}")
-    require(0 < a["gamma"] <= 1, f"algo.gamma must be in (0, 1], got {a['gamma']}")
-    require(0 <= a["gae_lambda"] <= 1, f"algo.gae_lambda must be in [0, 1], got {a['gae_lambda']}")
-    require(a["clip_epsilon"] > 0, f"algo.clip_epsilon must be > 0, got {a['clip_epsilon']}")
-    require(a["epochs"] >= 1, f"algo.epochs must be >= 1, got {a['epochs']}")
-    require(
-        a["frames_per_batch"] >= 1 and a["minibatch_size"] >= 1,
-        "algo.frames_per_batch and algo.minibatch_size must be >= 1",
-    )
+    for key, kind, lo, hi, lo_open in ALGO_LIMITS:
+        if a.get(key) is not None:
+            check_value(f"algo.{key}", a[key], kind, lo, hi, lo_open, error=ConfigError)
     require(
         a["minibatch_size"] <= a["frames_per_batch"],
         f"algo.minibatch_size {a['minibatch_size']} exceeds frames_per_batch "
@@ -200,6 +215,7 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 __all__ = [
     "ACTIVATIONS",
+    "ALGO_LIMITS",
     "RECURRENT_CELLS",
     "ConfigError",
     "SoftBound",

@@ -6,11 +6,13 @@ allowed; ``train.py`` prints it as ``train.py: error: ...`` and exits 2. What is
 - ``cfg.env``: a structured config, built as :class:`~harv_torchrl.envs.EnvOptions`
   (:func:`~harv_torchrl.envs.options_from_config`), which checks its own types, ranges
   (:data:`~harv_torchrl.envs.options.LIMITS`), choices and cross-field rules once;
-- the other groups: types (integers where counts are meant, numbers where quantities are,
-  booleans for switches; a string such as ``algo.lr=abc`` is named, not compared) and ranges
-  (:data:`LIMITS`, e.g. ``algo.total_frames`` in [1, 1e10], ``eval.every`` >= 1);
-- cross-group rules: ``algo.frames_per_batch`` a multiple of ``env.num_envs``,
-  ``algo.minibatch_size`` at most ``algo.frames_per_batch``;
+- ``cfg.algo``: :func:`~.builders.validate_algo`, the one place of its rules (types and ranges
+  of :data:`~.builders.ALGO_LIMITS`, e.g. ``algo.total_frames`` in [1, 1e10]; the minibatch
+  within the batch; the choices); the builders that take ``cfg.algo`` run the same function;
+- the top level, ``eval`` and ``checkpoint``: types (integers where counts are meant, numbers
+  where quantities are, booleans for switches; a string such as ``algo.lr=abc`` is named, not
+  compared) and ranges (:data:`LIMITS`, e.g. ``eval.every`` >= 1);
+- the cross-group rule: ``algo.frames_per_batch`` a multiple of ``env.num_envs``;
 - a resumed checkpoint must match ``net`` (checked by the trainer when it loads the weights).
 """
 
@@ -20,6 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..checks import check_value
 from ..envs.config import EnvConfigError, options_from_config
+from .builders import validate_algo
 from .errors import ConfigError
 
 #: (key, kind, low, high, low_open): kind "int" | "num" | "bool"; None = unbounded.
@@ -30,18 +33,6 @@ LIMITS: tuple[tuple[str, str, float | None, float | None, bool], ...] = (
     ("eval.every", "int", 1, None, False),
     ("eval.seconds", "num", 0, 600, True),
     ("checkpoint.every", "int", 1, None, False),
-    ("algo.lr", "num", 0, 1, True),
-    ("algo.gamma", "num", 0, 1, True),
-    ("algo.gae_lambda", "num", 0, 1, False),
-    ("algo.clip_epsilon", "num", 0, None, True),
-    ("algo.epochs", "int", 1, 1_000, False),
-    ("algo.minibatch_size", "int", 1, None, False),
-    ("algo.entropy_coeff", "num", 0, None, False),
-    ("algo.critic_coeff", "num", 0, None, False),
-    ("algo.max_grad_norm", "num", 0, None, True),
-    ("algo.frames_per_batch", "int", 1, 100_000_000, False),
-    ("algo.total_frames", "int", 1, 10_000_000_000, False),
-    ("algo.critic_warmup_iters", "int", 0, None, False),
 )
 
 
@@ -67,6 +58,7 @@ def validate_config(cfg: DictConfig) -> None:
         value = _get(cfg, key)
         if value is not _MISSING:
             check_value(key, value, kind, lo, hi, lo_open, error=ConfigError)
+    validate_algo(cfg.algo)  # the algo's rules, in one place (builders.ALGO_LIMITS)
     try:  # the env's structured config validates its own fields (EnvOptions)
         env = options_from_config(cfg.env)
     except EnvConfigError as err:
@@ -75,7 +67,3 @@ def validate_config(cfg: DictConfig) -> None:
     fpb, n = int(algo.frames_per_batch), env.num_envs
     if fpb % n:
         raise ConfigError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
-    if int(algo.minibatch_size) > fpb:
-        raise ConfigError(
-            f"algo.minibatch_size {algo.minibatch_size} exceeds frames_per_batch {fpb}"
-        )
