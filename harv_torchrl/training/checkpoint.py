@@ -5,6 +5,9 @@ Loading is data, not code: every file is read with ``torch.load(weights_only=Tru
 restricted unpickler (tensors, containers, numbers and strings only). A file whose pickle needs
 anything else (a class, a function, e.g. a planted ``os.system``) is refused with a
 :class:`CheckpointError` naming the file and the global it asked for; nothing in it runs.
+
+A training checkpoint (:func:`training_state`, read back by :func:`restore_training`) holds
+what a resumed run needs: networks, optimiser, observation statistics and random generators.
 """
 
 from __future__ import annotations
@@ -106,3 +109,55 @@ def load(path: str | Path, name: str = CHECKPOINT_NAME) -> dict:
     if not isinstance(obj, dict) or obj.get("format") != FORMAT:
         raise CheckpointError(f"{str(p)!r} is not a harv_torchrl checkpoint")
     return obj
+
+
+def training_state(
+    *, frames: int, iteration: int, actor, critic, optimizer, obs_norm, env, config: str
+) -> dict:
+    """A training checkpoint (``kind: training``): the networks, the optimiser (PPO's Adam or
+    the APG state), the observation normaliser, the torch and env generators and the config
+    (YAML), so a resumed run continues where this one stopped."""
+    return {
+        "format": FORMAT,
+        "kind": "training",
+        "frames": frames,
+        "iteration": iteration,
+        "actor": actor.state_dict(),
+        "critic": critic.state_dict(),
+        "optimizer": optimizer.state_dict(),
+        "obs_norm": obs_norm.state_dict() if obs_norm is not None else None,
+        "torch_rng": torch.get_rng_state(),
+        "env_rng": env.base_env.rng.get_state(),
+        "config": config,
+    }
+
+
+def restore_training(
+    path, *, actor, critic, optimizer, obs_norm, env, hidden: list, critic_input
+) -> tuple[int, int]:
+    """Load a :func:`training_state` into these objects (in place, generators included); returns
+    its ``(frames, iteration)``. A policy export, or networks of another shape (``hidden``,
+    ``critic_input``: this run's, named in the error), is a :class:`CheckpointError`."""
+    obj = load(path)
+    if obj.get("kind") != "training":
+        raise CheckpointError(f"{str(path)!r} is a policy export, not a training checkpoint")
+    try:
+        actor.load_state_dict(obj["actor"])
+        critic.load_state_dict(obj["critic"])
+        optimizer.load_state_dict(obj["optimizer"])
+    except (RuntimeError, ValueError, KeyError) as err:
+        first = str(err).strip().splitlines()
+        detail = next(
+            (ln.strip() for ln in first if "size mismatch" in ln),
+            first[0] if first else type(err).__name__,
+        )
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} does not fit this run's networks (net.hidden="
+            f"{list(hidden)}, critic_input={critic_input}): "
+            f"{detail}; resume with the net it was trained with"
+        ) from None
+    if obs_norm is not None and obj["obs_norm"] is not None:
+        obs_norm.load_state_dict(obj["obs_norm"])
+    torch.set_rng_state(obj["torch_rng"])
+    env.base_env.rng.set_state(obj["env_rng"])
+    return int(obj["frames"]), int(obj["iteration"])

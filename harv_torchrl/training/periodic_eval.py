@@ -1,0 +1,203 @@
+"""The trainer's periodic evaluations: the deterministic seed-spin flight (``eval/<metric>``,
+``eval/figure``) and the validation flights of a held-out split of the training distribution
+(``eval/validation_*``), and the keeping of the best policy so far as ``best_policy.pt`` (with
+``best_metrics.json`` and ``best_eval_figure.png``), chosen on validation when it is on, else on
+the seed spin (then on the evaluation scenario itself)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from ..evaluation.metrics import json_safe
+from ..evaluation.scenarios import EVAL_TARGET_ALPHA, seed_env, states_env
+from ..evaluation.simulate import simulate
+from ..plotting import twelve_panel
+from .builders import Stateful
+from .errors import require
+from .logging import RunLogger
+
+BEST_POLICY_NAME = "best_policy.pt"
+#: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).
+VALIDATION_SEED: int = 500_009
+
+
+class PeriodicEval:
+    """The evaluations of one run of ``actor`` (its observations normalised by a frozen copy of
+    ``obs_norm``); their envs are built once, at the first flight."""
+
+    def __init__(self, cfg: DictConfig, run_dir: Path, device: str, actor, obs_norm) -> None:
+        self.cfg, self.run_dir, self.device = cfg, run_dir, device
+        self.actor, self.obs_norm = actor, obs_norm
+        self._eval_base = None
+        self._val_base = None
+        val = cfg.eval.get("validation") or {}
+        self.val_n, self.val_every = int(val.get("n", 0) or 0), int(val.get("every", 1) or 1)
+        require(
+            self.val_n >= 0 and self.val_every >= 1,
+            f"eval.validation.n must be >= 0 and every >= 1, got {self.val_n}, {self.val_every}",
+        )
+        self.best_score: tuple | None = None
+        self.frames = -1  # training frames at the last evaluation
+
+    def seed_spin(self, frames: int, tag: str = "eval") -> dict[str, float]:
+        """Deterministic seed-spin flight (:func:`~harv_torchrl.evaluation.scenarios.seed_env`
+        with this run's env options, flown by :func:`~harv_torchrl.evaluation.simulate.simulate`
+        and scored by ``Record.metrics()``, as ``harv evaluate`` does); writes
+        ``<tag>_figure.png`` into the run dir (titled with ``frames``). Returns the metrics of
+        :func:`~harv_torchrl.evaluation.metrics.trajectory_metrics` as floats (NaN where
+        undefined, e.g. the altitude lost of an unrecovered flight), plus ``flight_time_s`` and
+        ``termination_reason``."""
+        from torchrl.envs import Compose, TransformedEnv
+
+        if self._eval_base is None:  # built once, so a compiled plant is compiled once
+            self._eval_base = seed_env(
+                OmegaConf.to_container(self.cfg.env, resolve=True),
+                seconds=float(self.cfg.eval.seconds),
+                device=self.device,
+                compile_plant=self.cfg.env.get("compile_plant", False),
+            )
+        parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
+        rec = simulate(TransformedEnv(self._eval_base, Compose(*parts)), Stateful(self.actor))
+        metrics: dict = {
+            k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
+            for k, v in rec.metrics().items()
+        }
+        metrics["flight_time_s"] = float(rec.t[rec.alive[0]].max())
+        metrics["termination_reason"] = int(rec.end_reason[0])
+        path = self.run_dir / f"{tag}_figure.png"
+        twelve_panel(
+            {"PPO": rec.trajectory(0, handover=base_hold(self.cfg))},
+            path,
+            title=f"Seed spin recovery after {frames:,} frames",
+            targets={"alpha": EVAL_TARGET_ALPHA, "beta": 0.0, "mu": 0.0},
+        )
+        return metrics | {"figure": str(path)}
+
+    def validation(self) -> dict[str, float]:
+        """Deterministic flights of a validation split of the *training* distribution, drawn
+        with :data:`VALIDATION_SEED` (neither the training banks' seed nor the benchmark's):
+        ``eval.validation.n`` departures and ``eval.validation.spins`` spin handovers (rows
+        1.. of a spin bank of that seed: noisy s0 held pro-spin, never the exact seed spin),
+        nominal plant, alpha_d = 0.3 rad, ground a failure, up to ``eval.validation.seconds``
+        each. Logged as ``eval/validation_*``; ``best_policy.pt`` is chosen on it by success
+        rate, then by the mean log median altitude lost of the two groups."""
+        from torchrl.envs import Compose, TransformedEnv
+
+        from ..envs.departures import DepartureDistribution, departure_bank
+        from ..envs.initial_conditions import spin_bank
+        from ..evaluation.report import summarize_batch
+
+        val = self.cfg.eval.validation
+        n_dep, n_spin = int(val.n), int(val.get("spins", 0) or 0)
+        if self._val_base is None:
+            dist = DepartureDistribution.from_config(self.cfg.env.get("departures") or {})
+            x, u = departure_bank(n_dep, dist, seed=VALIDATION_SEED, dtype=torch.float32)
+            u = u[:, :3]
+            if n_spin:
+                from ..envs.seed import PRO_SPIN_SURFACES
+
+                spins = spin_bank(
+                    n_spin + 1,
+                    seed=VALIDATION_SEED,
+                    hold=float(self.cfg.env.get("hold_seconds", 30.0)),
+                )[1:]
+                x = torch.cat((x, spins))
+                u = torch.cat((u, torch.tensor(PRO_SPIN_SURFACES).expand(n_spin, 3)))
+            self._val_base = states_env(
+                x,
+                u,
+                seconds=float(val.get("seconds", 60)),
+                control_period=float(self.cfg.env.control_period),
+                compile_plant=self.cfg.env.get("compile_plant", False),
+                throttle=bool(self.cfg.env.get("throttle", False)),
+            )
+        parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
+        rec = simulate(
+            TransformedEnv(self._val_base, Compose(*parts)),
+            Stateful(self.actor),
+            stop_when_settled=True,
+        )
+        m = rec.metrics()
+        out = {"success_rate": float(m["recovered"].double().mean())}
+        groups = {"": slice(0, n_dep)} | (
+            {"spins_": slice(n_dep, n_dep + n_spin)} if n_spin else {}
+        )
+        logs = []
+        for prefix, rows in groups.items():
+            s = summarize_batch({k: v[rows] for k, v in m.items()}, rec.end_reason[rows])
+            p50 = s["altitude_lost_ft"]["p50"]
+            out[f"{prefix}success_rate" if prefix else "departures_success_rate"] = s[
+                "success_rate"
+            ]
+            out[f"{prefix}altitude_lost_p50_ft"] = p50 if p50 is not None else float("nan")
+            out[f"{prefix}time_to_recover_p50_s"] = s["time_to_recover_s"]["p50"] or float("nan")
+            logs.append(math.log(p50) if p50 else math.inf)
+        out["score"] = -sum(logs) / len(logs)
+        return out
+
+    def log(
+        self,
+        logger: RunLogger,
+        frames: int,
+        export: Callable[[str], None],
+        *,
+        seed_spin: bool = True,
+        validation: bool = False,
+        last: dict | None = None,
+    ) -> dict[str, float]:
+        """Seed-spin evaluation and/or validation; logs ``eval/*`` and keeps the best policy
+        (chosen on validation when it is on, else on the seed spin; ``export(name)`` writes it)."""
+        m = (
+            self.seed_spin(frames)
+            if seed_spin
+            else {k: v for k, v in (last or {}).items() if not k.startswith("validation_")}
+        )
+        if validation:
+            m |= {f"validation_{k}": v for k, v in self.validation().items()}
+        self.frames = frames
+        if self.val_n == 0 or validation:
+            score = eval_score(m)
+            if self.best_score is None or score > self.best_score:
+                self.best_score = score
+                export(BEST_POLICY_NAME)
+                best_fig = self.run_dir / "best_eval_figure.png"
+                shutil.copyfile(m["figure"], best_fig)
+                (self.run_dir / "best_metrics.json").write_text(
+                    json.dumps(json_safe(m) | {"frames": frames, "figure": str(best_fig)}, indent=2)
+                )
+        logger.scalars(
+            {
+                f"eval/{k}": float(v)
+                for k, v in m.items()
+                if k != "figure" and (seed_spin or k.startswith("validation_"))
+            },
+            frames,
+        )
+        if seed_spin:
+            logger.image("eval/figure", m["figure"], frames)
+        return m
+
+
+def eval_score(m: dict) -> tuple:
+    """Order of evaluations for ``best_policy.pt``: with validation, the validation success
+    rate, then less median altitude lost; without, the seed spin: recovered first, then less
+    altitude lost; unrecovered ones by their minimum altitude (ground impact last).
+    Validation: success rate, then ``validation_score`` (minus the mean log median altitude
+    lost of departures and spins, so a 10 % gain counts the same in either group)."""
+    if "validation_success_rate" in m:
+        return (2, m["validation_success_rate"], m["validation_score"])
+    if m["recovered"]:
+        return (1, -m["altitude_lost_ft"])
+    return (0, m["min_altitude_ft"])
+
+
+def base_hold(cfg) -> float:
+    """``env.hold_seconds``: the pro-spin hold before handover (the figures' time offset)."""
+    return float(cfg.env.get("hold_seconds", 30.0))
