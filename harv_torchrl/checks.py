@@ -1,9 +1,11 @@
-"""One-line value checks shared by the config dataclasses and ``train.py``'s validation."""
+"""Config helpers shared by every layer: one-line value checks (the config dataclasses and
+``train.py``'s validation) and Hydra nodes as plain dicts."""
 
 from __future__ import annotations
 
 import math
 import numbers
+from typing import Any
 
 #: A check: (key, kind, low, high, low_open); kind "int" | "num" | "bool", None = unbounded.
 Limit = tuple[str, str, "float | None", "float | None", bool]
@@ -33,3 +35,17 @@ def check_value(
         lo_txt = "-inf" if lo is None else f"{lo:g}"
         hi_txt = "inf" if hi is None else f"{hi:g}"
         raise error(f"{key} must be in {lo_s}{lo_txt}, {hi_txt}], got {value!r}")
+
+
+def plain(node: Any) -> dict:
+    """A Hydra/OmegaConf node (resolved) or a mapping as a plain dict; ``None`` as ``{}``."""
+    if node is None:
+        return {}
+    try:
+        from omegaconf import OmegaConf
+
+        if OmegaConf.is_config(node):
+            return OmegaConf.to_container(node, resolve=True)
+    except ImportError:  # pragma: no cover
+        pass
+    return dict(node)

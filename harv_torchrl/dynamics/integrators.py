@@ -72,6 +72,7 @@ def integrate(
     """``steps`` plant steps of ``dt`` from ``x`` with the controls ``u`` held: the batched
     open-loop flight (the pro-spin hold, the optimiser's knots, the env's control period with
     ideal actuators). ``step`` may be a compiled :func:`plant_step`."""
+    kwargs = {"method": method} if rho is None else {"method": method, "rho": rho}
     for _ in range(int(steps)):
-        x = step(x, u, params, dt, method=method, **({} if rho is None else {"rho": rho}))
+        x = step(x, u, params, dt, **kwargs)
     return x

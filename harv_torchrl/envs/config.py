@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
+from ..checks import plain
 from .options import EnvOptions
 from .spin_env import HarvSpinEnv
 
@@ -21,24 +22,13 @@ class EnvConfigError(ValueError):
     """A bad ``cfg.env``: one line naming the key and what is allowed."""
 
 
-def _plain(node) -> dict:
-    try:
-        from omegaconf import OmegaConf
-
-        if OmegaConf.is_config(node):
-            return OmegaConf.to_container(node, resolve=True)
-    except ImportError:  # pragma: no cover
-        pass
-    return dict(node or {})
-
-
 def options_from_config(env_cfg: Mapping | None = None, **overrides) -> EnvOptions:
     """``hydra.utils.instantiate(env_cfg | overrides)`` as an :class:`EnvOptions` (the
     ``_target_`` defaults to it, for plain dicts). A key that is not a field of the target, or
     a value the dataclass rejects, raises :class:`EnvConfigError`."""
     from hydra.utils import get_class, instantiate
 
-    cfg = _plain(env_cfg) | overrides
+    cfg = plain(env_cfg) | overrides
     target = cfg.pop("_target_", None) or DEFAULT_TARGET
     try:
         cls = get_class(target)

@@ -17,7 +17,7 @@ from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ..checks import Limit, check_value
+from ..checks import Limit, check_value, plain
 from ..envs import EnvConfigError, HarvSpinEnv, env_from_config
 from ..transforms import observation_norm
 from .errors import ConfigError, require
@@ -34,7 +34,6 @@ from .networks import (
     recurrent_module,
     recurrent_transforms,
 )
-from .nodes import _plain
 
 
 def make_base_env(
@@ -82,7 +81,7 @@ def reward_stack(reward_cfg: Mapping, *, gamma: float) -> Compose:
     from torchrl.envs import Transform
 
     parts = []
-    for key, entry in _plain(reward_cfg).items():
+    for key, entry in plain(reward_cfg).items():
         if key == "name" or entry is None:
             continue
         require(
@@ -134,7 +133,7 @@ def validate_algo(algo: Mapping) -> dict:
     """``cfg.algo`` as a plain dict, every rule on it checked here once (types and ranges of
     :data:`ALGO_LIMITS`, the minibatch within the batch, the choices); ``ConfigError`` names
     the first bad key."""
-    a = _plain(algo)
+    a = plain(algo)
     for key, kind, lo, hi, lo_open in ALGO_LIMITS:
         if a.get(key) is not None:
             check_value(f"algo.{key}", a[key], kind, lo, hi, lo_open, error=ConfigError)
@@ -180,7 +179,7 @@ def make_collector(
     env, actor, algo: Mapping, *, total_frames: int | None = None, device: str = "cpu"
 ) -> Collector:
     """A single-process TorchRL ``Collector`` over the batched env."""
-    a = _plain(algo)
+    a = plain(algo)
     n = env.batch_size.numel()
     fpb = int(a["frames_per_batch"])
     if fpb % n:
@@ -201,7 +200,7 @@ def make_logger(logger_cfg: Mapping, run_dir):
     ``image(tag, png_path, step)``, ``hparams(params, metrics)`` and ``close()`` will do."""
     from hydra.utils import instantiate
 
-    cfg = {"_target_": "harv_torchrl.training.logging.RunLogger"} | _plain(logger_cfg)
+    cfg = {"_target_": "harv_torchrl.training.logging.RunLogger"} | plain(logger_cfg)
     try:
         return instantiate(cfg, run_dir=str(run_dir))
     except Exception as err:  # an unknown class or backend (the class's own check)
@@ -209,7 +208,7 @@ def make_logger(logger_cfg: Mapping, run_dir):
 
 
 def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
-    a = _plain(algo)
+    a = plain(algo)
     return torch.optim.Adam(loss.parameters(), lr=float(a["lr"]), eps=1e-5)
 
 

@@ -25,8 +25,8 @@ from torchrl.modules import (
     ValueOperator,
 )
 
+from ..checks import plain
 from .errors import ConfigError, require
-from .nodes import _plain
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "tanh": nn.Tanh,
@@ -109,7 +109,7 @@ def make_actor_critic(
     :func:`recurrent_transforms` in its env, or :class:`Stateful` outside one). Critic: MLP ->
     state value; reads ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and
     the recovered latch, which the policy does not see); it is never recurrent."""
-    net = _plain(net_cfg)
+    net = plain(net_cfg)
     hidden = net.get("hidden")
     if isinstance(hidden, str):
         hidden = parse_net_spec(hidden)

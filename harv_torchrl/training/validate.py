@@ -20,13 +20,13 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
-from ..checks import check_value
+from ..checks import Limit, check_value
 from ..envs.config import EnvConfigError, options_from_config
 from .builders import validate_algo
 from .errors import ConfigError
 
-#: (key, kind, low, high, low_open): kind "int" | "num" | "bool"; None = unbounded.
-LIMITS: tuple[tuple[str, str, float | None, float | None, bool], ...] = (
+#: The top-level, ``eval`` and ``checkpoint`` checks (:data:`~harv_torchrl.checks.Limit`).
+LIMITS: tuple[Limit, ...] = (
     ("seed", "int", 0, 2**63 - 1, False),
     ("threads", "int", 1, 256, False),
     ("progress", "bool", None, None, False),
