@@ -1,9 +1,14 @@
 """``gymnasium.make("harv_torchrl/HarvSpin-v0")``: one aircraft, numpy in and out.
 
-A thin wrapper over :class:`~harv_torchrl.envs.HarvSpinEnv` with ``num_envs=1`` and the same reward
-transforms, so the dynamics, rewards and terminations are those of the TorchRL env (no second
-implementation). This is the paper's setup (one Gym env stepped from Python, e.g. by
-Stable-Baselines3).
+A wrapper over :class:`~harv_torchrl.envs.HarvSpinEnv` with ``num_envs=1`` and the same reward
+transforms, so the task, its resets, rewards and terminations are those of the TorchRL env. This
+is the paper's setup (one Gym env stepped from Python, e.g. by Stable-Baselines3).
+
+Between resets it flies the aircraft on the single-aircraft fast path
+(:mod:`harv_torchrl.envs.single`: the compiled scalar plant and the env's step on floats, about
+100x faster than a TorchRL step of one aircraft; a test holds the two to 1e-6 over a 60 s
+closed-loop flight). ``fast=False`` steps the TorchRL env itself; a reward transform without
+``scalar_part`` does so too.
 
 Spaces: observation ``Box(-inf, inf, (11,))`` float32 -- [V, alpha, beta, p, q, r, mu, gamma,
 alpha_d, beta_d, mu_d], whose physical ranges are paper Table 1 (unbounded here because the
@@ -25,6 +30,7 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import step_mdp
 
 from ..transforms import reward_transforms
+from .single import SingleAircraft, unsupported
 from .spin_env import HarvSpinEnv
 from .terms import Termination
 
@@ -33,7 +39,10 @@ ENV_ID = "harv_torchrl/HarvSpin-v0"
 
 class HarvSpinGymEnv(gym.Env):
     """Gymnasium twin of :class:`HarvSpinEnv`; keyword arguments go to ``HarvSpinEnv`` except
-    ``reward`` (a ``conf/reward`` name), ``gamma`` (the shaping discount) and ``threads``."""
+    ``reward`` (a :func:`~harv_torchrl.transforms.reward_transforms` name), ``reward_options``
+    (its keyword arguments, e.g. ``{"altitude": {"weight": 300, "scale_ft": 300}}``), ``gamma``
+    (the shaping discount), ``threads`` and ``fast`` (``None``: the fast path where the reward
+    allows it; ``True``: it or an error; ``False``: the TorchRL env)."""
 
     metadata = {"render_modes": []}
 
@@ -43,15 +52,26 @@ class HarvSpinGymEnv(gym.Env):
         reward: str = "pbrs",
         gamma: float = 0.99,
         threads: int | None = 1,
+        reward_options: dict | None = None,
+        fast: bool | None = None,
         **env_kwargs: Any,
     ) -> None:
         if threads is not None:
             torch.set_num_threads(threads)
         env_kwargs.setdefault("seed", 0)
         base = HarvSpinEnv(num_envs=1, device="cpu", **env_kwargs)
-        self._env = TransformedEnv(base, reward_transforms(reward, gamma=gamma))
+        stack = reward_transforms(reward, gamma=gamma, **(reward_options or {}))
+        self._env = TransformedEnv(base, stack)
+        transforms = list(stack)
+        why = unsupported(transforms)
+        if fast and why is not None:
+            raise ValueError(f"fast=True, but the single-aircraft path cannot run it: {why}")
+        use_fast = why is None if fast is None else bool(fast)
+        self._fast = SingleAircraft(base, transforms) if use_fast else None
         lo, hi = base.action_spec.space.low[0], base.action_spec.space.high[0]
-        self.action_space = gym.spaces.Box(lo.numpy(), hi.numpy(), dtype=np.float32)
+        self.action_space = gym.spaces.Box(
+            lo.numpy().astype(np.float32), hi.numpy().astype(np.float32), dtype=np.float32
+        )
         n_obs = base.observation_spec["observation"].shape[-1]  # 11, or 12 with the throttle
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._n_act = base.n_act
@@ -62,11 +82,20 @@ class HarvSpinGymEnv(gym.Env):
         if seed is not None:
             self._env.set_seed(seed)
         self._td = self._env.reset()
+        if self._fast is not None:
+            self._fast.load(self._td)
         return self._obs(self._td), self._info(self._td)
+
+    @property
+    def fast(self) -> bool:
+        """Whether steps run on the single-aircraft fast path."""
+        return self._fast is not None
 
     def step(self, action):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
+        if self._fast is not None:
+            return self._fast.step(action)
         a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, self._n_act))
         self._td.set("action", a)
         out = self._env.step(self._td)

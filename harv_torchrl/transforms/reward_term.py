@@ -7,6 +7,8 @@ recorded under ``("reward_parts", part_name)`` for logging. The paper's terms ar
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
@@ -33,6 +35,13 @@ class RewardTerm(Transform):
         super().__init__(in_keys=in_keys, out_keys=["reward"])
 
     def part(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> torch.Tensor:
+        raise NotImplementedError
+
+    def scalar_part(self, before: Mapping[str, float], after: Mapping[str, float]) -> float:
+        """``part`` for one aircraft on Python floats, the Gymnasium twin's fast path
+        (:mod:`harv_torchrl.envs.single`): ``before`` and ``after`` map each reward-term name and
+        ``"altitude_loss"`` of the states s and s' to a float, ``after`` also ``"recovered"``
+        and ``"terminated"`` (bools). A term without it runs the twin on the TorchRL env."""
         raise NotImplementedError
 
     def _add(self, tensordict, next_tensordict):

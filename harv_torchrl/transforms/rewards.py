@@ -41,6 +41,7 @@ Choices where the paper is ambiguous (each configurable):
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import torch
@@ -119,6 +120,28 @@ class TwoPhaseReward(RewardTerm):
             return torch.where(phase2, r2, r1) + extra
         return torch.where(phase2, r2 + extra, r1)
 
+    def scalar_part(self, before, after):
+        t, tol = after, self.bonus_tol
+        e_a, e_b, e_mu = t["alpha_err"], t["beta_err"], t["mu_err"]
+        phase2 = t[self.indicator] < self.threshold
+        extra = (
+            self.bonus_alpha * (abs(e_a) < tol)
+            + self.bonus_beta * (abs(e_b) < tol)
+            + self.bonus_mu * (abs(e_mu) < tol)
+            - self.w_action * t["action_energy"]
+        )
+        if not phase2:
+            r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
+            return r1 + extra if self.bonus_in_phase1 else r1
+        r2 = (
+            -self.w_alpha * e_a**2
+            - self.w_p21 * t["alpha_err_q"]
+            - self.w_p22 * (t["rate_sq"] + t["coupling"])
+            - self.w_beta * e_b**2
+            - self.w_mu * e_mu**2
+        )
+        return r2 + extra
+
 
 class PotentialShaping(RewardTerm):
     """``Gamma * sigma(s') - sigma(s)``, ``sigma = -e_a^2 - w_p21 |w|^2`` (module docstring).
@@ -178,6 +201,21 @@ class PotentialShaping(RewardTerm):
             sigma_next = torch.where(terminated, torch.zeros_like(sigma_next), sigma_next)
         return self.gamma * sigma_next - self.potential(tensordict)
 
+    def scalar_potential(self, terms) -> float:
+        """:meth:`potential` of one state's reward terms on floats."""
+        sigma = -(terms["alpha_err"] ** 2) - self.w_p21 * terms["rate_sq"]
+        if self.w_beta:
+            sigma = sigma - self.w_beta * terms["beta_err"] ** 2
+        if self.w_mu:
+            sigma = sigma - self.w_mu * terms["mu_err"] ** 2
+        return self.scale * sigma
+
+    def scalar_part(self, before, after):
+        sigma_next = self.scalar_potential(after)
+        if self.terminal_potential == "zero" and after["terminated"]:
+            sigma_next = 0.0
+        return self.gamma * sigma_next - self.scalar_potential(before)
+
 
 class ActionRatePenalty(RewardTerm):
     """``-weight * sum_i ((a_i - a_prev_i) / u_max_i)^2`` (paper section V's proposed fix)."""
@@ -192,6 +230,9 @@ class ActionRatePenalty(RewardTerm):
 
     def part(self, tensordict, next_tensordict):
         return -self.weight * next_tensordict.get(_term("action_rate"))
+
+    def scalar_part(self, before, after):
+        return -self.weight * after["action_rate"]
 
 
 class AltitudePenalty(RewardTerm):
@@ -241,4 +282,15 @@ class AltitudePenalty(RewardTerm):
             cost = torch.log1p(lost / c) - torch.log1p(before / c)
         if self.until_recovered:
             cost = torch.where(next_tensordict.get("recovered"), torch.zeros_like(cost), cost)
+        return -self.weight * cost
+
+    def scalar_part(self, before, after):
+        if self.scale_ft is None:
+            cost = max(after["sink_rate"], 0.0)
+        else:
+            c = self.scale_ft
+            lost, prev = max(after["altitude_loss"], 0.0), max(before["altitude_loss"], 0.0)
+            cost = math.log1p(lost / c) - math.log1p(prev / c)
+        if self.until_recovered and after["recovered"]:
+            cost = 0.0
         return -self.weight * cost

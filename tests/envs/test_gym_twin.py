@@ -1,6 +1,7 @@
 """Contracts of the Gymnasium twin ``harv_torchrl/HarvSpin-v0``: it passes Gymnasium's own env
-checker, it is the TorchRL env (same trajectory and reward for the same seed and actions), and
-Stable-Baselines3's PPO trains on it."""
+checker, with ``fast=False`` it is the TorchRL env bit for bit (same trajectory and reward for the
+same seed and actions; its default fast path is held to the batched env in
+``test_single_aircraft.py``), and Stable-Baselines3's PPO trains on it."""
 
 from __future__ import annotations
 
@@ -43,7 +44,10 @@ def test_gym_twin_passes_gymnasium_env_checker(spin_env_factory):
 
 def test_gym_twin_trajectory_equals_torchrl_env_trajectory(spin_env_factory):
     kwargs = dict(handover_noise=1.0, target_alpha=None)  # both draw from the seeded generator
-    gym_env = gymnasium.make(ENV_ID, bank_size=BANK_SIZE, reward="pbrs", gamma=0.99, **kwargs)
+    gym_env = gymnasium.make(
+        ENV_ID, bank_size=BANK_SIZE, reward="pbrs", gamma=0.99, fast=False, **kwargs
+    )
+    assert not gym_env.unwrapped.fast
     torchrl_env = TransformedEnv(
         spin_env_factory(1, seed=5, **kwargs), reward_transforms("pbrs", gamma=0.99)
     )

@@ -1,0 +1,238 @@
+"""One aircraft of the task on floats: the fast path of the Gymnasium twin.
+
+:class:`SingleAircraft` steps the one aircraft of a :class:`~.spin_env.HarvSpinEnv` with
+``num_envs=1`` between its resets. The control period runs on the compiled scalar plant
+(:func:`harv_torchrl.dynamics.single.fly_period`). What ``HarvSpinEnv._step`` and
+:func:`.task.observe` then do (the termination, the reward terms, the recovery latch, the
+observation) is done here on Python floats, and the reward is the transforms'
+:meth:`~harv_torchrl.transforms.RewardTerm.scalar_part`.
+
+Resets, and the observation-noise draws, stay with the env and its generator, so an episode's
+start is the env's own. The tests hold a flight here to the batched env to 1e-6 over a 60 s
+closed-loop flight. Any env option is supported; a reward transform without ``scalar_part`` is
+not (:func:`unsupported` says why, and the twin falls back to the TorchRL env).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+
+from ..dynamics import SPOOL_SECONDS
+from ..dynamics import single as plant
+from ..dynamics.atmosphere import density
+from ..dynamics.state import OBSERVED
+from ..transforms.reward_term import RewardTerm
+from . import terms as T
+from .latch import LATCH_KEYS
+
+_TWO_PI = 2.0 * math.pi
+_N_OBS = len(OBSERVED)
+
+
+def unsupported(transforms: Sequence) -> str | None:
+    """Why these reward transforms cannot run on floats (``None``: they can)."""
+    for t in transforms:
+        if not isinstance(t, RewardTerm) or type(t).scalar_part is RewardTerm.scalar_part:
+            return f"{type(t).__name__} has no scalar_part"
+    return None
+
+
+def _row(td: TensorDictBase, key) -> np.ndarray:
+    return td.get(key).detach().reshape(-1).double().cpu().numpy().copy()
+
+
+def _scalar(td: TensorDictBase, key) -> float:
+    return float(td.get(key).reshape(-1)[0])
+
+
+class SingleAircraft:
+    """The state of one aircraft of ``env`` (``num_envs=1``) as floats, and its step.
+
+    ``load(td)`` takes the state of a reset tensordict (after the reward transforms' reset);
+    ``step(action)`` returns ``(observation float32, reward, terminated, truncated, info)`` as
+    the env and ``transforms`` would."""
+
+    def __init__(self, env, transforms: Sequence[RewardTerm]) -> None:
+        why = unsupported(transforms)
+        if why is not None:
+            raise ValueError(f"the single-aircraft path cannot run this reward: {why}")
+        if env.num_envs != 1:
+            raise ValueError(f"the single-aircraft path flies num_envs=1, got {env.num_envs}")
+        self.env, self.opts, self.transforms = env, env.options, list(transforms)
+        self.k_nominal, self.table = plant.constants(env._params)
+        as_np = lambda t: t.detach().double().cpu().numpy().copy()  # noqa: E731
+        self.lo, self.hi = as_np(env._lo), as_np(env._hi)
+        self.rate, self.u_max = as_np(env._rate), as_np(env._u_max)
+        self.rho0 = float(density(torch.zeros((), dtype=torch.float64)))
+        self.state: dict[str, Any] = {}
+
+    # -- state ----------------------------------------------------------------------------
+    def load(self, td: TensorDictBase) -> None:
+        """Take the aircraft's state from a (reset) tensordict of the env."""
+        s = {k: _row(td, k) for k in ("plant_state", "surfaces", "prev_action", "target")}
+        s["pending_action"] = _row(td, "pending_action")
+        for k in ("throttle", "pending_throttle", "time", "h_handover", "time_limit"):
+            s[k] = _scalar(td, k)
+        for k in LATCH_KEYS:
+            s[k] = bool(td.get(k).reshape(-1)[0]) if k == "recovered" else _scalar(td, k)
+        s["altitude_loss"] = _scalar(td, "altitude_loss")
+        p = td.get("params")
+        k = self.k_nominal.copy()
+        for name in ("mass", "Ixx", "Iyy", "Izz", "Ixz"):
+            k[plant.CONSTANTS.index(name)] = _scalar(p, name)
+        if self.env._params.principal_axes:
+            k[plant.CONSTANTS.index("Ixz")] = 0.0
+        s["k"], s["scale"], s["idle"] = k, _row(p, "coef_scale"), _scalar(p, "thrust")
+        s["terms"] = {n: _scalar(td, ("reward_terms", n)) for n in T.TERM_NAMES}
+        self.state = s
+
+    # -- step -----------------------------------------------------------------------------
+    def step(self, action: np.ndarray):
+        o, s, n_act = self.opts, self.state, self.env.n_act
+        a = np.asarray(action, dtype=np.float32).astype(np.float64).reshape(n_act)
+        if o.validate_actions and not np.isfinite(a).all():
+            raise ValueError(f"action must be finite; got {[a.tolist()]} at env indices [0]")
+        cmd = np.maximum(np.minimum(a[:3], self.hi), self.lo)
+        acting = s["pending_action"] if o.action_delay else cmd
+        thr_cmd = s["throttle"]
+        if o.throttle:
+            thr_cmd = min(max(float(np.nan_to_num(a[3], nan=0.0)), 0.0), 1.0)
+        thr_acting = s["pending_throttle"] if o.action_delay else thr_cmd
+        x0 = s["plant_state"]
+        x, surfaces, throttle = plant.fly_period(
+            x0,
+            s["surfaces"],
+            s["throttle"],
+            acting,
+            thr_acting,
+            s["idle"],
+            s["k"],
+            self.table,
+            s["scale"],
+            o.dt,
+            o.substeps,
+            o.integrator == "euler",
+            o.actuator == "rate_limited",
+            o.throttle,
+            self.rate,
+            self.lo,
+            self.hi,
+            o.max_thrust,
+            o.dt / SPOOL_SECONDS,
+            self.rho0,
+        )
+        finite = bool(np.isfinite(x).all())
+        if not finite:
+            x = x0
+        periods = round(s["time"] / o.control_period) + 1
+        t = periods * o.control_period
+        y = np.empty(13)
+        plant.outputs(x, y)
+        V, alpha, gamma, h = y[0], y[1], y[7], y[12]
+        reason = _termination(V, alpha, h, finite, o.envelope)
+        failed = reason != 0
+        if o.ground == "truncate" and reason == T.Termination.GROUND:
+            failed = False
+        elif o.ground == "truncate_recovered" and reason == T.Termination.GROUND:
+            failed = not s["recovered"]
+        terms = self._terms(x, y, s["target"], surfaces, cmd, s["prev_action"], failed)
+        terms["sink_rate"] = -V * math.sin(gamma)
+        self._latch(terms, t, h)
+        before = {**s["terms"], "altitude_loss": s["altitude_loss"]}
+        s.update(
+            plant_state=x,
+            surfaces=surfaces,
+            prev_action=cmd,
+            pending_action=cmd,
+            time=t,
+            throttle=throttle,
+            pending_throttle=thr_cmd,
+            terms=terms,
+            altitude_loss=s["h_handover"] - h,
+        )
+        truncated = (periods >= s["time_limit"] or reason != 0) and not failed
+        after = {
+            **terms,
+            "altitude_loss": s["altitude_loss"],
+            "recovered": s["recovered"],
+            "terminated": failed,
+        }
+        parts = {t_.part_name: t_.scalar_part(before, after) for t_ in self.transforms}
+        reward = -o.failure_penalty * failed
+        for v in parts.values():
+            reward = reward + v
+        obs = np.concatenate((y[:_N_OBS], s["target"], [throttle] if o.throttle else ()))
+        if o.obs_noise > 0:
+            eps = torch.randn(1, _N_OBS, generator=self.env.rng, dtype=self.env.dtype)
+            std = self.env._obs_std.double().numpy()
+            obs[:_N_OBS] = y[:_N_OBS] + o.obs_noise * std * eps.double().numpy()[0]
+        info = {
+            "termination_reason": T.Termination(reason).name.lower(),
+            "recovered": s["recovered"],
+            "time": t,
+            "altitude_loss": float(s["altitude_loss"]),
+            "time_to_recover": float(s["time_to_recover"]),
+            "altitude_lost": float(s["altitude_lost"]),
+            "applied_action": cmd,
+            **{f"reward/{k}": float(v) for k, v in parts.items()},
+        }
+        return obs.astype(np.float32), float(reward), failed, truncated, info
+
+    def _terms(self, x, y, target, surfaces, cmd, prev, failed) -> dict[str, float]:
+        """:func:`.terms.reward_terms` on floats (``sink_rate`` is added by the caller)."""
+        p, q, r = x[3], x[4], x[5]
+        rate_sq = p * p + q * q + r * r
+        e_a = y[1] - target[0]
+        um = self.u_max
+        return {
+            "rate_sq": rate_sq,
+            "rate_norm": math.sqrt(rate_sq),
+            "rate_max": max(abs(p), abs(q), abs(r)),
+            "coupling": abs(p * q) + abs(q * r) + abs(p * r),
+            "alpha_err": e_a,
+            "beta_err": y[2] - target[1],
+            "mu_err": (y[6] - target[2] + math.pi) % _TWO_PI - math.pi,
+            "alpha_err_q": e_a * q,
+            "action_energy": float(((surfaces / um) ** 2).sum()),
+            "action_rate": float((((cmd - prev) / um) ** 2).sum()),
+            "failure": float(failed),
+        }
+
+    def _latch(self, terms: dict[str, float], t: float, h: float) -> None:
+        """:func:`.latch.update_latch` on floats."""
+        s, crit, period = self.state, self.opts.recovery, self.opts.control_period
+        cond = (
+            terms["rate_norm"] < crit.rate
+            and abs(terms["alpha_err"]) < crit.alpha
+            and abs(terms["beta_err"]) < crit.beta
+            and abs(terms["mu_err"]) < crit.mu
+        )
+        before = s["cond_time"]
+        held = round(before / period) + 1 if before >= 0 else 0
+        if cond and before < 0:
+            s["cond_start_t"], s["cond_start_h"] = t, h
+        newly = cond and held >= self.opts.periods(crit.hold_s) and not s["recovered"]
+        s["cond_time"] = held * period if cond else -1.0
+        if newly:
+            s["recovered"] = True
+            s["time_to_recover"] = s["cond_start_t"]
+            s["altitude_lost"] = s["h_handover"] - s["cond_start_h"]
+
+
+def _termination(V: float, alpha: float, h: float, finite: bool, env: T.Envelope) -> int:
+    """:func:`.terms.termination` on floats: the first matching reason."""
+    if not finite:
+        return int(T.Termination.NUMERICAL)
+    if alpha < env.alpha_min or alpha > env.alpha_max:
+        return int(T.Termination.ALPHA_ENVELOPE)
+    if V < env.v_min or V > env.v_max:
+        return int(T.Termination.AIRSPEED)
+    if h < env.h_min:
+        return int(T.Termination.GROUND)
+    return int(T.Termination.NONE)
