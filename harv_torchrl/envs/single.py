@@ -32,6 +32,8 @@ from . import terms as T
 from .latch import LATCH_KEYS
 
 _TWO_PI = 2.0 * math.pi
+_GROUND = int(T.Termination.GROUND)
+_REASONS = {int(r): r.name.lower() for r in T.Termination}
 _N_OBS = len(OBSERVED)
 
 
@@ -69,6 +71,7 @@ class SingleAircraft:
         as_np = lambda t: t.detach().double().cpu().numpy().copy()  # noqa: E731
         self.lo, self.hi = as_np(env._lo), as_np(env._hi)
         self.rate, self.u_max = as_np(env._rate), as_np(env._u_max)
+        self.u_max_list = self.u_max.tolist()
         self.rho0 = float(density(torch.zeros((), dtype=torch.float64)))
         self.state: dict[str, Any] = {}
 
@@ -90,29 +93,13 @@ class SingleAircraft:
             k[plant.CONSTANTS.index("Ixz")] = 0.0
         s["k"], s["scale"], s["idle"] = k, _row(p, "coef_scale"), _scalar(p, "thrust")
         s["terms"] = {n: _scalar(td, ("reward_terms", n)) for n in T.TERM_NAMES}
-        self.state = s
-
-    # -- step -----------------------------------------------------------------------------
-    def step(self, action: np.ndarray):
-        o, s, n_act = self.opts, self.state, self.env.n_act
-        a = np.asarray(action, dtype=np.float32).astype(np.float64).reshape(n_act)
-        if o.validate_actions and not np.isfinite(a).all():
-            raise ValueError(f"action must be finite; got {[a.tolist()]} at env indices [0]")
-        cmd = np.maximum(np.minimum(a[:3], self.hi), self.lo)
-        acting = s["pending_action"] if o.action_delay else cmd
-        thr_cmd = s["throttle"]
-        if o.throttle:
-            thr_cmd = min(max(float(np.nan_to_num(a[3], nan=0.0)), 0.0), 1.0)
-        thr_acting = s["pending_throttle"] if o.action_delay else thr_cmd
-        x0 = s["plant_state"]
-        x, surfaces, throttle = plant.fly_period(
-            x0,
-            s["surfaces"],
-            s["throttle"],
-            acting,
-            thr_acting,
+        s["terms"]["altitude_loss"] = s["altitude_loss"]
+        s["prev"] = s["prev_action"].tolist()
+        s["target"] = s["target"].tolist()
+        o = self.opts
+        s["period_args"] = (
             s["idle"],
-            s["k"],
+            k,
             self.table,
             s["scale"],
             o.dt,
@@ -127,69 +114,86 @@ class SingleAircraft:
             o.dt / SPOOL_SECONDS,
             self.rho0,
         )
-        finite = bool(np.isfinite(x).all())
+        self.state = s
+
+    # -- step -----------------------------------------------------------------------------
+    def step(self, action: np.ndarray):
+        o, s, n_act = self.opts, self.state, self.env.n_act
+        a = np.asarray(action, dtype=np.float32).astype(np.float64).reshape(n_act)
+        if o.validate_actions and not math.isfinite(a.sum()):
+            raise ValueError(f"action must be finite; got {[a.tolist()]} at env indices [0]")
+        cmd = np.maximum(np.minimum(a[:3], self.hi), self.lo)
+        acting = s["pending_action"] if o.action_delay else cmd
+        thr_cmd = s["throttle"]
+        if o.throttle:
+            thr_cmd = min(max(float(np.nan_to_num(a[3], nan=0.0)), 0.0), 1.0)
+        thr_acting = s["pending_throttle"] if o.action_delay else thr_cmd
+        x0 = s["plant_state"]
+        x, surfaces, throttle = plant.fly_period(
+            x0, s["surfaces"], s["throttle"], acting, thr_acting, *s["period_args"]
+        )
+        finite = math.isfinite(x.sum())
         if not finite:
             x = x0
         periods = round(s["time"] / o.control_period) + 1
         t = periods * o.control_period
         y = np.empty(13)
         plant.outputs(x, y)
-        V, alpha, gamma, h = y[0], y[1], y[7], y[12]
+        ys = y.tolist()
+        V, alpha, gamma, h = ys[0], ys[1], ys[7], ys[12]
         reason = _termination(V, alpha, h, finite, o.envelope)
         failed = reason != 0
-        if o.ground == "truncate" and reason == T.Termination.GROUND:
-            failed = False
-        elif o.ground == "truncate_recovered" and reason == T.Termination.GROUND:
-            failed = not s["recovered"]
-        terms = self._terms(x, y, s["target"], surfaces, cmd, s["prev_action"], failed)
+        if reason == _GROUND and o.ground != "terminate":
+            failed = o.ground == "truncate_recovered" and not s["recovered"]
+        terms = self._terms(ys, s["target"], surfaces.tolist(), cmd.tolist(), s["prev"], failed)
         terms["sink_rate"] = -V * math.sin(gamma)
         self._latch(terms, t, h)
-        before = {**s["terms"], "altitude_loss": s["altitude_loss"]}
+        before = s["terms"]
+        loss = s["h_handover"] - h
+        terms.update(altitude_loss=loss, recovered=s["recovered"], terminated=failed)
         s.update(
             plant_state=x,
             surfaces=surfaces,
             prev_action=cmd,
+            prev=cmd.tolist(),
             pending_action=cmd,
             time=t,
             throttle=throttle,
             pending_throttle=thr_cmd,
             terms=terms,
-            altitude_loss=s["h_handover"] - h,
         )
         truncated = (periods >= s["time_limit"] or reason != 0) and not failed
-        after = {
-            **terms,
-            "altitude_loss": s["altitude_loss"],
-            "recovered": s["recovered"],
-            "terminated": failed,
-        }
-        parts = {t_.part_name: t_.scalar_part(before, after) for t_ in self.transforms}
         reward = -o.failure_penalty * failed
-        for v in parts.values():
-            reward = reward + v
-        obs = np.concatenate((y[:_N_OBS], s["target"], [throttle] if o.throttle else ()))
+        info = {
+            "termination_reason": _REASONS[reason],
+            "recovered": s["recovered"],
+            "time": t,
+            "altitude_loss": loss,
+            "time_to_recover": s["time_to_recover"],
+            "altitude_lost": s["altitude_lost"],
+            "applied_action": cmd,
+        }
+        for term in self.transforms:
+            part = term.scalar_part(before, terms)
+            info["reward/" + term.part_name] = part
+            reward = reward + part
+        obs = np.empty(_N_OBS + 3 + o.throttle, dtype=np.float32)
+        obs[:_N_OBS] = y[:_N_OBS]
+        obs[_N_OBS : _N_OBS + 3] = s["target"]
+        if o.throttle:
+            obs[-1] = throttle
         if o.obs_noise > 0:
             eps = torch.randn(1, _N_OBS, generator=self.env.rng, dtype=self.env.dtype)
             std = self.env._obs_std.double().numpy()
             obs[:_N_OBS] = y[:_N_OBS] + o.obs_noise * std * eps.double().numpy()[0]
-        info = {
-            "termination_reason": T.Termination(reason).name.lower(),
-            "recovered": s["recovered"],
-            "time": t,
-            "altitude_loss": float(s["altitude_loss"]),
-            "time_to_recover": float(s["time_to_recover"]),
-            "altitude_lost": float(s["altitude_lost"]),
-            "applied_action": cmd,
-            **{f"reward/{k}": float(v) for k, v in parts.items()},
-        }
-        return obs.astype(np.float32), float(reward), failed, truncated, info
+        return obs, float(reward), failed, truncated, info
 
-    def _terms(self, x, y, target, surfaces, cmd, prev, failed) -> dict[str, float]:
+    def _terms(self, y, target, surfaces, cmd, prev, failed) -> dict[str, float]:
         """:func:`.terms.reward_terms` on floats (``sink_rate`` is added by the caller)."""
-        p, q, r = x[3], x[4], x[5]
+        p, q, r = y[3], y[4], y[5]
         rate_sq = p * p + q * q + r * r
         e_a = y[1] - target[0]
-        um = self.u_max
+        um = self.u_max_list
         return {
             "rate_sq": rate_sq,
             "rate_norm": math.sqrt(rate_sq),
@@ -199,8 +203,8 @@ class SingleAircraft:
             "beta_err": y[2] - target[1],
             "mu_err": (y[6] - target[2] + math.pi) % _TWO_PI - math.pi,
             "alpha_err_q": e_a * q,
-            "action_energy": float(((surfaces / um) ** 2).sum()),
-            "action_rate": float((((cmd - prev) / um) ** 2).sum()),
+            "action_energy": sum((v / m) ** 2 for v, m in zip(surfaces, um)),
+            "action_rate": sum(((c - b) / m) ** 2 for c, b, m in zip(cmd, prev, um)),
             "failure": float(failed),
         }
 

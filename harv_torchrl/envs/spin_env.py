@@ -28,6 +28,7 @@ Recovery: ``"recovered"`` latches once the recovered condition has held for ``ho
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -35,7 +36,6 @@ from torchrl.envs import EnvBase
 
 from ..dynamics import (
     default_params,
-    flight_outputs,
     plant_step,
     rate_bounds,
     saturate,
@@ -43,13 +43,13 @@ from ..dynamics import (
 )
 from ..dynamics.compile import LazyCompiled
 from ..dynamics.engine import throttle_thrust
-from ..dynamics.state import OUT, H
+from ..dynamics.state import H
 from . import terms as T
 from .aircraft import airframe
-from .latch import initial_latch
+from .latch import LATCH_KEYS, initial_latch
 from .options import OBS_NOISE_STD, EnvOptions
 from .resets import ResetSampler
-from .task import CARRIED, env_specs, fly_period, observe
+from .task import CARRIED, env_specs, fly_period, observe, step_tail
 
 
 class HarvSpinEnv(EnvBase):
@@ -95,6 +95,15 @@ class HarvSpinEnv(EnvBase):
         self._plant_step = LazyCompiled(
             plant_step, enabled=bool(opts.compile_plant), mode=opts.compile_plant
         )
+        # the rest of the step (outputs, termination, reward terms, latch) compiled with it
+        self._tail = LazyCompiled(
+            functools.partial(step_tail, opts),
+            enabled=bool(opts.compile_plant),
+            mode=opts.compile_plant,
+            what="the step's outputs",
+        )
+        self._pool: TensorDictBase | None = None  # fresh starts for partial resets (_reset)
+        self._pool_used = torch.zeros(opts.num_envs, dtype=torch.bool, device=dev)
         self._make_specs()
         self.set_seed(
             seed if seed is not None else int(torch.empty((), dtype=torch.int64).random_().item())
@@ -109,14 +118,34 @@ class HarvSpinEnv(EnvBase):
         self.rng = torch.Generator(device=self.device)
         self.rng.manual_seed(int(seed) if seed is not None else 0)
         self.resets.rng = self.rng
+        self._pool = None  # drawn from the new generator from the next reset on
 
     def _plant_params(self, params: TensorDictBase):
         return airframe(self._params, params)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        N, dev = self.num_envs, self.device
-        x, surfaces = self.resets.state(N)
-        zero = torch.zeros(N, 1, dtype=self.dtype, device=dev)
+        N = self.num_envs
+        mask = None
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict["_reset"].reshape(N)
+        if mask is None or bool(mask.all()):
+            self._pool = None
+            return self._fresh(N)
+        # A batch of thousands resets a few aircraft each step; drawing and observing all N
+        # for them cost more than the step. So the env keeps a pool of N fresh starts, row i
+        # for aircraft i, and returns it: TorchRL's reset takes the masked rows from it and
+        # keeps every other row from its input (``_update_during_reset``). The pool is drawn
+        # again once an aircraft resets a second time (about every sqrt(N) resets).
+        if self._pool is None or bool((mask & self._pool_used).any()):
+            self._pool, self._pool_used = self._fresh(N), torch.zeros_like(mask)
+        self._pool_used |= mask
+        return self._pool.copy()
+
+    def _fresh(self, n: int) -> TensorDictBase:
+        """``n`` aircraft at the start of an episode, observed."""
+        dev = self.device
+        x, surfaces = self.resets.state(n)
+        zero = torch.zeros(n, 1, dtype=self.dtype, device=dev)
         h0 = x[:, H : H + 1]
         fresh = TensorDict(
             {
@@ -126,24 +155,19 @@ class HarvSpinEnv(EnvBase):
                 "pending_action": surfaces.clone(),
                 "throttle": zero.clone(),
                 "pending_throttle": zero.clone(),
-                "target": self.resets.target(N),
+                "target": self.resets.target(n),
                 "time": zero,
                 "h_handover": h0,
                 **initial_latch(h0),
-                "time_limit": self.resets.time_limits(N),
-                "params": self.resets.airframes(N, self._params),
+                "time_limit": self.resets.time_limits(n),
+                "params": self.resets.airframes(n, self._params),
             },
-            batch_size=(N,),
+            batch_size=(n,),
             device=dev,
         )
-        if tensordict is not None and "_reset" in tensordict.keys():
-            mask = tensordict["_reset"].reshape(N)
-            old = tensordict.select(*fresh.keys(True, True), strict=False)
-            if set(old.keys(True, True)) == set(fresh.keys(True, True)):
-                fresh = torch.where(mask, fresh, old)
-        reason = torch.zeros(N, 1, dtype=torch.int64, device=dev)
+        reason = torch.zeros(n, 1, dtype=torch.int64, device=dev)
         out = self._observe(fresh, fresh["surfaces"], fresh["surfaces"], reason)
-        false = torch.zeros(N, 1, dtype=torch.bool, device=dev)
+        false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
         return out
 
@@ -162,31 +186,35 @@ class HarvSpinEnv(EnvBase):
         x, surfaces, throttle = self._integrate(
             x0, tensordict["surfaces"], throttle, acting, thr_acting, tensordict["params"]
         )
-        finite = torch.isfinite(x).all(-1, keepdim=True)
-        x = torch.where(finite, x, x0)
-        # Time is kept on the grid of whole control periods: float32 time summed step by step
-        # drifts (20,000 steps of 0.01 s add up to 199.97 s), which shifted truncation.
-        periods = torch.round(tensordict["time"] / self.control_period) + 1
+        latch = {k: tensordict[k] for k in LATCH_KEYS}
+        tail = self._tail(
+            x,
+            x0,
+            tensordict["time"],
+            tensordict["time_limit"],
+            latch,
+            tensordict["target"],
+            tensordict["h_handover"],
+            surfaces,
+            cmd,
+            tensordict["prev_action"],
+            throttle,
+            self._u_max,
+        )
         state = tensordict.select(*CARRIED).clone(False)
         state.update(
             {
-                "plant_state": x,
+                "plant_state": tail["plant_state"],
                 "surfaces": surfaces,
                 "prev_action": cmd,
                 "pending_action": cmd,
-                "time": periods * self.control_period,
+                "time": tail["time"],
                 "throttle": throttle,
                 "pending_throttle": thr_cmd,
             }
         )
-        y = flight_outputs(x)
-        V, alpha, h = (y[:, OUT[k] : OUT[k] + 1] for k in ("V", "alpha", "h"))
-        reason = T.termination(V, alpha, h, finite, self.envelope)
-        terminated = T.is_failure(reason, tensordict["recovered"], self.ground)
-        out = self._observe(state, cmd, tensordict["prev_action"], reason, y, failure=terminated)
-        truncated = (
-            (periods >= state["time_limit"]) | (reason != int(T.Termination.NONE))
-        ) & ~terminated
+        terminated, truncated = tail["terminated"], tail["truncated"]
+        out = self._observe(state, cmd, tensordict["prev_action"], tail["reason"], tail)
         out.update(
             {
                 "reward": -self.failure_penalty * terminated.to(self.dtype),
@@ -220,7 +248,7 @@ class HarvSpinEnv(EnvBase):
     def _thrust(self, h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor):
         return throttle_thrust(h, idle, throttle, self.max_thrust)  # lbf
 
-    def _observe(self, state, action, prev_action, reason, y=None, failure=None):
+    def _observe(self, state, action, prev_action, reason, computed=None):
         """Outputs, reward terms, the latch and the observations (:func:`.task.observe`)."""
         return observe(
             self.options,
@@ -228,9 +256,8 @@ class HarvSpinEnv(EnvBase):
             action,
             prev_action,
             reason,
-            y,
-            failure,
             u_max=self._u_max,
             obs_std=self._obs_std,
             rng=self.rng,
+            computed=computed,
         )

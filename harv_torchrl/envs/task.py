@@ -17,10 +17,18 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from ..dynamics import SPOOL_SECONDS, flight_outputs, integrate, rate_limited
 from ..dynamics.engine import throttle_thrust
 from ..dynamics.params import column_names
-from ..dynamics.state import OBSERVED, OUTPUTS, RATES, H, observation_layout, privileged_layout
+from ..dynamics.state import (
+    OBSERVED,
+    OUT,
+    OUTPUTS,
+    RATES,
+    H,
+    observation_layout,
+    privileged_layout,
+)
 from . import terms as T
 from .aircraft import PARAM_KEYS
-from .latch import update_latch
+from .latch import LATCH_KEYS, update_latch
 from .options import EnvOptions
 
 #: Keys a step carries over unchanged (or updates through the latch) from the last state.
@@ -129,69 +137,154 @@ def fly_period(
     return x, surfaces, throttle
 
 
-def observe(
+def observe_tensors(
     opts: EnvOptions,
-    state: TensorDictBase,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    target: torch.Tensor,
+    surfaces: torch.Tensor,
     action: torch.Tensor,
     prev_action: torch.Tensor,
-    reason: torch.Tensor,
-    y: torch.Tensor | None = None,
-    failure: torch.Tensor | None = None,
-    *,
+    failure: torch.Tensor,
+    latch: dict,
+    t: torch.Tensor,
+    h0: torch.Tensor,
+    throttle: torch.Tensor,
     u_max: torch.Tensor,
-    obs_std: torch.Tensor,
-    rng: torch.Generator | None = None,
-) -> TensorDictBase:
-    """Write into ``state`` (a post-step state) its outputs, reward terms, recovered latch
-    (:mod:`.latch`), ``observation`` (noisy with ``opts.obs_noise``, drawn from ``rng``) and
-    ``privileged`` critic input; ``y`` its ``flight_outputs`` if known, ``failure`` whether the
-    step failed (default: any termination reason); ``u_max`` the surface travel the action terms
-    are scaled by, ``obs_std`` the noise's standard deviations (``OBS_NOISE_STD``)."""
-    x = state["plant_state"]
-    y = flight_outputs(x) if y is None else y
+) -> dict:
+    """What :func:`observe` computes, on tensors: the flight outputs by name, the reward terms,
+    the latch after the sample at time ``t`` (from ``latch``, its entries before), the clean
+    observation and the critic's ``privileged`` input, and the altitude loss; ``y`` the outputs
+    of the body state ``x``."""
     flight = {k: y[:, i : i + 1] for i, k in enumerate(OUTPUTS)}
-    target = state["target"]
-    if failure is None:
-        failure = reason != int(T.Termination.NONE)
     terms = T.reward_terms(
         x[:, RATES],
         flight["alpha"],
         flight["beta"],
         flight["mu"],
         target,
-        state["surfaces"],
+        surfaces,
         action,
         prev_action,
         u_max,
         failure,
         sink_rate=-flight["V"] * torch.sin(flight["gamma"]),
     )
-    h, h0 = flight["h"], state["h_handover"]
-    latch = update_latch(
-        state,
+    h = flight["h"]
+    new_latch = update_latch(
+        latch,
         T.in_recovered_condition(terms, opts.recovery),
-        state["time"],
+        t,
         h,
         h0,
         period=opts.control_period,
         hold_periods=opts.periods(opts.recovery.hold_s),
     )
-    extra = (state["throttle"],) if opts.throttle else ()
-    n = len(OBSERVED)
-    clean = torch.cat((y[:, :n], target, *extra), -1)
-    obs = clean
+    extra = (throttle,) if opts.throttle else ()
+    clean = torch.cat((y[:, : len(OBSERVED)], target, *extra), -1)
+    return {
+        "clean": clean,
+        "privileged": torch.cat((clean, h, new_latch["recovered"].to(h.dtype)), -1),
+        "flight": flight,
+        "reward_terms": terms,
+        "latch": new_latch,
+        "altitude_loss": h0 - h,
+    }
+
+
+def step_tail(
+    opts: EnvOptions,
+    x: torch.Tensor,
+    x0: torch.Tensor,
+    time: torch.Tensor,
+    time_limit: torch.Tensor,
+    latch: dict,
+    target: torch.Tensor,
+    h0: torch.Tensor,
+    surfaces: torch.Tensor,
+    cmd: torch.Tensor,
+    prev_action: torch.Tensor,
+    throttle: torch.Tensor,
+    u_max: torch.Tensor,
+) -> dict:
+    """Everything a step does after the control period's flight, on tensors (the env compiles
+    it with the plant): a non-finite row keeps its last state ``x0``, time advances one period
+    on the grid of whole periods, then the termination, the failure and truncation flags and
+    :func:`observe_tensors` of the new state; ``latch`` is the state's before the step."""
+    finite = torch.isfinite(x).all(-1, keepdim=True)
+    x = torch.where(finite, x, x0)
+    # Time is kept on the grid of whole control periods: float32 time summed step by step
+    # drifts (20,000 steps of 0.01 s add up to 199.97 s), which shifted truncation.
+    periods = torch.round(time / opts.control_period) + 1
+    t = periods * opts.control_period
+    y = flight_outputs(x)
+    V, alpha, h = (y[:, OUT[k] : OUT[k] + 1] for k in ("V", "alpha", "h"))
+    reason = T.termination(V, alpha, h, finite, opts.envelope)
+    terminated = T.is_failure(reason, latch["recovered"], opts.ground)
+    obs = observe_tensors(
+        opts, x, y, target, surfaces, cmd, prev_action, terminated, latch, t, h0, throttle, u_max
+    )
+    truncated = ((periods >= time_limit) | (reason != int(T.Termination.NONE))) & ~terminated
+    return {
+        **obs,
+        "plant_state": x,
+        "time": t,
+        "reason": reason,
+        "terminated": terminated,
+        "truncated": truncated,
+    }
+
+
+def observe(
+    opts: EnvOptions,
+    state: TensorDictBase,
+    action: torch.Tensor,
+    prev_action: torch.Tensor,
+    reason: torch.Tensor,
+    *,
+    u_max: torch.Tensor,
+    obs_std: torch.Tensor,
+    rng: torch.Generator | None = None,
+    computed: dict | None = None,
+) -> TensorDictBase:
+    """Write into ``state`` (a post-step state) its outputs, reward terms, recovered latch
+    (:mod:`.latch`), ``observation`` (noisy with ``opts.obs_noise``, drawn from ``rng``) and
+    ``privileged`` critic input; ``computed`` is :func:`observe_tensors` of it if known (a
+    step's :func:`step_tail`), else the state is a fresh start (no failure) and it is computed
+    here. ``u_max`` the surface travel the action terms are scaled by, ``obs_std`` the noise's
+    standard deviations (``OBS_NOISE_STD``)."""
+    if computed is None:
+        x = state["plant_state"]
+        latch = {k: state[k] for k in LATCH_KEYS}
+        computed = observe_tensors(
+            opts,
+            x,
+            flight_outputs(x),
+            state["target"],
+            state["surfaces"],
+            action,
+            prev_action,
+            reason != int(T.Termination.NONE),
+            latch,
+            state["time"],
+            state["h_handover"],
+            state["throttle"],
+            u_max,
+        )
+    obs = computed["clean"]
     if opts.obs_noise > 0:
+        n, y = len(OBSERVED), obs
         eps = torch.randn(y.shape[0], n, generator=rng, device=y.device, dtype=y.dtype)
-        obs = torch.cat((y[:, :n] + opts.obs_noise * obs_std * eps, target, *extra), -1)
+        obs = torch.cat((y[:, :n] + opts.obs_noise * obs_std * eps, y[:, n:]), -1)
     state.update(
         {
             "observation": obs,
-            "privileged": torch.cat((clean, h, latch["recovered"].to(h.dtype)), -1),
-            "flight": flight,
-            "reward_terms": terms,
+            "privileged": computed["privileged"],
+            "flight": computed["flight"],
+            "reward_terms": computed["reward_terms"],
             "applied_action": action,
-            **latch,
-            "altitude_loss": h0 - h,
+            **computed["latch"],
+            "altitude_loss": computed["altitude_loss"],
             "termination_reason": reason,
         }
     )

@@ -2,7 +2,9 @@
 
 Every draw goes through the env's own ``torch.Generator``, so the seed alone fixes the initial
 states, targets and parameters; given the same actions the whole trajectory is then identical.
-A reset with a ``"_reset"`` mask re-draws only the masked aircraft: the others keep flying.
+A reset with a ``"_reset"`` mask re-draws only the masked aircraft: the others keep flying, and
+an aircraft reset again gets a new start (the env serves partial resets from a pool of fresh
+starts, drawn again once a row of it has been used).
 """
 
 from __future__ import annotations
@@ -99,6 +101,26 @@ def test_partial_reset_redraws_only_masked_envs(select_reset_only):
     assert (after["time"][redrawn] == 0).all()
     assert (after["plant_state"][redrawn] != before["plant_state"][redrawn]).any(-1).all()
     assert (before["time"][kept] > 0).all() and not after["done"].any()
+
+
+def test_an_aircraft_reset_twice_gets_two_new_starts_and_a_seed_fixes_them_all():
+    def starts(seed):
+        env = HarvSpinEnv(num_envs=4, reset_mode="upset", seed=seed)
+        td = env.reset()
+        out = [td["plant_state"].clone()]
+        for rows in ([0, 2], [1], [0], [0, 3]):  # row 0 three times
+            td = td.clone()
+            td["_reset"] = torch.zeros(4, 1, dtype=torch.bool)
+            td["_reset"][rows] = True
+            td = env.reset(td, select_reset_only=True)
+            out.append(td["plant_state"].clone())
+        return torch.stack(out)
+
+    a = starts(2)
+    row0 = a[[0, 1, 3, 4], 0]  # the first start, then three resets
+    assert all(not torch.equal(row0[i], row0[j]) for i in range(4) for j in range(i))
+    assert torch.equal(a[1, 1], a[0, 1]) and torch.equal(a[3, 3], a[0, 3])  # not reset: kept
+    assert torch.equal(a, starts(2)) and not torch.equal(a, starts(5))
 
 
 def test_collector_resets_only_the_envs_whose_episode_ended():
