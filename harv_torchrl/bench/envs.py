@@ -5,7 +5,9 @@ Both fly the training task (``conf/env/spin.yaml``: spin handovers with noise, 6
 the ``pbrs`` reward transforms) at the same control period, with uniformly random actions, and
 reset finished episodes as they go (``step_and_maybe_reset``, what TorchRL's Collector calls; the
 twin resets when ``terminated or truncated``). Rates are aircraft control steps per second:
-``N * env steps/s`` (each control step integrates ``control_period / 0.01`` RK4 steps).
+``N * env steps/s`` (each control step integrates ``control_period / 0.01`` RK4 steps). An env
+cell also times the plant alone at its N (the same substeps through the env's own plant step),
+so the report shows what share of the plant-only rate the whole env step keeps.
 """
 
 from __future__ import annotations
@@ -52,12 +54,25 @@ def env_cell(spec: dict) -> None:
         sync()
         first_s = time.perf_counter() - t0
         calls = rate(step, spec["seconds"], sync)
+        # The plant alone at the same N: the control period's RK4 substeps through the env's
+        # own (compiled) plant step, nothing else.
+        td = state["td"]
+        x, params = td["plant_state"], base._plant_params(td["params"])
+        u = torch.cat((td["surfaces"], td["params", "thrust"].unsqueeze(-1)), -1)
+
+        def plant():
+            y = x
+            for _ in range(base.substeps):
+                y = base._step_plant(y, u, params)
+
+        plant_calls = rate(plant, spec["seconds"], sync)
     emit(
         dict(
             kind="env",
             n=spec["n"],
             mode="compile" if spec["compiled"] else "eager",
             steps_per_s=spec["n"] * calls,
+            plant_steps_per_s=spec["n"] * plant_calls,
             step_ms=1e3 / calls,
             first_step_s=first_s,
             peak_rss_mb=peak_rss_mb(),

@@ -37,6 +37,10 @@ def render_env(rows: list[dict], markdown: bool) -> list[str]:
             si(r["steps_per_s"]),
             vs(r["steps_per_s"], base),
             vs(r["steps_per_s"], gym),
+            si(r["plant_steps_per_s"]) if r.get("plant_steps_per_s") else "-",
+            f"{100 * r['steps_per_s'] / r['plant_steps_per_s']:.0f} %"
+            if r.get("plant_steps_per_s")
+            else "-",
             f"{r['step_ms']:.2f}",
             "-" if r["first_step_s"] is None else f"{r['first_step_s']:.1f}",
             _mb(r["peak_rss_mb"]),
@@ -50,6 +54,8 @@ def render_env(rows: list[dict], markdown: bool) -> list[str]:
             "aircraft steps/s",
             "vs NumPy",
             "vs gym twin",
+            "plant alone",
+            "env / plant",
             "ms/step call",
             "first step s",
             "peak RSS MiB",

@@ -23,6 +23,8 @@ def test_env_cell_runs_the_real_env_in_a_fresh_process_and_reports_memory():
     assert row["kind"] == "env" and row["n"] == 3 and row["mode"] == "eager"
     # N aircraft per call: the aircraft rate is N times the call rate
     assert row["steps_per_s"] == pytest.approx(3 * 1e3 / row["step_ms"], rel=1e-6)
+    # the plant alone (the same substeps, nothing else) is faster than the whole step
+    assert row["plant_steps_per_s"] > row["steps_per_s"]
     assert row["peak_rss_mb"] > 50  # torch alone is more than this
 
 
@@ -65,6 +67,7 @@ def _rows():
             n=4096,
             mode="compile",
             steps_per_s=40_000.0,
+            plant_steps_per_s=50_000.0,
             step_ms=102.4,
             first_step_s=41.0,
             peak_rss_mb=900.0,
@@ -74,8 +77,10 @@ def _rows():
 
 def test_env_table_ratios_are_against_the_numpy_and_gym_twin_rows():
     lines = report.render_env(_rows(), markdown=True)
-    assert lines[0].startswith("| N | env | aircraft steps/s | vs NumPy | vs gym twin |")
-    assert "| 4096 | compile | 40.00k | 50x | 2,000x |" in lines[-1]
+    assert lines[0].startswith(
+        "| N | env | aircraft steps/s | vs NumPy | vs gym twin | plant alone | env / plant |"
+    )
+    assert "| 4096 | compile | 40.00k | 50x | 2,000x | 50.00k | 80 % |" in lines[-1]
     assert "| 1 | gym twin | 20.0 | 0.03x | 1.00x |" in lines[-2]
 
 
