@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.envs import TransformedEnv
+from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import step_mdp
 
 from ..transforms import reward_transforms
@@ -40,7 +40,8 @@ ENV_ID = "harv_torchrl/HarvSpin-v0"
 class HarvSpinGymEnv(gym.Env):
     """Gymnasium twin of :class:`HarvSpinEnv`; keyword arguments go to ``HarvSpinEnv`` except
     ``reward`` (a :func:`~harv_torchrl.transforms.reward_transforms` name), ``reward_options``
-    (its keyword arguments, e.g. ``{"altitude": {"weight": 300, "scale_ft": 300}}``), ``gamma``
+    (its keyword arguments, e.g. ``{"altitude": {"weight": 300, "scale_ft": 300}}``) or
+    ``transforms`` (reward transforms of your own, replacing both), ``gamma``
     (the shaping discount), ``threads`` and ``fast`` (``None``: the fast path where the reward
     allows it; ``True``: it or an error; ``False``: the TorchRL env)."""
 
@@ -53,6 +54,7 @@ class HarvSpinGymEnv(gym.Env):
         gamma: float = 0.99,
         threads: int | None = 1,
         reward_options: dict | None = None,
+        transforms: list | None = None,
         fast: bool | None = None,
         **env_kwargs: Any,
     ) -> None:
@@ -60,7 +62,10 @@ class HarvSpinGymEnv(gym.Env):
             torch.set_num_threads(threads)
         env_kwargs.setdefault("seed", 0)
         base = HarvSpinEnv(num_envs=1, device="cpu", **env_kwargs)
-        stack = reward_transforms(reward, gamma=gamma, **(reward_options or {}))
+        if transforms is None:
+            stack = reward_transforms(reward, gamma=gamma, **(reward_options or {}))
+        else:
+            stack = Compose(*transforms)
         self._env = TransformedEnv(base, stack)
         transforms = list(stack)
         why = unsupported(transforms)

@@ -140,8 +140,7 @@ def test_every_step_option_equals_the_batched_env(options):
     assert steps >= 5
 
 
-def test_an_unknown_reward_transform_falls_back_to_the_torchrl_env():
-    from harv_torchrl.envs.single import unsupported
+def test_a_reward_term_without_scalar_part_runs_the_twin_on_the_torchrl_env():
     from harv_torchrl.transforms import RewardTerm
 
     class Mine(RewardTerm):
@@ -153,5 +152,12 @@ def test_an_unknown_reward_transform_falls_back_to_the_torchrl_env():
         def part(self, tensordict, next_tensordict):
             return -next_tensordict.get(("reward_terms", "rate_sq"))
 
-    assert "Mine has no scalar_part" in unsupported([Mine()])
-    assert unsupported(list(reward_transforms("pbrs"))) is None
+    kw = dict(reset_mode="upset", control_period=0.1)
+    twin = HarvSpinGymEnv(transforms=[Mine()], **kw)
+    assert not twin.fast
+    twin.reset(seed=0)
+    _, reward, *_, info = twin.step(np.zeros(3, np.float32))
+    assert reward == info["reward/mine"] < 0
+    with pytest.raises(ValueError, match="Mine has no scalar_part"):
+        HarvSpinGymEnv(transforms=[Mine()], fast=True, **kw)
+    assert HarvSpinGymEnv(**kw).fast  # the built-in terms all have it
