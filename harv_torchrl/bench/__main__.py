@@ -109,7 +109,12 @@ def _add_env(p: argparse.ArgumentParser) -> None:
 
 def _add_ppo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--iterations", type=int, default=6, help="train.py batches to time")
-    p.add_argument("--sb3-iterations", type=int, default=1, help="SB3 rollouts to time")
+    p.add_argument(
+        "--sb3-iterations",
+        type=int,
+        default=3,
+        help="SB3 rollouts to time (the first is left out, as train.py's first batch)",
+    )
     p.add_argument(
         "--budget",
         type=float,

@@ -206,13 +206,17 @@ def sb3_cell(spec: dict) -> None:
     model.learn(total_timesteps=iterations * n_steps, callback=Clock())
     learn_s = time.perf_counter() - t0
     rollouts = len(times["collect"])
-    collect = sum(times["collect"])
+    # Steady state, as train.py's row: without the first rollout and its update (first calls,
+    # caches) when there are more.
+    skip = 1 if rollouts > 1 and times["update"] else 0
+    wall = learn_s - (times["collect"][0] + times["update"][0] if skip else 0.0)
+    collect = sum(times["collect"][skip:])
     result.update(
         kind="sb3",
         env=spec.get("env", "twin"),
-        fps=rollouts * n_steps / learn_s,
-        collect_s=collect / rollouts,
-        update_s=(learn_s - collect) / rollouts,
+        fps=(rollouts - skip) * n_steps / wall,
+        collect_s=collect / (rollouts - skip),
+        update_s=(wall - collect) / (rollouts - skip),
         frames_per_batch=n_steps,
         num_envs=1,
         first_iteration_s=None,

@@ -146,7 +146,9 @@ class HarvSpinEnv(EnvBase):
         dev = self.device
         x, surfaces = self.resets.state(n)
         zero = torch.zeros(n, 1, dtype=self.dtype, device=dev)
-        h0 = x[:, H : H + 1]
+        # a copy, not a view of x: the compiled step tail is specialised on strides, and a
+        # partial reset's merge writes contiguous rows
+        h0 = x[:, H : H + 1].clone()
         fresh = TensorDict(
             {
                 "plant_state": x,
