@@ -19,6 +19,10 @@ def _table(cols: list[str], rows: list[list[str]], markdown: bool) -> list[str]:
     return [fmt.format(*cols)] + [fmt.format(*r) for r in rows]
 
 
+def _ratio(x: float) -> str:
+    return f"{x:,.2f}x" if x < 10 else f"{x:,.0f}x"
+
+
 def _mb(v) -> str:
     return "-" if v is None else f"{v:,.0f}"
 
@@ -92,8 +96,7 @@ def render_ppo(ppo: dict, markdown: bool) -> list[str]:
         runs.append(("SB3 PPO + NumPy env", base, None))
 
     def vs(r: dict) -> str:
-        x = r["fps"] / base["fps"]
-        return f"{x:,.2f}x" if x < 10 else f"{x:,.0f}x"
+        return _ratio(r["fps"] / base["fps"])
 
     for name, r, first in runs:
         body.append(
@@ -101,7 +104,7 @@ def render_ppo(ppo: dict, markdown: bool) -> list[str]:
                 name,
                 f"{r['num_envs']:,}",
                 f"{r['fps']:,.0f}",
-                f"{r['fps'] / sb3['fps']:,.0f}x",
+                _ratio(r["fps"] / sb3["fps"]),
                 vs(r) if base else "-",
                 f"{r['frames_per_batch']:,}",
                 f"{r['collect_s']:.2f}",
@@ -196,7 +199,13 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.axhline(
             base, color="tab:red", ls="-.", lw=1, label=f"NumPy baseline, 1 aircraft ({base:.0f}/s)"
         )
-    ax.axhline(100 * gym, color="gray", ls=":", lw=1, label="100x the Gym twin")
+    plant = sorted(
+        (r["n"], r["plant_steps_per_s"])
+        for r in rows
+        if r["mode"] == "compile" and r.get("plant_steps_per_s")
+    )
+    if plant:
+        ax.plot(*zip(*plant), "s:", color="tab:orange", alpha=0.6, label="plant alone, compile")
     ax.set_xscale("log", base=2)
     sizes = sorted({r["n"] for r in rows})
     ax.set_xticks(sizes, [f"{n:,}" for n in sizes])
