@@ -70,6 +70,9 @@ def _fly(twin, ref, controller, steps: int):
         assert reward == pytest.approx(nxt["reward"].item(), rel=1e-6, abs=1e-6), k
         for part, value in nxt["reward_parts"].items():
             assert info[f"reward/{part}"] == pytest.approx(value.item(), rel=1e-6, abs=1e-6)
+        terms = twin._fast.state["terms"]
+        for name, value in nxt["reward_terms"].items():  # every term, used or not
+            assert terms[name] == pytest.approx(value.item(), rel=1e-6, abs=1e-6), (k, name)
         assert (terminated, truncated) == (nxt["terminated"].item(), nxt["truncated"].item()), k
         assert info["recovered"] == nxt["recovered"].item(), k
         assert info["termination_reason"] == twin._info(nxt)["termination_reason"], k

@@ -1,6 +1,6 @@
-"""The DAgger warm start: after it the actor imitates the sliding-mode controller, its exploration
-scale is ``init_std``, and the first ``critic_warmup_iters`` PPO iterations move only the
-critic."""
+"""The DAgger warm start: after it the actor imitates its teacher (``algo=ppo_teacher``'s
+``pare_smc``), its exploration scale is ``init_std``, and the first ``critic_warmup_iters`` PPO
+iterations move only the critic."""
 
 from __future__ import annotations
 
@@ -42,10 +42,11 @@ def _cfg(extra=()):
 
 def _teacher_gap(trainer, td) -> float:
     raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)
-    smc = make_controller("smc")(td.clone(False).set("observation", raw))["action"]
+    teacher = make_controller(trainer.cfg.algo.teacher.name)
+    target = teacher(td.clone(False).set("observation", raw))["action"]
     with torch.no_grad():
         mine = _mean_action(trainer.actor, td["observation"])
-    return float(((mine - smc) ** 2).mean())
+    return float(((mine - target) ** 2).mean())
 
 
 def test_warm_start_imitates_the_teacher_then_warms_up_the_critic_alone(tmp_path):
