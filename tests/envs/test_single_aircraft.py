@@ -72,7 +72,13 @@ def _fly(twin, ref, controller, steps: int):
             assert info[f"reward/{part}"] == pytest.approx(value.item(), rel=1e-6, abs=1e-6)
         terms = twin._fast.state["terms"]
         for name, value in nxt["reward_terms"].items():  # every term, used or not
-            assert terms[name] == pytest.approx(value.item(), rel=1e-6, abs=1e-6), (k, name)
+            # the sink rate in ft/s is V sin(gamma): its tolerance scales with V, as the
+            # observation's does
+            scale = abs(nxt["flight", "V"].item()) if name == "sink_rate" else 1.0
+            assert terms[name] == pytest.approx(value.item(), rel=1e-6, abs=1e-6 * scale), (
+                k,
+                name,
+            )
         assert (terminated, truncated) == (nxt["terminated"].item(), nxt["truncated"].item()), k
         assert info["recovered"] == nxt["recovered"].item(), k
         assert info["termination_reason"] == twin._info(nxt)["termination_reason"], k
