@@ -42,10 +42,13 @@ def cache_dir() -> Path | None:
 
 
 def plant_fingerprint() -> str:
-    """Hash of the plant's source and data: a cached bank is reused only for identical physics."""
+    """Hash of the plant's source and data: a cached bank is reused only for identical physics.
+    ``dynamics/single.py`` (the Gymnasium twin's scalar copy of the equations) is left out: no
+    bank or bound is computed with it, so editing it invalidates none of them."""
     pkg = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
-    for f in sorted([*(pkg / "dynamics").glob("*.py"), pkg / "data" / "harv_aero.json"]):
+    sources = [f for f in (pkg / "dynamics").glob("*.py") if f.name != "single.py"]
+    for f in sorted([*sources, pkg / "data" / "harv_aero.json"]):
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
