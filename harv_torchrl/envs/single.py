@@ -78,30 +78,29 @@ class SingleAircraft:
     # -- state ----------------------------------------------------------------------------
     def load(self, td: TensorDictBase) -> None:
         """Take the aircraft's state from a (reset) tensordict of the env."""
-        s = {k: _row(td, k) for k in ("plant_state", "surfaces", "prev_action", "target")}
-        s["pending_action"] = _row(td, "pending_action")
+        s = {k: _row(td, k) for k in ("plant_state", "surfaces", "pending_action")}
+        s["prev"] = _row(td, "prev_action").tolist()  # the last command, as floats
+        s["target"] = _row(td, "target").tolist()
         for k in ("throttle", "pending_throttle", "time", "h_handover", "time_limit"):
             s[k] = _scalar(td, k)
         for k in LATCH_KEYS:
             s[k] = bool(td.get(k).reshape(-1)[0]) if k == "recovered" else _scalar(td, k)
-        s["altitude_loss"] = _scalar(td, "altitude_loss")
+        # the reward terms of this state (s of the next transition), as the transforms read them
+        s["terms"] = {n: _scalar(td, ("reward_terms", n)) for n in T.TERM_NAMES}
+        s["terms"]["altitude_loss"] = _scalar(td, "altitude_loss")
         p = td.get("params")
         k = self.k_nominal.copy()
         for name in ("mass", "Ixx", "Iyy", "Izz", "Ixz"):
             k[plant.CONSTANTS.index(name)] = _scalar(p, name)
         if self.env._params.principal_axes:
             k[plant.CONSTANTS.index("Ixz")] = 0.0
-        s["k"], s["scale"], s["idle"] = k, _row(p, "coef_scale"), _scalar(p, "thrust")
-        s["terms"] = {n: _scalar(td, ("reward_terms", n)) for n in T.TERM_NAMES}
-        s["terms"]["altitude_loss"] = s["altitude_loss"]
-        s["prev"] = s["prev_action"].tolist()
-        s["target"] = s["target"].tolist()
         o = self.opts
+        # fly_period's arguments after the state and commands: this airframe and the options
         s["period_args"] = (
-            s["idle"],
+            _scalar(p, "thrust"),
             k,
             self.table,
-            s["scale"],
+            _row(p, "coef_scale"),
             o.dt,
             o.substeps,
             o.integrator == "euler",
@@ -154,7 +153,6 @@ class SingleAircraft:
         s.update(
             plant_state=x,
             surfaces=surfaces,
-            prev_action=cmd,
             prev=cmd.tolist(),
             pending_action=cmd,
             time=t,

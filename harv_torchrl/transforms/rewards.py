@@ -97,42 +97,10 @@ class TwoPhaseReward(RewardTerm):
                 raise ValueError(f"{name} must be >= 0, got {w}")
         self.w_alpha, self.w_beta, self.w_mu = w_alpha, w_beta, w_mu
 
-    def part(self, tensordict, next_tensordict):
-        t = {k[-1]: next_tensordict.get(k) for k in self.in_keys}
-        e_a = t["alpha_err"]
-        r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
-        r2 = (
-            -self.w_alpha * e_a**2
-            - self.w_p21 * t["alpha_err_q"]
-            - self.w_p22 * (t["rate_sq"] + t["coupling"])
-            - self.w_beta * t["beta_err"] ** 2
-            - self.w_mu * t["mu_err"] ** 2
-        )
-        tol = self.bonus_tol
-        extra = (
-            self.bonus_alpha * (e_a.abs() < tol)
-            + self.bonus_beta * (t["beta_err"].abs() < tol)
-            + self.bonus_mu * (t["mu_err"].abs() < tol)
-            - self.w_action * t["action_energy"]
-        )
-        phase2 = t[self.indicator] < self.threshold
-        if self.bonus_in_phase1:
-            return torch.where(phase2, r2, r1) + extra
-        return torch.where(phase2, r2 + extra, r1)
-
-    def scalar_part(self, before, after):
-        t, tol = after, self.bonus_tol
+    def _phases(self, t):
+        """``(r1, r2, extra)`` from the reward terms ``t`` (tensors or, one aircraft, floats)."""
         e_a, e_b, e_mu = t["alpha_err"], t["beta_err"], t["mu_err"]
-        phase2 = t[self.indicator] < self.threshold
-        extra = (
-            self.bonus_alpha * (abs(e_a) < tol)
-            + self.bonus_beta * (abs(e_b) < tol)
-            + self.bonus_mu * (abs(e_mu) < tol)
-            - self.w_action * t["action_energy"]
-        )
-        if not phase2:
-            r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
-            return r1 + extra if self.bonus_in_phase1 else r1
+        r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
         r2 = (
             -self.w_alpha * e_a**2
             - self.w_p21 * t["alpha_err_q"]
@@ -140,7 +108,28 @@ class TwoPhaseReward(RewardTerm):
             - self.w_beta * e_b**2
             - self.w_mu * e_mu**2
         )
-        return r2 + extra
+        tol = self.bonus_tol
+        extra = (
+            self.bonus_alpha * (abs(e_a) < tol)
+            + self.bonus_beta * (abs(e_b) < tol)
+            + self.bonus_mu * (abs(e_mu) < tol)
+            - self.w_action * t["action_energy"]
+        )
+        return r1, r2, extra
+
+    def part(self, tensordict, next_tensordict):
+        t = {k[-1]: next_tensordict.get(k) for k in self.in_keys}
+        r1, r2, extra = self._phases(t)
+        phase2 = t[self.indicator] < self.threshold
+        if self.bonus_in_phase1:
+            return torch.where(phase2, r2, r1) + extra
+        return torch.where(phase2, r2 + extra, r1)
+
+    def scalar_part(self, before, after):
+        r1, r2, extra = self._phases(after)
+        if after[self.indicator] < self.threshold:
+            return r2 + extra
+        return r1 + extra if self.bonus_in_phase1 else r1
 
 
 class PotentialShaping(RewardTerm):
@@ -182,11 +171,19 @@ class PotentialShaping(RewardTerm):
 
     def potential(self, td: TensorDictBase) -> torch.Tensor:
         """``scale * sigma`` of the state whose reward terms ``td`` holds, ``(..., 1)``."""
-        sigma = -(td.get(_term("alpha_err")) ** 2) - self.w_p21 * td.get(_term("rate_sq"))
+        return self._sigma(lambda name: td.get(_term(name)))
+
+    def scalar_potential(self, terms) -> float:
+        """:meth:`potential` of one state's reward terms on floats."""
+        return self._sigma(terms.__getitem__)
+
+    def _sigma(self, term):
+        """``scale * sigma`` with ``term(name)`` the reward term ``name`` of the state."""
+        sigma = -(term("alpha_err") ** 2) - self.w_p21 * term("rate_sq")
         if self.w_beta:
-            sigma = sigma - self.w_beta * td.get(_term("beta_err")) ** 2
+            sigma = sigma - self.w_beta * term("beta_err") ** 2
         if self.w_mu:
-            sigma = sigma - self.w_mu * td.get(_term("mu_err")) ** 2
+            sigma = sigma - self.w_mu * term("mu_err") ** 2
         return self.scale * sigma
 
     def part(self, tensordict, next_tensordict):
@@ -200,15 +197,6 @@ class PotentialShaping(RewardTerm):
             terminated = next_tensordict.get("terminated")
             sigma_next = torch.where(terminated, torch.zeros_like(sigma_next), sigma_next)
         return self.gamma * sigma_next - self.potential(tensordict)
-
-    def scalar_potential(self, terms) -> float:
-        """:meth:`potential` of one state's reward terms on floats."""
-        sigma = -(terms["alpha_err"] ** 2) - self.w_p21 * terms["rate_sq"]
-        if self.w_beta:
-            sigma = sigma - self.w_beta * terms["beta_err"] ** 2
-        if self.w_mu:
-            sigma = sigma - self.w_mu * terms["mu_err"] ** 2
-        return self.scale * sigma
 
     def scalar_part(self, before, after):
         sigma_next = self.scalar_potential(after)
