@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from harv_torchrl.controllers import SlidingModeController
-from harv_torchrl.controllers._plant import rate_dynamics
+from harv_torchrl.controllers._plant import plant_params, rate_dynamics
 from harv_torchrl.dynamics import default_params, state_derivative
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.envs.initial_conditions import spin_bank
@@ -20,11 +20,31 @@ def _handover():
     return x, torch.tensor([[-25 * DEG, 0.0, 0.0]], dtype=torch.float64)
 
 
-def test_effectiveness_matrix_matches_central_differences():
-    x, u = _handover()
-    T = torch.tensor([[1000.0]], dtype=torch.float64)
-    params = default_params()
-    f, G, _ = rate_dynamics(x, u, T, params)
+def _perturbed_upsets():
+    """Five upsets, each with its own airframe (derivatives, mass, inertia +/-20 %)."""
+    env = HarvSpinEnv(
+        num_envs=5,
+        reset_mode="upset",
+        seed=3,
+        dtype=torch.float64,
+        param_spread={"coef": 0.2, "mass": 0.2, "inertia": 0.2},
+    )
+    td = env.reset()
+    return td["plant_state"], td["surfaces"], td["params", "thrust"].unsqueeze(-1), plant_params(td)
+
+
+@pytest.mark.parametrize("case", ["seed handover", "perturbed upsets"])
+def test_effectiveness_matrix_matches_central_differences(case):
+    """Per aircraft: the Jacobian is taken on the batch stacked once per surface, so a row
+    mixed up with another aircraft (or another aircraft's airframe) would show here."""
+    if case == "seed handover":
+        x, u = _handover()
+        T, params = torch.tensor([[1000.0]], dtype=torch.float64), default_params()
+    else:
+        x, u, T, params = _perturbed_upsets()
+        assert params.mass.shape == (5,) and params.mass.unique().numel() == 5
+    f, G, xdot = rate_dynamics(x, u, T, params)
+    assert G.shape == (x.shape[0], 3, 3)
     h = 1e-6
     for j in range(3):
         e = torch.zeros_like(u)
@@ -34,7 +54,9 @@ def test_effectiveness_matrix_matches_central_differences():
             - state_derivative(x, torch.cat((u - e, T), -1), params)[:, 3:6]
         ) / (2 * h)
         torch.testing.assert_close(G[:, :, j], fd, rtol=1e-6, atol=1e-9)
-    torch.testing.assert_close(f, state_derivative(x, torch.cat((u, T), -1), params)[:, 3:6])
+    full = state_derivative(x, torch.cat((u, T), -1), params)
+    torch.testing.assert_close(f, full[:, 3:6])
+    torch.testing.assert_close(xdot, full)
 
 
 def test_rudder_opposes_the_left_spin_in_this_sign_convention():
