@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 
 from ..dynamics import SPOOL_SECONDS
 from ..dynamics import single as plant
 from ..dynamics.atmosphere import density
-from ..dynamics.state import OBSERVED
+from ..dynamics.state import OBSERVED, OUTPUTS
 from ..transforms.reward_term import RewardTerm
 from . import terms as T
 from .latch import LATCH_KEYS
@@ -113,7 +113,19 @@ class SingleAircraft:
             o.dt / SPOOL_SECONDS,
             self.rho0,
         )
+        s["last"] = None
         self.state = s
+        env = self.env
+        self._template = td.select(
+            *env.full_observation_spec.keys(True, True),
+            *env.full_state_spec.keys(True, True),
+            *env.full_done_spec.keys(True, True),
+        )
+        n_obs = _N_OBS + 3 + self.opts.throttle
+        scalars = 4 + len(LATCH_KEYS) + len(T.TERM_NAMES) + 1
+        #: tensordict()'s blocks of numbers: state, surfaces, command, pending, observation,
+        #: privileged, outputs, scalars
+        self._sizes = (13, 3, 3, 3, n_obs, n_obs + 2, len(OUTPUTS), scalars)
 
     # -- step -----------------------------------------------------------------------------
     def step(self, action: np.ndarray):
@@ -180,11 +192,76 @@ class SingleAircraft:
         obs[_N_OBS : _N_OBS + 3] = s["target"]
         if o.throttle:
             obs[-1] = throttle
+        s["last"] = (y, obs.astype(np.float64), reason, failed, truncated)
         if o.obs_noise > 0:
             eps = torch.randn(1, _N_OBS, generator=self.env.rng, dtype=self.env.dtype)
             std = self.env._obs_std.double().numpy()
             obs[:_N_OBS] = y[:_N_OBS] + o.obs_noise * std * eps.double().numpy()[0]
+        s["observation"] = obs
         return obs, float(reward), failed, truncated, info
+
+    def tensordict(self) -> TensorDictBase:
+        """The env's ``step(...)["next"]`` of the last :meth:`step` as a new tensordict in the
+        env's dtype (every entry of the base env's, its reward without the transforms): what
+        a controller reads and :func:`~harv_torchrl.evaluation.simulate.simulate` records.
+        The numbers go to torch in one conversion (split into views), the entries a step does
+        not change (target, airframe, limits) are the reset's tensors, as in the env."""
+        s = self.state
+        if s.get("last") is None:
+            raise RuntimeError("tensordict() needs a step() after load()")
+        y, clean, reason, failed, truncated = s["last"]
+        terms, cmd = s["terms"], s["prev"]
+        scalars = [s["time"], s["throttle"], s["pending_throttle"], terms["altitude_loss"]]
+        scalars += [float(s[k]) for k in LATCH_KEYS]
+        scalars += [terms[k] for k in T.TERM_NAMES]
+        scalars.append(-self.opts.failure_penalty * failed)
+        flat = np.concatenate(
+            (
+                s["plant_state"],
+                s["surfaces"],
+                cmd,
+                s["pending_action"],
+                s["observation"],
+                clean,
+                (y[12], float(s["recovered"])),
+                y,
+                scalars,
+            )
+        )
+        parts = torch.from_numpy(flat).to(self.env.dtype).view(1, -1).split(self._sizes, -1)
+        x, surfaces, applied, pending, obs, privileged, flight, scalars = parts
+        one = scalars.split(1, -1)
+        n_latch, n_terms = len(LATCH_KEYS), len(T.TERM_NAMES)
+        latch = dict(zip(LATCH_KEYS, one[4 : 4 + n_latch]))
+        latch["recovered"] = torch.tensor([[s["recovered"]]])
+        flag = lambda v: torch.tensor([[bool(v)]])  # noqa: E731
+        t = self._template
+        return TensorDict(
+            {
+                **{k: t.get(k) for k in ("target", "h_handover", "time_limit", "params")},
+                "plant_state": x,
+                "surfaces": surfaces,
+                "prev_action": applied,
+                "pending_action": pending,
+                "applied_action": applied,
+                "time": one[0],
+                "throttle": one[1],
+                "pending_throttle": one[2],
+                "altitude_loss": one[3],
+                **latch,
+                "observation": obs,
+                "privileged": privileged,
+                "flight": dict(zip(OUTPUTS, flight.split(1, -1))),
+                "reward_terms": dict(zip(T.TERM_NAMES, one[4 + n_latch : 4 + n_latch + n_terms])),
+                "reward": one[-1],
+                "termination_reason": torch.tensor([[reason]]),
+                "done": flag(failed or truncated),
+                "terminated": flag(failed),
+                "truncated": flag(truncated),
+            },
+            batch_size=t.batch_size,
+            device=t.device,
+        )
 
     def _terms(self, y, target, surfaces, cmd, prev, failed) -> dict[str, float]:
         """:func:`.terms.reward_terms` on floats (``sink_rate`` is added by the caller)."""

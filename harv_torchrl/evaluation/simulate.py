@@ -70,14 +70,46 @@ class Record:
         )
 
 
-def _sample(td: TensorDictBase, env: HarvSpinEnv):
+def _sample(td: TensorDictBase, env: HarvSpinEnv, load_factor: bool = True):
+    """Outputs, surfaces, load factor (or, with ``load_factor=False``, the body state to take
+    it from later, in one call) and thrust of a sample."""
     y = torch.cat([td["flight", k] for k in OUTPUTS], -1)
-    nz = normal_load_factor(td["plant_state"], td["surfaces"], env._plant_params(td["params"]))
+    nz = td["plant_state"]
+    if load_factor:
+        nz = normal_load_factor(nz, td["surfaces"], env._plant_params(td["params"]))
     idle = td["params", "thrust"].unsqueeze(-1)
     thrust = (
         env._thrust(td["plant_state"][:, H : H + 1], idle, td["throttle"]) if env.throttle else idle
     )
     return y, td["surfaces"], nz, thrust.squeeze(-1)
+
+
+def single_aircraft(env) -> bool:
+    """Whether :func:`simulate` flies ``env`` on the single-aircraft fast path: one aircraft of
+    a bare :class:`HarvSpinEnv` (no transforms) on the CPU."""
+    cpu = env.device is None or torch.device(env.device).type == "cpu"
+    return isinstance(env, HarvSpinEnv) and env.num_envs == 1 and cpu
+
+
+class _Fast:
+    """``env``'s steps on :class:`~harv_torchrl.envs.single.SingleAircraft`: ``reset()`` and
+    ``step(td)`` return what ``env.reset()`` and ``env.step(td)["next"]`` would (float64
+    physics, the entries in the env's dtype)."""
+
+    def __init__(self, env: HarvSpinEnv) -> None:
+        from ..envs.single import SingleAircraft
+
+        self.aircraft = SingleAircraft(env, [])
+        self.env = env
+
+    def reset(self) -> TensorDictBase:
+        td = self.env.reset()
+        self.aircraft.load(td)
+        return td
+
+    def step(self, td: TensorDictBase) -> TensorDictBase:
+        self.aircraft.step(td["action"].detach().reshape(-1).double().cpu().numpy())
+        return self.aircraft.tensordict()
 
 
 def simulate(
@@ -88,10 +120,22 @@ def simulate(
     stop_when_settled: bool = False,
     progress: bool = False,
     desc: str = "",
+    fast: bool | None = None,
 ) -> Record:
-    """Reset ``env`` and fly ``policy`` for ``seconds`` (default ``env.max_seconds``)."""
+    """Reset ``env`` and fly ``policy`` for ``seconds`` (default ``env.max_seconds``).
+
+    ``fast`` (default: where :func:`single_aircraft` allows it) flies one aircraft on the
+    compiled scalar plant instead of ``env.step``: the same physics in float64 (a test holds
+    the two to 1e-6 over a 60 s closed-loop flight), 20-40x faster for one aircraft
+    (``env.step`` at N = 1 is about 28 ms a control period in eager torch)."""
     seconds = env.max_seconds if seconds is None else seconds
     steps = round(seconds / env.control_period)
+    if fast and not single_aircraft(env):
+        raise ValueError(
+            f"fast=True flies one aircraft of a bare HarvSpinEnv on the CPU; got "
+            f"{type(env).__name__} with num_envs={getattr(env, 'num_envs', '?')}"
+        )
+    runner = _Fast(env) if (single_aircraft(env) if fast is None else fast) else None
     ys, us, nzs, alives, ts, fs = [], [], [], [], [], []
     bar = None
     if progress:
@@ -99,25 +143,25 @@ def simulate(
 
         bar = tqdm(total=steps, desc=desc or "simulate", unit="step", leave=False)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.reset()
+        td = env.reset() if runner is None else runner.reset()
         alive = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
         seen = alive.clone()  # rows whose current sample was reached while still flying
         end_reason = torch.zeros(env.num_envs, dtype=torch.int64, device=env.device)
         target, initial = td["target"].clone(), torch.cat([td["flight", k] for k in OUTPUTS], -1)
         for k in range(steps + 1):
-            y, u, nz, f = _sample(td, env)
+            y, u, nz, f = _sample(td, env, runner is None)
             ys.append(y), us.append(u), nzs.append(nz), alives.append(seen), fs.append(f)
             ts.append(k * env.control_period)
             if k == steps:
                 break
-            td = env.step(policy(td))["next"]
+            td = env.step(policy(td))["next"] if runner is None else runner.step(policy(td))
             seen = alive.clone()
             reason = td["termination_reason"].squeeze(-1)
             ended = alive & td["done"].squeeze(-1) & (reason != 0)
             end_reason = torch.where(ended, reason, end_reason)
             alive = alive & ~td["done"].squeeze(-1)
             if stop_when_settled and ((~alive) | td["recovered"].squeeze(-1)).all():
-                y, u, nz, f = _sample(td, env)
+                y, u, nz, f = _sample(td, env, runner is None)
                 ys.append(y), us.append(u), nzs.append(nz), alives.append(seen), fs.append(f)
                 ts.append((k + 1) * env.control_period)
                 break
@@ -125,13 +169,18 @@ def simulate(
                 bar.update(1)
     if bar is not None:
         bar.close()
+    load_factor = torch.stack(nzs, 1)
+    if runner is not None:  # one call over the flight, not ~1.5 ms a sample at N = 1
+        load_factor = normal_load_factor(
+            load_factor, torch.stack(us, 1), env._plant_params(td["params"])
+        )
     # A row that ended keeps the sample on which it ended (``seen``), so ground impact appears
     # in the figures; everything after it is masked.
     return Record(
         torch.tensor(ts, dtype=torch.float64),
         torch.stack(ys, 1),
         torch.stack(us, 1),
-        torch.stack(nzs, 1),
+        load_factor,
         torch.stack(alives, 1),
         target,
         initial,

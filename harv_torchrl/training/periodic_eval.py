@@ -14,6 +14,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictSequential
 
 from ..evaluation.metrics import json_safe
 from ..evaluation.scenarios import EVAL_TARGET_ALPHA, seed_env, states_env
@@ -22,6 +23,7 @@ from ..plotting import twelve_panel
 from .builders import Stateful
 from .errors import require
 from .logging import RunLogger
+from .policy_io import frozen_normalizer
 
 BEST_POLICY_NAME = "best_policy.pt"
 #: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).
@@ -54,17 +56,19 @@ class PeriodicEval:
         :func:`~harv_torchrl.evaluation.metrics.trajectory_metrics` as floats (NaN where
         undefined, e.g. the altitude lost of an unrecovered flight), plus ``flight_time_s`` and
         ``termination_reason``."""
-        from torchrl.envs import Compose, TransformedEnv
 
-        if self._eval_base is None:  # built once, so a compiled plant is compiled once
+        if self._eval_base is None:  # built once (the fast path does not compile a plant)
             self._eval_base = seed_env(
                 OmegaConf.to_container(self.cfg.env, resolve=True),
                 seconds=float(self.cfg.eval.seconds),
                 device=self.device,
-                compile_plant=self.cfg.env.get("compile_plant", False),
             )
-        parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
-        rec = simulate(TransformedEnv(self._eval_base, Compose(*parts)), Stateful(self.actor))
+        # One aircraft, so simulate flies it on the single-aircraft fast path; the policy
+        # normalises its observation itself, with the statistics export_policy would save.
+        policy = self.actor
+        if self.obs_norm is not None:
+            policy = TensorDictSequential(frozen_normalizer(self.obs_norm), policy)
+        rec = simulate(self._eval_base, Stateful(policy))
         metrics: dict = {
             k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
             for k, v in rec.metrics().items()

@@ -38,6 +38,27 @@ class _Normalize(torch.nn.Module):
         return (obs - self.loc) / self.scale
 
 
+def normalizer(
+    loc: torch.Tensor, scale: torch.Tensor, out_key: str = "observation_norm"
+) -> TensorDictModule:
+    """``"observation"`` -> ``out_key`` as ``(observation - loc) / scale``: a policy's
+    normalisation with fixed statistics (what :func:`load_policy` puts before the actor)."""
+    return TensorDictModule(_Normalize(loc, scale), in_keys=["observation"], out_keys=[out_key])
+
+
+def frozen_normalizer(norm: VecNormV2) -> TensorDictModule:
+    """The observation statistics of a training env's ``VecNormV2`` as they are now, as the
+    module :func:`export_policy` saves them for (the training actor reads ``"observation"``,
+    normalised in place)."""
+    obs = norm.in_keys.index("observation")
+    key = norm.out_keys[obs]
+    return normalizer(
+        norm.loc["observation"].detach().clone(),
+        norm.scale["observation"].detach().clone(),
+        out_key=key,
+    )
+
+
 def export_policy(
     run_dir: Path,
     actor,
@@ -99,10 +120,5 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     n = probe.observation_spec["observation"].shape[-1]
     loc = obj["obs_loc"] if obj["obs_loc"] is not None else torch.zeros(n)
     scale = obj["obs_scale"] if obj["obs_scale"] is not None else torch.ones(n)
-    norm = TensorDictModule(
-        _Normalize(loc.to(device), scale.to(device)),
-        in_keys=["observation"],
-        out_keys=["observation_norm"],
-    )
-    policy = TensorDictSequential(norm, actor)
+    policy = TensorDictSequential(normalizer(loc.to(device), scale.to(device)), actor)
     return policy, {"frames": obj["frames"], "env_cfg": obj["env_cfg"], "net_cfg": obj["net_cfg"]}

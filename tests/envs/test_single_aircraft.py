@@ -80,6 +80,7 @@ def _fly(twin, ref, controller, steps: int):
                 name,
             )
         assert (terminated, truncated) == (nxt["terminated"].item(), nxt["truncated"].item()), k
+        _same_tensordict(twin._fast.tensordict(), nxt, k)
         assert info["recovered"] == nxt["recovered"].item(), k
         assert info["termination_reason"] == twin._info(nxt)["termination_reason"], k
         for key in ("time", "altitude_loss", "time_to_recover", "altitude_lost"):
@@ -88,6 +89,26 @@ def _fly(twin, ref, controller, steps: int):
             return info, k + 1, worst
         td = step_mdp(td)
     return info, steps, worst
+
+
+def _same_tensordict(fast, ref, k: int) -> None:
+    """Every entry of the fast path's tensordict (what ``simulate`` records and a controller
+    reads) is the base env's: flags and reasons exactly, numbers to 1e-6 (relative where
+    large, the sink rate scaled with V as above)."""
+    keys = set(fast.keys(True, True)) - {"reward"}
+    assert keys == set(ref.keys(True, True)) - {"reward", "reward_parts"} - {
+        ("reward_parts", p) for p in ref["reward_parts"].keys()
+    }, k
+    for key in keys:
+        a, b = fast.get(key), ref.get(key)
+        assert a.shape == b.shape and a.dtype == b.dtype, (k, key)
+        if not a.is_floating_point():
+            assert torch.equal(a, b), (k, key)
+            continue
+        scale = b.abs().clamp_min(1.0)
+        if key == ("reward_terms", "sink_rate"):
+            scale = ref["flight", "V"].abs()
+        assert float(((a - b).abs() / scale).max()) < 1e-6, (k, key, a, b)
 
 
 def _pare():
