@@ -294,3 +294,19 @@ def test_seed_evaluation_ignores_training_only_env_options():
     # ... by the nominal aircraft, whatever the training env randomised
     assert torch.equal(td["params", "coef_scale"], torch.ones_like(td["params", "coef_scale"]))
     assert env.actuator == "ideal" and env.obs_noise == 0 and env.action_delay == 0
+
+
+def test_the_final_seed_spin_evaluation_is_harv_evaluates_flight_of_policy_pt(tiny_run):
+    """The trainer's seed-spin evaluation (the fast path, the observation normalised inside
+    the policy) flies what ``harv evaluate`` flies with the exported ``policy.pt``."""
+    from harv_torchrl.controllers import make_controller
+    from harv_torchrl.evaluation.scenarios import seed_env
+    from harv_torchrl.evaluation.simulate import simulate
+
+    metrics = json.loads((tiny_run / "metrics.json").read_text())
+    env_cfg = yaml.safe_load((tiny_run / "config.yaml").read_text())["env"]
+    rec = simulate(seed_env(env_cfg, seconds=2.0), make_controller(f"rl={tiny_run}"))
+    m = rec.metrics()
+    for key in ("control_effort", "control_total_variation", "peak_rate_rad_s", "min_altitude_ft"):
+        assert metrics[key] == pytest.approx(float(m[key][0]), rel=1e-5, abs=1e-5), key
+    assert metrics["control_effort"] > 0
