@@ -1,4 +1,7 @@
-"""One aircraft of the task on floats: the fast path of the Gymnasium twin.
+"""One aircraft of the task on floats: the fast path of the Gymnasium twin and of
+:func:`~harv_torchrl.evaluation.simulate.simulate` (``harv evaluate``'s seed spin, the trainer's
+seed-spin evaluation), which reads each step back as the env's tensordict
+(:meth:`SingleAircraft.tensordict`).
 
 :class:`SingleAircraft` steps the one aircraft of a :class:`~.spin_env.HarvSpinEnv` with
 ``num_envs=1`` between its resets. The control period runs on the compiled scalar plant

@@ -56,7 +56,6 @@ class PeriodicEval:
         :func:`~harv_torchrl.evaluation.metrics.trajectory_metrics` as floats (NaN where
         undefined, e.g. the altitude lost of an unrecovered flight), plus ``flight_time_s`` and
         ``termination_reason``."""
-
         if self._eval_base is None:  # built once (the fast path does not compile a plant)
             self._eval_base = seed_env(
                 OmegaConf.to_container(self.cfg.env, resolve=True),
@@ -66,7 +65,7 @@ class PeriodicEval:
         # One aircraft, so simulate flies it on the single-aircraft fast path; the policy
         # normalises its observation itself, with the statistics export_policy would save.
         policy = self.actor
-        if self.obs_norm is not None:
+        if self.obs_norm is not None and self.obs_norm.initialized:
             policy = TensorDictSequential(frozen_normalizer(self.obs_norm), policy)
         rec = simulate(self._eval_base, Stateful(policy))
         metrics: dict = {
