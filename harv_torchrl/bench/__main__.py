@@ -10,6 +10,8 @@
   collection step goes.
 - ``all``: ``env`` and ``ppo`` in one run, one report (``--plot`` draws steps/s vs N).
 - ``export``: one control step's latency at batch 1, eager vs TorchScript vs ONNX Runtime.
+- ``simulate``: ``harv evaluate``'s seed spin per controller, through ``env.step`` and on the
+  single-aircraft fast path, with the altitude lost each way.
 - ``report FILE``: print a ``--json`` result again (e.g. as ``--markdown``).
 
 Every measured cell runs in a fresh process (``_cell``), so peak memory and compile caches are
@@ -148,6 +150,7 @@ def _add_ppo(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from .export import add_export_parser
     from .plant import add_plant_parser
+    from .simulate import add_simulate_parser
 
     parser = argparse.ArgumentParser(
         prog="python -m harv_torchrl.bench",
@@ -157,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     add_plant_parser(sub)
     add_export_parser(sub)
+    add_simulate_parser(sub)
     for name, helptext, adders in (
         ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_env,)),
         ("ppo", "train.py's PPO vs SB3: frames/s, time to a recovering policy", (_add_ppo,)),
@@ -195,7 +199,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.command == "_cell":
         run_cell_here(args.kind, args.spec)
         return
-    if args.command in ("plant", "export"):
+    if args.command in ("plant", "export", "simulate"):
         args.func(args)
         return
     if args.command == "report":
