@@ -80,6 +80,14 @@ def run_simulate(args: argparse.Namespace) -> None:
     specs = [s for s in args.controllers.split(",") if s]
     if not specs:
         raise SystemExit("error: --controllers is empty; e.g. --controllers pare,smc")
+    from ..controllers import make_controller
+    from ..training.checkpoint import CheckpointError
+
+    for spec in specs:  # every name and path checked before any flight
+        try:
+            make_controller(spec)
+        except (ValueError, CheckpointError) as err:
+            raise SystemExit(f"error: {err}") from None
     result = bench_simulate(specs, args.seconds, args.threads)
     print(render_simulate(result))
     if args.json:

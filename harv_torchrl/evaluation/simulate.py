@@ -130,12 +130,13 @@ def simulate(
     (``env.step`` at N = 1 is about 28 ms a control period in eager torch)."""
     seconds = env.max_seconds if seconds is None else seconds
     steps = round(seconds / env.control_period)
-    if fast and not single_aircraft(env):
+    one = single_aircraft(env)
+    if fast and not one:
         raise ValueError(
             f"fast=True flies one aircraft of a bare HarvSpinEnv on the CPU; got "
             f"{type(env).__name__} with num_envs={getattr(env, 'num_envs', '?')}"
         )
-    runner = _Fast(env) if (single_aircraft(env) if fast is None else fast) else None
+    runner = _Fast(env) if (one if fast is None else fast) else None
     ys, us, nzs, alives, ts, fs = [], [], [], [], [], []
     bar = None
     if progress:

@@ -31,6 +31,8 @@ def test_simulate_bench_flies_both_paths_per_controller(tmp_path, capsys):
         (["--seconds", "0"], "--seconds must be in (0, 600], got 0.0"),
         (["--controllers", ","], "--controllers is empty"),
         (["--threads", "0"], "--threads must be >= 1, got 0"),
+        (["--controllers", "pare,bogus"], "unknown controller 'bogus'"),
+        (["--controllers", "rl=/nonexistent/run"], "/nonexistent/run"),
     ],
 )
 def test_bad_arguments_name_the_value(argv, message):
