@@ -32,8 +32,10 @@ def batch_markdown(summary: dict[str, dict], title: str) -> str:
         f"### {title}\n",
         "| controller | success | altitude lost p50 / p90 / p95 (ft) | "
         "time to recover p50 / p90 / p95 (s) | peak n_z p50 / p90 (g) | levelled off, "
-        "bottom of pull-out p50 / p90 (ft lost) | failures |",
-        "|---|---:|---:|---:|---:|---:|---|",
+        "bottom of pull-out p50 / p90 (ft lost) | total variation p50 / p90 (rad) | "
+        "rate power above 1 Hz p50 / p90 | \\|du/dt\\| after recovery p50 / p90 (rad/s) | "
+        "failures |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for name, s in summary.items():
         a, t, g = s["altitude_lost_ft"], s["time_to_recover_s"], s["peak_load_factor_g"]
@@ -48,10 +50,20 @@ def batch_markdown(summary: dict[str, dict], title: str) -> str:
             + f"{s['levelled_off']}: "
             + " / ".join(fmt(s["pullout_altitude_lost_ft"][f"p{q}"], 0) for q in (50, 90))
             + " | "
+            + " / ".join(fmt(s["control_total_variation"][f"p{q}"], 1) for q in (50, 90))
+            + " | "
+            + " / ".join(_pct(s["control_hf_share"][f"p{q}"]) for q in (50, 90))
+            + " | "
+            + " / ".join(fmt(s["control_rate_after_recovery_rad_s"][f"p{q}"], 3) for q in (50, 90))
+            + " | "
             + (", ".join(f"{k} {v}" for k, v in s["failures"].items() if v) or "-")
             + " |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{v * 100:.1f} %"
 
 
 def _describe(name: str) -> tuple[str, dict]:
@@ -100,7 +112,9 @@ def fly_batch(
             control_period=control_period_of(ctrl),
             throttle=throttle,
         )
-        rec = simulate(env, ctrl, stop_when_settled=True, progress=progress, desc=f"{tag} {cname}")
+        # the whole flight, not stopped once every aircraft settled: chatter after the
+        # recovery counts in the smoothness metrics
+        rec = simulate(env, ctrl, progress=progress, desc=f"{tag} {cname}")
         m = rec.metrics()
         summary[cname] = summarize_batch(m, rec.end_reason.cpu())
         if bound is not None:
@@ -132,11 +146,11 @@ def fly_batch(
     }
     if source is not None:
         meta["initial_states"] = source
-    (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
     md = batch_markdown(summary, title) + f"\n![{tag} success map]({png.name})\n"
     if bound is not None:
         meta["best_known_altitude_lost_ft"] = percentiles(bound["altitude_lost_ft"])
         md += bound_markdown(summary, bound)
+    (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
     (out / f"{tag}.md").write_text(md)
     return meta, md
 

@@ -23,7 +23,13 @@ Definitions (the env's bookkeeping, :mod:`harv_torchrl.envs.terms`, written on w
 - ``control_effort`` = sum_k |u_k|^2 (t[k+1] - t[k]) over alive intervals (rad^2 s, left Riemann
   sum of the integral of u^2);
 - ``control_total_variation`` = sum_k sum_i |u_{k+1,i} - u_{k,i}| over alive intervals (rad), the
-  chattering measure;
+  chattering measure, over the whole flight (after the recovery too);
+- ``control_hf_share``: the share of the surface rates' power above :data:`HF_HZ` (1 Hz): the
+  one-sided power spectrum of du_i/dt over the flight (zero on intervals not alive), summed over
+  the three surfaces (NaN if the surfaces never move). A smooth pull-out puts its power well
+  below 1 Hz; chatter at the control rate (alternating commands, 5 Hz at 0.1 s) puts it all above;
+- ``control_rate_after_recovery_rad_s`` = the mean of sum_i |du_i/dt| over the alive intervals
+  from k* on (NaN if not recovered): what the surfaces still do once the aircraft is recovered;
 - ``final_*``: errors at the last alive sample.
 """
 
@@ -48,11 +54,35 @@ METRIC_KEYS: tuple[str, ...] = (
     "peak_load_factor_g",
     "control_effort",
     "control_total_variation",
+    "control_hf_share",
+    "control_rate_after_recovery_rad_s",
     "final_alpha_err_rad",
     "final_beta_err_rad",
     "final_mu_err_rad",
     "final_rate_rad_s",
 )
+
+#: Frequency (Hz) above which surface-rate power counts as high-frequency (``control_hf_share``).
+HF_HZ: float = 1.0
+
+
+def hf_share(rate: torch.Tensor, dt: float, cutoff_hz: float = HF_HZ) -> torch.Tensor:
+    """Share of the power of ``rate`` ``(..., T, C)`` (uniform samples ``dt`` s apart) above
+    ``cutoff_hz``, over the one-sided spectrum of each channel summed over channels; ``(...)``,
+    NaN where the signal is zero throughout."""
+    n = rate.shape[-2]
+    if n == 0:
+        return torch.full(rate.shape[:-2], math.nan, dtype=rate.dtype, device=rate.device)
+    power = torch.fft.rfft(rate, dim=-2).abs().square().sum(-1)  # (..., n // 2 + 1)
+    freq = torch.fft.rfftfreq(n, d=dt, device=rate.device)
+    # one-sided: every bin but DC (and Nyquist for even n) stands for two of the full spectrum
+    weight = torch.full_like(freq, 2.0, dtype=rate.dtype)
+    weight[0] = 1.0
+    if n % 2 == 0:
+        weight[-1] = 1.0
+    total = (power * weight).sum(-1)
+    high = (power * weight * (freq > cutoff_hz)).sum(-1)
+    return torch.where(total > 0, high / total.clamp_min(torch.finfo(rate.dtype).tiny), math.nan)
 
 
 def normal_load_factor(
@@ -122,7 +152,12 @@ def trajectory_metrics(
     inf = torch.tensor(math.inf, dtype=outputs.dtype, device=outputs.device)
     rate = outputs[..., OUT_RATES].norm(dim=-1)
     both = alive[..., 1:] & alive[..., :-1]
-    du = (surfaces[..., 1:, :] - surfaces[..., :-1, :]).abs().sum(-1)
+    step = surfaces[..., 1:, :] - surfaces[..., :-1, :]
+    du = step.abs().sum(-1)
+    surface_rate = torch.where(both.unsqueeze(-1), step, 0.0) / dt
+    post = both & (torch.arange(T - 1, device=outputs.device) >= kc)
+    n_post = post.sum(-1)
+    rate_post = torch.where(post, du / dt, 0.0).sum(-1) / n_post.clamp_min(1)
     effort = (surfaces[..., :-1, :] ** 2).sum(-1) * (t[1:] - t[:-1]).to(outputs.dtype)
     last = alive.to(torch.int64).cumsum(-1).argmax(-1, keepdim=True)
     final = outputs.gather(-2, last.unsqueeze(-1).expand(*batch, 1, outputs.shape[-1]))
@@ -138,6 +173,8 @@ def trajectory_metrics(
         "peak_load_factor_g": nz,
         "control_effort": torch.where(both, effort, 0.0).sum(-1),
         "control_total_variation": torch.where(both, du, 0.0).sum(-1),
+        "control_hf_share": hf_share(surface_rate, dt),
+        "control_rate_after_recovery_rad_s": torch.where(rec & (n_post > 0), rate_post, nan),
         "final_alpha_err_rad": final[..., OUT["alpha"]] - target[..., TARGET.index("alpha_d")],
         "final_beta_err_rad": final[..., OUT["beta"]] - target[..., TARGET.index("beta_d")],
         "final_mu_err_rad": wrap_angle(final[..., OUT["mu"]] - target[..., TARGET.index("mu_d")]),

@@ -18,6 +18,14 @@ from .metrics import METRIC_KEYS, json_safe
 
 #: Percentiles of every batch summary (``p50``, ``p90``, ``p95``).
 PERCENTILES: tuple[int, ...] = (50, 90, 95)
+#: The smoothness metrics a batch summary gives percentiles of, over every aircraft flown
+#: (:mod:`.metrics`: total variation, share of surface-rate power above 1 Hz, mean surface rate
+#: after the recovery, which only recovered aircraft have).
+SMOOTHNESS_KEYS: tuple[str, ...] = (
+    "control_total_variation",
+    "control_hf_share",
+    "control_rate_after_recovery_rad_s",
+)
 
 
 def metric_row(metrics: dict[str, torch.Tensor], i: int = 0) -> dict:
@@ -53,9 +61,10 @@ def write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
     head = (
         "| controller | recovered | time to recover (s) | altitude lost (ft) | bottom of "
         "pull-out, altitude lost (ft) | min altitude (ft) | peak \\|omega\\| (rad/s) | "
-        "peak n_z (g) | effort (rad^2 s) | total variation "
-        "(rad) | final alpha err (deg) | final beta (deg) | final mu err (deg) |\n"
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        "peak n_z (g) | effort (rad^2 s) | total variation (rad) | rate power above 1 Hz | "
+        "\\|du/dt\\| after recovery (rad/s) | final alpha err (deg) | final beta (deg) | "
+        "final mu err (deg) |\n"
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     )
     lines = []
     for name, r in rows.items():
@@ -66,6 +75,8 @@ def write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
             f"{fmt(r['min_altitude_ft'], 0)} | "
             f"{fmt(r['peak_rate_rad_s'])} | {fmt(r['peak_load_factor_g'])} | "
             f"{fmt(r['control_effort'])} | {fmt(r['control_total_variation'])} | "
+            f"{fmt(r['control_hf_share'] * 100, 1)} % | "
+            f"{fmt(r['control_rate_after_recovery_rad_s'], 3)} | "
             f"{fmt(r['final_alpha_err_rad'] * deg)} | {fmt(r['final_beta_err_rad'] * deg)} | "
             f"{fmt(r['final_mu_err_rad'] * deg)} |"
         )
@@ -91,7 +102,8 @@ def percentiles(x: torch.Tensor) -> dict[str, float | None]:
 def summarize_batch(
     metrics: dict[str, torch.Tensor], end_reason: torch.Tensor | None = None
 ) -> dict:
-    """Success rate, percentiles (over the recovered aircraft) and, given the
+    """Success rate, percentiles (altitude and time over the recovered aircraft, smoothness
+    :data:`SMOOTHNESS_KEYS` over every aircraft) and, given the
     :class:`Termination` codes ``end_reason`` ``(N,)``, how the other aircraft failed
     (``failures``: envelope exits by reason, and ``not_recovered_in_time`` for those still
     flying at the end)."""
@@ -114,12 +126,15 @@ def summarize_batch(
         "time_to_recover_s": percentiles(metrics["time_to_recover_s"]),
         "min_altitude_ft": percentiles(metrics["min_altitude_ft"]),
         "peak_load_factor_g": percentiles(metrics["peak_load_factor_g"]),
+        # smoothness, over every aircraft's whole flight (after the recovery too)
+        **{k: percentiles(metrics[k]) for k in SMOOTHNESS_KEYS},
         "failures": failures,
     }
 
 
 __all__ = [
     "PERCENTILES",
+    "SMOOTHNESS_KEYS",
     "fmt",
     "metric_row",
     "percentiles",

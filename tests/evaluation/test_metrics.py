@@ -117,3 +117,51 @@ def test_bottom_of_the_pull_out_is_the_first_level_sample_after_recovery():
     # not recovered: undefined even where the flight path is level
     y[6:, 3] = 1.0
     assert math.isnan(float(trajectory_metrics(t, y, u, TARGET)["pullout_altitude_lost_ft"]))
+
+
+def test_smoothness_metrics_on_the_synthetic_flight():
+    """The synthetic flight (dt = 1 s, recovered at k* = 6): sampled at 1 s, its spectrum ends
+    at the 0.5 Hz Nyquist frequency, so no power lies above 1 Hz (share 0). After the recovery
+    (intervals 6..8) nothing moves: mean rate 0; a rudder blip there is +0.25 then -0.25 rad
+    over the three 1-s intervals."""
+    t, y, u = _synthetic()
+    m = trajectory_metrics(t, y, u, TARGET)
+    assert float(m["control_hf_share"]) == 0.0
+    assert float(m["control_rate_after_recovery_rad_s"]) == 0.0
+    u[7, 2] = 0.25  # a rudder blip after the recovery: |+0.25| + |-0.25| over 3 intervals
+    m = trajectory_metrics(t, y, u, TARGET)
+    assert math.isclose(float(m["control_rate_after_recovery_rad_s"]), 0.5 / 3)
+    y[6:, 3] = 1.0  # never recovered: undefined
+    assert math.isnan(
+        float(trajectory_metrics(t, y, u, TARGET)["control_rate_after_recovery_rad_s"])
+    )
+
+
+def test_hf_share_of_a_ramp_with_control_rate_chatter():
+    """dt = 0.1 s, 41 samples (40 intervals, Nyquist 5 Hz): surfaces u_k = c k dt + b (k mod 2)
+    on the aileron. The rate is c + (b / dt) (-1)^k: DC of amplitude c and a tone at exactly
+    5 Hz of amplitude b / dt, so by Parseval the share above 1 Hz is
+    (b/dt)^2 / (c^2 + (b/dt)^2), the total variation 40 |b| + ... and the mean post-recovery
+    rate as hand-computed below."""
+    dt, n = 0.1, 41
+    t = torch.arange(n, dtype=torch.float64) * dt
+    k = torch.arange(n, dtype=torch.float64)
+    c, b = 0.2, 0.01
+    u = torch.zeros(n, 3, dtype=torch.float64)
+    u[:, 1] = c * k * dt + b * (k % 2)
+    y = torch.zeros(n, 13, dtype=torch.float64)
+    y[:, 1] = 0.3  # on target throughout: recovered at k* = 0 (hold 0.5 s)
+    m = trajectory_metrics(t, y, u, TARGET)
+    tone = b / dt
+    assert math.isclose(float(m["control_hf_share"]), tone**2 / (c**2 + tone**2), rel_tol=1e-9)
+    # |du| alternates c dt + b and |c dt - b| = 0.03, 0.01 over 40 intervals
+    assert math.isclose(float(m["control_total_variation"]), 20 * 0.03 + 20 * 0.01, rel_tol=1e-9)
+    assert float(m["time_to_recover_s"]) == 0.0
+    assert math.isclose(float(m["control_rate_after_recovery_rad_s"]), 0.02 / dt, rel_tol=1e-9)
+    # a slow sinusoid on whole bins (one period over the 4 s) has no power above 1 Hz; the
+    # same at 2.5 Hz has all of it
+    for hz, share in ((0.25, 0.0), (2.5, 1.0)):
+        u[:, 1] = 0.1 * torch.sin(2 * math.pi * hz * t)
+        assert abs(float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"]) - share) < 1e-9
+    u[:] = 0.1  # surfaces that never move: undefined
+    assert math.isnan(float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"]))
