@@ -151,6 +151,9 @@ def validate_algo(algo: Mapping) -> dict:
         mode in BEHAVIOUR_LOG_PROB,
         f"unknown algo.behaviour_log_prob {mode!r}; choose one of {', '.join(BEHAVIOUR_LOG_PROB)}",
     )
+    from .smoothness import validate_smoothness
+
+    a["smoothness"] = validate_smoothness(a.get("smoothness"))
     require(
         a.get("critic_input", "observation") in CRITIC_INPUTS,
         f"unknown algo.critic_input {a.get('critic_input')!r}; choose one of "

@@ -1,6 +1,7 @@
 """One PPO update from a collected batch: the behaviour log-probabilities rescored
 (``algo.behaviour_log_prob``), GAE, then ``algo.epochs`` passes of ClipPPOLoss minibatches with
-Adam and gradient clipping; returns the iteration's ``reward/*``, ``train/*``, ``losses/*`` and
+Adam and gradient clipping (plus the ``algo.smoothness`` regulariser on the policy,
+:mod:`.smoothness`); returns the iteration's ``reward/*``, ``train/*``, ``losses/*`` and
 ``charts/lr`` scalars. Also the learning-rate schedule (``algo.lr_schedule``) and the loop of
 collected batches (:func:`ppo_iterations`)."""
 
@@ -53,10 +54,14 @@ class PPOUpdate:
     """The update step of :class:`~.trainer.Trainer`: ``update(batch, lr=..., critic_only=...)``
     trains ``loss``'s actor and critic on one collected batch with ``optim``."""
 
-    def __init__(self, actor, loss, gae, optim, algo: dict, *, recurrent: bool) -> None:
+    def __init__(
+        self, actor, loss, gae, optim, algo: dict, *, recurrent: bool, smoothness=None
+    ) -> None:
         self.actor, self.loss, self.gae, self.optim = actor, loss, gae, optim
         self.algo = algo
         self.recurrent = recurrent
+        #: :class:`~.smoothness.Smoothness` added to the policy loss (``algo.smoothness``).
+        self.smooth = smoothness if smoothness is not None and smoothness.active else None
         #: Fraction of the last rescored batch's frames over :data:`UNSCORABLE_NATS`.
         self.unscorable: float = float("nan")
 
@@ -106,6 +111,9 @@ class PPOUpdate:
         # Only what the loss reads: indexing all ~116 leaves of the batch per minibatch cost a
         # quarter of the update (14 ms of 56 ms per 4,096-frame minibatch on one CPU thread).
         keys = list(dict.fromkeys([*self.loss.in_keys, "advantage", "value_target"]))
+        temporal = self.smooth is not None and self.smooth.temporal > 0
+        if temporal:
+            keys.append(("next", "observation"))
         data = batch.select(*keys, strict=False)
         # A recurrent actor learns from whole rows (one aircraft's frames_per_batch / num_envs
         # consecutive steps, truncated BPTT from the hidden state collected at the row's start);
@@ -120,13 +128,20 @@ class PPOUpdate:
         stats["losses/critic_only"] = float(critic_only)
         for _ in range(int(a["epochs"])):
             for idx in torch.randperm(flat.shape[0], device=flat.device).split(mb):
+                part = flat[idx]
                 with set_recurrent_mode(self.recurrent):
-                    out = self.loss(flat[idx])
+                    out = self.loss(part)
                 loss = out["loss_critic"]
                 if not critic_only:
                     loss = loss + out["loss_objective"]
                     if "loss_entropy" in out.keys():
                         loss = loss + out["loss_entropy"]
+                    if self.smooth is not None:
+                        nxt = part["next", "observation"] if temporal else None
+                        reg, parts = self.smooth.loss(part["observation"], nxt)
+                        loss = loss + reg
+                        for name, v in parts.items():
+                            sums[name] = sums.get(name, 0.0) + v
                 self.optim.zero_grad(set_to_none=True)
                 loss.backward()
                 gn = torch.nn.utils.clip_grad_norm_(

@@ -102,12 +102,22 @@ def _normalize(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
 
 
 def dagger(
-    env, actor, obs_norm_module, cfg: dict, *, log=None, seed: int = 0, should_stop=None
+    env,
+    actor,
+    obs_norm_module,
+    cfg: dict,
+    *,
+    log=None,
+    seed: int = 0,
+    should_stop=None,
+    smoothness=None,
 ) -> dict:
     """Run the warm start on ``env`` (the training ``TransformedEnv``); returns statistics
     (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions).
     ``should_stop()`` is polled every step (Ctrl-C): the warm start then ends after fitting
-    what it has gathered.
+    what it has gathered. ``smoothness`` (:class:`~.smoothness.Smoothness`, ``algo.smoothness``)
+    adds its spatial term to the imitation loss of an MLP actor (the buffer keeps no transitions
+    for the temporal one).
 
     A recurrent actor (``net.recurrent``) flies with its hidden state carried by the env's
     :func:`~harv_torchrl.training.networks.recurrent_transforms`, and is fit on each round's
@@ -132,6 +142,7 @@ def dagger(
     params = list(net.parameters()) + ([] if rnn is None else list(rnn.parameters()))
     opt = torch.optim.Adam(params, lr=float(cfg["lr"]))
     gen = torch.Generator(device=env.device).manual_seed(seed + 12345)
+    spatial = smoothness if smoothness is not None and smoothness.spatial > 0 else None
     n_iter, steps = int(cfg["iterations"]), int(cfg["steps"])
     beta_end = float(cfg["beta_end"])
     obs_buf: list[torch.Tensor] = []
@@ -219,6 +230,8 @@ def dagger(
                 ):
                     pred = _mean_action(actor, x[idx])
                     loss = (((pred - act[idx]) / half) ** 2).mean()
+                    if spatial is not None:
+                        loss = loss + spatial.loss(x[idx], generator=gen)[0]
                     opt.zero_grad(set_to_none=True)
                     loss.backward()
                     torch.nn.utils.clip_grad_norm_(params, 1.0)

@@ -43,6 +43,7 @@ from .logging import RunLogger, flat_config, objective
 from .periodic_eval import BEST_POLICY_NAME, VALIDATION_SEED, PeriodicEval, base_hold
 from .policy_io import export_policy, find_obs_norm
 from .ppo_update import UNSCORABLE_NATS, PPOUpdate, ppo_iterations, scheduled_lr
+from .smoothness import Smoothness
 from .stats import episode_stats
 from .stop import StopFlag
 from .teacher import dagger, validate_teacher
@@ -81,8 +82,17 @@ class Trainer:
             self.env.append_transform(t)
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
+        self.smoothness = Smoothness(
+            self.actor, self.algo["smoothness"], recurrent=self.recurrent
+        )
         self.ppo = PPOUpdate(
-            self.actor, self.loss, self.gae, self.optim, self.algo, recurrent=self.recurrent
+            self.actor,
+            self.loss,
+            self.gae,
+            self.optim,
+            self.algo,
+            recurrent=self.recurrent,
+            smoothness=self.smoothness,
         )
         self.apg = None
         if self.algo.get("name") == "apg":  # analytic policy gradients through the env
@@ -90,6 +100,11 @@ class Trainer:
 
             require(
                 not self.recurrent, "algo=apg trains MLP policies only (net.recurrent must be null)"
+            )
+            require(
+                not self.smoothness.active,
+                "algo.smoothness applies to PPO and the warm start, not algo=apg; set its "
+                "temporal and spatial to 0",
             )
             self.apg = APG(self.env, self.actor, self.critic, self.algo, find_obs_norm(self.env))
         self.frames, self.iteration = 0, 0
@@ -168,6 +183,7 @@ class Trainer:
                     log=logger.scalars,
                     seed=int(self.cfg.seed),
                     should_stop=lambda: flag.stop,
+                    smoothness=self.smoothness,
                 )
                 tqdm.write(
                     f"teacher {self.teacher['name']}: "
