@@ -17,7 +17,7 @@ from omegaconf import DictConfig
 from harv_torchrl import CONF_DIR
 from harv_torchrl.training import main_entry
 from harv_torchrl.training.logging import objective
-from harv_torchrl.training.overrides import preprocess
+from harv_torchrl.training.overrides import check_composition, preprocess
 
 CONF = CONF_DIR
 
@@ -33,6 +33,7 @@ def main(cfg: DictConfig) -> float:
 if __name__ == "__main__":
     try:
         sys.argv[1:] = preprocess(sys.argv[1:], CONF)
+        check_composition(sys.argv[1:], CONF)
     except ValueError as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         sys.exit(2)

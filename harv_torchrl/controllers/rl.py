@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ..training.builders import Stateful
+from ..training.networks import Stateful
 from ..training.policy_io import load_policy
 
 

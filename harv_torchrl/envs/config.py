@@ -47,7 +47,7 @@ def options_from_config(env_cfg: Mapping | None = None, **overrides) -> EnvOptio
     except Exception as err:  # the dataclass's own one-line check, under Hydra's wrapper
         cause = err.__cause__ or err
         msg = str(cause)
-        head = msg.split(" ", 1)[0].split("=", 1)[0]
+        head = msg.split(" ", 1)[0].split("=", 1)[0].split(".", 1)[0].split("[", 1)[0]
         raise EnvConfigError(f"env.{msg}" if head in fields else f"env config: {msg}") from None
 
 

@@ -63,10 +63,10 @@ LIMITS: tuple[Limit, ...] = (
     ("control_period", "num", 0, 10, True),
     ("dt", "num", 0, 1, True),
     ("max_seconds", "num", 0, 3_600, True),
-    ("failure_penalty", "num", 0, None, False),
-    ("handover_noise", "num", 0, None, False),
+    ("failure_penalty", "num", 0, 1e6, False),
+    ("handover_noise", "num", 0, 100, False),
     ("bank_size", "int", 1, 1_000_000, False),
-    ("bank_noise", "num", 0, None, False),
+    ("bank_noise", "num", 0, 100, False),
     ("hold_seconds", "num", 0, 300, False),
     ("thrust", "num", 0, 50_000, False),
     ("obs_noise", "num", 0, 100, False),
@@ -78,6 +78,10 @@ LIMITS: tuple[Limit, ...] = (
     ("validate_actions", "bool", None, None, False),
     ("stagger_start", "bool", None, None, False),
 )
+
+
+#: alpha (rad) the aerodynamic data covers, -14..90 deg: where a target alpha_d may lie.
+ALPHA_DATA_RAD: tuple[float, float] = (-14.0 * math.pi / 180, 90.0 * math.pi / 180)
 
 
 def _choice(name: str, value, allowed: tuple) -> None:
@@ -169,6 +173,16 @@ class EnvOptions:
 
         for key, kind, lo, hi, lo_open in LIMITS:
             check_value(key, getattr(self, key), kind, lo, hi, lo_open)
+        lo, hi = ALPHA_DATA_RAD
+        if self.target_alpha is not None:
+            check_value("target_alpha", self.target_alpha, "num", lo, hi)
+        rng = self.target_alpha_range
+        if not isinstance(rng, (list, tuple)) or len(rng) != 2:
+            raise ValueError(f"target_alpha_range must be [low, high] in rad, got {rng!r}")
+        for i, v in enumerate(rng):
+            check_value(f"target_alpha_range[{i}]", v, "num", lo, hi)
+        if rng[0] > rng[1]:
+            raise ValueError(f"target_alpha_range={list(rng)} has low > high")
         _choice("reset_mode", self.reset_mode, RESET_MODES)
         _choice("actuator", self.actuator, ("ideal", "rate_limited"))
         _choice("integrator", self.integrator, ("rk4", "euler"))
@@ -192,6 +206,8 @@ class EnvOptions:
         unknown = set(spread) - set(_SPREAD_KEYS)
         if unknown:
             raise ValueError(f"param_spread keys {sorted(unknown)} not in coef, mass, inertia")
+        for k, v in spread.items():  # factors 1 +/- v: masses and inertias stay positive
+            check_value(f"param_spread.{k}", v, "num", 0, 0.95)
         put("param_spread", spread)
         if self.reset_mode == "mixed":
             mix = dict(self.mixture or dict.fromkeys(MIXTURE_SOURCES, 1.0))

@@ -11,10 +11,8 @@ from .errors import ConfigError
 def run(cfg, run_dir: str | Path) -> dict:
     """Train with the composed config ``cfg`` into ``run_dir``; writes ``metrics.json``."""
     from .trainer import Trainer
-    from .validate import validate_config
 
-    validate_config(cfg)
-    trainer = Trainer(cfg, run_dir)
+    trainer = Trainer(cfg, run_dir)  # checks the whole config first (schema.validate_config)
     metrics = trainer.fit()
     out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
     from ..evaluation.metrics import json_safe

@@ -32,34 +32,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives.value import TDLambdaEstimator
 
-from .errors import require
-
-DEFAULTS = {
-    "horizon": 16,
-    "critic_lr": 1.0e-3,
-    "critic_epochs": 4,
-    "lmbda": 0.95,
-    "norm_warmup_steps": 40,
-}
-
-
-def validate_apg(block) -> dict:
-    """The ``algo.apg`` block with defaults filled in; one-line errors for bad values."""
-    cfg = DEFAULTS | dict(block or {})
-    unknown = sorted(set(cfg) - set(DEFAULTS))
-    require(not unknown, f"unknown algo.apg keys {unknown}; allowed: {sorted(DEFAULTS)}")
-    require(int(cfg["horizon"]) >= 1, f"algo.apg.horizon must be >= 1, got {cfg['horizon']}")
-    require(cfg["critic_lr"] > 0, f"algo.apg.critic_lr must be > 0, got {cfg['critic_lr']}")
-    require(
-        int(cfg["critic_epochs"]) >= 1,
-        f"algo.apg.critic_epochs must be >= 1, got {cfg['critic_epochs']}",
-    )
-    require(0 <= cfg["lmbda"] <= 1, f"algo.apg.lmbda must be in [0, 1], got {cfg['lmbda']}")
-    require(
-        int(cfg["norm_warmup_steps"]) >= 0,
-        f"algo.apg.norm_warmup_steps must be >= 0, got {cfg['norm_warmup_steps']}",
-    )
-    return cfg
+from .schema import validate_apg
 
 
 class APG:

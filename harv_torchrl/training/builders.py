@@ -4,7 +4,7 @@
 ``make_loss`` -> ``ClipPPOLoss`` and ``GAE``; ``make_collector``; ``make_optimizer``;
 ``make_logger``. Each takes the matching Hydra config node (``cfg.env``, ``cfg.algo``,
 ``cfg.logger``) or a plain dict. The networks (``make_actor_critic``, ``recurrent_transforms``,
-``Stateful``, ...) live in :mod:`.networks` and are re-exported here.
+``Stateful``, ...) live in :mod:`.networks`, the config's rules in :mod:`.schema`.
 """
 
 from __future__ import annotations
@@ -17,23 +17,10 @@ from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ..checks import Limit, check_value, plain
+from ..checks import plain
 from ..envs import EnvConfigError, HarvSpinEnv, env_from_config
 from ..transforms import observation_norm
 from .errors import ConfigError, require
-from .networks import (
-    ACTIVATIONS,
-    CRITIC_INPUTS,
-    NET_SPEC,  # noqa: F401  (re-exported: overrides.py reads it from here)
-    RECURRENT_CELLS,
-    SoftBound,
-    Stateful,
-    loc_scale_module,
-    make_actor_critic,
-    parse_net_spec,
-    recurrent_module,
-    recurrent_transforms,
-)
 
 
 def make_base_env(
@@ -106,65 +93,10 @@ def reward_stack(reward_cfg: Mapping, *, gamma: float) -> Compose:
     return Compose(*parts)
 
 
-#: ``algo.behaviour_log_prob``: which log-probability PPO's ratio divides by (the trainer's
-#: ``_rescore``): the collector's, recomputed by the loss's own path, or recomputed with the
-#: frames the loss cannot score (saturated samples) given no policy gradient.
-BEHAVIOUR_LOG_PROB = ("collected", "rescored", "drop_unscorable")
-
-
-#: Type and range of the numeric ``cfg.algo`` options (``check_value``), checked first.
-ALGO_LIMITS: tuple[Limit, ...] = (
-    ("lr", "num", 0, 1, True),
-    ("gamma", "num", 0, 1, True),
-    ("gae_lambda", "num", 0, 1, False),
-    ("clip_epsilon", "num", 0, None, True),
-    ("epochs", "int", 1, 1_000, False),
-    ("minibatch_size", "int", 1, None, False),
-    ("entropy_coeff", "num", 0, None, False),
-    ("critic_coeff", "num", 0, None, False),
-    ("max_grad_norm", "num", 0, None, True),
-    ("frames_per_batch", "int", 1, 100_000_000, False),
-    ("total_frames", "int", 1, 10_000_000_000, False),
-    ("critic_warmup_iters", "int", 0, None, False),
-)
-
-
-def validate_algo(algo: Mapping) -> dict:
-    """``cfg.algo`` as a plain dict, every rule on it checked here once (types and ranges of
-    :data:`ALGO_LIMITS`, the minibatch within the batch, the choices); ``ConfigError`` names
-    the first bad key."""
-    a = plain(algo)
-    for key, kind, lo, hi, lo_open in ALGO_LIMITS:
-        if a.get(key) is not None:
-            check_value(f"algo.{key}", a[key], kind, lo, hi, lo_open, error=ConfigError)
-    require(
-        a["minibatch_size"] <= a["frames_per_batch"],
-        f"algo.minibatch_size {a['minibatch_size']} exceeds frames_per_batch "
-        f"{a['frames_per_batch']}",
-    )
-    require(
-        a["lr_schedule"] in ("constant", "linear"),
-        f"unknown algo.lr_schedule {a['lr_schedule']!r}; choose constant or linear",
-    )
-    mode = a.get("behaviour_log_prob", "collected")
-    require(
-        mode in BEHAVIOUR_LOG_PROB,
-        f"unknown algo.behaviour_log_prob {mode!r}; choose one of {', '.join(BEHAVIOUR_LOG_PROB)}",
-    )
-    from .smoothness import validate_smoothness
-
-    a["smoothness"] = validate_smoothness(a.get("smoothness"))
-    require(
-        a.get("critic_input", "observation") in CRITIC_INPUTS,
-        f"unknown algo.critic_input {a.get('critic_input')!r}; choose one of "
-        f"{', '.join(CRITIC_INPUTS)}",
-    )
-    return a
-
-
 def make_loss(algo: Mapping, actor, critic) -> tuple[ClipPPOLoss, GAE]:
-    """``ClipPPOLoss`` (advantage normalised, smooth-L1 critic) and ``GAE``."""
-    a = validate_algo(algo)
+    """``ClipPPOLoss`` (advantage normalised, smooth-L1 critic) and ``GAE`` from a checked
+    ``cfg.algo`` (:func:`~.schema.validate_algo`, which completes its defaults)."""
+    a = plain(algo)
     gae = GAE(gamma=a["gamma"], lmbda=a["gae_lambda"], value_network=critic, average_gae=False)
     loss = ClipPPOLoss(
         actor_network=actor,
@@ -197,6 +129,34 @@ def make_collector(
     )
 
 
+def logger_class(logger_cfg: Mapping) -> type:
+    """The class ``cfg.logger``'s ``_target_`` names (default :class:`~.logging.RunLogger`),
+    and for that one its ``backend`` checked, before any run directory is written."""
+    from hydra.utils import get_class
+
+    cfg = plain(logger_cfg)
+    target = cfg.get("_target_", "harv_torchrl.training.logging.RunLogger")
+    try:
+        cls = get_class(target)
+    except Exception:
+        raise ConfigError(f"logger._target_ {target!r} is not an importable class") from None
+    from .logging import LOGGERS, RunLogger
+
+    if cls is RunLogger:
+        backend = cfg.get("backend")
+        require(
+            backend in LOGGERS,
+            f"logger.backend={backend!r} is not one of {', '.join(LOGGERS)}",
+        )
+        unknown = sorted(set(cfg) - {"_target_", "backend"})
+        require(
+            not unknown,
+            f"logger.{unknown[0] if unknown else ''} is not an option of RunLogger; choose "
+            "from _target_, backend",
+        )
+    return cls
+
+
 def make_logger(logger_cfg: Mapping, run_dir):
     """The run logger of ``cfg.logger``: ``hydra.utils.instantiate`` of its ``_target_`` (default
     :class:`~.logging.RunLogger`) with ``run_dir``; any class with ``scalars(values, step)``,
@@ -216,22 +176,13 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 
 __all__ = [
-    "ACTIVATIONS",
-    "ALGO_LIMITS",
-    "RECURRENT_CELLS",
     "ConfigError",
-    "SoftBound",
-    "Stateful",
-    "make_actor_critic",
-    "loc_scale_module",
+    "logger_class",
     "make_base_env",
     "make_collector",
     "make_env",
     "make_logger",
     "make_loss",
     "make_optimizer",
-    "parse_net_spec",
-    "recurrent_module",
-    "recurrent_transforms",
-    "validate_algo",
+    "reward_stack",
 ]

@@ -26,7 +26,7 @@ from torch import nn
 
 from ..dynamics.state import OBSERVATION_UNITS, observation_layout
 from . import checkpoint as ckpt
-from .builders import loc_scale_module, recurrent_module
+from .networks import loc_scale_module, recurrent_module
 from .policy_io import load_policy
 
 FORMATS: tuple[str, ...] = ("torchscript", "onnx")

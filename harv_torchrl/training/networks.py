@@ -25,7 +25,6 @@ from torchrl.modules import (
     ValueOperator,
 )
 
-from ..checks import plain
 from .errors import ConfigError, require
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
@@ -80,18 +79,7 @@ CRITIC_INPUTS = ("observation", "privileged")
 
 def _recurrent(net: dict) -> str | None:
     cell = net.get("recurrent")
-    if cell in (None, "none", False):
-        return None
-    require(
-        cell in RECURRENT_CELLS,
-        f"unknown net.recurrent {cell!r}; choose one of {', '.join(RECURRENT_CELLS)} or null",
-    )
-    size = net.get("recurrent_size", 128)
-    require(
-        isinstance(size, int) and size >= 1,
-        f"net.recurrent_size must be an integer >= 1, got {size!r}",
-    )
-    return cell
+    return None if cell in (None, "none", False) else cell
 
 
 def make_actor_critic(
@@ -109,19 +97,10 @@ def make_actor_critic(
     :func:`recurrent_transforms` in its env, or :class:`Stateful` outside one). Critic: MLP ->
     state value; reads ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and
     the recovered latch, which the policy does not see); it is never recurrent."""
-    net = plain(net_cfg)
-    hidden = net.get("hidden")
-    if isinstance(hidden, str):
-        hidden = parse_net_spec(hidden)
-    require(
-        bool(hidden) and all(int(w) > 0 for w in hidden),
-        f"net.hidden must be a non-empty list of positive widths, got {hidden!r}",
-    )
-    act = net.get("activation", "tanh")
-    require(
-        act in ACTIVATIONS,
-        f"unknown net.activation {act!r}; choose one of {', '.join(ACTIVATIONS)}",
-    )
+    from .schema import validate_net
+
+    net = validate_net(net_cfg)  # types, ranges and choices of every net key (schema.NET)
+    hidden, act = net["hidden"], net["activation"]
     cell = _recurrent(net)
     spec = env.action_spec_unbatched
     n_obs = env.observation_spec["observation"].shape[-1]
@@ -149,10 +128,6 @@ def make_actor_critic(
     size = int(net.get("recurrent_size", 128))
     policy_net = mlp(n_act, size if cell else n_obs)
     bound = net.get("loc_bound")  # None: an unbounded mean (policies trained before it)
-    require(
-        bound is None or float(bound) > 0,
-        f"net.loc_bound must be > 0 (or null for an unbounded mean), got {bound!r}",
-    )
     low, high = spec.space.low, spec.space.high
     neutral = ((torch.zeros_like(low) - (low + high) / 2) / ((high - low) / 2)).clamp(-0.99, 0.99)
     bias = torch.atanh(neutral)

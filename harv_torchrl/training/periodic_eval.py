@@ -20,9 +20,8 @@ from ..evaluation.metrics import json_safe
 from ..evaluation.scenarios import EVAL_TARGET_ALPHA, seed_env, states_env
 from ..evaluation.simulate import simulate
 from ..plotting import twelve_panel
-from .builders import Stateful
-from .errors import require
 from .logging import RunLogger
+from .networks import Stateful
 from .policy_io import frozen_normalizer
 
 BEST_POLICY_NAME = "best_policy.pt"
@@ -39,12 +38,8 @@ class PeriodicEval:
         self.actor, self.obs_norm = actor, obs_norm
         self._eval_base = None
         self._val_base = None
-        val = cfg.eval.get("validation") or {}
-        self.val_n, self.val_every = int(val.get("n", 0) or 0), int(val.get("every", 1) or 1)
-        require(
-            self.val_n >= 0 and self.val_every >= 1,
-            f"eval.validation.n must be >= 0 and every >= 1, got {self.val_n}, {self.val_every}",
-        )
+        val = cfg.eval.get("validation") or {}  # checked by schema.validate_config
+        self.val_n, self.val_every = int(val.get("n", 0)), int(val.get("every", 20))
         self.best_score: tuple | None = None
         self.frames = -1  # training frames at the last evaluation
 

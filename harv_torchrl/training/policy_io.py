@@ -99,7 +99,7 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
     """
     from ..envs import HarvSpinEnv
-    from .builders import make_actor_critic
+    from .networks import make_actor_critic
 
     obj = ckpt.load(path, name)
     if obj.get("kind") != "policy":

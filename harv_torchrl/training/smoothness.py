@@ -18,49 +18,13 @@ MLP policies only: a recurrent actor's action depends on its hidden state as wel
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import torch
 
-from ..checks import plain
-from .errors import ConfigError, require
+from .errors import ConfigError
 from .networks import loc_scale_module
-
-#: ``algo.smoothness`` when it is not given (both terms off).
-SMOOTHNESS_DEFAULTS: dict[str, float] = {"temporal": 0.0, "spatial": 0.0, "sigma": 0.05}
-#: Largest weight and noise accepted (past these the regulariser is the whole objective).
-MAX_WEIGHT: float = 100.0
-MAX_SIGMA: float = 10.0
-
-
-def validate_smoothness(cfg: Mapping | None) -> dict[str, float]:
-    """``algo.smoothness`` as a plain dict with every key present; ``ConfigError`` names a bad
-    or unknown key."""
-    given = plain(cfg) if cfg is not None else {}
-    require(
-        isinstance(given, dict),
-        f"algo.smoothness must be a mapping of {', '.join(SMOOTHNESS_DEFAULTS)}, got {given!r}",
-    )
-    unknown = sorted(set(given) - set(SMOOTHNESS_DEFAULTS))
-    require(
-        not unknown,
-        f"algo.smoothness.{unknown[0] if unknown else ''} is not an option; choose from "
-        f"{', '.join(SMOOTHNESS_DEFAULTS)}",
-    )
-    out = dict(SMOOTHNESS_DEFAULTS) | given
-    for key, hi in (("temporal", MAX_WEIGHT), ("spatial", MAX_WEIGHT), ("sigma", MAX_SIGMA)):
-        v = out[key]
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        require(ok, f"algo.smoothness.{key} must be a finite number, got {v!r}")
-        lo_ok = v > 0 if key == "sigma" else v >= 0
-        require(
-            lo_ok and v <= hi,
-            f"algo.smoothness.{key} must be in {'(0' if key == 'sigma' else '[0'}, {hi:g}], "
-            f"got {v!r}",
-        )
-        out[key] = float(v)
-    return out
+from .schema import validate_smoothness
 
 
 class Smoothness:
@@ -114,4 +78,4 @@ def _distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return ((a - b).square().sum(-1) + 1e-12).sqrt().mean()
 
 
-__all__ = ["SMOOTHNESS_DEFAULTS", "Smoothness", "validate_smoothness"]
+__all__ = ["Smoothness"]

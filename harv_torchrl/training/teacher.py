@@ -32,40 +32,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..controllers import make_controller
 from ..dynamics.state import OUTPUTS
-from .errors import ConfigError, require
-
-TEACHERS: tuple[str, ...] = ("smc", "pare", "pare_smc")
-
-
-def validate_teacher(cfg) -> dict | None:
-    """The ``algo.teacher`` node as a dict (``None`` when off), checked."""
-    if cfg is None:
-        return None
-    t = dict(cfg)
-    if t.get("name") in (None, "none", False):
-        return None
-    require(
-        t["name"] in TEACHERS,
-        f"unknown algo.teacher.name {t['name']!r}; choose one of {', '.join(TEACHERS)} or null",
-    )
-    for key in ("iterations", "steps", "epochs", "minibatch_size", "max_samples"):
-        require(
-            isinstance(t.get(key), int) and t[key] >= 1,
-            f"algo.teacher.{key} must be an integer >= 1, got {t.get(key)!r}",
-        )
-    require(
-        0 <= float(t["beta_end"]) <= 1,
-        f"algo.teacher.beta_end must be in [0, 1], got {t['beta_end']}",
-    )
-    require(float(t["lr"]) > 0, f"algo.teacher.lr must be > 0, got {t['lr']}")
-    require(float(t["init_std"]) > 0, f"algo.teacher.init_std must be > 0, got {t['init_std']}")
-    return t
+from .errors import ConfigError
 
 
 def _policy_net(actor):
     """The MLP producing the TanhNormal ``loc`` inside the ``ProbabilisticActor`` (after the
     recurrent cell of a recurrent actor) and its scale module."""
-    from .builders import loc_scale_module
+    from .networks import loc_scale_module
 
     body = loc_scale_module(actor).module
     return body[0], body[1]
@@ -125,7 +98,7 @@ def dagger(
     the round's start) by back-propagation through time instead of on shuffled frames."""
     from tensordict import TensorDict
 
-    from .builders import recurrent_module
+    from .networks import recurrent_module
 
     teacher = make_controller(cfg["name"])
     throttled = bool(getattr(getattr(env, "base_env", env), "throttle", False))

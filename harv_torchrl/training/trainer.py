@@ -28,39 +28,29 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from . import checkpoint as ckpt
-from .builders import (
-    make_actor_critic,
-    make_env,
-    make_logger,
-    make_loss,
-    make_optimizer,
-    recurrent_module,
-    recurrent_transforms,
-    validate_algo,
-)
-from .errors import ConfigError, require
+from .builders import make_env, make_logger, make_loss, make_optimizer
+from .errors import ConfigError
 from .logging import RunLogger, flat_config, objective
+from .networks import make_actor_critic, recurrent_module, recurrent_transforms
 from .periodic_eval import BEST_POLICY_NAME, VALIDATION_SEED, PeriodicEval, base_hold
 from .policy_io import export_policy, find_obs_norm
 from .ppo_update import UNSCORABLE_NATS, PPOUpdate, ppo_iterations, scheduled_lr
+from .schema import validate_config
 from .smoothness import Smoothness
 from .stats import episode_stats
 from .stop import StopFlag
-from .teacher import dagger, validate_teacher
+from .teacher import dagger
 
 
 class Trainer:
     """Owns the pipeline for one run; ``fit()`` trains and returns the final eval metrics."""
 
     def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
+        # Every rule of every group, once, before any work (schema.py).
+        self.checked = validate_config(cfg)
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        require(cfg.threads >= 1, f"threads must be >= 1, got {cfg.threads}")
-        require(
-            cfg.device in ("cpu", "cuda") or str(cfg.device).startswith("cuda:"),
-            f"device {cfg.device!r} is not cpu or cuda[:N]",
-        )
         if str(cfg.device).startswith("cuda") and not torch.cuda.is_available():
             raise ConfigError(
                 f"device={cfg.device} requested but CUDA is not available "
@@ -68,7 +58,7 @@ class Trainer:
             )
         torch.set_num_threads(int(cfg.threads))
         torch.manual_seed(int(cfg.seed))
-        self.algo = validate_algo(cfg.algo)
+        self.algo = self.checked.algo
         self.device = str(cfg.device)
         self.env = make_env(
             cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device, seed=int(cfg.seed)
@@ -82,9 +72,7 @@ class Trainer:
             self.env.append_transform(t)
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
-        self.smoothness = Smoothness(
-            self.actor, self.algo["smoothness"], recurrent=self.recurrent
-        )
+        self.smoothness = Smoothness(self.actor, self.algo["smoothness"], recurrent=self.recurrent)
         self.ppo = PPOUpdate(
             self.actor,
             self.loss,
@@ -98,26 +86,14 @@ class Trainer:
         if self.algo.get("name") == "apg":  # analytic policy gradients through the env
             from .apg import APG
 
-            require(
-                not self.recurrent, "algo=apg trains MLP policies only (net.recurrent must be null)"
-            )
-            require(
-                not self.smoothness.active,
-                "algo.smoothness applies to PPO and the warm start, not algo=apg; set its "
-                "temporal and spatial to 0",
-            )
             self.apg = APG(self.env, self.actor, self.critic, self.algo, find_obs_norm(self.env))
         self.frames, self.iteration = 0, 0
         self.obs_norm = find_obs_norm(self.env)
         self.evals = PeriodicEval(cfg, self.run_dir, self.device, self.actor, self.obs_norm)
         self.history: list[dict[str, float]] = []  # each iteration's logged scalars
-        self.teacher = validate_teacher(self.algo.get("teacher"))
+        self.teacher = self.algo["teacher"] if self.algo["teacher"]["name"] else None
         self.teacher_stats: dict = {}
-        self.critic_warmup = int(self.algo.get("critic_warmup_iters", 0) or 0)
-        require(
-            self.critic_warmup >= 0,
-            f"algo.critic_warmup_iters must be >= 0, got {self.critic_warmup}",
-        )
+        self.critic_warmup = self.algo["critic_warmup_iters"]
         if cfg.get("resume"):
             self._restore(cfg.resume)
 

@@ -76,7 +76,7 @@ def test_parse_controllers_splits_and_rejects_empty_items():
 
 def test_rl_controller_acts_at_its_training_control_period(tmp_path):
     from harv_torchrl.evaluation.scenarios import DEFAULT_CONTROL_PERIOD, control_period_of
-    from harv_torchrl.training.builders import make_actor_critic
+    from harv_torchrl.training.networks import make_actor_critic
     from harv_torchrl.training.policy_io import export_policy
 
     env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)

@@ -12,10 +12,12 @@ from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl import CONF_DIR
-from harv_torchrl.training.apg import APG, validate_apg
-from harv_torchrl.training.builders import make_actor_critic, make_env
+from harv_torchrl.training.apg import APG
+from harv_torchrl.training.builders import make_env
 from harv_torchrl.training.errors import ConfigError
+from harv_torchrl.training.networks import make_actor_critic
 from harv_torchrl.training.policy_io import find_obs_norm
+from harv_torchrl.training.schema import validate_apg
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -109,9 +111,9 @@ def test_trainer_runs_apg_with_the_ppo_logging_and_checkpoints(tmp_path):
 @pytest.mark.parametrize(
     "block, needle",
     [
-        ({"horizon": 0}, "algo.apg.horizon must be >= 1"),
-        ({"lmbda": 2.0}, "algo.apg.lmbda must be in [0, 1]"),
-        ({"windo": 3}, "unknown algo.apg keys ['windo']"),
+        ({"horizon": 0}, "algo.apg.horizon must be in [1, 10000], got 0"),
+        ({"lmbda": 2.0}, "algo.apg.lmbda must be in [0, 1], got 2.0"),
+        ({"windo": 3}, "algo.apg.windo is not an option of algo.apg; choose from critic_epochs"),
     ],
 )
 def test_bad_apg_settings_are_one_line_errors(block, needle):

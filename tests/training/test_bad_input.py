@@ -9,6 +9,7 @@ from hydra import compose, initialize_config_dir
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.training import main_entry
+from harv_torchrl.training.overrides import check_composition
 
 from .conftest import TINY, run_train
 
@@ -41,6 +42,60 @@ CASES = [
         "+env.mixture.spinn=1",
         "train.py: error: env.mixture keys ['spinn'] are not among ('spin', 'departure', 'upset')",
     ),
+    # the schema (harv_torchrl/training/schema.py): types, nested blocks, physical ranges
+    ("env.num_envs=4.0", "train.py: error: env.num_envs must be an integer, got 4.0"),
+    (
+        "seed=" + "9" * 400,
+        "train.py: error: seed must be in [0, 9.22337e+18], got "
+        + "9" * 57
+        + "... (400 characters)",
+    ),
+    (
+        "eval.validation.seconds=-5",
+        "train.py: error: eval.validation.seconds must be in (0, 600], got -5",
+    ),
+    (
+        "eval.validation.seconds=abc",
+        "train.py: error: eval.validation.seconds must be a number, got 'abc'",
+    ),
+    (
+        "eval.validation.every=0",
+        "train.py: error: eval.validation.every must be in [1, inf], got 0",
+    ),
+    (
+        "env.param_spread={coef:5,mass:5,inertia:5}",
+        "train.py: error: env.param_spread.coef must be in [0, 0.95], got 5",
+    ),
+    ("env.param_spread.mass=nan", "train.py: error: env.param_spread.mass must be finite, got nan"),
+    ("env.target_alpha=nan", "train.py: error: env.target_alpha must be finite, got nan"),
+    (
+        "env.failure_penalty=1e308",
+        "train.py: error: env.failure_penalty must be in [0, 1e+06], got 1e+308",
+    ),
+    ("net.hidden=[40000,40000]", "train.py: error: net.hidden[0] must be in [1, 4096], got 40000"),
+    (
+        "+algo.totl_frames=100",
+        "train.py: error: algo.totl_frames is not an option of algo; choose from apg, "
+        "behaviour_log_prob, clip_epsilon, critic_coeff, critic_input, critic_warmup_iters, "
+        "entropy_coeff, epochs, frames_per_batch, gae_lambda, gamma, loss_critic_type, lr, "
+        "lr_schedule, max_grad_norm, minibatch_size, name, smoothness, teacher, total_frames",
+    ),
+    (
+        "+sed=1",
+        "train.py: error: sed is not an option of the config; choose from checkpoint, device, "
+        "eval, progress, resume, seed, threads",
+    ),
+    (
+        "+algo.teacher.lrr=1",
+        "train.py: error: algo.teacher.lrr is not an option of algo.teacher; choose from "
+        "beta_end, epochs, init_std, iterations, lr, max_samples, minibatch_size, name, steps",
+    ),
+    (
+        "+logger.bakend=csv",
+        "train.py: error: logger.bakend is not an option of RunLogger; choose from _target_, "
+        "backend",
+    ),
+    ("device=gpu", "train.py: error: device 'gpu' is not cpu, cuda or cuda:N"),
 ]
 
 
@@ -54,6 +109,36 @@ def test_each_bad_override_is_one_exact_line_before_any_work(override, line, tmp
     assert err == line + "\n"
     # before any work: no checkpoint, policy or event file was written
     assert not list(tmp_path.rglob("*.pt")) and not list(tmp_path.rglob("events.*"))
+
+
+MISSPELT = [
+    ("env.num_env=4", "env.num_env is not a key of env; choose from _target_, action_delay, "),
+    ("sed=1", "sed is not a key of the config; choose from algo, checkpoint, device, env, eval, "),
+    ("algo.totl_frames=100", "algo.totl_frames is not a key of algo; choose from "),
+    (
+        "reward.two_phase.w_pp=1",
+        "reward.two_phase.w_pp is not a key of reward.two_phase; choose from _target_, bonus_",
+    ),
+    ("hydra/launcher=nope", "unknown hydra/launcher 'nope'; valid options: basic, joblib, "),
+    ("net.hidden=[1,", "cannot parse the override 'net.hidden=[1,': "),
+]
+
+
+@pytest.mark.parametrize(("override", "start"), MISSPELT, ids=[c[0] for c in MISSPELT])
+def test_misspelt_keys_and_options_are_one_line_before_hydra_runs(override, start):
+    with pytest.raises(ValueError) as err:
+        check_composition(["seed=0,1", override], CONF_DIR)  # a sweep takes its first value
+    msg = str(err.value)
+    assert msg.startswith(start) and "\n" not in msg
+    check_composition(["-m", "seed=0,1", "algo.lr=interval(1e-4,1e-3)"], CONF_DIR)  # fine
+
+
+def test_a_misspelt_key_on_the_command_line_is_exit_2_without_a_run_dir(tmp_path):
+    proc = run_train(["env.num_env=4", f"hydra.run.dir={tmp_path / 'run'}"])
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("train.py: error: env.num_env is not a key of env; choose")
+    assert proc.stderr.count("\n") == 1
+    assert not (tmp_path / "run").exists()
 
 
 def test_resuming_with_another_net_is_one_line(tiny_run, tmp_path, capsys):

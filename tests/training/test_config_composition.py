@@ -9,13 +9,12 @@ from torchrl.objectives import ClipPPOLoss
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.training.builders import (
-    make_actor_critic,
     make_collector,
     make_env,
     make_loss,
     make_optimizer,
-    recurrent_transforms,
 )
+from harv_torchrl.training.networks import make_actor_critic, recurrent_transforms
 from harv_torchrl.training.overrides import GROUPS, options
 
 CONF = CONF_DIR

@@ -11,13 +11,9 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.envs import HarvSpinEnv
-from harv_torchrl.training.builders import (
-    SoftBound,
-    loc_scale_module,
-    make_actor_critic,
-    make_collector,
-)
+from harv_torchrl.training.builders import make_collector
 from harv_torchrl.training.errors import ConfigError
+from harv_torchrl.training.networks import SoftBound, loc_scale_module, make_actor_critic
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -73,7 +69,7 @@ def test_the_bound_keeps_the_initial_neutral_mean_and_reaches_the_travel():
 
 def test_a_bad_loc_bound_is_named():
     env = HarvSpinEnv(num_envs=2, reset_mode="upset", seed=0, compile_plant=False)
-    with pytest.raises(ConfigError, match=r"net.loc_bound must be > 0.*-1"):
+    with pytest.raises(ConfigError, match=r"net.loc_bound must be in \(0, 1000\], got -1"):
         make_actor_critic(NET | {"loc_bound": -1}, env)
 
 
@@ -127,5 +123,5 @@ def test_behaviour_log_prob_modes_set_the_first_ratios(tmp_path, mode):
 
 
 def test_an_unknown_behaviour_log_prob_is_named(tmp_path):
-    with pytest.raises(ConfigError, match="algo.behaviour_log_prob 'fresh'.*collected"):
+    with pytest.raises(ConfigError, match="behaviour_log_prob='fresh' is not one of collected"):
         _saturated_batch(tmp_path, "fresh")

@@ -15,17 +15,15 @@ from harv_torchrl import CONF_DIR
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.evaluation.scenarios import scenario_states, states_env
 from harv_torchrl.evaluation.simulate import simulate
-from harv_torchrl.training.builders import (
+from harv_torchrl.training.builders import make_collector, make_env, make_loss
+from harv_torchrl.training.errors import ConfigError
+from harv_torchrl.training.export import export
+from harv_torchrl.training.networks import (
     Stateful,
     make_actor_critic,
-    make_collector,
-    make_env,
-    make_loss,
     recurrent_module,
     recurrent_transforms,
 )
-from harv_torchrl.training.errors import ConfigError
-from harv_torchrl.training.export import export
 from harv_torchrl.training.teacher import dagger
 from harv_torchrl.training.trainer import Trainer
 

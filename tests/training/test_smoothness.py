@@ -13,7 +13,8 @@ from harv_torchrl import CONF_DIR
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.training.networks import make_actor_critic
-from harv_torchrl.training.smoothness import Smoothness, validate_smoothness
+from harv_torchrl.training.schema import validate_smoothness
+from harv_torchrl.training.smoothness import Smoothness
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -89,12 +90,15 @@ def test_descending_the_regulariser_lowers_the_policy_gain(actor):
 @pytest.mark.parametrize(
     ("block", "message"),
     [
-        ({"temporl": 1.0}, "algo.smoothness.temporl is not an option; choose from temporal"),
+        (
+            {"temporl": 1.0},
+            "algo.smoothness.temporl is not an option of algo.smoothness; choose from sigma",
+        ),
         ({"temporal": -1.0}, "algo.smoothness.temporal must be in [0, 100], got -1.0"),
-        ({"spatial": float("nan")}, "algo.smoothness.spatial must be a finite number"),
+        ({"spatial": float("nan")}, "algo.smoothness.spatial must be finite, got nan"),
         ({"sigma": 0.0}, "algo.smoothness.sigma must be in (0, 10], got 0.0"),
-        ({"sigma": "abc"}, "algo.smoothness.sigma must be a finite number, got 'abc'"),
-        ({"temporal": True}, "algo.smoothness.temporal must be a finite number, got True"),
+        ({"sigma": "abc"}, "algo.smoothness.sigma must be a number, got 'abc'"),
+        ({"temporal": True}, "algo.smoothness.temporal must be a number, got True"),
     ],
 )
 def test_bad_blocks_name_the_key(block, message):

@@ -84,8 +84,8 @@ def test_warm_start_imitates_the_teacher_then_warms_up_the_critic_alone(tmp_path
 @pytest.mark.parametrize(
     "override, match",
     [
-        ("algo.teacher.name=lqr", "unknown algo.teacher.name 'lqr'"),
-        ("algo.teacher.iterations=0", "algo.teacher.iterations must be an integer >= 1, got 0"),
+        ("algo.teacher.name=lqr", "algo.teacher.name='lqr' is not one of smc, pare, pare_smc"),
+        ("algo.teacher.iterations=0", r"algo.teacher.iterations must be in \[1, 10000\], got 0"),
         ("algo.teacher.beta_end=2", r"algo.teacher.beta_end must be in \[0, 1\], got 2"),
     ],
 )

@@ -1,0 +1,244 @@
+"""The typed schema of ``train.py``'s configuration: every key of every group and nested block,
+its type, range, choices and default, and the cross-field rules, written once here.
+
+:func:`validate_config` checks a composed config before any work and returns it as plain,
+completed dicts (:class:`Checked`); the :class:`~.trainer.Trainer` calls it once per run. The
+env group is the :class:`~harv_torchrl.envs.EnvOptions` dataclass (its own fields and
+:data:`~harv_torchrl.envs.options.LIMITS`); the reward group is a list of transforms, each
+checked by building it (:func:`~.builders.reward_stack`). Every error is a
+:class:`~.errors.ConfigError` of one line naming the key, the bad value and what is allowed;
+``train.py`` prints it and exits 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from ..checks import Field, Schema, check_block, plain
+from .errors import ConfigError, require
+from .networks import ACTIVATIONS, CRITIC_INPUTS, RECURRENT_CELLS, parse_net_spec
+
+#: ``algo.behaviour_log_prob``: which log-probability PPO's ratio divides by (the collector's,
+#: recomputed by the loss's own path, or recomputed with unscorable frames given no gradient).
+BEHAVIOUR_LOG_PROB: tuple[str, ...] = ("collected", "rescored", "drop_unscorable")
+#: ``algo.teacher.name``: the warm start's controllers (``null``: no warm start).
+TEACHERS: tuple[str, ...] = ("smc", "pare", "pare_smc")
+#: Widest layer and most layers of ``net.hidden`` (a 4,096 x 4,096 layer is 64 MB of float32;
+#: a typo such as [40000, 40000] would ask for 6.4 GB).
+MAX_WIDTH, MAX_LAYERS = 4096, 8
+
+_NUM, _INT = "num", "int"
+
+
+def _num(lo=None, hi=None, lo_open=False, **kw) -> Field:
+    return Field(_NUM, lo, hi, lo_open, **kw)
+
+
+def _int(lo=None, hi=None, **kw) -> Field:
+    return Field(_INT, lo, hi, **kw)
+
+
+TEACHER: Schema = {
+    "name": Field("str", choices=TEACHERS, null=True, default=None),
+    "iterations": _int(1, 10_000, default=8),
+    "steps": _int(1, 100_000, default=64),
+    "epochs": _int(1, 1_000, default=4),
+    "minibatch_size": _int(1, 10_000_000, default=4096),
+    "lr": _num(0, 1, True, default=1.0e-3),
+    "beta_end": _num(0, 1, default=0.0),
+    "init_std": _num(0, 100, True, default=0.2),
+    "max_samples": _int(1, 100_000_000, default=1_000_000),
+}
+APG: Schema = {
+    "horizon": _int(1, 10_000, default=16),
+    "critic_lr": _num(0, 1, True, default=1.0e-3),
+    "critic_epochs": _int(1, 1_000, default=4),
+    "lmbda": _num(0, 1, default=0.95),
+    "norm_warmup_steps": _int(0, 1_000_000, default=40),
+}
+SMOOTHNESS: Schema = {
+    "temporal": _num(0, 100, default=0.0),
+    "spatial": _num(0, 100, default=0.0),
+    "sigma": _num(0, 10, True, default=0.05),
+}
+ALGO: Schema = {
+    "name": Field("str", null=True, default=None),
+    "lr": _num(0, 1, True),
+    "lr_schedule": Field("str", choices=("constant", "linear"), default="constant"),
+    "gamma": _num(0, 1, True),
+    "gae_lambda": _num(0, 1),
+    "clip_epsilon": _num(0, 10, True),
+    "epochs": _int(1, 1_000),
+    "minibatch_size": _int(1, 100_000_000),
+    "entropy_coeff": _num(0, 100),
+    "critic_coeff": _num(0, 100),
+    "loss_critic_type": Field("str", choices=("l1", "l2", "smooth_l1"), default="smooth_l1"),
+    "max_grad_norm": _num(0, 1e6, True),
+    "behaviour_log_prob": Field("str", choices=BEHAVIOUR_LOG_PROB, default="collected"),
+    "frames_per_batch": _int(1, 100_000_000),
+    "total_frames": _int(1, 10_000_000_000),
+    "smoothness": SMOOTHNESS,
+    "critic_input": Field("str", choices=CRITIC_INPUTS, default="observation"),
+    "teacher": TEACHER,
+    "critic_warmup_iters": _int(0, 1_000_000, default=0),
+    "apg": APG,
+}
+NET: Schema = {
+    "name": Field("str", null=True, default=None),
+    "hidden": Field("ints", 1, MAX_WIDTH, max_len=MAX_LAYERS),
+    "activation": Field("str", choices=tuple(ACTIVATIONS), default="tanh"),
+    "recurrent": Field("str", choices=RECURRENT_CELLS, null=True, default=None),
+    "recurrent_size": _int(1, MAX_WIDTH, default=128),
+    "init_log_std": _num(-20, 5, default=0.0),
+    "scale_lb": _num(0, 10, True, default=1e-4),
+    "loc_bound": _num(0, 1_000, True, null=True, default=None),
+}
+VALIDATION: Schema = {
+    "n": _int(0, 20_000, default=0),
+    "spins": _int(0, 20_000, default=0),
+    "every": _int(1, None, default=20),
+    "seconds": _num(0, 600, True, default=60.0),
+}
+EVAL: Schema = {
+    "every": _int(1, None),
+    "seconds": _num(0, 600, True),
+    "stop_when_recovered": Field("bool", default=False),
+    "validation": VALIDATION,
+}
+TOP: Schema = {
+    "seed": _int(0, 2**63 - 1),
+    "device": Field("str", default="cpu"),
+    "threads": _int(1, 256),
+    "progress": Field("bool", default=True),
+    "resume": Field("any", null=True, default=None),
+    "eval": EVAL,
+    "checkpoint": {"every": _int(1, None)},
+}
+#: The groups that are not :data:`TOP` blocks: checked by their own code.
+GROUPS: tuple[str, ...] = ("env", "reward", "net", "algo", "logger")
+
+
+def validate_algo(algo: Mapping) -> dict:
+    """``cfg.algo`` checked against :data:`ALGO` and completed, as a plain dict, with its
+    cross-field rule (the minibatch within the batch)."""
+    a = check_block("algo.", plain(algo), ALGO, error=ConfigError)
+    require(
+        a["minibatch_size"] <= a["frames_per_batch"],
+        f"algo.minibatch_size {a['minibatch_size']} exceeds frames_per_batch "
+        f"{a['frames_per_batch']}",
+    )
+    return a
+
+
+def validate_teacher(block: Mapping | None) -> dict | None:
+    """``algo.teacher`` checked against :data:`TEACHER`; ``None`` when its name is null."""
+    t = check_block("algo.teacher.", plain(block), TEACHER, error=ConfigError)
+    return t if t["name"] is not None else None
+
+
+def validate_apg(block: Mapping | None) -> dict:
+    """``algo.apg`` checked against :data:`APG` and completed."""
+    return check_block("algo.apg.", plain(block), APG, error=ConfigError)
+
+
+def validate_smoothness(block: Mapping | None) -> dict:
+    """``algo.smoothness`` checked against :data:`SMOOTHNESS` and completed."""
+    return check_block("algo.smoothness.", plain(block), SMOOTHNESS, error=ConfigError)
+
+
+def validate_net(net: Mapping) -> dict:
+    """``cfg.net`` checked against :data:`NET` (``hidden`` may be a ``"256x128"`` spec)."""
+    n = plain(net)
+    if isinstance(n.get("hidden"), str):
+        n["hidden"] = parse_net_spec(n["hidden"])
+    return check_block("net.", n, NET, error=ConfigError)
+
+
+def validate_device(device: str) -> str:
+    require(
+        device in ("cpu", "cuda") or (device.startswith("cuda:") and device[5:].isdigit()),
+        f"device {device!r} is not cpu, cuda or cuda:N",
+    )
+    return device
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A composed config, checked: the top level (with ``eval`` and ``checkpoint``) and each
+    group as plain, completed dicts; ``env`` the built :class:`~harv_torchrl.envs.EnvOptions`."""
+
+    top: dict
+    algo: dict
+    net: dict
+    env: object
+
+
+def validate_config(cfg) -> Checked:
+    """Check the whole composed ``cfg`` (module docstring); the first bad key raises
+    :class:`ConfigError`."""
+    from omegaconf import OmegaConf
+
+    from ..envs.config import EnvConfigError, options_from_config
+    from .builders import logger_class, reward_stack
+
+    try:
+        OmegaConf.resolve(cfg)
+    except Exception as err:  # an interpolation that does not resolve
+        raise ConfigError(f"config does not resolve: {err}") from None
+    whole = plain(cfg)
+    missing = [g for g in GROUPS if g not in whole]
+    require(not missing, f"the config has no {missing[0] if missing else ''} group")
+    top = check_block(
+        "", {k: v for k, v in whole.items() if k not in GROUPS}, TOP, error=ConfigError
+    )
+    validate_device(str(top["device"]))
+    algo = validate_algo(whole["algo"])
+    net = validate_net(whole["net"])
+    smooth = algo["smoothness"]["temporal"] > 0 or algo["smoothness"]["spatial"] > 0
+    if algo["name"] == "apg":
+        require(
+            net["recurrent"] is None,
+            "algo=apg trains MLP policies only (net.recurrent must be null)",
+        )
+        require(
+            not smooth,
+            "algo.smoothness applies to PPO and the warm start, not algo=apg; set its "
+            "temporal and spatial to 0",
+        )
+    require(
+        not (smooth and net["recurrent"] is not None),
+        "algo.smoothness regularises MLP policies only (net.recurrent must be null)",
+    )
+    try:  # the env's structured config validates its own fields (EnvOptions)
+        env = options_from_config(whole["env"])
+    except EnvConfigError as err:
+        raise ConfigError(str(err)) from None
+    fpb, n = algo["frames_per_batch"], env.num_envs
+    require(fpb % n == 0, f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
+    reward_stack(whole["reward"], gamma=algo["gamma"])  # each entry's class checks its arguments
+    logger_class(whole["logger"])
+    return Checked(top=top, algo=algo, net=net, env=env)
+
+
+__all__ = [
+    "ALGO",
+    "APG",
+    "BEHAVIOUR_LOG_PROB",
+    "CRITIC_INPUTS",
+    "EVAL",
+    "MAX_LAYERS",
+    "MAX_WIDTH",
+    "NET",
+    "SMOOTHNESS",
+    "TEACHER",
+    "TEACHERS",
+    "TOP",
+    "Checked",
+    "validate_algo",
+    "validate_apg",
+    "validate_config",
+    "validate_net",
+    "validate_smoothness",
+    "validate_teacher",
+]
