@@ -24,10 +24,12 @@ Definitions (the env's bookkeeping, :mod:`harv_torchrl.envs.terms`, written on w
   sum of the integral of u^2);
 - ``control_total_variation`` = sum_k sum_i |u_{k+1,i} - u_{k,i}| over alive intervals (rad), the
   chattering measure, over the whole flight (after the recovery too);
-- ``control_hf_share``: the share of the surface rates' power above :data:`HF_HZ` (1 Hz): the
-  one-sided power spectrum of du_i/dt over the flight (zero on intervals not alive), summed over
-  the three surfaces (NaN if the surfaces never move). A smooth pull-out puts its power well
-  below 1 Hz; chatter at the control rate (alternating commands, 5 Hz at 0.1 s) puts it all above;
+- ``control_hf_share``: the share of the surface deflections' power above :data:`HF_HZ` (1 Hz):
+  the one-sided power spectrum of u_i minus its mean over the alive samples (zero where not
+  alive), summed over the three surfaces (NaN if the surfaces never move). A pull-out, a few
+  clean switches or surface work in phase with a spin's 2-3 s oscillation put nearly all of it
+  below 1 Hz (a single step over a 90 s flight: under 1 %); chatter at the control rate
+  (alternating commands, 5 Hz at 0.1 s) puts it above;
 - ``control_rate_after_recovery_rad_s`` = the mean of sum_i |du_i/dt| over the alive intervals
   from k* on (NaN if not recovered): what the surfaces still do once the aircraft is recovered;
 - ``final_*``: errors at the last alive sample.
@@ -66,23 +68,32 @@ METRIC_KEYS: tuple[str, ...] = (
 HF_HZ: float = 1.0
 
 
-def hf_share(rate: torch.Tensor, dt: float, cutoff_hz: float = HF_HZ) -> torch.Tensor:
-    """Share of the power of ``rate`` ``(..., T, C)`` (uniform samples ``dt`` s apart) above
+def hf_share(
+    u: torch.Tensor, alive: torch.Tensor, dt: float, cutoff_hz: float = HF_HZ
+) -> torch.Tensor:
+    """Share of the power of ``u`` ``(..., T, C)`` (uniform samples ``dt`` s apart; each
+    channel minus its mean over the ``alive`` ``(..., T)`` samples, zero elsewhere) above
     ``cutoff_hz``, over the one-sided spectrum of each channel summed over channels; ``(...)``,
-    NaN where the signal is zero throughout."""
-    n = rate.shape[-2]
+    NaN where the signal is constant throughout."""
+    n = u.shape[-2]
     if n == 0:
-        return torch.full(rate.shape[:-2], math.nan, dtype=rate.dtype, device=rate.device)
-    power = torch.fft.rfft(rate, dim=-2).abs().square().sum(-1)  # (..., n // 2 + 1)
-    freq = torch.fft.rfftfreq(n, d=dt, device=rate.device)
+        return torch.full(u.shape[:-2], math.nan, dtype=u.dtype, device=u.device)
+    w = alive.unsqueeze(-1)
+    mean = torch.where(w, u, 0.0).sum(-2, keepdim=True) / w.sum(-2, keepdim=True).clamp_min(1)
+    x = torch.where(w, u - mean, 0.0)
+    power = torch.fft.rfft(x, dim=-2).abs().square().sum(-1)  # (..., n // 2 + 1)
+    freq = torch.fft.rfftfreq(n, d=dt, device=u.device)
     # one-sided: every bin but DC (and Nyquist for even n) stands for two of the full spectrum
-    weight = torch.full_like(freq, 2.0, dtype=rate.dtype)
+    weight = torch.full_like(freq, 2.0, dtype=u.dtype)
     weight[0] = 1.0
     if n % 2 == 0:
         weight[-1] = 1.0
     total = (power * weight).sum(-1)
     high = (power * weight * (freq > cutoff_hz)).sum(-1)
-    return torch.where(total > 0, high / total.clamp_min(torch.finfo(rate.dtype).tiny), math.nan)
+    # "constant": a residual of rounding (1e-12 of the deflections' scale) is no signal
+    floor = 1e-20 * (x.abs().amax((-1, -2)) + 1.0) ** 2 * n
+    share = high / total.clamp_min(torch.finfo(u.dtype).tiny)
+    return torch.where(total > floor, share, math.nan)
 
 
 def normal_load_factor(
@@ -154,7 +165,6 @@ def trajectory_metrics(
     both = alive[..., 1:] & alive[..., :-1]
     step = surfaces[..., 1:, :] - surfaces[..., :-1, :]
     du = step.abs().sum(-1)
-    surface_rate = torch.where(both.unsqueeze(-1), step, 0.0) / dt
     post = both & (torch.arange(T - 1, device=outputs.device) >= kc)
     n_post = post.sum(-1)
     rate_post = torch.where(post, du / dt, 0.0).sum(-1) / n_post.clamp_min(1)
@@ -173,7 +183,7 @@ def trajectory_metrics(
         "peak_load_factor_g": nz,
         "control_effort": torch.where(both, effort, 0.0).sum(-1),
         "control_total_variation": torch.where(both, du, 0.0).sum(-1),
-        "control_hf_share": hf_share(surface_rate, dt),
+        "control_hf_share": hf_share(surfaces, alive, dt),
         "control_rate_after_recovery_rad_s": torch.where(rec & (n_post > 0), rate_post, nan),
         "final_alpha_err_rad": final[..., OUT["alpha"]] - target[..., TARGET.index("alpha_d")],
         "final_beta_err_rad": final[..., OUT["beta"]] - target[..., TARGET.index("beta_d")],

@@ -137,31 +137,37 @@ def test_smoothness_metrics_on_the_synthetic_flight():
     )
 
 
-def test_hf_share_of_a_ramp_with_control_rate_chatter():
-    """dt = 0.1 s, 41 samples (40 intervals, Nyquist 5 Hz): surfaces u_k = c k dt + b (k mod 2)
-    on the aileron. The rate is c + (b / dt) (-1)^k: DC of amplitude c and a tone at exactly
-    5 Hz of amplitude b / dt, so by Parseval the share above 1 Hz is
-    (b/dt)^2 / (c^2 + (b/dt)^2), the total variation 40 |b| + ... and the mean post-recovery
-    rate as hand-computed below."""
-    dt, n = 0.1, 41
+def test_hf_share_of_a_slow_sinusoid_with_control_rate_chatter():
+    """dt = 0.1 s, 40 samples (4 s, Nyquist 5 Hz): the aileron is A sin(2 pi 0.25 t), one whole
+    period (all its power at 0.25 Hz), plus b (-1)^k, chatter at exactly 5 Hz. Both have zero
+    mean and are orthogonal, so by Parseval the share above 1 Hz is b^2 / (A^2 / 2 + b^2); the
+    total variation and the mean post-recovery rate are the sums of |du| as written below."""
+    dt, n = 0.1, 40
     t = torch.arange(n, dtype=torch.float64) * dt
-    k = torch.arange(n, dtype=torch.float64)
-    c, b = 0.2, 0.01
+    sign = (-1.0) ** torch.arange(n, dtype=torch.float64)
+    A, b = 0.2, 0.01
     u = torch.zeros(n, 3, dtype=torch.float64)
-    u[:, 1] = c * k * dt + b * (k % 2)
+    u[:, 1] = A * torch.sin(2 * math.pi * 0.25 * t) + b * sign
     y = torch.zeros(n, 13, dtype=torch.float64)
     y[:, 1] = 0.3  # on target throughout: recovered at k* = 0 (hold 0.5 s)
     m = trajectory_metrics(t, y, u, TARGET)
-    tone = b / dt
-    assert math.isclose(float(m["control_hf_share"]), tone**2 / (c**2 + tone**2), rel_tol=1e-9)
-    # |du| alternates c dt + b and |c dt - b| = 0.03, 0.01 over 40 intervals
-    assert math.isclose(float(m["control_total_variation"]), 20 * 0.03 + 20 * 0.01, rel_tol=1e-9)
+    share = b**2 / (A**2 / 2 + b**2)
+    assert math.isclose(float(m["control_hf_share"]), share, rel_tol=1e-9)
+    du = u[1:, 1] - u[:-1, 1]
+    assert math.isclose(float(m["control_total_variation"]), float(du.abs().sum()), rel_tol=1e-12)
     assert float(m["time_to_recover_s"]) == 0.0
-    assert math.isclose(float(m["control_rate_after_recovery_rad_s"]), 0.02 / dt, rel_tol=1e-9)
-    # a slow sinusoid on whole bins (one period over the 4 s) has no power above 1 Hz; the
-    # same at 2.5 Hz has all of it
-    for hz, share in ((0.25, 0.0), (2.5, 1.0)):
-        u[:, 1] = 0.1 * torch.sin(2 * math.pi * hz * t)
-        assert abs(float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"]) - share) < 1e-9
+    rate = float(du.abs().sum()) / (n - 1) / dt
+    assert math.isclose(float(m["control_rate_after_recovery_rad_s"]), rate, rel_tol=1e-12)
+    # each alone: the slow sinusoid has nothing above 1 Hz, the chatter everything
+    for amp_a, amp_b, expected in ((A, 0.0, 0.0), (0.0, b, 1.0)):
+        u[:, 1] = amp_a * torch.sin(2 * math.pi * 0.25 * t) + amp_b * sign
+        got = float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"])
+        assert abs(got - expected) < 1e-9
+    # one step in a 90 s flight is low-frequency (0.9 % of its power above 1 Hz)
+    t_long = torch.arange(900, dtype=torch.float64) * dt
+    u_long = torch.zeros(900, 3, dtype=torch.float64)
+    u_long[450:, 0] = 0.3
+    y_long = torch.zeros(900, 13, dtype=torch.float64)
+    assert float(trajectory_metrics(t_long, y_long, u_long, TARGET)["control_hf_share"]) < 0.02
     u[:] = 0.1  # surfaces that never move: undefined
     assert math.isnan(float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"]))
