@@ -163,11 +163,11 @@ def test_hf_share_of_a_slow_sinusoid_with_control_rate_chatter():
         u[:, 1] = amp_a * torch.sin(2 * math.pi * 0.25 * t) + amp_b * sign
         got = float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"])
         assert abs(got - expected) < 1e-9
-    # one step in a 90 s flight is low-frequency (0.9 % of its power above 1 Hz)
+    # one step in a 90 s flight is low-frequency (0.4 % of its power above 1 Hz)
     t_long = torch.arange(900, dtype=torch.float64) * dt
     u_long = torch.zeros(900, 3, dtype=torch.float64)
     u_long[450:, 0] = 0.3
     y_long = torch.zeros(900, 13, dtype=torch.float64)
-    assert float(trajectory_metrics(t_long, y_long, u_long, TARGET)["control_hf_share"]) < 0.02
+    assert float(trajectory_metrics(t_long, y_long, u_long, TARGET)["control_hf_share"]) < 0.01
     u[:] = 0.1  # surfaces that never move: undefined
     assert math.isnan(float(trajectory_metrics(t, y, u, TARGET)["control_hf_share"]))
