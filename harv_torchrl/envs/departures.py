@@ -247,14 +247,3 @@ def departure_bank(
         int(size), DepartureDistribution.from_config(dist), int(seed), float(dt)
     )
     return (states.to(dtype=dtype, device=device), controls.to(dtype=dtype, device=device))
-
-
-def acceptance_rate(
-    size: int,
-    dist: DepartureDistribution = DepartureDistribution(),
-    *,
-    seed: int = 0,
-    dt: float = 0.01,
-) -> float:
-    """Fraction of candidates the filters kept while building that bank."""
-    return _bank_cpu(int(size), DepartureDistribution.from_config(dist), int(seed), float(dt))[2]

@@ -37,7 +37,7 @@ from .scenarios import (
     throttle_of,
 )
 from .simulate import simulate
-from .tables import PERCENTILES, metric_row, summarize_batch, write_seed_tables
+from .tables import metric_row, write_seed_tables
 
 
 def parse_scenarios(text: str) -> list[str]:
@@ -192,8 +192,6 @@ def run_evaluation(
 __all__ = [
     "MAX_AIRCRAFT",
     "MAX_SECONDS",
-    "PERCENTILES",
     "parse_scenarios",
     "run_evaluation",
-    "summarize_batch",
 ]

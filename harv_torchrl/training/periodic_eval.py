@@ -90,7 +90,7 @@ class PeriodicEval:
 
         from ..envs.departures import DepartureDistribution, departure_bank
         from ..envs.initial_conditions import spin_bank
-        from ..evaluation.report import summarize_batch
+        from ..evaluation.tables import summarize_batch
 
         val = self.cfg.eval.validation
         n_dep, n_spin = int(val.n), int(val.get("spins", 0) or 0)

@@ -4,17 +4,20 @@ Logging (TensorBoard tags): ``train/episode_return``, ``train/episode_length``,
 ``train/recovery_rate``, ``train/altitude_lost_ft``, ``train/time_to_recover_s``,
 ``train/ended_<reason>`` (fraction of finished episodes per termination reason),
 ``reward/<term>`` (per-step means of every env reward term and transform part),
-``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}``,
-``charts/{lr,fps,frames}``, ``eval/<metric>`` and the ``eval/figure`` image; where the wall time
-goes: ``time/{collect,update,eval}_s`` per iteration (seconds) and ``time/elapsed_s``.
-Checkpoints every ``checkpoint.every`` iterations, on SIGINT/SIGTERM and at the end. The policy of
-the best seed-spin evaluation so far is kept as ``best_policy.pt`` (with ``best_metrics.json``);
-note that it is selected on the evaluation scenario itself. ``eval.stop_when_recovered`` ends
-training at the first evaluation that recovers (time-to-solution benchmarks).
+``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}`` and, with
+``algo.smoothness``, ``losses/smooth_{temporal,spatial}``; ``charts/{lr,fps,frames}``,
+``eval/<metric>`` (every metric of ``harv evaluate``'s seed-spin table, smoothness included) and
+the ``eval/figure`` image; where the wall time goes: ``time/{collect,update,eval}_s`` per
+iteration (seconds) and ``time/elapsed_s``. Checkpoints every ``checkpoint.every`` iterations,
+on SIGINT/SIGTERM and at the end. ``best_policy.pt`` (with ``best_metrics.json``) is the best
+policy so far on the validation split (``eval.validation``), or on the seed spin itself when
+validation is off. ``eval.stop_when_recovered`` ends training at the first evaluation that
+recovers (time-to-solution benchmarks).
 
-The parts: :mod:`.ppo_update` (one PPO update), :mod:`.periodic_eval` (the evaluations and
-the best policy), :mod:`.stats` (the ``train/*`` and ``reward/*`` scalars), :mod:`.stop`
-(SIGINT/SIGTERM) and :mod:`.checkpoint` (the training state).
+The parts: :mod:`.schema` (the config, checked once), :mod:`.ppo_update` (one PPO update),
+:mod:`.smoothness` (its regulariser), :mod:`.teacher` (the warm start), :mod:`.periodic_eval`
+(the evaluations and the best policy), :mod:`.stats` (the ``train/*`` and ``reward/*``
+scalars), :mod:`.stop` (SIGINT/SIGTERM) and :mod:`.checkpoint` (the training state).
 """
 
 from __future__ import annotations
@@ -32,9 +35,9 @@ from .builders import make_env, make_logger, make_loss, make_optimizer
 from .errors import ConfigError
 from .logging import RunLogger, flat_config, objective
 from .networks import make_actor_critic, recurrent_module, recurrent_transforms
-from .periodic_eval import BEST_POLICY_NAME, VALIDATION_SEED, PeriodicEval, base_hold
+from .periodic_eval import PeriodicEval
 from .policy_io import export_policy, find_obs_norm
-from .ppo_update import UNSCORABLE_NATS, PPOUpdate, ppo_iterations, scheduled_lr
+from .ppo_update import PPOUpdate, ppo_iterations, scheduled_lr
 from .schema import validate_config
 from .smoothness import Smoothness
 from .stats import episode_stats
@@ -122,17 +125,6 @@ class Trainer:
             obs_norm=self.obs_norm,
             env=self.env,
         )
-
-    # ---------------------------------------------------------------- eval
-    def evaluate(self, tag: str = "eval") -> dict[str, float]:
-        """The deterministic seed-spin flight of the current policy, ``<tag>_figure.png`` in
-        the run dir; see :meth:`.periodic_eval.PeriodicEval.seed_spin`."""
-        return self.evals.seed_spin(self.frames, tag)
-
-    def validate(self) -> dict[str, float]:
-        """The validation flights (``eval.validation``, seed :data:`VALIDATION_SEED`); see
-        :meth:`.periodic_eval.PeriodicEval.validation`."""
-        return self.evals.validation()
 
     # ---------------------------------------------------------------- loop
     def fit(self, callback: Callable[[dict[str, float]], None] | None = None) -> dict[str, float]:
@@ -272,11 +264,6 @@ class Trainer:
         """:meth:`.ppo_update.PPOUpdate.rescore` (``algo.behaviour_log_prob``)."""
         self.ppo.rescore(batch)
 
-    @property
-    def _unscorable(self) -> float:
-        """Fraction of the last rescored batch's frames over :data:`UNSCORABLE_NATS`."""
-        return self.ppo.unscorable
-
     def _update(self, batch) -> dict[str, float]:
         # After a teacher's warm start the critic knows nothing of the imitation's values: the
         # first critic_warmup_iters iterations fit only the critic, so the first policy
@@ -285,4 +272,4 @@ class Trainer:
         return self.ppo.update(batch, lr=self._lr(), critic_only=critic_only)
 
 
-__all__ = ["BEST_POLICY_NAME", "UNSCORABLE_NATS", "VALIDATION_SEED", "Trainer", "base_hold"]
+__all__ = ["Trainer"]

@@ -109,7 +109,7 @@ def test_behaviour_log_prob_modes_set_the_first_ratios(tmp_path, mode):
         trainer._rescore(batch)
         log_ratio = own - batch[key]
         out = trainer.loss(batch.reshape(-1))
-    assert trainer._unscorable > 0.3  # the saturated frames
+    assert trainer.ppo.unscorable > 0.3  # the saturated frames
     if mode == "collected":  # the collector's values: ratios of exp(-hundreds) on those frames
         assert log_ratio.min() < -10.0 and out["kl_approx"].abs() > 10.0
     elif mode == "rescored":  # every ratio starts at exactly 1
@@ -118,7 +118,7 @@ def test_behaviour_log_prob_modes_set_the_first_ratios(tmp_path, mode):
     else:  # drop_unscorable: those frames at exp(-50), all others at 1
         dropped = log_ratio < -49.0
         assert 0.3 < dropped.float().mean() < 0.9
-        assert dropped.float().mean() == pytest.approx(trainer._unscorable)
+        assert dropped.float().mean() == pytest.approx(trainer.ppo.unscorable)
         assert log_ratio[~dropped].abs().max() < 1e-5
 
 
