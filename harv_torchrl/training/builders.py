@@ -119,11 +119,14 @@ def make_collector(
     fpb = int(a["frames_per_batch"])
     if fpb % n:
         raise ConfigError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
+    total = int(total_frames if total_frames is not None else a["total_frames"])
+    # whole batches: the collector rounds up anyway (and warns that it does)
+    total = -(-total // fpb) * fpb
     return Collector(
         env,
         actor,
         frames_per_batch=fpb,
-        total_frames=int(total_frames if total_frames is not None else a["total_frames"]),
+        total_frames=total,
         device=device,
         auto_register_policy_transforms=False,
     )

@@ -2,10 +2,30 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import torch
 from torchrl.envs.transforms import VecNormV2
+
+
+class BatchVecNorm(VecNormV2):
+    """``VecNormV2`` with ``reduce_batch_dims=True`` over the env's batch of aircraft.
+
+    TorchRL warns on every attach to a batched env that this support is "experimental and
+    subject to change". Here it is the only use, and it is pinned by tests (the statistics pool
+    over the batch: ``tests/transforms``; a resumed run and an exported policy normalise
+    exactly as training did: ``tests/training``), so a user could not act on the warning: it is
+    silenced for that one message, where it is raised."""
+
+    def set_container(self, container) -> None:
+        with warnings.catch_warnings():
+            warnings.filterwarnings(
+                "ignore",
+                message="Support of .* for containers with non-empty batch-size is experimental",
+                category=UserWarning,
+            )
+            super().set_container(container)
 
 
 def observation_norm(
@@ -15,8 +35,8 @@ def observation_norm(
     keys: tuple[str, ...] = ("observation", "privileged"),
 ) -> VecNormV2:
     """Running mean/std normalisation of ``keys`` in place (each with its own statistics),
-    pooled over the batch of aircraft (``reduce_batch_dims=True``)."""
-    return VecNormV2(
+    pooled over the batch of aircraft (``reduce_batch_dims=True``, :class:`BatchVecNorm`)."""
+    return BatchVecNorm(
         in_keys=list(keys), out_keys=list(keys), decay=decay, eps=eps, reduce_batch_dims=True
     )
 
