@@ -27,7 +27,7 @@ def main(cfg: DictConfig) -> float:
     code, metrics = main_entry(cfg, HydraConfig.get().runtime.output_dir)
     if code:
         sys.exit(code)
-    return objective(metrics)  # what a sweep minimises (README "Sweeps")
+    return objective(metrics)  # what a sweep minimises (docs/training.md)
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ _I = {k: i for i, k in enumerate(OUTPUTS)}
 
 @dataclass(frozen=True)
 class OptimalConfig:
-    """Knobs of :func:`optimise` (defaults: what the README's bound used)."""
+    """Knobs of :func:`optimise` (defaults: what the bound in docs/evaluation.md used)."""
 
     period: float = 0.1  # s, knot spacing of the piecewise-constant commands
     substeps: int = 1  # RK4 steps a knot (0.1 s); the re-flight uses the env's 0.01 s

@@ -7,7 +7,7 @@ respect to the actor's parameters, from the same spin handovers with the same un
 (``env=spin``, the default reward, eager plant, one thread). Each aircraft's return is
 differentiated on its own too: the median and the 90th percentile of those per-aircraft norms
 show how the spread between aircraft grows. Prints a table, and ``--out`` draws it (log
-scale). This is what sets ``algo.apg.horizon`` (README "Analytic policy gradients").
+scale). This is what sets ``algo.apg.horizon`` (docs/training.md, "Analytic policy gradients").
 """
 
 from __future__ import annotations

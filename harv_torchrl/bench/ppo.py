@@ -31,8 +31,8 @@ def conf_dir() -> Path:
 
 
 #: The benchmark's task, whatever train.py's default: pure PPO on the seed spin (the task of the
-#: README's performance tables; the generalist's default adds a teacher warm start and a
-#: validation that would blur the frames-per-second figures; its reward is the one of the
+#: performance tables, docs/performance.md; the generalist's default adds a teacher warm start
+#: and a validation that would blur the frames-per-second figures; its reward is the one of the
 #: tables' time: the linear altitude cost, no action-rate term). ``overrides`` come after it.
 BENCH_TASK: tuple[str, ...] = (
     "env=spin",

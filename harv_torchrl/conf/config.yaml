@@ -1,4 +1,4 @@
-# python train.py [group=option ...] [key=value ...]   (see README "Training")
+# python train.py [group=option ...] [key=value ...]   (see docs/training.md)
 defaults:
   - env: mixed          # the generalist: seed spins + departures + box upsets, randomised
   - reward: pbrs

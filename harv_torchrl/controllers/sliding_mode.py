@@ -30,7 +30,7 @@ the robustness study the true aircraft's derivatives, mass and inertia differ fr
 own parameters from the tensordict instead (a perfect-model upper bound).
 
 Gains are keyword arguments (``SlidingModeController(**cfg)`` takes a Hydra/dict config) and
-default to values tuned on the seed spin (see README "Results").
+default to values tuned on the seed spin (see docs/evaluation.md, "The seed spin").
 
 References: J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991, ch. 7;
 Y. Shtessel, C. Edwards, L. Fridman, A. Levant, *Sliding Mode Control and Observation*,

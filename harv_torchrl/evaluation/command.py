@@ -26,7 +26,7 @@ def add_evaluate_parser(sub, finite: Callable[[str], float]) -> argparse.Argumen
         "--monte-carlo",
         type=int,
         default=0,
-        help="aircraft of held-out upsets (0 = off; the README uses 1000)",
+        help="aircraft of held-out upsets (0 = off; docs/evaluation.md uses 1000)",
     )
     ev.add_argument(
         "--mc-seconds",

@@ -8,7 +8,7 @@ through the plant, with a learned critic for everything after the window:
 
 (a truncated episode is bootstrapped with V of its last state, a terminated one is not; the
 discount restarts at every reset). The critic is fit to TD(lambda) targets of the detached
-window. What the chaotic plant needed (README "Analytic policy gradients"):
+window. What the chaotic plant needed (docs/training.md, "Analytic policy gradients"):
 
 - **short windows** (``algo.apg.horizon``, 16 control steps = 1.6 s by default): the gradient
   norm of a spinning aircraft's return grows with the window;

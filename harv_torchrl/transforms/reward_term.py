@@ -26,7 +26,7 @@ class RewardTerm(Transform):
     Subclass it, call ``super().__init__(in_keys)`` with the entries ``part`` reads (e.g.
     ``("reward_terms", "rate_norm")``, the env's :data:`~harv_torchrl.envs.terms.TERM_NAMES`)
     and set ``part_name``; one entry with its ``_target_`` in ``conf/reward/*.yaml`` (or
-    ``+reward.<name>=...`` on the command line) puts it in training (README "Reward terms").
+    ``+reward.<name>=...`` on the command line) puts it in training (docs/plant.md, "Reward terms").
     ``tensordict`` is the transition's state before the step (``None`` offline)."""
 
     part_name: str = "part"

@@ -102,7 +102,7 @@ def test_random_configs_and_commands_stay_finite_and_isolated(cfg, scale, poison
 @pytest.mark.slow
 def test_ten_thousand_random_episodes():
     """40 random configurations x 63 clean aircraft x 8 s of 2 s episodes, one aircraft
-    poisoned with NaN commands in each: more than 10,000 episodes (README: the count)."""
+    poisoned with NaN commands in each: more than 10,000 episodes (docs/training.md: the count)."""
     import random
 
     rng = random.Random(0)

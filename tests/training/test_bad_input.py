@@ -1,5 +1,5 @@
 """Every bad ``train.py`` input is one line, exit code 2, before any work: the exact line for
-each case a hostile user tried (issue 14), through the same entry point ``train.py`` calls on
+each case a hostile user tried, through the same entry point ``train.py`` calls on
 the composed config."""
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Opt-in (``pytest -m slow``): ``python train.py`` on its default configuration trains the
 generalist.
 
-15-21 minutes on a 2-core CPU. The criteria are the README's: evaluated deterministically,
+15-21 minutes on a 2-core CPU. The criteria are docs/experiments.md's: evaluated deterministically,
 the final policy recovers the seed spin within the paper's ~4,000 ft (alpha_d = 0.3 rad:
 |omega| < 0.17 rad/s, alpha within 2 deg of alpha_d, |beta| < 2 deg, |mu| < 5 deg, held 2 s),
 and the policy kept as

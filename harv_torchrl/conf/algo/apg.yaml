@@ -1,5 +1,5 @@
 # Analytic policy gradients through the differentiable env, SHAC-style (harv_torchrl.training.apg;
-# README "Analytic policy gradients"). Inherits gamma, lr schedule, max_grad_norm, total_frames
+# docs/training.md, "Analytic policy gradients"). Inherits gamma, lr schedule, max_grad_norm, total_frames
 # and critic_input from ppo.yaml; the PPO-only keys there (clip, epochs, minibatches,
 # frames_per_batch) are unused: an iteration is one window of apg.horizon steps of every aircraft.
 defaults:

@@ -1,5 +1,5 @@
 # The generalist's training distribution (the default): per aircraft, a seed-spin handover, a
-# departure, or an in-domain box upset, with domain randomisation on (README "The generalist").
+# departure, or an in-domain box upset, with domain randomisation on (docs/training.md, "The default run").
 defaults:
   - departure
   - _self_

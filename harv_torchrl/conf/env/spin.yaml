@@ -1,5 +1,5 @@
 # The paper's scenario: handover after the 30 s pro-spin hold. A structured config: the fields of
-# EnvOptions, which validates them (README "Bad input").
+# EnvOptions, which validates them (docs/training.md, "Bad input").
 _target_: harv_torchrl.envs.EnvOptions
 name: spin
 num_envs: 1024                # aircraft stepped in one batch
@@ -20,7 +20,7 @@ bank_noise: 1.0
 hold_seconds: 30.0
 thrust: 1000.0                # lbf, idle
 throttle: false               # true: the throttle (0 idle .. 1 military power) as a 4th action,
-                              # beyond the paper, which holds thrust at idle (README "Throttle")
+                              # beyond the paper, which holds thrust at idle (docs/experiments.md, "Throttle")
 compile_plant: true           # torch.compile the plant step (one-off compile, then ~8x faster);
                               # or a mode: reduce-overhead (CUDA graphs on a GPU), max-autotune
 validate_actions: false       # true: raise on non-finite actions (a host sync every step)
