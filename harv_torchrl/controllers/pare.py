@@ -18,8 +18,9 @@ it has stopped, so the law needs no memory and batches trivially:
   pull-out needs so that alpha settles within the recovered tolerance.
 
 Defaults were chosen on the seed spin (docs/evaluation.md, "The seed spin"). Source: the PARE
-procedure of general-aviation and military spin-recovery training (e.g. NASA TP-1009; FAA-H-8083-3C ch. 5);
-for the F/A-18 the real procedure is lateral stick *with* the spin, which ``k_ail > 0`` gives.
+procedure of general-aviation and military spin-recovery training (e.g. NASA TP-1009; FAA-H-8083-3C
+ch. 5); for the F/A-18 the real procedure is lateral stick *with* the spin, which ``k_ail > 0``
+gives.
 """
 
 from __future__ import annotations

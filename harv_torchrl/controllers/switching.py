@@ -5,9 +5,9 @@ Per aircraft and per step: PARE (:class:`~.pare.PareController`) while the body 
 |omega| exceeds ``omega_spin`` (1 rad/s, the rate that defines a *developed* spin in the
 benchmark's ``SPINS`` scenario), the SMC (:class:`~.sliding_mode.SlidingModeController`)
 below it. The SMC arrests a developed flat spin with aileron with the spin and full rudder, and
-loses 4,528 ft on the seed spin; PARE's neutral aileron and forward stick recover that spin in
-4,022 ft but fail most departures on perturbed airframes (docs/experiments.md, "The
-generalist"). Switching on the rate keeps each where it is good. Stateless, so it batches and serves as a DAgger
+loses 4,528 ft on the seed spin; PARE's neutral aileron and forward stick recover that spin in 4,022
+ft but fail most departures on perturbed airframes (docs/experiments.md, "The generalist").
+Switching on the rate keeps each where it is good. Stateless, so it batches and serves as a DAgger
 teacher (``algo.teacher.name=pare_smc``).
 """
 

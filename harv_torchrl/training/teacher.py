@@ -3,9 +3,9 @@ model-based controller on the training env, before the first PPO batch.
 
 Why: PPO from scratch has to discover, from the reward alone, that an upset is recovered by
 arresting the rotation first and then pulling to alpha_d; on the mixed training distribution
-that took millions of frames of crashes. A sliding-mode controller on the same plant already
-knows how (docs/evaluation.md: it recovers the held-out departures), so the policy starts as
-its imitation and PPO then improves on it against the reward (which, unlike the SMC, prices altitude).
+that took millions of frames of crashes. A sliding-mode controller on the same plant already knows
+how (docs/evaluation.md: it recovers the held-out departures), so the policy starts as its imitation
+and PPO then improves on it against the reward (which, unlike the SMC, prices altitude).
 
 The loop (``algo.teacher``): for ``iterations`` rounds, the training env is flown for ``steps``
 control periods (all ``num_envs`` aircraft, auto-reset) by a mixture: each aircraft, each step,

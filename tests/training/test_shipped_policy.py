@@ -1,5 +1,6 @@
 """The policy shipped in ``docs/policies/default_run`` (the earlier default run,
-docs/experiments.md) loads by path and, flown deterministically on the seed spin, recovers as docs/experiments.md says.
+docs/experiments.md) loads by path and, flown deterministically on the seed spin, recovers as
+docs/experiments.md says.
 
 Loading and acting is a default test; the 90 s flight (about a minute eager) is opt-in (slow).
 """
