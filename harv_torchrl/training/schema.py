@@ -61,6 +61,7 @@ SMOOTHNESS: Schema = {
     "temporal": _num(0, 100, default=0.0),
     "spatial": _num(0, 100, default=0.0),
     "sigma": _num(0, 10, True, default=0.05),
+    "warm_start": Field("bool", default=False),
 }
 ALGO: Schema = {
     "name": Field("str", null=True, default=None),

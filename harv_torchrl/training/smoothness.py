@@ -10,9 +10,11 @@ pre-tanh mean, so -1 and 1 are the surface bounds) and s the normalised observat
   observation's units: nearby states get nearby commands (a bound on the policy's local gain,
   which is what chatter at the control rate needs).
 
-Both are added to every actor update: PPO's minibatch loss (not during the critic-only warm-up
-iterations) and, spatial only, the DAgger warm start's imitation loss (its buffer keeps no
-transitions). ``||.||`` is the Euclidean norm (smoothed at zero, so its gradient is finite).
+Both are added to PPO's minibatch loss (not during the critic-only warm-up iterations); with
+``warm_start`` the spatial one also to the DAgger warm start's imitation loss (its buffer keeps
+no transitions). Measured: at weights 0.2 with ``warm_start`` the imitation of the bang-bang
+teacher doubled its error, and PPO did not make it up (docs/experiments.md). ``||.||`` is the
+Euclidean norm (smoothed at zero, so its gradient is finite).
 MLP policies only: a recurrent actor's action depends on its hidden state as well.
 """
 
@@ -35,6 +37,7 @@ class Smoothness:
         self.cfg = validate_smoothness(cfg)
         self.temporal, self.spatial = self.cfg["temporal"], self.cfg["spatial"]
         self.sigma = self.cfg["sigma"]
+        self.warm_start = self.cfg["warm_start"]
         if self.active and recurrent:
             raise ConfigError(
                 "algo.smoothness regularises MLP policies only (net.recurrent must be null)"

@@ -89,8 +89,8 @@ def dagger(
     (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions).
     ``should_stop()`` is polled every step (Ctrl-C): the warm start then ends after fitting
     what it has gathered. ``smoothness`` (:class:`~.smoothness.Smoothness`, ``algo.smoothness``)
-    adds its spatial term to the imitation loss of an MLP actor (the buffer keeps no transitions
-    for the temporal one).
+    with ``warm_start`` adds its spatial term to the imitation loss of an MLP actor (the buffer
+    keeps no transitions for the temporal one).
 
     A recurrent actor (``net.recurrent``) flies with its hidden state carried by the env's
     :func:`~harv_torchrl.training.networks.recurrent_transforms`, and is fit on each round's
@@ -115,7 +115,8 @@ def dagger(
     params = list(net.parameters()) + ([] if rnn is None else list(rnn.parameters()))
     opt = torch.optim.Adam(params, lr=float(cfg["lr"]))
     gen = torch.Generator(device=env.device).manual_seed(seed + 12345)
-    spatial = smoothness if smoothness is not None and smoothness.spatial > 0 else None
+    use = smoothness is not None and smoothness.warm_start and smoothness.spatial > 0
+    spatial = smoothness if use else None
     n_iter, steps = int(cfg["iterations"]), int(cfg["steps"])
     beta_end = float(cfg["beta_end"])
     obs_buf: list[torch.Tensor] = []

@@ -108,7 +108,12 @@ def test_bad_blocks_name_the_key(block, message):
 
 
 def test_defaults_are_off_and_complete():
-    assert validate_smoothness(None) == {"temporal": 0.0, "spatial": 0.0, "sigma": 0.05}
+    assert validate_smoothness(None) == {
+        "temporal": 0.0,
+        "spatial": 0.0,
+        "sigma": 0.05,
+        "warm_start": False,
+    }
     env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
     gru, _ = make_actor_critic({"hidden": [8], "recurrent": "gru", "recurrent_size": 8}, env)
     assert not Smoothness(gru, None, recurrent=True).active  # off: any actor
@@ -125,9 +130,14 @@ def _cfg(extra=(), base=TINY):
 
 
 def test_a_tiny_run_with_both_terms_logs_them(tmp_path):
-    """The default warm start (spatial term in the imitation) and PPO with both terms: the
+    """The default warm start (with the spatial term in the imitation) and PPO with both terms: the
     policy iterations log finite, positive ``losses/smooth_*``; the critic-only one none."""
-    on = ["algo.smoothness.temporal=0.5", "algo.smoothness.spatial=0.5", "eval.every=100"]
+    on = [
+        "algo.smoothness.temporal=0.5",
+        "algo.smoothness.spatial=0.5",
+        "algo.smoothness.warm_start=true",
+        "eval.every=100",
+    ]
     trainer = Trainer(_cfg([*on, "eval.validation.n=0"]), tmp_path / "on")
     trainer.fit()
     first, *policy_iters = trainer.history

@@ -17,13 +17,14 @@ behaviour_log_prob: collected
 frames_per_batch: 32768      # a multiple of env.num_envs (32 steps of 1024 aircraft)
 total_frames: 10000000
 # Smoothness regularisers on the policy's mean action a(s) (CAPS, Mysore et al. 2021;
-# harv_torchrl.training.smoothness), added to every actor update: temporal * ||a(s_t) -
-# a(s_t+1)|| and spatial * ||a(s) - a(s + sigma eps)||, a in half-travel units, s normalised.
-# 0 turns a term off (MLP policies only).
+# harv_torchrl.training.smoothness), added to PPO's loss: temporal * ||a(s_t) - a(s_t+1)|| and
+# spatial * ||a(s) - a(s + sigma eps)||, a in half-travel units, s normalised; warm_start: the
+# spatial term in the DAgger imitation too. 0 turns a term off (MLP policies only).
 smoothness:
   temporal: 0.0
   spatial: 0.0
   sigma: 0.05
+  warm_start: false
 critic_input: privileged      # observation | privileged: the critic also sees altitude and the
                               # recovered latch (which decide ground failures); the policy never
 # A warm start from a controller before PPO (DAgger, harv_torchrl.training.teacher): `iterations`
