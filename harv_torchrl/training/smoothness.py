@@ -12,9 +12,10 @@ pre-tanh mean, so -1 and 1 are the surface bounds) and s the normalised observat
 
 Both are added to PPO's minibatch loss (not during the critic-only warm-up iterations); with
 ``warm_start`` the spatial one also to the DAgger warm start's imitation loss (its buffer keeps
-no transitions). Measured: at weights 0.2 with ``warm_start`` the imitation of the bang-bang
-teacher doubled its error, and PPO did not make it up (docs/experiments.md). ``||.||`` is the
-Euclidean norm (smoothed at zero, so its gradient is finite).
+no transitions). Measured: at weights 0.2 with ``warm_start`` the warm start's loss ended at
+0.167 (the spatial term included) against 0.075 without, and by 3.3M frames PPO had not made up
+the worse imitation (docs/experiments.md, "Smoothness"). ``||.||`` is the Euclidean norm
+(smoothed at zero, so its gradient is finite).
 MLP policies only: a recurrent actor's action depends on its hidden state as well.
 """
 
