@@ -63,12 +63,17 @@ def twelve_panel(
 
 
 def save_figure(fig, path: str | Path, *, title: str = "") -> Path:
-    """Title, tight layout, write ``path`` (PNG, 110 dpi; parent folders made) and close."""
+    """Title, tight layout, write ``path`` (PNG, 110 dpi; parent folders made; through
+    :func:`~harv_torchrl.outputs.write_atomic`) and close."""
+    from .outputs import write_atomic
+
     if title:
         fig.suptitle(title)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        write_atomic(path, lambda fh: fig.savefig(fh, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
     return path

@@ -14,7 +14,7 @@ import torch  # noqa: E402
 
 from ..dynamics import RAD2DEG  # noqa: E402
 from ..dynamics.state import OUT  # noqa: E402
-from ..plotting import PANELS, twelve_panel  # noqa: E402
+from ..plotting import PANELS, save_figure, twelve_panel  # noqa: E402
 from ..scenario import Trajectory  # noqa: E402
 
 #: Paper figure number -> the three panels it shows.
@@ -48,12 +48,8 @@ def paper_figures(
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=8)
         axes[-1].set_xlabel("time (s); handover from the pro-spin hold at 30 s")
-        fig.suptitle(f"Paper figure {num}: {', '.join(names)}")
-        fig.tight_layout()
         path = out / f"fig{num}_{'_'.join(names)}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, path, title=f"Paper figure {num}: {', '.join(names)}"))
     path = out / "twelve_panel.png"
     twelve_panel(
         trajectories,
@@ -88,10 +84,4 @@ def success_map(
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("initial yaw rate r (rad/s)")
     axes[0, 0].legend(fontsize=8, loc="upper right")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, title=title)

@@ -18,16 +18,27 @@ from ..envs.terms import Envelope
 
 #: Columns of an ``--initial-states`` file: wind-axis states, ft/s, rad, rad/s, ft.
 STATE_COLUMNS: tuple[str, ...] = ("V", "alpha", "beta", "p", "q", "r", "mu", "gamma", "h")
+#: Most rows a file may hold by default (``harv evaluate -n``'s cap).
+MAX_ROWS: int = 20_000
 
 
-def load_initial_states(path: str | Path) -> torch.Tensor:
+def _too_many(p: Path, rows: int, max_rows: int) -> ValueError:
+    return ValueError(
+        f"--initial-states {str(p)!r} holds {rows:,} rows; at most {max_rows:,} aircraft "
+        "(split the file)"
+    )
+
+
+def load_initial_states(path: str | Path, *, max_rows: int = MAX_ROWS) -> torch.Tensor:
     """Body states ``(n, 13)`` float64 from a file of wind-axis rows :data:`STATE_COLUMNS`
     ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma rad, h ft]`` (heading 0).
 
     Formats: ``.csv`` (an optional header naming exactly those columns), ``.npy``, ``.pt`` (a
     tensor, read with ``weights_only=True``). Raises ``ValueError`` naming the file and the bad
     column or row: wrong column count, non-finite values, V outside [60, 1,500] ft/s, alpha
-    outside the data [-14, 90] deg, altitude outside [0, 60,000] ft.
+    outside the data [-14, 90] deg, altitude outside [0, 60,000] ft, more than ``max_rows``
+    rows (counted before the numbers are parsed), a CSV that is not UTF-8 text, a ``.npy`` of
+    Python objects or a non-numeric dtype.
     """
     import numpy as np
 
@@ -37,7 +48,16 @@ def load_initial_states(path: str | Path) -> torch.Tensor:
     suffix = p.suffix.lower()
     try:
         if suffix == ".csv":
-            lines = [ln for ln in p.read_text().splitlines() if ln.strip()]
+            try:
+                text = p.read_text(encoding="utf-8")
+            except UnicodeDecodeError as err:
+                raise ValueError(
+                    f"--initial-states {str(p)!r} is not UTF-8 text (byte {err.start}); "
+                    "give a CSV of numbers"
+                ) from None
+            lines = [ln for ln in text.splitlines() if ln.strip()]
+            if len(lines) > max_rows + 1:
+                raise _too_many(p, len(lines) - 1, max_rows)
             if lines and not _is_number(lines[0].split(",")[0]):
                 header = tuple(c.strip() for c in lines[0].split(","))
                 if header != STATE_COLUMNS:
@@ -64,12 +84,31 @@ def load_initial_states(path: str | Path) -> torch.Tensor:
                     )
             data = torch.tensor(rows, dtype=torch.float64).reshape(-1, len(STATE_COLUMNS))
         elif suffix == ".npy":
-            data = torch.from_numpy(np.load(p, allow_pickle=False)).double()
+            try:
+                arr = np.load(p, allow_pickle=False, mmap_mode="r")
+            except ValueError as err:  # object arrays need pickle, which is refused
+                raise ValueError(
+                    f"--initial-states {str(p)!r} is not a plain numeric array ({err}); "
+                    "save it with a float dtype"
+                ) from None
+            if arr.dtype.kind not in "fiu":
+                raise ValueError(
+                    f"--initial-states {str(p)!r} has dtype {arr.dtype}, not a number type"
+                )
+            if arr.ndim >= 1 and arr.shape[0] > max_rows:
+                raise _too_many(p, arr.shape[0], max_rows)
+            data = torch.from_numpy(np.array(arr, dtype=np.float64))
         elif suffix == ".pt":
-            data = torch.load(p, map_location="cpu", weights_only=True)
+            data = torch.load(p, map_location="cpu", weights_only=True, mmap=True)
             if not isinstance(data, torch.Tensor):
                 raise ValueError(
                     f"--initial-states {str(p)!r} holds a {type(data).__name__}, not a tensor"
+                )
+            if data.dim() >= 1 and data.shape[0] > max_rows:
+                raise _too_many(p, data.shape[0], max_rows)
+            if not (data.is_floating_point() or data.dtype in _INTEGER_DTYPES):
+                raise ValueError(
+                    f"--initial-states {str(p)!r} has dtype {data.dtype}, not a number type"
                 )
             data = data.double()
         else:
@@ -132,6 +171,9 @@ def save_initial_states(states: torch.Tensor, path: str | Path) -> Path:
     return p
 
 
+_INTEGER_DTYPES = (torch.int8, torch.int16, torch.int32, torch.int64, torch.uint8)
+
+
 def _is_number(text: str) -> bool:
     try:
         float(text)
@@ -140,4 +182,4 @@ def _is_number(text: str) -> bool:
     return True
 
 
-__all__ = ["STATE_COLUMNS", "load_initial_states", "save_initial_states"]
+__all__ = ["MAX_ROWS", "STATE_COLUMNS", "load_initial_states", "save_initial_states"]

@@ -19,11 +19,13 @@ from pathlib import Path
 import torch
 
 from ..analysis.optimal import OptimalConfig
+from ..outputs import check_output_dir, refuse_links_in, warn, write_atomic
 from .bounding import FRACTIONS, best_known, check_warm_starts
 from .bounds import bound_path
 from .figures import paper_figures
 from .metrics import json_safe
 from .open_loop import OpenLoop, knot_commands
+from .report import MAX_SEED
 from .scenarios import EVAL_TARGET_ALPHA, SCENARIOS, scenario_aircraft, seed_env
 from .simulate import simulate
 
@@ -52,9 +54,11 @@ def run_optimal(
         raise ValueError(f"-n must be in [1, 4096] aircraft, got {n}")
     warm = list(warm or ["smc", "pare"])
     cfg = OptimalConfig() if cfg is None else cfg
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"--seed must be in [0, {MAX_SEED}], got {seed}")
     check_warm_starts(warm, fractions, restarts)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(out)
+    refuse_links_in(out, (".json", ".pt", ".png"))
     aircraft = scenario_aircraft(scenario, n, seed=seed, initial_states=initial_states)
     result, trajs = best_known(
         aircraft,
@@ -67,13 +71,14 @@ def run_optimal(
         seed=seed,
         log=log,
     )
-    torch.save(result, out / "bound.pt")
+    write_atomic(out / "bound.pt", lambda fh: torch.save(result, fh))
     cached = bound_path(aircraft.states)
     if cached is not None:
-        cached.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cached.with_suffix(".tmp")
-        torch.save(result, tmp)
-        tmp.replace(cached)
+        try:
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(cached, lambda fh: torch.save(result, fh))
+        except OSError as err:  # a read-only cache: the report's bound.pt still holds it
+            warn(f"could not store the bound in the cache {str(cached)!r}: {err}")
     summary = {
         "scenario": aircraft.name,
         "n": aircraft.states.shape[0],
@@ -90,7 +95,7 @@ def run_optimal(
         },
         "rows": result["rows"],
     }
-    (out / "optimal.json").write_text(json.dumps(json_safe(summary), indent=2))
+    write_atomic(out / "optimal.json", json.dumps(json_safe(summary), indent=2))
     if aircraft.name == "seed":  # the warm starts' flights, beside the best known
         if result["commands"].shape[1] > 1 and "optimiser" in result["source"][0]:
             env = seed_env(seconds=seconds, control_period=cfg.period)

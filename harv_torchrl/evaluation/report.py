@@ -23,10 +23,11 @@ import torch
 
 from ..controllers import make_controller
 from ..controllers.throttle import ThrottleProcedure
+from ..outputs import check_output_dir, refuse_links_in, write_atomic
 from .batch import fly_batch
 from .bounds import load_bound, ratio
 from .figures import paper_figures
-from .initial_states import load_initial_states
+from .initial_states import MAX_ROWS, load_initial_states
 from .scenarios import (
     EVAL_TARGET_ALPHA,
     SCENARIOS,
@@ -51,8 +52,14 @@ def parse_scenarios(text: str) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-#: Most aircraft one batch scenario flies (memory: a 90 s record is ~100 kB an aircraft).
-MAX_AIRCRAFT: int = 20_000
+#: Most aircraft one batch scenario flies (memory: a 90 s record is ~100 kB an aircraft); also
+#: the most rows an ``--initial-states`` file may hold.
+MAX_AIRCRAFT: int = MAX_ROWS
+#: Largest ``--seed`` (the held-out sets' generator seeds are a base plus it; a negative one
+#: could land on training's).
+MAX_SEED: int = 2**31 - 1
+#: The report files ``harv evaluate`` (re)writes in ``out``: none may be a planted link.
+REPORT_SUFFIXES: tuple[str, ...] = (".md", ".json", ".csv", ".png")
 #: Longest flight after handover, s.
 MAX_SECONDS: float = 600.0
 
@@ -93,12 +100,20 @@ def run_evaluation(
         raise ValueError(f"--monte-carlo must be in [0, {MAX_AIRCRAFT}], got {monte_carlo}")
     if not 1 <= n <= MAX_AIRCRAFT:
         raise ValueError(f"-n must be in [1, {MAX_AIRCRAFT}] aircraft, got {n}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"--seed must be in [0, {MAX_SEED}], got {seed}")
     scenarios = list(["seed"] if scenarios is None else scenarios)
     if not scenarios and initial_states is None and not monte_carlo and not robustness:
         raise ValueError("nothing to evaluate: name a --scenario or --initial-states")
     if monte_carlo and "box" not in scenarios:
         scenarios.append("box")
-    user_states = load_initial_states(initial_states) if initial_states is not None else None
+    out = check_output_dir(out)
+    refuse_links_in(out, REPORT_SUFFIXES)
+    user_states = (
+        load_initial_states(initial_states, max_rows=MAX_AIRCRAFT)
+        if initial_states is not None
+        else None
+    )
     if not controllers:
         raise ValueError("no controllers given; e.g. --controllers smc,pare")
     built = {spec: make_controller(spec) for spec in controllers}
@@ -109,9 +124,6 @@ def run_evaluation(
     throttle = throttle or any(throttle_of(c) for c in built.values())
     if throttle:
         built = {k: (c if throttle_of(c) else ThrottleProcedure(c)) for k, c in built.items()}
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-
     result: dict = {}
     sections = [
         "# Recovery benchmark\n",
@@ -185,12 +197,13 @@ def run_evaluation(
                 throttle=throttle,
             )
             sections.append(md)
-    (out / "index.md").write_text("\n".join(sections))
+    write_atomic(out / "index.md", "\n".join(sections))
     return result
 
 
 __all__ = [
     "MAX_AIRCRAFT",
+    "MAX_SEED",
     "MAX_SECONDS",
     "PERCENTILES",
     "parse_scenarios",

@@ -19,6 +19,8 @@ from typing import Any
 
 import torch
 
+from ..outputs import write_atomic
+
 CHECKPOINT_NAME = "checkpoint.pt"
 POLICY_NAME = "policy.pt"
 FORMAT = "harv_torchrl/checkpoint-v1"
@@ -55,22 +57,13 @@ def remove_stale_temporaries(path: str | Path) -> list[Path]:
 
 
 def atomic_save(obj: Any, path: str | Path) -> Path:
-    """``torch.save`` to ``path`` atomically (same-directory temp file + ``os.replace``); first
-    removes temporaries that a killed earlier writer left behind."""
+    """``torch.save`` to ``path`` atomically (:func:`harv_torchrl.outputs.write_atomic`: a
+    same-directory temp file + ``os.replace``, a planted symbolic link refused); first removes
+    temporaries that a killed earlier writer left behind."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            torch.save(obj, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return write_atomic(path, lambda fh: torch.save(obj, fh))
 
 
 def resolve(path: str | Path, name: str = CHECKPOINT_NAME) -> Path:

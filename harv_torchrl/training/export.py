@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from ..dynamics.state import OBSERVATION_UNITS, observation_layout
+from ..outputs import check_output_file, write_atomic
 from . import checkpoint as ckpt
 from .builders import loc_scale_module, recurrent_module
 from .policy_io import load_policy
@@ -89,35 +90,33 @@ def export(run: str | Path, fmt: str = "torchscript", out: str | Path | None = N
     """Write the exported policy; returns its path. Bad formats or paths raise ``ValueError``."""
     if fmt not in FORMATS:
         raise ValueError(f"--format {fmt!r} is not one of {', '.join(FORMATS)}")
-    try:
-        module, info = deterministic_policy(run)
-    except ckpt.CheckpointError as err:
-        raise ValueError(str(err)) from None
     run_path = Path(run)
     out = (
         Path(out)
         if out is not None
         else (run_path if run_path.is_dir() else run_path.parent) / f"policy{SUFFIX[fmt]}"
     )
-    if out.exists() and out.is_dir():
-        raise ValueError(f"--out {str(out)!r} is a directory; give a file path")
-    if not out.parent.exists():
-        raise ValueError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    check_output_file(out, create=False)  # before the policy is loaded or traced
+    try:
+        module, info = deterministic_policy(run)
+    except ckpt.CheckpointError as err:
+        raise ValueError(str(err)) from None
     n_obs = int(module.loc.shape[-1])
     meta = metadata(info, run)
-    tmp = out.with_name(out.name + ".tmp")
     if fmt == "torchscript":
         scripted = torch.jit.trace(module, torch.zeros(1, n_obs))
-        torch.jit.save(scripted, str(tmp), _extra_files={"metadata.json": json.dumps(meta)})
+        extra = {"metadata.json": json.dumps(meta)}
+        write_atomic(out, lambda fh: torch.jit.save(scripted, fh, _extra_files=extra))
     else:
-        _export_onnx(module, n_obs, meta, tmp)
-    tmp.replace(out)
+        model = _export_onnx(module, n_obs, meta)
+        write_atomic(out, model.SerializeToString())
     return out
 
 
-def _export_onnx(module: nn.Module, n_obs: int, meta: dict, path: Path) -> None:
+def _export_onnx(module: nn.Module, n_obs: int, meta: dict):
+    """The ONNX ``ModelProto`` of ``module`` with ``meta`` in its ``metadata_props``."""
     try:
-        import onnx
+        import onnx  # noqa: F401  (the exporter needs it; checked here for a clear error)
     except ImportError:
         raise ValueError(
             "--format onnx needs onnx, onnxscript and onnxruntime: pip install -e '.[export]'"
@@ -140,7 +139,7 @@ def _export_onnx(module: nn.Module, n_obs: int, meta: dict, path: Path) -> None:
     model = program.model_proto
     entry = model.metadata_props.add()
     entry.key, entry.value = "harv_torchrl", json.dumps(meta)
-    onnx.save(model, str(path))
+    return model
 
 
 __all__ = ["FORMATS", "DeterministicPolicy", "deterministic_policy", "export", "metadata"]

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from tensordict.nn import TensorDictSequential
 from ..evaluation.metrics import json_safe
 from ..evaluation.scenarios import EVAL_TARGET_ALPHA, seed_env, states_env
 from ..evaluation.simulate import simulate
+from ..outputs import write_atomic
 from ..plotting import twelve_panel
 from .builders import Stateful
 from .errors import require
@@ -171,10 +171,9 @@ class PeriodicEval:
                 self.best_score = score
                 export(BEST_POLICY_NAME)
                 best_fig = self.run_dir / "best_eval_figure.png"
-                shutil.copyfile(m["figure"], best_fig)
-                (self.run_dir / "best_metrics.json").write_text(
-                    json.dumps(json_safe(m) | {"frames": frames, "figure": str(best_fig)}, indent=2)
-                )
+                write_atomic(best_fig, Path(m["figure"]).read_bytes())
+                best = json_safe(m) | {"frames": frames, "figure": str(best_fig)}
+                write_atomic(self.run_dir / "best_metrics.json", json.dumps(best, indent=2))
         logger.scalars(
             {
                 f"eval/{k}": float(v)

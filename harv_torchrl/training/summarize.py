@@ -27,6 +27,20 @@ def _overrides(run: Path) -> str:
     return " ".join(i for i in items if not i.startswith(("hydra.", "progress=")))
 
 
+def _metrics(path: Path) -> dict:
+    """A run's ``metrics.json`` as a dict; anything else is a ``ValueError`` naming the file."""
+    try:
+        m = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"{str(path)!r} is not readable JSON: {err}") from None
+    if not isinstance(m, dict):
+        raise ValueError(
+            f"{str(path)!r} holds a JSON {type(m).__name__}, not an object of metrics "
+            "(a run's metrics.json)"
+        )
+    return m
+
+
 def collect(root: str | Path) -> list[dict]:
     """Rows for every run directory under ``root`` holding a ``metrics.json``."""
     root = Path(root)
@@ -35,7 +49,7 @@ def collect(root: str | Path) -> list[dict]:
     rows = []
     for metrics in sorted(root.rglob("metrics.json")):
         run = metrics.parent
-        m = json.loads(metrics.read_text())
+        m = _metrics(metrics)
         rows.append(
             {
                 "run": str(run.relative_to(root)) or ".",
@@ -56,14 +70,19 @@ def _fmt(v) -> str:
 
 def write(rows: list[dict], root: str | Path) -> tuple[Path, Path, str]:
     """Write ``summary.csv`` and ``summary.md`` into ``root``; return the paths and markdown."""
-    root = Path(root)
+    from ..outputs import check_output_dir, text_writer, write_atomic
+
+    root = check_output_dir(root, "summarize directory")
     keys = list(rows[0])
-    with (root / "summary.csv").open("w", newline="") as fh:
+
+    def table(fh) -> None:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+
+    write_atomic(root / "summary.csv", text_writer(table))
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     lines += ["| " + " | ".join(_fmt(r[k]) for k in keys) + " |" for r in rows]
     md = "\n".join(lines) + "\n"
-    (root / "summary.md").write_text(md)
+    write_atomic(root / "summary.md", md)
     return root / "summary.csv", root / "summary.md", md

@@ -82,9 +82,7 @@ class Trainer:
             self.env.append_transform(t)
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
-        self.smoothness = Smoothness(
-            self.actor, self.algo["smoothness"], recurrent=self.recurrent
-        )
+        self.smoothness = Smoothness(self.actor, self.algo["smoothness"], recurrent=self.recurrent)
         self.ppo = PPOUpdate(
             self.actor,
             self.loss,
