@@ -18,6 +18,7 @@ from harv_torchrl import CONF_DIR
 from harv_torchrl.training import main_entry
 from harv_torchrl.training.logging import objective
 from harv_torchrl.training.overrides import preprocess
+from harv_torchrl.training.run_dir import preflight
 
 CONF = CONF_DIR
 
@@ -33,6 +34,7 @@ def main(cfg: DictConfig) -> float:
 if __name__ == "__main__":
     try:
         sys.argv[1:] = preprocess(sys.argv[1:], CONF)
+        _lock = preflight(sys.argv[1:], CONF)  # the run dir, before Hydra writes into it
     except ValueError as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         sys.exit(2)

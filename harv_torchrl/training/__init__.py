@@ -9,31 +9,39 @@ from .errors import ConfigError
 
 
 def run(cfg, run_dir: str | Path) -> dict:
-    """Train with the composed config ``cfg`` into ``run_dir``; writes ``metrics.json``."""
+    """Train with the composed config ``cfg`` into ``run_dir``; writes ``metrics.json``. The
+    directory is checked, locked and vetted first (:func:`.run_dir.prepare`)."""
+    from ..outputs import write_atomic
+    from .run_dir import prepare
     from .trainer import Trainer
     from .validate import validate_config
 
     validate_config(cfg)
-    trainer = Trainer(cfg, run_dir)
-    metrics = trainer.fit()
-    out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
-    from ..evaluation.metrics import json_safe
+    lock = prepare(cfg, run_dir)
+    try:
+        trainer = Trainer(cfg, run_dir)
+        metrics = trainer.fit()
+        out = {"frames": trainer.frames, "iterations": trainer.iteration, **metrics}
+        from ..evaluation.metrics import json_safe
 
-    (Path(run_dir) / "metrics.json").write_text(json.dumps(json_safe(out), indent=2))
+        write_atomic(Path(run_dir) / "metrics.json", json.dumps(json_safe(out), indent=2))
+    finally:
+        lock.release()
     return out
 
 
 def main_entry(cfg, run_dir: str | Path, prog: str = "train.py") -> tuple[int, dict]:
-    """What ``train.py`` does with a composed config: :func:`run`, with every configuration or
-    checkpoint error printed as one line ``<prog>: error: ...`` on stderr; returns the exit code
-    (0, or 2 for bad input) and the metrics."""
+    """What ``train.py`` does with a composed config: :func:`run`, with every configuration,
+    checkpoint or output-directory error printed as one line ``<prog>: error: ...`` on stderr;
+    returns the exit code (0, or 2 for bad input) and the metrics."""
     import sys
 
+    from ..outputs import OutputError
     from .checkpoint import CheckpointError
 
     try:
         return 0, run(cfg, run_dir)
-    except (ConfigError, CheckpointError) as err:
+    except (ConfigError, CheckpointError, OutputError) as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return 2, {}
 

@@ -1,0 +1,154 @@
+"""A training run's directory: checked before any work, locked while a run writes into it, and
+never silently reused for another configuration.
+
+- :func:`preflight` (``train.py``, before Hydra composes anything or writes ``.hydra/``): the run
+  directory (``hydra.run.dir=...`` or the configured default's fixed prefix; ``hydra.sweep.dir``
+  with ``-m``) can be created and written, none of :data:`RUN_FILES` in it is a symbolic link,
+  and no other process holds its lock.
+- :func:`prepare` (:func:`harv_torchrl.training.run`, before the trainer is built): the same
+  checks on the directory Hydra made, the lock (held until the run ends), and the reuse rule: a
+  directory whose ``config.yaml`` records a run with another config (plumbing keys
+  :data:`PLUMBING` aside) is refused, unless ``resume=`` points at that directory or its
+  checkpoint.
+
+Every failure is an :class:`~harv_torchrl.outputs.OutputError` naming the directory: one line,
+exit code 2.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import yaml
+
+from ..outputs import DirLock, OutputError, check_output_dir, refuse_links
+from .checkpoint import CHECKPOINT_NAME, POLICY_NAME
+
+#: Files a run writes into its directory (``tb/`` holds TensorBoard's events).
+RUN_FILES: tuple[str, ...] = (
+    "config.yaml",
+    "metrics.json",
+    POLICY_NAME,
+    "best_policy.pt",
+    "best_metrics.json",
+    CHECKPOINT_NAME,
+    "eval_figure.png",
+    "best_eval_figure.png",
+    "tb",
+    ".hydra",
+    ".hydra/config.yaml",
+    ".hydra/hydra.yaml",
+    ".hydra/overrides.yaml",
+    "train.log",
+)
+#: Config keys that do not change a run's result (as ``hydra.job.config.override_dirname``).
+PLUMBING: frozenset[str] = frozenset({"resume", "progress", "threads"})
+
+
+def _override(argv: list[str], key: str) -> str | None:
+    value = None
+    for arg in argv:
+        k, sep, v = arg.partition("=")
+        if sep and k.lstrip("+") == key:
+            value = v
+    return value
+
+
+def _configured(conf_dir: Path, which: str) -> str | None:
+    try:
+        cfg = yaml.safe_load((conf_dir / "config.yaml").read_text()) or {}
+        return str(cfg["hydra"][which]["dir"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return None
+
+
+def check_run_dir(run_dir: str | Path, option: str = "hydra.run.dir") -> Path:
+    """The directory is creatable and writable and none of :data:`RUN_FILES` is a link."""
+    path = check_output_dir(run_dir, option)
+    refuse_links(path / name for name in RUN_FILES)
+    return path
+
+
+def preflight(argv: list[str], conf_dir: Path) -> DirLock | None:
+    """``train.py``'s check of its output directory before ``main()`` (module docstring);
+    returns the lock it took (kept for the process's life) or None for a sweep or a dated
+    default directory (checked by its fixed prefix only)."""
+    multirun = any(a in ("-m", "--multirun") for a in argv)
+    which = "sweep" if multirun else "run"
+    option = f"hydra.{which}.dir"
+    value = _override(argv, option) or _configured(conf_dir, which)
+    if not value:
+        return None
+    fixed = value.split("${", 1)[0]
+    if multirun or fixed != value:  # interpolated (a date, a job number): its fixed prefix
+        prefix = fixed if fixed.endswith("/") or not fixed else os.path.dirname(fixed)
+        check_output_dir(prefix or ".", option)
+        return None
+    path = check_run_dir(value, option)
+    return DirLock(path, "run directory").acquire()
+
+
+def _flat(tree, prefix: str = "") -> dict:
+    if not isinstance(tree, dict):
+        return {prefix: tree}
+    out: dict = {}
+    for k, v in tree.items():
+        out |= _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v}
+    return out
+
+
+def _same_place(a, b: Path) -> bool:
+    try:
+        return os.path.realpath(Path(str(a)).expanduser()) == os.path.realpath(b)
+    except (TypeError, ValueError):
+        return False
+
+
+def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:
+    """Refuse a directory holding a run of another config unless ``resume`` is that run."""
+    stored = run_dir / "config.yaml"
+    if not stored.is_file():
+        return
+    if resume and (_same_place(resume, run_dir) or _same_place(resume, run_dir / CHECKPOINT_NAME)):
+        return
+    try:
+        old = yaml.safe_load(stored.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        old = None
+    if not isinstance(old, dict):
+        raise OutputError(
+            f"run directory {str(run_dir)!r} holds a config.yaml that is not a run config; "
+            "use a new hydra.run.dir"
+        )
+    old_flat, new_flat = _flat(old), _flat(yaml.safe_load(cfg_yaml) or {})
+    keys = sorted(
+        k
+        for k in set(old_flat) | set(new_flat)
+        if k.split(".", 1)[0] not in PLUMBING and old_flat.get(k) != new_flat.get(k)
+    )
+    if keys:
+        k = keys[0]
+        raise OutputError(
+            f"run directory {str(run_dir)!r} holds a run with another config ({k}: "
+            f"{old_flat.get(k)!r} there, {new_flat.get(k)!r} now; {len(keys)} keys differ); "
+            f"use a new hydra.run.dir, or resume={str(run_dir)} to continue that run"
+        )
+
+
+def prepare(cfg, run_dir: str | Path) -> DirLock:
+    """Check, lock and vet ``run_dir`` for ``cfg`` (module docstring); returns the held lock
+    (call ``release()`` when the run ends)."""
+    from omegaconf import OmegaConf
+
+    path = check_run_dir(run_dir)
+    lock = DirLock(path, "run directory").acquire()
+    try:
+        check_reuse(OmegaConf.to_yaml(cfg), cfg.get("resume"), path)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+__all__ = ["PLUMBING", "RUN_FILES", "check_reuse", "check_run_dir", "preflight", "prepare"]
