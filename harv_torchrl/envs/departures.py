@@ -29,7 +29,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import os
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -189,19 +188,46 @@ def _integrate(n: int, dist: DepartureDistribution, gen: torch.Generator, dt: fl
     return out, controls, keep
 
 
+#: Format tag of a cached departure bank (:mod:`.cache`).
+DEPARTURE_BANK_FORMAT = "harv_torchrl/departure-bank-v1"
+
+
+def _bank_problem(record: dict, size: int) -> str | None:
+    """What is wrong with a cached departure bank of ``size`` rows, or None."""
+    from .cache import tensor_problem
+
+    problem = tensor_problem(record.get("states"), "states", (size, 13)) or tensor_problem(
+        record.get("controls"), "controls", (size, 4)
+    )
+    if problem is not None:
+        return problem
+    acc = record.get("acceptance")
+    if isinstance(acc, bool) or not isinstance(acc, (int, float)) or not 0 < acc <= 1:
+        return f"acceptance is {acc!r}, not a fraction in (0, 1]"
+    return None
+
+
 @lru_cache(maxsize=8)
 def _bank_cpu(
     size: int, dist: DepartureDistribution, seed: int, dt: float
 ) -> tuple[torch.Tensor, torch.Tensor, float]:
+    from .cache import load_record, store_record
+
     key = hashlib.sha256(repr((size, dist, seed, dt)).encode()).hexdigest()[:16]
     cache = cache_dir()
-    path = cache / f"departure_bank_{plant_fingerprint()}_{key}.pt" if cache else None
-    if path is not None and path.exists():
-        try:
-            obj = torch.load(path, weights_only=True)
-            return obj["states"], obj["controls"], float(obj["acceptance"])
-        except Exception:  # a truncated or foreign file: recompute and overwrite it
-            pass
+    fingerprint = plant_fingerprint()
+    path = cache / f"departure_bank_{fingerprint}_{key}.pt" if cache else None
+    record = load_record(
+        path,
+        fmt=DEPARTURE_BANK_FORMAT,
+        fingerprint=fingerprint,
+        key=key,
+        check=lambda r: _bank_problem(r, size),
+        what="departure bank",
+        legacy=lambda obj: obj if isinstance(obj, dict) and "states" in obj else None,
+    )
+    if record is not None:
+        return record["states"], record["controls"], float(record["acceptance"])
     gen = torch.Generator().manual_seed(seed)
     states, controls, tried, kept = [], [], 0, 0
     batch = max(64, size)
@@ -219,14 +245,17 @@ def _bank_cpu(
     states = torch.cat(states)[:size]
     controls = torch.cat(controls)[:size]
     acceptance = kept / tried
-    if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
-            torch.save({"states": states, "controls": controls, "acceptance": acceptance}, tmp)
-            os.replace(tmp, path)
-        except OSError:
-            pass
+    store_record(
+        path,
+        {
+            "format": DEPARTURE_BANK_FORMAT,
+            "fingerprint": fingerprint,
+            "key": key,
+            "states": states,
+            "controls": controls,
+            "acceptance": acceptance,
+        },
+    )
     return states, controls, acceptance
 
 

@@ -53,27 +53,37 @@ def plant_fingerprint() -> str:
     return h.hexdigest()[:16]
 
 
+#: Format tag of a cached spin bank (:mod:`.cache`).
+SPIN_BANK_FORMAT = "harv_torchrl/spin-bank-v1"
+
+
 @lru_cache(maxsize=8)
 def _spin_bank_cpu(
     size: int, hold: float, dt: float, noise: tuple[float, ...], seed: int, altitude: float
 ) -> torch.Tensor:
+    from .cache import load_record, store_record, tensor_problem
+
     key = hashlib.sha256(repr((size, hold, dt, noise, seed, altitude)).encode()).hexdigest()[:16]
     cache = cache_dir()
-    path = cache / f"spin_bank_{plant_fingerprint()}_{key}.pt" if cache else None
-    if path is not None and path.exists():
-        try:
-            return torch.load(path, weights_only=True)
-        except Exception:  # a truncated or foreign file: recompute and overwrite it
-            pass
+    fingerprint = plant_fingerprint()
+    path = cache / f"spin_bank_{fingerprint}_{key}.pt" if cache else None
+    record = load_record(
+        path,
+        fmt=SPIN_BANK_FORMAT,
+        fingerprint=fingerprint,
+        key=key,
+        check=lambda r: tensor_problem(r.get("states"), "states", (size, 13)),
+        what="spin bank",
+        legacy=lambda obj: {"states": obj} if isinstance(obj, torch.Tensor) else None,
+    )
+    if record is not None:
+        return record["states"]
     bank = _integrate_hold(size, hold, dt, noise, seed, altitude)
-    if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
-            torch.save(bank, tmp)
-            os.replace(tmp, path)
-        except OSError:
-            pass  # read-only home: the in-process cache still applies
+    # rows whose hold diverged numerically become row 0 (so a cached bank is all finite)
+    bank = torch.where(torch.isfinite(bank).all(-1, keepdim=True), bank, bank[:1])
+    store_record(
+        path, {"format": SPIN_BANK_FORMAT, "fingerprint": fingerprint, "key": key, "states": bank}
+    )
     return bank
 
 

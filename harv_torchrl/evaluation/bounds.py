@@ -29,13 +29,49 @@ def bound_path(states: torch.Tensor) -> Path | None:
     return None if root is None else root / "bounds" / f"{bound_key(states)}.pt"
 
 
+def bound_problem(data, n: int) -> str | None:
+    """What is wrong with a bound record for ``n`` aircraft, or None: a dict whose
+    ``altitude_lost_ft`` and ``time_to_recover_s`` are float tensors ``(n,)`` (NaN/inf where no
+    recovery was found), ``recovered`` a bool ``(n,)`` and ``states`` float ``(n, 13)``."""
+    from ..envs.cache import tensor_problem
+
+    if not isinstance(data, dict):
+        return f"a {type(data).__name__}, not a bound record"
+    for name in ("altitude_lost_ft", "time_to_recover_s"):
+        problem = tensor_problem(data.get(name), name, (n,), dtype=None, finite=False)
+        if problem is None and not data[name].is_floating_point():
+            problem = f"{name} has dtype {data[name].dtype}, not a float type"
+        if problem is not None:
+            return problem
+    problem = tensor_problem(data.get("recovered"), "recovered", (n,), dtype=torch.bool)
+    if problem is None and "states" in data:
+        problem = tensor_problem(data["states"], "states", (n, 13), dtype=None)
+    return problem
+
+
 def load_bound(states: torch.Tensor, path: str | Path | None = None) -> dict | None:
-    """The bound for exactly these ``states`` (from ``path`` or the cache), or None."""
+    """The bound for exactly these ``states`` (from ``path`` or the cache), or None. A file
+    that cannot be read or is not a bound of ``len(states)`` aircraft is ignored with one
+    warning line naming it (a bound costs minutes of optimisation: it is not recomputed here)."""
+    from ..outputs import warn
+
     path = bound_path(states) if path is None else Path(path)
     if path is None or not path.is_file():
         return None
-    data = torch.load(path, weights_only=True)
-    if data.get("key") != bound_key(states):
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated, foreign, or a pickle of code (UnpicklingError)
+        first = str(err).strip().splitlines()
+        warn(
+            f"ignoring the bound file {str(path)!r}: unreadable ({type(err).__name__}: "
+            f"{first[0][:120] if first else ''}); rerun harv optimal to rebuild it"
+        )
+        return None
+    if isinstance(data, dict) and data.get("key") != bound_key(states):
+        return None  # a bound of other aircraft or of another plant
+    problem = bound_problem(data, states.shape[0])
+    if problem is not None:
+        warn(f"ignoring the bound file {str(path)!r}: {problem}; rerun harv optimal to rebuild it")
         return None
     return data
 
@@ -47,4 +83,4 @@ def ratio(lost: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
     )
 
 
-__all__ = ["bound_key", "bound_path", "load_bound", "ratio"]
+__all__ = ["bound_key", "bound_path", "bound_problem", "load_bound", "ratio"]
