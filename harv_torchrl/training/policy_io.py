@@ -13,6 +13,7 @@ import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.envs.transforms import VecNormV2
 
+from ..outputs import write_atomic
 from . import checkpoint as ckpt
 from .errors import ConfigError
 
@@ -87,14 +88,117 @@ def export_policy(
         "frames": frames,
     }
     path = ckpt.atomic_save(obj, Path(run_dir) / name)
-    (Path(run_dir) / "config.yaml").write_text(cfg_yaml)
+    write_atomic(Path(run_dir) / "config.yaml", cfg_yaml)
     return path
+
+
+#: Caps on the network a policy file may describe (checked before anything is built): units per
+#: hidden layer (and of a recurrent cell), and hidden layers.
+MAX_WIDTH: int = 4_096
+MAX_LAYERS: int = 8
+#: Keys every ``policy.pt`` holds (:func:`export_policy`).
+POLICY_KEYS: tuple[str, ...] = ("actor", "net_cfg", "env_cfg", "obs_loc", "obs_scale", "frames")
+
+
+def _width(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_WIDTH
+
+
+def check_policy_file(obj: dict, where: str) -> None:
+    """Structural checks of a loaded policy record, before any network is built: the keys of
+    :data:`POLICY_KEYS`, ``net_cfg.hidden`` a list of 1..:data:`MAX_LAYERS` widths in
+    1..:data:`MAX_WIDTH` (``recurrent_size`` too), ``env_cfg`` a mapping, ``frames`` a count,
+    ``actor`` a mapping of finite float tensors. Raises :class:`CheckpointError` naming the
+    file (``where``) and the bad entry."""
+
+    def bad(what: str) -> ckpt.CheckpointError:
+        return ckpt.CheckpointError(f"policy {where}: {what}")
+
+    if obj.get("kind") != "policy":
+        raise ckpt.CheckpointError(f"{where} holds a training checkpoint, not a policy")
+    missing = [k for k in POLICY_KEYS if k not in obj]
+    if missing:
+        raise bad(f"lacks {', '.join(missing)}; it is not a policy.pt written by export_policy")
+    net = obj["net_cfg"]
+    if not isinstance(net, dict):
+        raise bad(f"net_cfg is a {type(net).__name__}, not a mapping")
+    hidden = net.get("hidden")
+    if (
+        not isinstance(hidden, (list, tuple))
+        or not 1 <= len(hidden) <= MAX_LAYERS
+        or not all(_width(w) for w in hidden)
+    ):
+        raise bad(
+            f"net_cfg.hidden={hidden!r} is not a list of 1 to {MAX_LAYERS} layer widths, each "
+            f"an integer in [1, {MAX_WIDTH}]"
+        )
+    if net.get("recurrent") and not _width(net.get("recurrent_size", 128)):
+        raise bad(
+            f"net_cfg.recurrent_size={net.get('recurrent_size')!r} is not an integer in "
+            f"[1, {MAX_WIDTH}]"
+        )
+    if obj["env_cfg"] is not None and not isinstance(obj["env_cfg"], dict):
+        raise bad(f"env_cfg is a {type(obj['env_cfg']).__name__}, not a mapping")
+    frames = obj["frames"]
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 0:
+        raise bad(f"frames={frames!r} is not a count of frames")
+    actor = obj["actor"]
+    if not isinstance(actor, dict) or not actor:
+        raise bad("actor is not a mapping of weight tensors")
+    for key, value in actor.items():
+        if not isinstance(value, torch.Tensor) or not value.is_floating_point():
+            raise bad(f"actor weight {key!r} is not a float tensor")
+        if not bool(torch.isfinite(value).all()):
+            raise bad(f"actor weight {key!r} holds non-finite values")
+
+
+def _check_norm(obj: dict, n_obs: int, where: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """``obs_loc``, ``obs_scale`` as ``(n_obs,)`` finite tensors (scale > 0); None -> 0, 1."""
+    out = []
+    for key, default in (("obs_loc", torch.zeros(n_obs)), ("obs_scale", torch.ones(n_obs))):
+        value = obj[key]
+        if value is None:
+            out.append(default)
+            continue
+        if not isinstance(value, torch.Tensor) or tuple(value.shape) != (n_obs,):
+            shape = tuple(value.shape) if isinstance(value, torch.Tensor) else type(value).__name__
+            raise ckpt.CheckpointError(
+                f"policy {where}: {key} has shape {shape}, expected ({n_obs},) (the "
+                "observation size)"
+            )
+        if not value.is_floating_point() or not bool(torch.isfinite(value).all()):
+            raise ckpt.CheckpointError(f"policy {where}: {key} is not finite float values")
+        if key == "obs_scale" and not bool((value > 0).all()):
+            raise ckpt.CheckpointError(f"policy {where}: obs_scale has entries <= 0")
+        out.append(value)
+    return out[0], out[1]
+
+
+def _check_weights(actor, weights: dict, where: str) -> None:
+    """The file's actor tensors have exactly the keys and shapes of the net it describes."""
+    want = {k: tuple(v.shape) for k, v in actor.state_dict().items()}
+    got = {k: tuple(v.shape) for k, v in weights.items()}
+    missing, extra = sorted(set(want) - set(got)), sorted(set(got) - set(want))
+    if missing or extra:
+        raise ckpt.CheckpointError(
+            f"policy {where}: actor weights do not match its net_cfg (missing "
+            f"{missing[:3] or 'none'}, unexpected {extra[:3] or 'none'})"
+        )
+    for key in want:
+        if want[key] != got[key]:
+            raise ckpt.CheckpointError(
+                f"policy {where}: actor weight {key!r} has shape {got[key]}, its net_cfg "
+                f"needs {want[key]}"
+            )
 
 
 def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLICY_NAME):
     """Deterministic-capable actor reading the raw observation, from a run dir (its ``name``,
     ``policy.pt`` by default; ``best_policy.pt`` for the best evaluation) or a file.
 
+    The file is checked before the network is built (:func:`check_policy_file`: keys, caps on
+    its size), then every weight's shape against that network and ``obs_loc``/``obs_scale``
+    against the observation size; any failure is a :class:`CheckpointError` naming the file.
     Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor).
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
     """
@@ -102,9 +206,9 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     from .builders import make_actor_critic
 
     obj = ckpt.load(path, name)
-    if obj.get("kind") != "policy":
-        raise ckpt.CheckpointError(f"{str(path)!r} holds a training checkpoint, not a policy")
-    env_cfg = obj.get("env_cfg") or {}
+    where = repr(str(path))
+    check_policy_file(obj, where)
+    env_cfg = obj["env_cfg"] or {}
     probe = HarvSpinEnv(
         num_envs=1,
         reset_mode="upset",
@@ -112,13 +216,13 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
         device=device,
         throttle=bool(env_cfg.get("throttle", False)),
     )
+    n = probe.observation_spec["observation"].shape[-1]
+    loc, scale = _check_norm(obj, n, where)
     try:
         actor, _ = make_actor_critic(obj["net_cfg"], probe, obs_key="observation_norm")
-    except ConfigError as err:
-        raise ckpt.CheckpointError(f"policy {str(path)!r} has a bad net config: {err}") from None
+    except (ConfigError, TypeError, ValueError) as err:
+        raise ckpt.CheckpointError(f"policy {where} has a bad net config: {err}") from None
+    _check_weights(actor, obj["actor"], where)
     actor.load_state_dict(obj["actor"])
-    n = probe.observation_spec["observation"].shape[-1]
-    loc = obj["obs_loc"] if obj["obs_loc"] is not None else torch.zeros(n)
-    scale = obj["obs_scale"] if obj["obs_scale"] is not None else torch.ones(n)
     policy = TensorDictSequential(normalizer(loc.to(device), scale.to(device)), actor)
     return policy, {"frames": obj["frames"], "env_cfg": obj["env_cfg"], "net_cfg": obj["net_cfg"]}
