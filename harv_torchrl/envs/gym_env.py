@@ -13,7 +13,9 @@ closed-loop flight). ``fast=False`` steps the TorchRL env itself; a reward trans
 Spaces: observation ``Box(-inf, inf, (11,))`` float32 -- [V, alpha, beta, p, q, r, mu, gamma,
 alpha_d, beta_d, mu_d], whose physical ranges are paper Table 1 (unbounded here because the
 terminal observation may lie just outside them); action ``Box(low, high, (3,))`` float32 --
-[de, da, dr] in rad with the paper's limits (outside values are clipped).
+[de, da, dr] in rad with the paper's limits. Any action outside them is clipped, in float64
+before the float32 rounding: 1e39 (finite in float64, inf in float32) and +/-inf are clipped to
+the bound; only NaN is refused (``ValueError``, with ``validate_actions``, the default).
 ``info`` carries ``termination_reason``, ``recovered``, ``time``, ``altitude_loss``,
 ``time_to_recover``, ``altitude_lost`` and each reward part.
 """
@@ -30,7 +32,7 @@ from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import step_mdp
 
 from ..transforms import reward_transforms
-from .single import SingleAircraft, unsupported
+from .single import SingleAircraft, clip_action, unsupported
 from .spin_env import HarvSpinEnv
 from .terms import Termination
 
@@ -80,6 +82,8 @@ class HarvSpinGymEnv(gym.Env):
         n_obs = base.observation_spec["observation"].shape[-1]  # 11, or 12 with the throttle
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._n_act = base.n_act
+        self._validate = bool(base.validate_actions)
+        self._fast_bounds = (lo.double().numpy(), hi.double().numpy())
         self._td: TensorDict | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -101,7 +105,9 @@ class HarvSpinGymEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._fast is not None:
             return self._fast.step(action)
-        a = torch.as_tensor(np.asarray(action, dtype=np.float32).reshape(1, self._n_act))
+        lo, hi = self._fast_bounds
+        a64 = clip_action(action, lo, hi, self._n_act, validate=self._validate)
+        a = torch.as_tensor(a64.astype(np.float32).reshape(1, self._n_act))
         self._td.set("action", a)
         out = self._env.step(self._td)
         nxt = out["next"]

@@ -175,6 +175,11 @@ class HarvSpinEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict["action"]
+        if action.dtype != self.dtype or action.device != self.device:
+            # e.g. a float64 action into a float32 env: cast, so no output is promoted and the
+            # observation stays in its spec on later steps
+            action = action.to(device=self.device, dtype=self.dtype)
+            tensordict.set("action", action)
         T.check_action(action, self.batch_size, self.throttle, finite=self.validate_actions)
         cmd = saturate(action[..., :3], self._lo, self._hi)
         # With a one-period delay the plant flies the previous command; the new one waits.
