@@ -11,12 +11,37 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 
 import torch
 
-from .dynamics import DEG, IDLE_THRUST_LBF, RAD2DEG
+from .dynamics import DEG, IDLE_THRUST_LBF, MILITARY_THRUST_LBF, RAD2DEG
 from .evaluation.command import add_evaluate_parser, add_optimal_parser
+from .outputs import (
+    check_output_dir,
+    check_output_file,
+    refuse_links,
+    text_writer,
+    write_atomic,
+)
+
+#: Most torch CPU threads ``--threads`` accepts.
+MAX_THREADS: int = 1024
+#: Ranges of ``harv trim spin``: surfaces deg (paper Table 1 limits), thrust lbf, altitude ft.
+TRIM_SPIN_RANGES: dict[str, tuple[float, float]] = {
+    "de": (-25.0, 10.0),
+    "da": (-25.0, 25.0),
+    "dr": (-30.0, 30.0),
+    "thrust": (0.0, MILITARY_THRUST_LBF),
+    "altitude": (0.0, 60_000.0),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (``harv: error: ...``), exit code 2."""
+
+    def error(self, message: str):
+        where = self.prog.partition(" ")[2]  # the subcommand, e.g. "trim spin"
+        self.exit(2, f"harv: error: {where + ': ' if where else ''}{message}\n")
 
 
 def _finite(text: str) -> float:
@@ -65,6 +90,10 @@ def _cmd_trim(args) -> int:
     if args.kind == "level":
         result = trim_level(args.speed, args.altitude)
     else:
+        for name, (lo, hi) in TRIM_SPIN_RANGES.items():
+            value = getattr(args, name)
+            if not lo <= value <= hi:
+                raise ValueError(f"--{name} must be in [{lo:g}, {hi:g}], got {value!r}")
         result = spin_equilibrium(
             args.de * DEG, args.da * DEG, args.dr * DEG, args.thrust, altitude=args.altitude
         )
@@ -93,35 +122,39 @@ def _cmd_simulate(args) -> int:
     from .scenario import DT, Trajectory
 
     surfaces = (args.de * DEG, args.da * DEG, args.dr * DEG)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    csv_path = out / "trajectory.csv"
+    out = check_output_dir(args.out)
+    csv_path, png_path = out / "trajectory.csv", out / "trajectory.png"
+    refuse_links([csv_path, png_path])
     # Every step is streamed to the CSV as it is integrated; the figure keeps every 10th
     # sample (0.1 s). The flight stops at ground impact, so a long --seconds costs only the
     # flight that exists.
     total = round((args.hold + args.seconds) / DT)
-    with (
-        csv_path.open("w", newline="") as fh,
-        tqdm(
-            total=total, unit="step", desc="simulate", disable=args.no_progress, leave=False
-        ) as bar,
-    ):
+    flown = []
+
+    def fly(fh) -> None:
         writer = csv.writer(fh)
         writer.writerow(Trajectory.CSV_HEADER)
+        with tqdm(
+            total=total, unit="step", desc="simulate", disable=args.no_progress, leave=False
+        ) as bar:
 
-        def stream(t, y, u):
-            writer.writerow([t, *y.tolist(), *u.tolist()])
-            bar.update(1)
+            def stream(t, y, u):
+                writer.writerow([t, *y.tolist(), *u.tolist()])
+                bar.update(1)
 
-        traj = seed_scenario(
-            fixed(surfaces),
-            args.seconds,
-            hold=args.hold,
-            stop_at_ground=True,
-            record_every=10,
-            on_sample=stream,
-        )
-    png_path = out / "trajectory.png"
+            flown.append(
+                seed_scenario(
+                    fixed(surfaces),
+                    args.seconds,
+                    hold=args.hold,
+                    stop_at_ground=True,
+                    record_every=10,
+                    on_sample=stream,
+                )
+            )
+
+    write_atomic(csv_path, text_writer(fly))
+    traj = flown[0]
     twelve_panel(
         {f"de={args.de:g} da={args.da:g} dr={args.dr:g} deg": traj},
         png_path,
@@ -178,14 +211,32 @@ def _cmd_curves(args) -> int:
     tags = (
         tuple(t.strip() for t in args.tags.split(",") if t.strip()) if args.tags else DEFAULT_TAGS
     )
+    if not tags:
+        raise ValueError(f"--tags {args.tags!r} names no tag; give a comma list of scalar tags")
+    check_output_file(args.out)
     png = plot_curves(runs, args.out, tags=tags, title=args.title)
     print(f"wrote {png}")
     return 0
 
 
+def _threads(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= MAX_THREADS:
+        raise argparse.ArgumentTypeError(f"must be in [1, {MAX_THREADS}], got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="harv", description=__doc__)
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    parser = _Parser(prog="harv", description=__doc__)
+    parser.add_argument(
+        "--threads",
+        type=_threads,
+        default=1,
+        help=f"torch CPU threads, 1..{MAX_THREADS} (default 1)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     trim = sub.add_parser("trim", help="level-flight trim or a spin equilibrium")
@@ -257,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     try:
         return args.func(args)
-    except (ValueError, KeyError) as err:
+    except (ValueError, KeyError) as err:  # an OutputError is a ValueError
         print(f"harv: error: {err}", file=sys.stderr)
         return 2
 
