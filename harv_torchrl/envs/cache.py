@@ -12,6 +12,7 @@ read with ``torch.load(weights_only=True)`` only.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,15 @@ from typing import Any
 import torch
 
 from ..outputs import warn, write_atomic
+
+
+def load_data(path: Path):
+    """``torch.load(path, weights_only=True)`` on the CPU, without the ``UserWarning`` PyTorch's
+    restricted unpickler prints for a pickle protocol it did not write (the caller reports a
+    refused file in one line of its own)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
+        return torch.load(path, map_location="cpu", weights_only=True)
 
 
 def tensor_problem(
@@ -62,7 +72,7 @@ def load_record(
     if path is None or not path.exists():
         return None
     try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
+        obj = load_data(path)
     except Exception as err:  # truncated, not a torch file, a pickle of code (UnpicklingError)
         why = str(err).strip().splitlines()[0] if str(err).strip() else ""
         return _stale(path, what, f"unreadable ({type(err).__name__}: {why[:120]})")
@@ -98,4 +108,4 @@ def store_record(path: Path | None, record: dict) -> None:
         pass
 
 
-__all__ = ["load_record", "store_record", "tensor_problem"]
+__all__ = ["load_data", "load_record", "store_record", "tensor_problem"]

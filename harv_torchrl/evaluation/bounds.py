@@ -53,13 +53,14 @@ def load_bound(states: torch.Tensor, path: str | Path | None = None) -> dict | N
     """The bound for exactly these ``states`` (from ``path`` or the cache), or None. A file
     that cannot be read or is not a bound of ``len(states)`` aircraft is ignored with one
     warning line naming it (a bound costs minutes of optimisation: it is not recomputed here)."""
+    from ..envs.cache import load_data
     from ..outputs import warn
 
     path = bound_path(states) if path is None else Path(path)
     if path is None or not path.is_file():
         return None
     try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
+        data = load_data(path)
     except Exception as err:  # truncated, foreign, or a pickle of code (UnpicklingError)
         first = str(err).strip().splitlines()
         warn(

@@ -66,6 +66,8 @@ def load_initial_states(path: str | Path, *, max_rows: int = MAX_ROWS) -> torch.
                         f"{list(STATE_COLUMNS)}"
                     )
                 lines = lines[1:]
+            if len(lines) > max_rows:
+                raise _too_many(p, len(lines), max_rows)
             rows = []
             for i, ln in enumerate(lines):
                 cells = ln.split(",")
@@ -126,6 +128,8 @@ def load_initial_states(path: str | Path, *, max_rows: int = MAX_ROWS) -> torch.
             f"--initial-states {str(p)!r}: shape {tuple(data.shape)}, expected "
             f"(n >= 1, {len(STATE_COLUMNS)}) columns {', '.join(STATE_COLUMNS)}"
         )
+    if data.shape[0] > max_rows:
+        raise _too_many(p, data.shape[0], max_rows)
     env = Envelope()
     checks = (("V", 60.0, 1_500.0), ("alpha", env.alpha_min, env.alpha_max), ("h", 0.0, 60_000.0))
     bad = ~torch.isfinite(data)

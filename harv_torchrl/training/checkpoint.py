@@ -19,6 +19,7 @@ from typing import Any
 
 import torch
 
+from ..envs.cache import load_data
 from ..outputs import write_atomic
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -83,7 +84,7 @@ def load(path: str | Path, name: str = CHECKPOINT_NAME) -> dict:
     """Load and check a checkpoint written by this project."""
     p = resolve(path, name)
     try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
+        obj = load_data(p)
     except pickle.UnpicklingError as err:  # the restricted unpickler met a non-data global
         first = str(err).strip().splitlines()
         why = next(
