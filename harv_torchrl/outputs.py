@@ -45,28 +45,41 @@ def _why(err: OSError) -> str:
     return err.strerror or type(err).__name__
 
 
-def check_output_dir(path: str | Path, option: str = "--out") -> Path:
+def check_output_dir(path: str | Path, option: str = "--out", *, create: bool = True) -> Path:
     """Create ``path`` (parents included) and check a file can be written in it; returns it.
+    With ``create=False`` nothing is made: the nearest existing ancestor must be a writable
+    directory (for a command that checks its other inputs before it makes its directory).
 
     Raises :class:`OutputError` naming ``option`` and the path: it is a file, it sits under a
     file, it cannot be created (``/proc/x``) or it is not writable."""
     p = Path(path).expanduser()
     if p.exists() and not p.is_dir():
         raise OutputError(f"{option} {str(p)!r} is a file, not a directory")
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputError(
-            f"{option} {str(p)!r} cannot be created: {_why(err)}; give a writable directory"
-        ) from None
-    probe = p / f".harv-write-test{os.getpid()}"
+    where = p
+    if not create:
+        while not where.exists() and where != where.parent:
+            where = where.parent
+        if not where.is_dir():
+            raise OutputError(
+                f"{option} {str(p)!r} cannot be created: {str(where)!r} is a file, not a "
+                "directory; give a writable directory"
+            )
+    else:
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise OutputError(
+                f"{option} {str(p)!r} cannot be created: {_why(err)}; give a writable directory"
+            ) from None
+    probe = where / f".harv-write-test{os.getpid()}"
     try:
         fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o600)
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
         raise OutputError(
-            f"{option} {str(p)!r} is not writable: {_why(err)}; give a writable directory"
+            f"{option} {str(p)!r} is not writable ({str(where)!r}: {_why(err)}); give a "
+            "writable directory"
         ) from None
     return p
 

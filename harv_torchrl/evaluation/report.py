@@ -107,7 +107,7 @@ def run_evaluation(
         raise ValueError("nothing to evaluate: name a --scenario or --initial-states")
     if monte_carlo and "box" not in scenarios:
         scenarios.append("box")
-    out = check_output_dir(out)
+    check_output_dir(out, create=False)  # made once the controllers are known to be good
     refuse_links_in(out, REPORT_SUFFIXES)
     user_states = (
         load_initial_states(initial_states, max_rows=MAX_AIRCRAFT)
@@ -124,6 +124,7 @@ def run_evaluation(
     throttle = throttle or any(throttle_of(c) for c in built.values())
     if throttle:
         built = {k: (c if throttle_of(c) else ThrottleProcedure(c)) for k, c in built.items()}
+    out = check_output_dir(out)
     result: dict = {}
     sections = [
         "# Recovery benchmark\n",

@@ -4,7 +4,8 @@ never silently reused for another configuration.
 - :func:`preflight` (``train.py``, before Hydra composes anything or writes ``.hydra/``): the run
   directory (``hydra.run.dir=...`` or the configured default's fixed prefix; ``hydra.sweep.dir``
   with ``-m``) can be created and written, none of :data:`RUN_FILES` in it is a symbolic link,
-  and no other process holds its lock.
+  no other process holds its lock, and a finished run there was given the same overrides
+  (:func:`check_reused_overrides`, so Hydra does not rewrite a refused run's ``.hydra/``).
 - :func:`prepare` (:func:`harv_torchrl.training.run`, before the trainer is built): the same
   checks on the directory Hydra made, the lock (held until the run ends), and the reuse rule: a
   directory whose ``config.yaml`` records a run with another config (plumbing keys
@@ -86,7 +87,49 @@ def preflight(argv: list[str], conf_dir: Path) -> DirLock | None:
         check_output_dir(prefix or ".", option)
         return None
     path = check_run_dir(value, option)
-    return DirLock(path, "run directory").acquire()
+    lock = DirLock(path, "run directory").acquire()
+    try:
+        check_reused_overrides(argv, path)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def _result_overrides(items) -> list[str]:
+    """The overrides that change a run's result: no ``hydra.*``, no :data:`PLUMBING`, no flag."""
+    out = []
+    for item in items:
+        key = str(item).partition("=")[0].lstrip("+~")
+        if str(item).startswith("-") or key.startswith("hydra.") or key in PLUMBING:
+            continue
+        out.append(str(item))
+    return sorted(out)
+
+
+def check_reused_overrides(argv: list[str], run_dir: Path) -> None:
+    """Before Hydra rewrites ``.hydra/``: a directory holding a run (``config.yaml``) whose
+    ``.hydra/overrides.yaml`` differs from ``argv``'s (plumbing aside) is refused unless
+    ``resume=`` points at it (:func:`check_reuse` compares the whole config later)."""
+    stored = run_dir / ".hydra" / "overrides.yaml"
+    if not (run_dir / "config.yaml").is_file() or not stored.is_file():
+        return
+    resume = _override(argv, "resume")
+    if resume and (_same_place(resume, run_dir) or _same_place(resume, run_dir / CHECKPOINT_NAME)):
+        return
+    try:
+        old = yaml.safe_load(stored.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        old = None
+    if not isinstance(old, list):
+        return  # not Hydra's file: the config comparison in prepare() decides
+    there, now = _result_overrides(old), _result_overrides(argv)
+    if there != now:
+        raise OutputError(
+            f"run directory {str(run_dir)!r} holds a run with other overrides (there: "
+            f"{' '.join(there) or 'none'}; now: {' '.join(now) or 'none'}); use a new "
+            f"hydra.run.dir, or resume={str(run_dir)} to continue that run"
+        )
 
 
 def _flat(tree, prefix: str = "") -> dict:
@@ -151,4 +194,12 @@ def prepare(cfg, run_dir: str | Path) -> DirLock:
     return lock
 
 
-__all__ = ["PLUMBING", "RUN_FILES", "check_reuse", "check_run_dir", "preflight", "prepare"]
+__all__ = [
+    "PLUMBING",
+    "RUN_FILES",
+    "check_reuse",
+    "check_reused_overrides",
+    "check_run_dir",
+    "preflight",
+    "prepare",
+]

@@ -180,6 +180,12 @@ def test_a_finished_run_dir_is_not_reused_for_another_config(tmp_path):
         check_reuse(CFG.replace("[8, 8]", "[16, 16]"), None, run)
     check_reuse(CFG.replace("[8, 8]", "[16, 16]"), str(run), run)  # resume= that run: allowed
     check_reuse(CFG, None, run)  # the same config again: allowed
+    (run / ".hydra").mkdir()
+    (run / ".hydra" / "overrides.yaml").write_text("- net.hidden=[8,8]\n- threads=1\n")
+    preflight([f"hydra.run.dir={run}", "net.hidden=[8,8]", "threads=2"], CONF).release()
+    with pytest.raises(OutputError, match=r"other overrides \(there: net.hidden=\[8,8\]; now: "):
+        preflight([f"hydra.run.dir={run}", "net.hidden=[16,16]"], CONF)
+    preflight([f"hydra.run.dir={run}", "net.hidden=[16,16]", f"resume={run}"], CONF).release()
     (run / "config.yaml").write_text("- a list\n")
     with pytest.raises(OutputError, match="not a run config"):
         check_reuse(CFG, None, run)
