@@ -125,9 +125,11 @@ def check_reused_overrides(argv: list[str], run_dir: Path) -> None:
         return  # not Hydra's file: the config comparison in prepare() decides
     there, now = _result_overrides(old), _result_overrides(argv)
     if there != now:
+        gone = [o for o in there if o not in now]
+        new = [o for o in now if o not in there]
         raise OutputError(
-            f"run directory {str(run_dir)!r} holds a run with other overrides (there: "
-            f"{' '.join(there) or 'none'}; now: {' '.join(now) or 'none'}); use a new "
+            f"run directory {str(run_dir)!r} holds a run with other overrides (only there: "
+            f"{' '.join(gone) or 'none'}; only now: {' '.join(new) or 'none'}); use a new "
             f"hydra.run.dir, or resume={str(run_dir)} to continue that run"
         )
 

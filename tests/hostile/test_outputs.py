@@ -183,7 +183,8 @@ def test_a_finished_run_dir_is_not_reused_for_another_config(tmp_path):
     (run / ".hydra").mkdir()
     (run / ".hydra" / "overrides.yaml").write_text("- net.hidden=[8,8]\n- threads=1\n")
     preflight([f"hydra.run.dir={run}", "net.hidden=[8,8]", "threads=2"], CONF).release()
-    with pytest.raises(OutputError, match=r"other overrides \(there: net.hidden=\[8,8\]; now: "):
+    differ = r"other overrides \(only there: net.hidden=\[8,8\]; only now: net.hidden=\[16"
+    with pytest.raises(OutputError, match=differ):
         preflight([f"hydra.run.dir={run}", "net.hidden=[16,16]"], CONF)
     preflight([f"hydra.run.dir={run}", "net.hidden=[16,16]", f"resume={run}"], CONF).release()
     (run / "config.yaml").write_text("- a list\n")

@@ -27,7 +27,7 @@ def test_a_finished_run_dir_refuses_another_config_and_resumes_its_own(tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
     before = digest(run)
     other = run_train([*TINY, "net=64x64", f"hydra.run.dir={run}"])
-    refused(other.returncode, other.stderr, "holds a run with other overrides", "net.hidden")
+    refused(other.returncode, other.stderr, "with other overrides", "only now: net=64x64")
     assert digest(run) == before  # refused before Hydra rewrote .hydra/
     again = run_train([*TINY, "algo.total_frames=192", f"resume={run}", f"hydra.run.dir={run}"])
     assert again.returncode == 0, again.stderr[-3000:]
