@@ -11,6 +11,7 @@ from pathlib import Path
 
 import torch
 
+from ..outputs import write_atomic
 from .bounds import load_bound, ratio
 from .figures import success_map
 from .scenarios import (
@@ -150,8 +151,8 @@ def fly_batch(
     if bound is not None:
         meta["best_known_altitude_lost_ft"] = percentiles(bound["altitude_lost_ft"])
         md += bound_markdown(summary, bound)
-    (out / f"{tag}.json").write_text(json.dumps(meta, indent=2))
-    (out / f"{tag}.md").write_text(md)
+    write_atomic(out / f"{tag}.json", json.dumps(meta, indent=2))
+    write_atomic(out / f"{tag}.md", md)
     return meta, md
 
 

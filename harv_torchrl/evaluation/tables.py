@@ -7,6 +7,7 @@ periodic evaluation also reports.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from pathlib import Path
@@ -14,6 +15,7 @@ from pathlib import Path
 import torch
 
 from ..envs.terms import Termination
+from ..outputs import write_atomic
 from .metrics import METRIC_KEYS, json_safe
 
 #: Percentiles of every batch summary (``p50``, ``p90``, ``p95``).
@@ -49,15 +51,17 @@ def fmt(v, digits: int = 2) -> str:
 def write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
     """Write the seed spin's ``metrics.{json,csv,md}`` (one row per controller) into ``out``."""
     keys = list(METRIC_KEYS)
-    (out / "metrics.json").write_text(
-        json.dumps({name: json_safe(row) for name, row in rows.items()}, indent=2)
+    write_atomic(
+        out / "metrics.json",
+        json.dumps({name: json_safe(row) for name, row in rows.items()}, indent=2),
     )
-    with (out / "metrics.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["controller", *keys])
-        for name, row in rows.items():
-            safe = json_safe(row)
-            w.writerow([name, *(safe[k] if safe[k] is not None else "" for k in keys)])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["controller", *keys])
+    for name, row in rows.items():
+        safe = json_safe(row)
+        w.writerow([name, *(safe[k] if safe[k] is not None else "" for k in keys)])
+    write_atomic(out / "metrics.csv", buf.getvalue())
     head = (
         "| controller | recovered | time to recover (s) | altitude lost (ft) | bottom of "
         "pull-out, altitude lost (ft) | min altitude (ft) | peak \\|omega\\| (rad/s) | "
@@ -87,7 +91,7 @@ def write_seed_tables(rows: dict[str, dict], out: Path) -> list[Path]:
             + ", ".join(f"{k} {fmt(r.get('x_best_known'))}" for k, r in rows.items())
             + "\n"
         )
-    (out / "metrics.md").write_text(md)
+    write_atomic(out / "metrics.md", md)
     return [out / "metrics.json", out / "metrics.csv", out / "metrics.md"]
 
 
