@@ -290,14 +290,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     exp = sub.add_parser(
         "export",
-        help="a trained MLP policy as one TorchScript or ONNX "
+        help="a trained MLP policy as one torch.export, ONNX or TorchScript "
         "file (raw observation in, surface commands in rad out)",
     )
     exp.add_argument("policy", help="run directory or policy.pt")
-    exp.add_argument("--format", default="torchscript", help="torchscript (default) or onnx")
     exp.add_argument(
-        "--out", default=None, help="file (default: policy.torchscript.pt beside the policy)"
+        "--format",
+        default="export",
+        help="export (a torch.export program, .pt2; the default), onnx (from that program) or "
+        "torchscript (deprecated by torch)",
     )
+    exp.add_argument("--out", default=None, help="file (default: policy.pt2 beside the policy)")
     exp.set_defaults(func=_cmd_export)
     return parser
 

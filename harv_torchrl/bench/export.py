@@ -46,6 +46,9 @@ def bench_export(policy: str, calls: int = 3000, repeats: int = 5) -> dict:
     with torch.no_grad():
         rows["eager (TensorDict policy)"] = _time(lambda: ctrl(td.clone(False)), calls, repeats)
         with tempfile.TemporaryDirectory() as tmp:
+            program = torch.export.load(str(export(policy, "export", Path(tmp) / "p.pt2")))
+            module = program.module()
+            rows["torch.export (harv export)"] = _time(lambda: module(obs), calls, repeats)
             ts = torch.jit.load(str(export(policy, "torchscript", Path(tmp) / "p.pt")))
             rows["TorchScript"] = _time(lambda: ts(obs), calls, repeats)
             try:

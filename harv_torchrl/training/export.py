@@ -1,15 +1,18 @@
-"""``harv export``: a trained policy as one self-contained file (TorchScript or ONNX) for a flight
-computer.
+"""``harv export``: a trained policy as one self-contained file (a ``torch.export`` program, the
+default; ONNX, converted from that program; or TorchScript, which torch now deprecates) for a
+flight computer.
 
 The exported module is the deterministic policy with everything inside: observation
 normalisation, the MLP, the tanh squashing into the surface bounds. It reads the raw observation
 ``(N, 11)`` ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma, alpha_d, beta_d, mu_d rad]``
 (12 with the throttle) and returns the commands ``(N, 3)`` ``[de, da, dr]`` rad (4 with the
-throttle, the last in [0, 1]). Its metadata holds the control period, the observation and
-action layouts with units, the frames trained and a hash of the training config: for TorchScript
-``metadata.json`` inside the archive (``torch.jit.load(path, _extra_files={"metadata.json":
-""})``), for ONNX the model's ``metadata_props`` (key ``harv_torchrl``), with a dynamic batch
-dimension (``pip install -e '.[export]'``: onnx, onnxscript, onnxruntime).
+throttle, the last in [0, 1]), with a dynamic batch dimension. Its metadata holds the control
+period, the observation and action layouts with units, the frames trained and a hash of the
+training config: for ``torch.export`` (``policy.pt2``) ``metadata.json`` among the archive's
+extra files (``extra = {"metadata.json": ""}; program = torch.export.load(path,
+extra_files=extra); program.module()(obs)``), for TorchScript the same inside its archive
+(``torch.jit.load(path, _extra_files=extra)``), for ONNX the model's ``metadata_props`` (key
+``harv_torchrl``; ``pip install -e '.[export]'``: onnx, onnxscript, onnxruntime).
 
 Only MLP policies export today: a recurrent one (``net.recurrent``) would need its hidden state
 in the interface, and is refused with a clear error.
@@ -30,8 +33,8 @@ from . import checkpoint as ckpt
 from .networks import loc_scale_module, recurrent_module
 from .policy_io import load_policy
 
-FORMATS: tuple[str, ...] = ("torchscript", "onnx")
-SUFFIX = {"torchscript": ".torchscript.pt", "onnx": ".onnx"}
+FORMATS: tuple[str, ...] = ("export", "onnx", "torchscript")
+SUFFIX = {"export": ".pt2", "torchscript": ".torchscript.pt", "onnx": ".onnx"}
 
 
 def observation_names(throttle: bool = False) -> list[str]:
@@ -86,7 +89,7 @@ def metadata(info: dict, run: str | Path) -> dict:
     }
 
 
-def export(run: str | Path, fmt: str = "torchscript", out: str | Path | None = None) -> Path:
+def export(run: str | Path, fmt: str = "export", out: str | Path | None = None) -> Path:
     """Write the exported policy; returns its path. Bad formats or paths raise ``ValueError``."""
     if fmt not in FORMATS:
         raise ValueError(f"--format {fmt!r} is not one of {', '.join(FORMATS)}")
@@ -103,14 +106,27 @@ def export(run: str | Path, fmt: str = "torchscript", out: str | Path | None = N
         raise ValueError(str(err)) from None
     n_obs = int(module.loc.shape[-1])
     meta = metadata(info, run)
-    if fmt == "torchscript":
+    extra = {"metadata.json": json.dumps(meta)}
+    if fmt == "export":
+        program = exported_program(module, n_obs)
+        write_atomic(out, lambda fh: torch.export.save(program, fh, extra_files=extra))
+    elif fmt == "torchscript":
         scripted = torch.jit.trace(module, torch.zeros(1, n_obs))
-        extra = {"metadata.json": json.dumps(meta)}
         write_atomic(out, lambda fh: torch.jit.save(scripted, fh, _extra_files=extra))
     else:
         model = _export_onnx(module, n_obs, meta)
         write_atomic(out, model.SerializeToString())
     return out
+
+
+def exported_program(module: nn.Module, n_obs: int) -> torch.export.ExportedProgram:
+    """``torch.export.export`` of ``module`` with a dynamic batch dimension (traced at a batch of
+    2: a batch of 1 would be specialised to 1)."""
+    return torch.export.export(
+        module,
+        (torch.zeros(2, n_obs),),
+        dynamic_shapes={"observation": {0: torch.export.Dim("batch")}},
+    )
 
 
 def _export_onnx(module: nn.Module, n_obs: int, meta: dict):
@@ -142,4 +158,11 @@ def _export_onnx(module: nn.Module, n_obs: int, meta: dict):
     return model
 
 
-__all__ = ["FORMATS", "DeterministicPolicy", "deterministic_policy", "export", "metadata"]
+__all__ = [
+    "FORMATS",
+    "DeterministicPolicy",
+    "deterministic_policy",
+    "export",
+    "exported_program",
+    "metadata",
+]

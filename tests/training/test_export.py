@@ -1,6 +1,6 @@
-"""``harv export``: the TorchScript and ONNX (run by onnxruntime) policies equal the eager
-deterministic policy on in-range observations, carry their metadata, and bad formats, paths
-and recurrent policies are one-line errors."""
+"""``harv export``: the ``torch.export``, TorchScript and ONNX (run by onnxruntime) policies equal
+the eager deterministic policy on in-range observations, carry their metadata, and bad formats,
+paths and recurrent policies are one-line errors."""
 
 from __future__ import annotations
 
@@ -24,6 +24,10 @@ HIGH = torch.tensor([700.0, 1.5, 0.3, 2.0, 1.0, 2.0, 3.1, 0.5, 0.7, 0.0, 0.0, 1.
 
 def _load(path, fmt):
     """(callable obs -> action, metadata) of an exported file, run by its own runtime."""
+    if fmt == "export":
+        extra = {"metadata.json": ""}
+        program = torch.export.load(str(path), extra_files=extra)
+        return program.module(), json.loads(extra["metadata.json"])
     if fmt == "torchscript":
         extra = {"metadata.json": ""}
         scripted = torch.jit.load(str(path), _extra_files=extra)
@@ -36,7 +40,7 @@ def _load(path, fmt):
     return (lambda obs: torch.from_numpy(sess.run(None, {"observation": obs.numpy()})[0]), meta)
 
 
-@pytest.mark.parametrize("fmt", ["torchscript", "onnx"])
+@pytest.mark.parametrize("fmt", ["export", "torchscript", "onnx"])
 @pytest.mark.parametrize("name", ["generalist", "throttle"])
 def test_exported_equals_eager_on_random_in_range_observations(tmp_path, name, fmt):
     path = export(SHIPPED[name], fmt, tmp_path / "p")
