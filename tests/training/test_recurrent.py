@@ -181,7 +181,7 @@ def test_a_trained_gru_policy_exports_loads_and_evaluates(tmp_path):
 
 def test_bad_recurrent_settings_are_named():
     env = make_env({"num_envs": 1, "reset_mode": "upset"}, {"name": "pbrs"}, gamma=0.99)
-    with pytest.raises(ConfigError, match="unknown net.recurrent 'rnn'; choose one of gru, lstm"):
+    with pytest.raises(ConfigError, match="net.recurrent='rnn' is not one of gru, lstm"):
         make_actor_critic({"hidden": [8], "recurrent": "rnn"}, env)
-    with pytest.raises(ConfigError, match="net.recurrent_size must be an integer >= 1, got 0"):
+    with pytest.raises(ConfigError, match=r"net.recurrent_size must be in \[1, 4096\], got 0"):
         make_actor_critic({"hidden": [8], "recurrent": "gru", "recurrent_size": 0}, env)

@@ -146,7 +146,7 @@ def _objective(run):
         ("reward=shiny", "'shiny'"),
         ("algo.lr=-1", "algo.lr must be in (0, 1], got -1"),
         ("algo.frames_per_batch=63", "multiple of env.num_envs=4"),
-        ("algo.critic_input=oracle", "unknown algo.critic_input 'oracle'"),
+        ("algo.critic_input=oracle", "algo.critic_input='oracle' is not one of observation"),
     ],
 )
 def test_bad_override_exits_non_zero_with_one_line_naming_it(override, needle, tmp_path):
