@@ -114,13 +114,9 @@ def check_reused_overrides(argv: list[str], run_dir: Path) -> None:
     stored = run_dir / ".hydra" / "overrides.yaml"
     if not (run_dir / "config.yaml").is_file() or not stored.is_file():
         return
-    resume = _override(argv, "resume")
-    if resume and (_same_place(resume, run_dir) or _same_place(resume, run_dir / CHECKPOINT_NAME)):
+    if _resumes(_override(argv, "resume"), run_dir):
         return
-    try:
-        old = yaml.safe_load(stored.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        old = None
+    old = _read_yaml(stored)
     if not isinstance(old, list):
         return  # not Hydra's file: the config comparison in prepare() decides
     there, now = _result_overrides(old), _result_overrides(argv)
@@ -143,6 +139,21 @@ def _flat(tree, prefix: str = "") -> dict:
     return out
 
 
+def _resumes(resume, run_dir: Path) -> bool:
+    """Whether ``resume=`` names ``run_dir`` or its checkpoint."""
+    return bool(resume) and (
+        _same_place(resume, run_dir) or _same_place(resume, run_dir / CHECKPOINT_NAME)
+    )
+
+
+def _read_yaml(path: Path):
+    """``path``'s YAML, or None where it cannot be read or parsed."""
+    try:
+        return yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+
+
 def _same_place(a, b: Path) -> bool:
     try:
         return os.path.realpath(Path(str(a)).expanduser()) == os.path.realpath(b)
@@ -155,12 +166,9 @@ def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:
     stored = run_dir / "config.yaml"
     if not stored.is_file():
         return
-    if resume and (_same_place(resume, run_dir) or _same_place(resume, run_dir / CHECKPOINT_NAME)):
+    if _resumes(resume, run_dir):
         return
-    try:
-        old = yaml.safe_load(stored.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        old = None
+    old = _read_yaml(stored)
     if not isinstance(old, dict):
         raise OutputError(
             f"run directory {str(run_dir)!r} holds a config.yaml that is not a run config; "
