@@ -32,11 +32,29 @@ from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import step_mdp
 
 from ..transforms import reward_transforms
-from .single import SingleAircraft, clip_action, unsupported
+from .single import SingleAircraft, unsupported
 from .spin_env import HarvSpinEnv
 from .terms import Termination
 
 ENV_ID = "harv_torchrl/HarvSpin-v0"
+
+
+def clip_action(action, lo, hi, n_act: int, *, validate: bool = True) -> np.ndarray:
+    """``action`` as float64 ``(n_act,)`` clipped to the surface bounds ``lo``, ``hi`` (and the
+    throttle to [0, 1]) *before* it is rounded to float32, so a finite command too large for
+    float32 (1e39) and +/-inf are clipped like any other; only NaN is refused (``validate``),
+    as a ``ValueError``. The float32 rounding of an in-range command is kept: it is what the
+    TorchRL env flies."""
+    a = np.asarray(action, dtype=np.float64).reshape(n_act).copy()
+    if validate and np.isnan(a).any():
+        raise ValueError(
+            f"action must not be NaN; got {[a.tolist()]} at env indices [0] (finite values and "
+            "+/-inf are clipped to the action bounds)"
+        )
+    a[:3] = np.minimum(np.maximum(a[:3], np.asarray(lo)[:3]), np.asarray(hi)[:3])
+    if n_act > 3:
+        a[3:] = np.minimum(np.maximum(a[3:], 0.0), 1.0)
+    return a.astype(np.float32).astype(np.float64)
 
 
 class HarvSpinGymEnv(gym.Env):
@@ -83,7 +101,7 @@ class HarvSpinGymEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self._n_act = base.n_act
         self._validate = bool(base.validate_actions)
-        self._fast_bounds = (lo.double().numpy(), hi.double().numpy())
+        self._bounds = (lo.double().numpy(), hi.double().numpy())
         self._td: TensorDict | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -103,10 +121,10 @@ class HarvSpinGymEnv(gym.Env):
     def step(self, action):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
+        # clipped here, once, for both paths (the envs themselves refuse non-finite commands)
+        a64 = clip_action(action, *self._bounds, self._n_act, validate=self._validate)
         if self._fast is not None:
-            return self._fast.step(action)
-        lo, hi = self._fast_bounds
-        a64 = clip_action(action, lo, hi, self._n_act, validate=self._validate)
+            return self._fast.step(a64)
         a = torch.as_tensor(a64.astype(np.float32).reshape(1, self._n_act))
         self._td.set("action", a)
         out = self._env.step(self._td)

@@ -56,24 +56,6 @@ def _scalar(td: TensorDictBase, key) -> float:
     return float(td.get(key).reshape(-1)[0])
 
 
-def clip_action(action, lo, hi, n_act: int, *, validate: bool = True) -> np.ndarray:
-    """``action`` as float64 ``(n_act,)`` clipped to the surface bounds ``lo``, ``hi`` (and the
-    throttle to [0, 1]) *before* it is rounded to float32, so a finite command too large for
-    float32 (1e39) and +/-inf are clipped like any other; only NaN is refused (``validate``),
-    as a ``ValueError``. The float32 rounding of an in-range command is kept: it is what the
-    TorchRL env flies."""
-    a = np.asarray(action, dtype=np.float64).reshape(n_act).copy()
-    if validate and np.isnan(a).any():
-        raise ValueError(
-            f"action must not be NaN; got {[a.tolist()]} at env indices [0] (finite values and "
-            "+/-inf are clipped to the action bounds)"
-        )
-    a[:3] = np.minimum(np.maximum(a[:3], np.asarray(lo)[:3]), np.asarray(hi)[:3])
-    if n_act > 3:
-        a[3:] = np.minimum(np.maximum(a[3:], 0.0), 1.0)
-    return a.astype(np.float32).astype(np.float64)
-
-
 class SingleAircraft:
     """The state of one aircraft of ``env`` (``num_envs=1``) as floats, and its step.
 
@@ -151,7 +133,9 @@ class SingleAircraft:
     # -- step -----------------------------------------------------------------------------
     def step(self, action: np.ndarray):
         o, s, n_act = self.opts, self.state, self.env.n_act
-        a = clip_action(action, self.lo, self.hi, n_act, validate=o.validate_actions)
+        a = np.asarray(action, dtype=np.float32).astype(np.float64).reshape(n_act)
+        if o.validate_actions and not math.isfinite(a.sum()):
+            raise ValueError(f"action must be finite; got {[a.tolist()]} at env indices [0]")
         cmd = np.maximum(np.minimum(a[:3], self.hi), self.lo)
         acting = s["pending_action"] if o.action_delay else cmd
         thr_cmd = s["throttle"]
