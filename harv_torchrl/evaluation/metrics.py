@@ -28,7 +28,7 @@ Definitions (the env's bookkeeping, :mod:`harv_torchrl.envs.terms`, written on w
   the one-sided power spectrum of u_i minus its mean over the alive samples (zero where not
   alive), summed over the three surfaces (NaN if the surfaces never move). A pull-out, a few
   clean switches or surface work in phase with a spin's 2-3 s oscillation put nearly all of it
-  below 1 Hz (a single step over a 90 s flight: under 1 %); chatter at the control rate
+  below 1 Hz (a single step over a 90 s flight: 0.4 %); chatter at the control rate
   (alternating commands, 5 Hz at 0.1 s) puts it above;
 - ``control_rate_after_recovery_rad_s`` = the mean of sum_i |du_i/dt| over the alive intervals
   from k* on (NaN if not recovered): what the surfaces still do once the aircraft is recovered;
@@ -64,7 +64,7 @@ METRIC_KEYS: tuple[str, ...] = (
     "final_rate_rad_s",
 )
 
-#: Frequency (Hz) above which surface-rate power counts as high-frequency (``control_hf_share``).
+#: Frequency (Hz) above which the surfaces' power counts as high-frequency (``control_hf_share``).
 HF_HZ: float = 1.0
 
 
@@ -163,8 +163,7 @@ def trajectory_metrics(
     inf = torch.tensor(math.inf, dtype=outputs.dtype, device=outputs.device)
     rate = outputs[..., OUT_RATES].norm(dim=-1)
     both = alive[..., 1:] & alive[..., :-1]
-    step = surfaces[..., 1:, :] - surfaces[..., :-1, :]
-    du = step.abs().sum(-1)
+    du = (surfaces[..., 1:, :] - surfaces[..., :-1, :]).abs().sum(-1)
     post = both & (torch.arange(T - 1, device=outputs.device) >= kc)
     n_post = post.sum(-1)
     rate_post = torch.where(post, du / dt, 0.0).sum(-1) / n_post.clamp_min(1)

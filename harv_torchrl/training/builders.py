@@ -132,34 +132,6 @@ def make_collector(
     )
 
 
-def logger_class(logger_cfg: Mapping) -> type:
-    """The class ``cfg.logger``'s ``_target_`` names (default :class:`~.logging.RunLogger`),
-    and for that one its ``backend`` checked, before any run directory is written."""
-    from hydra.utils import get_class
-
-    cfg = plain(logger_cfg)
-    target = cfg.get("_target_", "harv_torchrl.training.logging.RunLogger")
-    try:
-        cls = get_class(target)
-    except Exception:
-        raise ConfigError(f"logger._target_ {target!r} is not an importable class") from None
-    from .logging import LOGGERS, RunLogger
-
-    if cls is RunLogger:
-        backend = cfg.get("backend")
-        require(
-            backend in LOGGERS,
-            f"logger.backend={backend!r} is not one of {', '.join(LOGGERS)}",
-        )
-        unknown = sorted(set(cfg) - {"_target_", "backend"})
-        require(
-            not unknown,
-            f"logger.{unknown[0] if unknown else ''} is not an option of RunLogger; choose "
-            "from _target_, backend",
-        )
-    return cls
-
-
 def make_logger(logger_cfg: Mapping, run_dir):
     """The run logger of ``cfg.logger``: ``hydra.utils.instantiate`` of its ``_target_`` (default
     :class:`~.logging.RunLogger`) with ``run_dir``; any class with ``scalars(values, step)``,
@@ -180,7 +152,6 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 __all__ = [
     "ConfigError",
-    "logger_class",
     "make_base_env",
     "make_collector",
     "make_env",

@@ -77,11 +77,6 @@ def parse_net_spec(spec: str) -> list[int]:
 CRITIC_INPUTS = ("observation", "privileged")
 
 
-def _recurrent(net: dict) -> str | None:
-    cell = net.get("recurrent")
-    return None if cell in (None, "none", False) else cell
-
-
 def make_actor_critic(
     net_cfg: Mapping,
     env,
@@ -101,7 +96,7 @@ def make_actor_critic(
 
     net = validate_net(net_cfg)  # types, ranges and choices of every net key (schema.NET)
     hidden, act = net["hidden"], net["activation"]
-    cell = _recurrent(net)
+    cell = net["recurrent"]  # null, gru or lstm (schema.NET)
     spec = env.action_spec_unbatched
     n_obs = env.observation_spec["observation"].shape[-1]
     n_act = spec.shape[-1]

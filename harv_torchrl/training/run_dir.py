@@ -25,6 +25,7 @@ import yaml
 
 from ..outputs import DirLock, OutputError, check_output_dir, refuse_links
 from .checkpoint import CHECKPOINT_NAME, POLICY_NAME
+from .logging import flat_config
 
 #: Files a run writes into its directory (``tb/`` holds TensorBoard's events).
 RUN_FILES: tuple[str, ...] = (
@@ -130,15 +131,6 @@ def check_reused_overrides(argv: list[str], run_dir: Path) -> None:
         )
 
 
-def _flat(tree, prefix: str = "") -> dict:
-    if not isinstance(tree, dict):
-        return {prefix: tree}
-    out: dict = {}
-    for k, v in tree.items():
-        out |= _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v}
-    return out
-
-
 def _resumes(resume, run_dir: Path) -> bool:
     """Whether ``resume=`` names ``run_dir`` or its checkpoint."""
     return bool(resume) and (
@@ -174,7 +166,7 @@ def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:
             f"run directory {str(run_dir)!r} holds a config.yaml that is not a run config; "
             "use a new hydra.run.dir"
         )
-    old_flat, new_flat = _flat(old), _flat(yaml.safe_load(cfg_yaml) or {})
+    old_flat, new_flat = flat_config(old), flat_config(yaml.safe_load(cfg_yaml) or {})
     keys = sorted(
         k
         for k in set(old_flat) | set(new_flat)
@@ -184,7 +176,7 @@ def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:
         k = keys[0]
         raise OutputError(
             f"run directory {str(run_dir)!r} holds a run with another config ({k}: "
-            f"{old_flat.get(k)!r} there, {new_flat.get(k)!r} now; {len(keys)} keys differ); "
+            f"{old_flat.get(k)} there, {new_flat.get(k)} now; {len(keys)} keys differ); "
             f"use a new hydra.run.dir, or resume={str(run_dir)} to continue that run"
         )
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from ..checks import Field, Schema, check_block, plain
 from .errors import ConfigError, require
+from .logging import LOGGERS, RunLogger
 from .networks import ACTIVATIONS, CRITIC_INPUTS, RECURRENT_CELLS, parse_net_spec
 
 #: ``algo.behaviour_log_prob``: which log-probability PPO's ratio divides by (the collector's,
@@ -116,6 +117,13 @@ TOP: Schema = {
     "eval": EVAL,
     "checkpoint": {"every": _int(1, None)},
 }
+#: The class ``cfg.logger`` builds unless its ``_target_`` names another.
+RUN_LOGGER = "harv_torchrl.training.logging.RunLogger"
+#: ``cfg.logger`` for :class:`~.logging.RunLogger` (another ``_target_`` checks its own arguments).
+LOGGER: Schema = {
+    "_target_": Field("str", default=RUN_LOGGER),
+    "backend": Field("str", choices=LOGGERS),
+}
 #: The groups that are not :data:`TOP` blocks: checked by their own code.
 GROUPS: tuple[str, ...] = ("env", "reward", "net", "algo", "logger")
 
@@ -156,6 +164,20 @@ def validate_net(net: Mapping) -> dict:
     return check_block("net.", n, NET, error=ConfigError)
 
 
+def validate_logger(logger: Mapping) -> dict:
+    """``cfg.logger``: its ``_target_`` importable and, for :class:`~.logging.RunLogger`, checked
+    against :data:`LOGGER`, before any run directory is written."""
+    from hydra.utils import get_class
+
+    cfg = plain(logger)
+    target = cfg.get("_target_", RUN_LOGGER)
+    try:
+        cls = get_class(target)
+    except Exception:
+        raise ConfigError(f"logger._target_ {target!r} is not an importable class") from None
+    return check_block("logger.", cfg, LOGGER, error=ConfigError) if cls is RunLogger else cfg
+
+
 def validate_device(device: str) -> str:
     require(
         device in ("cpu", "cuda") or (device.startswith("cuda:") and device[5:].isdigit()),
@@ -181,7 +203,7 @@ def validate_config(cfg) -> Checked:
     from omegaconf import OmegaConf
 
     from ..envs.config import EnvConfigError, options_from_config
-    from .builders import logger_class, reward_stack
+    from .builders import reward_stack
 
     try:
         OmegaConf.resolve(cfg)
@@ -196,8 +218,8 @@ def validate_config(cfg) -> Checked:
     validate_device(str(top["device"]))
     algo = validate_algo(whole["algo"])
     net = validate_net(whole["net"])
-    smooth = algo["smoothness"]["temporal"] > 0 or algo["smoothness"]["spatial"] > 0
-    if algo["name"] == "apg":
+    if algo["name"] == "apg":  # (smoothness needs an MLP too: Smoothness checks its actor)
+        smooth = algo["smoothness"]["temporal"] > 0 or algo["smoothness"]["spatial"] > 0
         require(
             net["recurrent"] is None,
             "algo=apg trains MLP policies only (net.recurrent must be null)",
@@ -207,10 +229,6 @@ def validate_config(cfg) -> Checked:
             "algo.smoothness applies to PPO and the warm start, not algo=apg; set its "
             "temporal and spatial to 0",
         )
-    require(
-        not (smooth and net["recurrent"] is not None),
-        "algo.smoothness regularises MLP policies only (net.recurrent must be null)",
-    )
     try:  # the env's structured config validates its own fields (EnvOptions)
         env = options_from_config(whole["env"])
     except EnvConfigError as err:
@@ -218,7 +236,7 @@ def validate_config(cfg) -> Checked:
     fpb, n = algo["frames_per_batch"], env.num_envs
     require(fpb % n == 0, f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
     reward_stack(whole["reward"], gamma=algo["gamma"])  # each entry's class checks its arguments
-    logger_class(whole["logger"])
+    validate_logger(whole["logger"])
     return Checked(top=top, algo=algo, net=net, env=env)
 
 
@@ -234,11 +252,13 @@ __all__ = [
     "SMOOTHNESS",
     "TEACHER",
     "TEACHERS",
+    "LOGGER",
     "TOP",
     "Checked",
     "validate_algo",
     "validate_apg",
     "validate_config",
+    "validate_logger",
     "validate_net",
     "validate_smoothness",
     "validate_teacher",

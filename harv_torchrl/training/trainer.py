@@ -50,7 +50,7 @@ class Trainer:
 
     def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
         # Every rule of every group, once, before any work (schema.py).
-        self.checked = validate_config(cfg)
+        self.algo = validate_config(cfg).algo
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -61,7 +61,6 @@ class Trainer:
             )
         torch.set_num_threads(int(cfg.threads))
         torch.manual_seed(int(cfg.seed))
-        self.algo = self.checked.algo
         self.device = str(cfg.device)
         self.env = make_env(
             cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device, seed=int(cfg.seed)

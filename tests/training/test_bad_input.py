@@ -92,8 +92,7 @@ CASES = [
     ),
     (
         "+logger.bakend=csv",
-        "train.py: error: logger.bakend is not an option of RunLogger; choose from _target_, "
-        "backend",
+        "train.py: error: logger.bakend is not an option of logger; choose from _target_, backend",
     ),
     ("device=gpu", "train.py: error: device 'gpu' is not cpu, cuda or cuda:N"),
 ]
