@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -76,7 +76,9 @@ class OptimalResult:
     """Per row: ``z`` ``(B, T, 3)`` of the best verified-in-model iterate (the last iterate where
     none was), ``altitude_lost_ft`` ``(B,)`` in the model at knot ``K`` (NaN where the model never
     met the condition), ``recovered`` ``(B,)``, ``knot`` ``(B,)`` the recovery knot of that
-    iterate, ``loss`` ``(iterations + 1, B)`` history."""
+    iterate, ``loss`` ``(iterations + 1, B)`` history, ``snapshots`` the commands ``(B, T, 3)``
+    each row would return had the run stopped at each of ``optimise``'s ``snapshot_at``
+    iterations."""
 
     z: torch.Tensor
     commands: torch.Tensor
@@ -84,6 +86,7 @@ class OptimalResult:
     recovered: torch.Tensor
     knot: torch.Tensor
     loss: torch.Tensor
+    snapshots: list[torch.Tensor] = field(default_factory=list)
 
 
 def surface_box(dtype=torch.float64, device=None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -212,6 +215,7 @@ def optimise(
     step=None,
     criteria: RecoveryCriteria = RecoveryCriteria(),
     callback: Callable[..., None] | None = None,
+    snapshot_at: tuple[int, ...] = (),
 ) -> OptimalResult:
     """Minimise the altitude lost before the held recovered condition, one problem per row.
 
@@ -221,7 +225,9 @@ def optimise(
     ``cfg.ratchet_every`` a row that meets the condition moves its knot one earlier (its
     parameters and Adam moments time-compressed) after that many iterations at the old one: a
     row that starts feasible stays near feasibility while it recovers ever earlier.
-    ``callback(iteration, loss, met, best)`` is called after every forward pass."""
+    ``callback(iteration, loss, met, best)`` is called after every forward pass. At each
+    iteration in ``snapshot_at`` the commands the run would return if it stopped there are kept
+    (``OptimalResult.snapshots``), so a caller can verify how the bound converges."""
     if z0.dim() != 3 or z0.shape[0] != x0.shape[0] or z0.shape[2] != 3:
         raise ValueError(f"z0 must be (B, T, 3) with B = {x0.shape[0]}, got {tuple(z0.shape)}")
     hold = round(criteria.hold_s / cfg.period)
@@ -238,7 +244,7 @@ def optimise(
     opt = torch.optim.Adam([z], lr=cfg.lr)
     best_z = z0.detach().clone()
     best = torch.full((x0.shape[0],), math.inf, dtype=x0.dtype, device=x0.device)
-    history = []
+    history, snaps = [], []
     for it in range(cfg.iterations + 1):
         penalty = cfg.penalty * cfg.growth ** (it / max(cfg.iterations, 1))
         y = rollout(x0, to_commands(z), step)
@@ -251,6 +257,10 @@ def optimise(
             best_K = torch.where(better, K, best_K)
             if callback is not None:
                 callback(it, loss.detach(), met, best)
+            if it in snapshot_at:
+                snaps.append(
+                    to_commands(torch.where(torch.isfinite(best)[:, None, None], best_z, z))
+                )
         if it == cfg.iterations:
             break
         opt.zero_grad(set_to_none=True)
@@ -271,4 +281,5 @@ def optimise(
         found,
         torch.where(found, best_K, K),
         torch.stack(history),
+        snaps,
     )

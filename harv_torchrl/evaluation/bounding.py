@@ -56,6 +56,7 @@ def best_known(
     restarts: int = 1,
     seconds: float = 90.0,
     chunk: int = 256,
+    verify_every: int = 100,
     compile: bool = True,
     seed: int = 0,
     log=print,
@@ -63,11 +64,16 @@ def best_known(
     """Bound every aircraft (see the module docstring). Returns the bound, a dict of ``(n,)``
     tensors ``altitude_lost_ft``, ``time_to_recover_s``, ``recovered``, the per-aircraft
     ``source`` names, the best ``commands`` ``(n, T, 3)`` (meaningful where the source is the
-    optimiser), each warm start's own metrics and the run's settings (tensors and plain types
+    optimiser), each warm start's own metrics, the ``convergence`` (per aircraft, the verified
+    bound had the optimiser stopped at each ``iteration``, every ``verify_every`` and the last,
+    0 being the best warm start's own flight: ``altitude_lost_ft`` ``(marks, n)``) and the run's
+    settings (tensors and plain types
     only, so ``torch.load(weights_only=True)`` reads it); and the first aircraft's warm-start
     flights as :class:`Trajectory` objects, for its figure."""
     cfg = OptimalConfig() if cfg is None else cfg
     check_warm_starts(warm, fractions, restarts)
+    if verify_every < 1:
+        raise ValueError(f"verify_every must be >= 1 iteration, got {verify_every}")
     t0 = time.perf_counter()
     n = aircraft.states.shape[0]
     crit = RecoveryCriteria()
@@ -126,12 +132,20 @@ def best_known(
         f"fractions x {restarts} restarts per recovered aircraft)"
     )
 
-    # 3. Optimise in chunks (padded to one shape, so a compiled step is built once).
+    # 3. Optimise in chunks of rows sorted by recovery knot (so little of a chunk is padding),
+    # each padded to one shape so its compiled step is built once. Every ``verify_every``
+    # iterations each row's would-be result is kept, to be re-flown: the bound's convergence.
+    order = sorted(range(len(rows_i)), key=lambda j: (rows_K[j], j))
+    rows_i, rows_K, rows_z, rows_src, rows_f = (
+        [rows[j] for j in order] for rows in (rows_i, rows_K, rows_z, rows_src, rows_f)
+    )
+    marks = sorted({*range(verify_every, cfg.iterations, verify_every), cfg.iterations})
     params = default_params(dtype=torch.float64)
     step = make_step(params, cfg.period, cfg.substeps, compile=compile)
     x_all = aircraft.states.double()
     target_row = torch.tensor([EVAL_TARGET_ALPHA, 0.0, 0.0], dtype=torch.float64)
-    best_rows, model_lost, final_K = [], [], []
+    snaps: list[list[torch.Tensor]] = [[] for _ in marks]
+    model_lost, final_K = [], []
     B = len(rows_i)
     width = chunk if B > chunk else B
     for c0 in range(0, B, max(width, 1)):
@@ -170,28 +184,51 @@ def best_known(
             params=params,
             step=step,
             callback=report,
+            snapshot_at=tuple(marks),
         )
-        for a in range(len(idx)):
-            best_rows.append(res.commands[a])
-            model_lost.append(float(res.altitude_lost_ft[a]))
-            final_K.append(int(res.knot[a]))
+        for m, snap in enumerate(res.snapshots):  # the last is res.commands
+            snaps[m].extend(snap[: len(idx)])
+        model_lost.extend(float(v) for v in res.altitude_lost_ft[: len(idx)])
+        final_K.extend(int(v) for v in res.knot[: len(idx)])
         log(
             f"rows {c0 + 1}-{c0 + len(idx)}: met in the model "
             f"{int(res.recovered[: len(idx)].sum())}/{len(idx)}, "
             f"{time.perf_counter() - t0:.0f} s"
         )
 
-    # 4. Re-fly every row open loop in the evaluation env; only that counts.
+    # 4. Re-fly every row open loop in the evaluation env, at every mark; only that counts. Per
+    # aircraft the bound after a mark is the lowest verified loss so far (warm starts included).
     rows_out: list[dict] = []
-    if B:
-        Tmax = max(c.shape[0] for c in best_rows)
-        cmds = torch.stack([torch.cat((c, c[-1:].expand(Tmax - c.shape[0], 3))) for c in best_rows])
+    warm_lost = lost.clone()
+    converge = lost.expand(len(marks), n).clone()
+    for m, rows_cmd in enumerate(snaps if B else []):
+        Tmax = max(c.shape[0] for c in rows_cmd)
+        cmds = torch.stack([torch.cat((c, c[-1:].expand(Tmax - c.shape[0], 3))) for c in rows_cmd])
         env = aircraft.env(
             torch.tensor(rows_i), seconds=min(seconds, Tmax * cfg.period + 5.0), period=cfg.period
         )
         rec = simulate(env, OpenLoop(cmds, cfg.period))
-        m = rec.metrics()
-        verified = m["recovered"].cpu()
+        metrics = rec.metrics()
+        verified = metrics["recovered"].cpu()
+        for j in range(B):
+            i = rows_i[j]
+            a = float(metrics["altitude_lost_ft"][j])
+            if bool(verified[j]) and not a >= float(lost[i]):
+                lost[i], t_rec[i] = a, float(metrics["time_to_recover_s"][j])
+                source[i] = f"optimiser ({rows_src[j]} warm start)"
+                if best_cmd.shape[1] < Tmax:
+                    best_cmd = torch.cat(
+                        (best_cmd, best_cmd[:, -1:].expand(-1, Tmax - best_cmd.shape[1], -1)), 1
+                    )
+                best_cmd[i, :Tmax] = cmds[j]
+                best_cmd[i, Tmax:] = cmds[j, -1]
+        converge[m] = lost
+        log(
+            f"re-flown at iteration {marks[m]}: {int(verified.sum())}/{B} rows recovered in the "
+            f"env; median best known {float(lost.nanmedian()):,.0f} ft "
+            f"({time.perf_counter() - t0:.0f} s)"
+        )
+    if B:
         rows_out = [
             {
                 "aircraft": rows_i[j],
@@ -200,24 +237,11 @@ def best_known(
                 "start_knot": rows_K[j],
                 "knot": final_K[j],
                 "model_altitude_lost_ft": model_lost[j],
-                "altitude_lost_ft": float(m["altitude_lost_ft"][j]),
-                "time_to_recover_s": float(m["time_to_recover_s"][j]),
+                "altitude_lost_ft": float(metrics["altitude_lost_ft"][j]),
+                "time_to_recover_s": float(metrics["time_to_recover_s"][j]),
             }
             for j in range(B)
         ]
-        for j in range(B):
-            i = rows_i[j]
-            a = float(m["altitude_lost_ft"][j])
-            if bool(verified[j]) and not a >= float(lost[i]):
-                lost[i], t_rec[i] = a, float(m["time_to_recover_s"][j])
-                source[i] = f"optimiser ({rows_src[j]} warm start)"
-                best_cmd_i = cmds[j]
-                if best_cmd.shape[1] < Tmax:
-                    best_cmd = torch.cat(
-                        (best_cmd, best_cmd[:, -1:].expand(-1, Tmax - best_cmd.shape[1], -1)), 1
-                    )
-                best_cmd[i] = best_cmd_i
-        log(f"re-flown: {int(verified.sum())}/{B} rows recovered in the env")
     return {
         "key": bound_key(aircraft.states),
         "scenario": aircraft.name,
@@ -229,12 +253,17 @@ def best_known(
         "commands": best_cmd,
         "warm_starts": warm_metrics,
         "rows": rows_out,
+        "convergence": {
+            "iteration": torch.tensor([0, *marks]),
+            "altitude_lost_ft": torch.cat((warm_lost[None], converge)),
+        },
         "settings": {
             "config": dataclasses.asdict(cfg),
             "fractions": list(fractions),
             "restarts": restarts,
             "warm": list(warm),
             "seconds": seconds,
+            "verify_every": verify_every,
             "rows": B,
             "wall_s": time.perf_counter() - t0,
         },

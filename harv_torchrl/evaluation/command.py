@@ -181,6 +181,12 @@ def add_optimal_parser(sub, finite: Callable[[str], float]) -> argparse.Argument
         "--seconds", type=finite, default=90.0, help="flight of the warm starts, s (default 90)"
     )
     op.add_argument(
+        "--verify-every",
+        type=int,
+        default=100,
+        help="iterations between re-flights of every row, the bound's convergence (default 100)",
+    )
+    op.add_argument(
         "--no-compile",
         action="store_true",
         help="integrate eagerly (torch.compile costs minutes the first time, then "
@@ -211,6 +217,8 @@ def run_optimal_command(args: argparse.Namespace) -> int:
         ) from None
     if args.iterations < 0:
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
+    if args.verify_every < 1:
+        raise ValueError(f"--verify-every must be >= 1 iteration, got {args.verify_every}")
     from ..controllers import CheckpointError
 
     cfg = OptimalConfig(iterations=args.iterations)
@@ -226,6 +234,7 @@ def run_optimal_command(args: argparse.Namespace) -> int:
             fractions=fractions,
             restarts=args.restarts,
             seconds=args.seconds,
+            verify_every=args.verify_every,
             compile=not args.no_compile,
         )
     except CheckpointError as err:

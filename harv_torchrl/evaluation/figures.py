@@ -85,3 +85,27 @@ def success_map(
     axes[0, 0].set_ylabel("initial yaw rate r (rad/s)")
     axes[0, 0].legend(fontsize=8, loc="upper right")
     return save_figure(fig, path, title=title)
+
+
+def bound_convergence(
+    iteration: torch.Tensor, altitude_lost_ft: torch.Tensor, path: str | Path, *, title: str = ""
+) -> Path:
+    """The bound's convergence: per aircraft, the verified best altitude lost had the optimiser
+    stopped at each ``iteration`` (``altitude_lost_ft`` ``(marks, n)``, NaN where none is known),
+    as a share of its value at the first mark (the best warm start's own flight), median and
+    10-90 % band over the aircraft with a positive loss at both ends."""
+    it = iteration.numpy()
+    start = altitude_lost_ft[0]
+    end = altitude_lost_ft[-1]
+    ok = torch.isfinite(start) & (start > 0) & torch.isfinite(end) & (end > 0)
+    share = (altitude_lost_ft[:, ok] / start[ok]).numpy() if ok.any() else None
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    if share is not None:
+        q = torch.tensor(share).nanquantile(torch.tensor([0.1, 0.5, 0.9], dtype=torch.float64), 1)
+        ax.fill_between(it, q[0], q[2], alpha=0.25, label="10-90 % of aircraft")
+        ax.plot(it, q[1], lw=2, label="median")
+    ax.set_xlabel("optimiser iteration")
+    ax.set_ylabel("best known altitude lost / best warm start's")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return save_figure(fig, path, title=title)

@@ -22,7 +22,7 @@ from ..analysis.optimal import OptimalConfig
 from ..outputs import check_output_dir, refuse_links_in, warn, write_atomic
 from .bounding import FRACTIONS, best_known, check_warm_starts
 from .bounds import bound_path
-from .figures import paper_figures
+from .figures import bound_convergence, paper_figures
 from .metrics import json_safe
 from .open_loop import OpenLoop, knot_commands
 from .report import MAX_SEED
@@ -42,6 +42,7 @@ def run_optimal(
     fractions: tuple[float, ...] = FRACTIONS,
     restarts: int = 1,
     seconds: float = 90.0,
+    verify_every: int = 100,
     compile: bool = True,
     log=print,
 ) -> dict:
@@ -67,6 +68,7 @@ def run_optimal(
         fractions=fractions,
         restarts=restarts,
         seconds=seconds,
+        verify_every=verify_every,
         compile=compile,
         seed=seed,
         log=log,
@@ -94,8 +96,20 @@ def run_optimal(
             k: {kk: vv.tolist() for kk, vv in v.items()} for k, v in result["warm_starts"].items()
         },
         "rows": result["rows"],
+        "convergence": {
+            "iteration": result["convergence"]["iteration"].tolist(),
+            "altitude_lost_ft": result["convergence"]["altitude_lost_ft"].T.tolist(),
+        },
     }
     write_atomic(out / "optimal.json", json.dumps(json_safe(summary), indent=2))
+    conv = result["convergence"]
+    bound_convergence(
+        conv["iteration"],
+        conv["altitude_lost_ft"],
+        out / "convergence.png",
+        title=f"Best known, {aircraft.name} ({len(conv['altitude_lost_ft'][0])} aircraft): "
+        "convergence (re-flown)",
+    )
     if aircraft.name == "seed":  # the warm starts' flights, beside the best known
         if result["commands"].shape[1] > 1 and "optimiser" in result["source"][0]:
             env = seed_env(seconds=seconds, control_period=cfg.period)

@@ -38,6 +38,8 @@ def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file,
             f"rl={GENERALIST}",
             "--iterations",
             "6",
+            "--verify-every",
+            "3",
             "--fractions",
             "1.0",
             "--seconds",
@@ -57,6 +59,16 @@ def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file,
     assert float(bound["altitude_lost_ft"][0]) <= float(warm["altitude_lost_ft"][0])
     summary = json.loads((out / "optimal.json").read_text())
     assert summary["n"] == 1 and summary["key"] == bound["key"]
+    # the convergence: re-flown at iterations 3 and 6, from the warm start's flight at 0, never
+    # rising, and ending at the bound
+    conv = bound["convergence"]
+    assert conv["iteration"].tolist() == [0, 3, 6]
+    lost = conv["altitude_lost_ft"][:, 0]
+    assert float(lost[0]) == pytest.approx(float(warm["altitude_lost_ft"][0]))
+    assert bool((lost[1:] <= lost[:-1]).all())
+    assert float(lost[-1]) == float(bound["altitude_lost_ft"][0])
+    assert summary["convergence"]["iteration"] == [0, 3, 6]
+    assert (out / "convergence.png").stat().st_size > 0
     # registered in the cache under the states' hash, where evaluate looks
     cached = bound_path(bound["states"])
     assert cached is not None and cached.is_file()
@@ -115,6 +127,7 @@ def test_bound_key_and_ratio():
         (["--fractions", "a,b"], "--fractions 'a,b' is not"),
         (["--scenario", "nope"], "--scenario 'nope': choose one of"),
         (["--iterations", "-1"], "--iterations must be >= 0"),
+        (["--verify-every", "0"], "--verify-every must be >= 1"),
         (["--warm-start", "lqr"], "unknown controller 'lqr'"),
     ],
 )
