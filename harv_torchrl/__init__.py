@@ -1,10 +1,20 @@
 """harv_torchrl: F/A-18 HARV loss-of-control (spin) recovery with PyTorch and TorchRL.
 
-Layers, bottom up:
+Layers, bottom up; a module imports only from its own layer and those below it:
 
+- :mod:`harv_torchrl.checks`, :mod:`harv_torchrl.outputs` -- config checks, safe output files.
 - :mod:`harv_torchrl.dynamics` -- the batched, differentiable plant (pure functions).
+- :mod:`harv_torchrl.transforms`, :mod:`harv_torchrl.envs` -- reward transforms; the TorchRL
+  environment and its Gymnasium twin.
 - :mod:`harv_torchrl.analysis` -- trim, spin equilibria and linearization by autograd.
-- :mod:`harv_torchrl.scenario` -- the paper's seed spin scenario, simulated open loop.
+- :mod:`harv_torchrl.policies` -- the policy networks and their files (``policy.pt``,
+  checkpoints).
+- :mod:`harv_torchrl.controllers` -- every recovery controller, the trained policy among them.
+- :mod:`harv_torchrl.scenario`, :mod:`harv_torchrl.plotting` -- the paper's seed spin scenario,
+  simulated open loop with any controller, and its figures.
+- :mod:`harv_torchrl.evaluation` -- the benchmark, its metrics and reports.
+- :mod:`harv_torchrl.training` -- PPO (and APG) training, configured by Hydra.
+- :mod:`harv_torchrl.cli`, :mod:`harv_torchrl.bench` -- the ``harv`` command, the benchmarks.
 """
 
 from __future__ import annotations

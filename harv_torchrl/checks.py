@@ -1,7 +1,8 @@
 """Config helpers shared by every layer: one-line value checks, the typed schema of a config
-block (:class:`Field`, :func:`check_block`: the training config's groups in
-:mod:`harv_torchrl.training.schema`, the env's fields in :mod:`harv_torchrl.envs.options`) and
-Hydra nodes as plain dicts.
+block (:class:`Field`, :func:`check_block`: the net's keys in
+:mod:`harv_torchrl.policies.networks`, the training config's other groups in
+:mod:`harv_torchrl.training.schema`, the env's fields in :mod:`harv_torchrl.envs.options`),
+Hydra nodes as plain dicts, and :class:`ConfigError`, what the net and training configs raise.
 
 Every error is one line naming the key, the bad value and what is allowed."""
 
@@ -12,6 +13,17 @@ import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value that is out of range or unknown."""
+
+
+def require(cond: bool, message: str) -> None:
+    """Raise :class:`ConfigError` with ``message`` unless ``cond``."""
+    if not cond:
+        raise ConfigError(message)
+
 
 #: A check: (key, kind, low, high, low_open); kind "int" | "num" | "bool", None = unbounded.
 Limit = tuple[str, str, "float | None", "float | None", bool]

@@ -25,8 +25,8 @@ def tiny_policy_dir(tmp_path):
     """A run directory holding a freshly initialised, untrained 8x8 actor exported as
     ``policy.pt`` (+ ``config.yaml``), for tests that need an ``rl=<path>`` controller."""
     from harv_torchrl.envs import HarvSpinEnv
-    from harv_torchrl.training.networks import make_actor_critic
-    from harv_torchrl.training.policy_io import export_policy
+    from harv_torchrl.policies.networks import make_actor_critic
+    from harv_torchrl.policies.policy_io import export_policy
 
     net = {"hidden": [8, 8], "activation": "tanh"}
     env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)

@@ -12,7 +12,6 @@ from collections.abc import Callable
 
 import torch
 
-from ..training.checkpoint import CheckpointError
 from .fixed import FixedSurfaces, neutral, pro_spin
 from .pare import PareController
 from .rl import RLController
@@ -33,8 +32,9 @@ CONTROLLER_NAMES: tuple[str, ...] = (*_FACTORIES, "rl=<path>")
 def make_controller(spec: str, **kwargs) -> torch.nn.Module:
     """The controller named by ``spec`` (keyword arguments go to its constructor).
 
-    Raises ``ValueError`` naming the bad spec and the allowed ones; ``CheckpointError`` when an
-    ``rl=`` path does not hold a policy.
+    Raises ``ValueError`` naming the bad spec and the allowed ones;
+    :class:`~harv_torchrl.policies.checkpoint.CheckpointError` when an ``rl=`` path does not hold
+    a policy.
     """
     name, sep, arg = str(spec).strip().partition("=")
     if name == "rl":
@@ -56,7 +56,6 @@ def parse_controllers(text: str) -> list[str]:
 
 __all__ = [
     "CONTROLLER_NAMES",
-    "CheckpointError",
     "FixedSurfaces",
     "PareController",
     "RLController",

@@ -8,8 +8,8 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ..training.networks import Stateful
-from ..training.policy_io import load_policy
+from ..policies.networks import Stateful
+from ..policies.policy_io import load_policy
 
 
 class RLController(torch.nn.Module):
@@ -18,7 +18,7 @@ class RLController(torch.nn.Module):
     recurrent policy (``net.recurrent``) carries its hidden state itself (:class:`Stateful`:
     zeroed on each aircraft's first step, where ``"time"`` is 0).
 
-    Raises :class:`~harv_torchrl.training.checkpoint.CheckpointError` for a missing or bad path.
+    Raises :class:`~harv_torchrl.policies.checkpoint.CheckpointError` for a missing or bad path.
     """
 
     def __init__(self, *, path: str | Path, device: str = "cpu") -> None:

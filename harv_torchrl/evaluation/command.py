@@ -85,7 +85,8 @@ def _scenarios(args: argparse.Namespace) -> list[str]:
 def run_evaluate_command(args: argparse.Namespace) -> int:
     """Run the benchmark, print one line per result; a bad checkpoint becomes a ``ValueError``
     (printed as one line by ``harv``)."""
-    from ..controllers import CheckpointError, parse_controllers
+    from ..controllers import parse_controllers
+    from ..policies.checkpoint import CheckpointError
     from .report import run_evaluation
 
     try:
@@ -219,7 +220,7 @@ def run_optimal_command(args: argparse.Namespace) -> int:
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
     if args.verify_every < 1:
         raise ValueError(f"--verify-every must be >= 1 iteration, got {args.verify_every}")
-    from ..controllers import CheckpointError
+    from ..policies.checkpoint import CheckpointError
 
     cfg = OptimalConfig(iterations=args.iterations)
     try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .errors import ConfigError
+from ..checks import ConfigError
 
 
 def run(cfg, run_dir: str | Path) -> dict:
@@ -35,7 +35,7 @@ def main_entry(cfg, run_dir: str | Path, prog: str = "train.py") -> tuple[int, d
     import sys
 
     from ..outputs import OutputError
-    from .checkpoint import CheckpointError
+    from ..policies.checkpoint import CheckpointError
 
     try:
         return 0, run(cfg, run_dir)
@@ -44,4 +44,4 @@ def main_entry(cfg, run_dir: str | Path, prog: str = "train.py") -> tuple[int, d
         return 2, {}
 
 
-__all__ = ["ConfigError", "main_entry", "run"]
+__all__ = ["main_entry", "run"]

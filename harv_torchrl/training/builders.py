@@ -4,7 +4,8 @@
 ``make_loss`` -> ``ClipPPOLoss`` and ``GAE``; ``make_collector``; ``make_optimizer``;
 ``make_logger``. Each takes the matching Hydra config node (``cfg.env``, ``cfg.algo``,
 ``cfg.logger``) or a plain dict. The networks (``make_actor_critic``, ``recurrent_transforms``,
-``Stateful``, ...) live in :mod:`.networks`, the config's rules in :mod:`.schema`.
+``Stateful``, ...) live in :mod:`harv_torchrl.policies.networks`, the config's rules in
+:mod:`.schema`.
 """
 
 from __future__ import annotations
@@ -17,10 +18,9 @@ from torchrl.envs import Compose, RewardSum, StepCounter, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ..checks import plain
+from ..checks import ConfigError, plain, require
 from ..envs import EnvConfigError, HarvSpinEnv, env_from_config
 from ..transforms import observation_norm
-from .errors import ConfigError, require
 
 
 def make_base_env(
@@ -151,7 +151,6 @@ def make_optimizer(loss: ClipPPOLoss, algo: Mapping) -> torch.optim.Optimizer:
 
 
 __all__ = [
-    "ConfigError",
     "make_base_env",
     "make_collector",
     "make_env",

@@ -29,9 +29,9 @@ from torch import nn
 
 from ..dynamics.state import OBSERVATION_UNITS, observation_layout
 from ..outputs import check_output_file, write_atomic
-from . import checkpoint as ckpt
-from .networks import loc_scale_module, recurrent_module
-from .policy_io import load_policy
+from ..policies.checkpoint import CheckpointError
+from ..policies.networks import loc_scale_module, recurrent_module
+from ..policies.policy_io import load_policy
 
 FORMATS: tuple[str, ...] = ("export", "onnx", "torchscript")
 SUFFIX = {"export": ".pt2", "torchscript": ".torchscript.pt", "onnx": ".onnx"}
@@ -102,7 +102,7 @@ def export(run: str | Path, fmt: str = "export", out: str | Path | None = None) 
     check_output_file(out, create=False)  # before the policy is loaded or traced
     try:
         module, info = deterministic_policy(run)
-    except ckpt.CheckpointError as err:
+    except CheckpointError as err:
         raise ValueError(str(err)) from None
     n_obs = int(module.loc.shape[-1])
     meta = metadata(info, run)

@@ -7,7 +7,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import require
+from ..checks import require
 
 
 def flat_config(node, prefix: str = "") -> dict:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from .networks import NET_SPEC
+from ..policies.networks import NET_SPEC
 
 GROUPS: tuple[str, ...] = ("env", "reward", "net", "algo", "logger")
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from ..outputs import DirLock, OutputError, check_output_dir, refuse_links
-from .checkpoint import CHECKPOINT_NAME, POLICY_NAME
+from ..policies.checkpoint import CHECKPOINT_NAME, POLICY_NAME
 from .logging import flat_config
 
 #: Files a run writes into its directory (``tb/`` holds TensorBoard's events).

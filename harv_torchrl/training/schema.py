@@ -3,11 +3,13 @@ its type, range, choices and default, and the cross-field rules, written once he
 
 :func:`validate_config` checks a composed config before any work and returns it as plain,
 completed dicts (:class:`Checked`); the :class:`~.trainer.Trainer` calls it once per run. The
-env group is the :class:`~harv_torchrl.envs.EnvOptions` dataclass (its own fields and
+net group's schema is :data:`~harv_torchrl.policies.networks.NET` (beside the networks it
+builds, which a policy file is checked against too); the env group is the
+:class:`~harv_torchrl.envs.EnvOptions` dataclass (its own fields and
 :data:`~harv_torchrl.envs.options.LIMITS`); the reward group is a list of transforms, each
 checked by building it (:func:`~.builders.reward_stack`). Every error is a
-:class:`~.errors.ConfigError` of one line naming the key, the bad value and what is allowed;
-``train.py`` prints it and exits 2.
+:class:`~harv_torchrl.checks.ConfigError` of one line naming the key, the bad value and what is
+allowed; ``train.py`` prints it and exits 2.
 """
 
 from __future__ import annotations
@@ -15,19 +17,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ..checks import Field, Schema, check_block, plain
-from .errors import ConfigError, require
+from ..checks import ConfigError, Field, Schema, check_block, plain, require
+from ..policies.networks import CRITIC_INPUTS, validate_net
 from .logging import LOGGERS, RunLogger
-from .networks import ACTIVATIONS, CRITIC_INPUTS, RECURRENT_CELLS, parse_net_spec
 
 #: ``algo.behaviour_log_prob``: which log-probability PPO's ratio divides by (the collector's,
 #: recomputed by the loss's own path, or recomputed with unscorable frames given no gradient).
 BEHAVIOUR_LOG_PROB: tuple[str, ...] = ("collected", "rescored", "drop_unscorable")
 #: ``algo.teacher.name``: the warm start's controllers (``null``: no warm start).
 TEACHERS: tuple[str, ...] = ("smc", "pare", "pare_smc")
-#: Widest layer and most layers of ``net.hidden`` (a 4,096 x 4,096 layer is 64 MB of float32;
-#: a typo such as [40000, 40000] would ask for 6.4 GB).
-MAX_WIDTH, MAX_LAYERS = 4096, 8
 
 _NUM, _INT = "num", "int"
 
@@ -85,16 +83,6 @@ ALGO: Schema = {
     "teacher": TEACHER,
     "critic_warmup_iters": _int(0, 1_000_000, default=0),
     "apg": APG,
-}
-NET: Schema = {
-    "name": Field("str", null=True, default=None),
-    "hidden": Field("ints", 1, MAX_WIDTH, max_len=MAX_LAYERS),
-    "activation": Field("str", choices=tuple(ACTIVATIONS), default="tanh"),
-    "recurrent": Field("str", choices=RECURRENT_CELLS, null=True, default=None),
-    "recurrent_size": _int(1, MAX_WIDTH, default=128),
-    "init_log_std": _num(-20, 5, default=0.0),
-    "scale_lb": _num(0, 10, True, default=1e-4),
-    "loc_bound": _num(0, 1_000, True, null=True, default=None),
 }
 VALIDATION: Schema = {
     "n": _int(0, 20_000, default=0),
@@ -154,14 +142,6 @@ def validate_apg(block: Mapping | None) -> dict:
 def validate_smoothness(block: Mapping | None) -> dict:
     """``algo.smoothness`` checked against :data:`SMOOTHNESS` and completed."""
     return check_block("algo.smoothness.", plain(block), SMOOTHNESS, error=ConfigError)
-
-
-def validate_net(net: Mapping) -> dict:
-    """``cfg.net`` checked against :data:`NET` (``hidden`` may be a ``"256x128"`` spec)."""
-    n = plain(net)
-    if isinstance(n.get("hidden"), str):
-        n["hidden"] = parse_net_spec(n["hidden"])
-    return check_block("net.", n, NET, error=ConfigError)
 
 
 def validate_logger(logger: Mapping) -> dict:
@@ -244,11 +224,7 @@ __all__ = [
     "ALGO",
     "APG",
     "BEHAVIOUR_LOG_PROB",
-    "CRITIC_INPUTS",
     "EVAL",
-    "MAX_LAYERS",
-    "MAX_WIDTH",
-    "NET",
     "SMOOTHNESS",
     "TEACHER",
     "TEACHERS",
@@ -259,7 +235,6 @@ __all__ = [
     "validate_apg",
     "validate_config",
     "validate_logger",
-    "validate_net",
     "validate_smoothness",
     "validate_teacher",
 ]

@@ -25,8 +25,8 @@ from collections.abc import Mapping
 
 import torch
 
-from .errors import ConfigError
-from .networks import loc_scale_module
+from ..checks import ConfigError
+from ..policies.networks import loc_scale_module
 from .schema import validate_smoothness
 
 

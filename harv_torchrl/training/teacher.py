@@ -30,15 +30,15 @@ import torch
 from tensordict.nn import AddStateIndependentNormalScale
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ..checks import ConfigError
 from ..controllers import make_controller
 from ..dynamics.state import OUTPUTS
-from .errors import ConfigError
 
 
 def _policy_net(actor):
     """The MLP producing the TanhNormal ``loc`` inside the ``ProbabilisticActor`` (after the
     recurrent cell of a recurrent actor) and its scale module."""
-    from .networks import loc_scale_module
+    from ..policies.networks import loc_scale_module
 
     body = loc_scale_module(actor).module
     return body[0], body[1]
@@ -93,12 +93,12 @@ def dagger(
     keeps no transitions for the temporal one).
 
     A recurrent actor (``net.recurrent``) flies with its hidden state carried by the env's
-    :func:`~harv_torchrl.training.networks.recurrent_transforms`, and is fit on each round's
+    :func:`~harv_torchrl.policies.networks.recurrent_transforms`, and is fit on each round's
     rows (``steps`` consecutive control periods of one aircraft, from the hidden state it had at
     the round's start) by back-propagation through time instead of on shuffled frames."""
     from tensordict import TensorDict
 
-    from .networks import recurrent_module
+    from ..policies.networks import recurrent_module
 
     teacher = make_controller(cfg["name"])
     throttled = bool(getattr(getattr(env, "base_env", env), "throttle", False))

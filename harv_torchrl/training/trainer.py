@@ -30,13 +30,14 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from ..checks import ConfigError
+from ..policies.checkpoint import CHECKPOINT_NAME, atomic_save
+from ..policies.networks import make_actor_critic, recurrent_module, recurrent_transforms
+from ..policies.policy_io import export_policy, find_obs_norm
 from . import checkpoint as ckpt
 from .builders import make_env, make_logger, make_loss, make_optimizer
-from .errors import ConfigError
 from .logging import RunLogger, flat_config, objective
-from .networks import make_actor_critic, recurrent_module, recurrent_transforms
 from .periodic_eval import PeriodicEval
-from .policy_io import export_policy, find_obs_norm
 from .ppo_update import PPOUpdate, ppo_iterations, scheduled_lr
 from .schema import validate_config
 from .smoothness import Smoothness
@@ -104,7 +105,7 @@ class Trainer:
         return ckpt.training_state(config=OmegaConf.to_yaml(self.cfg), **self._parts())
 
     def save(self) -> Path:
-        return ckpt.atomic_save(self.state(), self.run_dir / ckpt.CHECKPOINT_NAME)
+        return atomic_save(self.state(), self.run_dir / CHECKPOINT_NAME)
 
     def _restore(self, path) -> None:
         parts = self._parts()

@@ -14,7 +14,7 @@ from harv_torchrl.controllers import (
 )
 from harv_torchrl.dynamics import surface_bounds
 from harv_torchrl.envs import HarvSpinEnv
-from harv_torchrl.training.checkpoint import CheckpointError
+from harv_torchrl.policies.checkpoint import CheckpointError
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +76,8 @@ def test_parse_controllers_splits_and_rejects_empty_items():
 
 def test_rl_controller_acts_at_its_training_control_period(tmp_path):
     from harv_torchrl.evaluation.scenarios import DEFAULT_CONTROL_PERIOD, control_period_of
-    from harv_torchrl.training.networks import make_actor_critic
-    from harv_torchrl.training.policy_io import export_policy
+    from harv_torchrl.policies.networks import make_actor_critic
+    from harv_torchrl.policies.policy_io import export_policy
 
     env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
     net = {"hidden": [8], "activation": "tanh"}

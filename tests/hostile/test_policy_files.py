@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from harv_torchrl.training.checkpoint import CheckpointError
-from harv_torchrl.training.policy_io import MAX_LAYERS, MAX_WIDTH, load_policy
+from harv_torchrl.policies.checkpoint import CheckpointError
+from harv_torchrl.policies.policy_io import MAX_LAYERS, MAX_WIDTH, load_policy
 
 from ._harness import harv_refuses
 

@@ -12,11 +12,11 @@ from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
+from harv_torchrl.policies.networks import make_actor_critic
+from harv_torchrl.policies.policy_io import find_obs_norm
 from harv_torchrl.training.apg import APG
 from harv_torchrl.training.builders import make_env
-from harv_torchrl.training.errors import ConfigError
-from harv_torchrl.training.networks import make_actor_critic
-from harv_torchrl.training.policy_io import find_obs_norm
 from harv_torchrl.training.schema import validate_apg
 from harv_torchrl.training.trainer import Trainer
 
@@ -69,7 +69,7 @@ def test_apg_windows_improve_the_return_from_fixed_states_with_finite_gradients(
 
 
 def test_trainer_runs_apg_with_the_ppo_logging_and_checkpoints(tmp_path):
-    from harv_torchrl.training import checkpoint as ckpt
+    from harv_torchrl.policies import checkpoint as ckpt
 
     tiny = [
         o

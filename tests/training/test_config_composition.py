@@ -8,13 +8,13 @@ from torchrl.modules import MLP, set_recurrent_mode
 from torchrl.objectives import ClipPPOLoss
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.policies.networks import make_actor_critic, recurrent_transforms
 from harv_torchrl.training.builders import (
     make_collector,
     make_env,
     make_loss,
     make_optimizer,
 )
-from harv_torchrl.training.networks import make_actor_critic, recurrent_transforms
 from harv_torchrl.training.overrides import GROUPS, options
 
 CONF = CONF_DIR
@@ -116,9 +116,9 @@ def test_each_option_composes_and_builds(group, option):
 def test_env_and_logger_nodes_are_structured_configs_that_hydra_instantiates(tmp_path):
     from hydra.utils import instantiate
 
+    from harv_torchrl.checks import ConfigError
     from harv_torchrl.envs import EnvConfigError, EnvOptions, options_from_config
     from harv_torchrl.training.builders import make_logger
-    from harv_torchrl.training.errors import ConfigError
     from harv_torchrl.training.logging import RunLogger
 
     cfg = _compose(["env=departure", "env.num_envs=8"])

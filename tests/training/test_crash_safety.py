@@ -12,7 +12,7 @@ import time
 
 import torch
 
-from harv_torchrl.training.checkpoint import atomic_save, load
+from harv_torchrl.policies.checkpoint import atomic_save, load
 
 from .conftest import ROOT, TINY, run_train
 

@@ -10,10 +10,10 @@ from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
 from harv_torchrl.envs import HarvSpinEnv
+from harv_torchrl.policies.networks import SoftBound, loc_scale_module, make_actor_critic
 from harv_torchrl.training.builders import make_collector
-from harv_torchrl.training.errors import ConfigError
-from harv_torchrl.training.networks import SoftBound, loc_scale_module, make_actor_critic
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY

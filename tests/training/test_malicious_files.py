@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from harv_torchrl.cli import main as harv
-from harv_torchrl.training.checkpoint import FORMAT, CheckpointError, load
-from harv_torchrl.training.policy_io import load_policy
+from harv_torchrl.policies.checkpoint import FORMAT, CheckpointError, load
+from harv_torchrl.policies.policy_io import load_policy
 
 from .conftest import TINY, run_train
 

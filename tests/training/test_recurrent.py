@@ -12,18 +12,18 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import set_recurrent_mode
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.evaluation.scenarios import scenario_states, states_env
 from harv_torchrl.evaluation.simulate import simulate
-from harv_torchrl.training.builders import make_collector, make_env, make_loss
-from harv_torchrl.training.errors import ConfigError
-from harv_torchrl.training.export import export
-from harv_torchrl.training.networks import (
+from harv_torchrl.policies.networks import (
     Stateful,
     make_actor_critic,
     recurrent_module,
     recurrent_transforms,
 )
+from harv_torchrl.training.builders import make_collector, make_env, make_loss
+from harv_torchrl.training.export import export
 from harv_torchrl.training.teacher import dagger
 from harv_torchrl.training.trainer import Trainer
 

@@ -10,8 +10,8 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
 from harv_torchrl.training.builders import make_env
-from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.transforms import RewardTerm
 
 

@@ -15,7 +15,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl.evaluation.scenarios import seed_env
 from harv_torchrl.evaluation.simulate import simulate
-from harv_torchrl.training.policy_io import load_policy
+from harv_torchrl.policies.policy_io import load_policy
 
 from .conftest import ROOT
 

@@ -10,9 +10,9 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
 from harv_torchrl.envs import HarvSpinEnv
-from harv_torchrl.training.errors import ConfigError
-from harv_torchrl.training.networks import make_actor_critic
+from harv_torchrl.policies.networks import make_actor_critic
 from harv_torchrl.training.schema import validate_smoothness
 from harv_torchrl.training.smoothness import Smoothness
 from harv_torchrl.training.trainer import Trainer

@@ -11,9 +11,9 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.dynamics.state import OUTPUTS
-from harv_torchrl.training.errors import ConfigError
 from harv_torchrl.training.teacher import _mean_action
 from harv_torchrl.training.trainer import Trainer
 

@@ -11,7 +11,7 @@ import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from harv_torchrl.cli import main as harv
-from harv_torchrl.training.checkpoint import load
+from harv_torchrl.policies.checkpoint import load
 
 from .conftest import TINY, run_train
 
@@ -250,7 +250,7 @@ def test_exported_policy_loads_by_path_and_acts_within_bounds(tiny_run):
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from harv_torchrl.envs import HarvSpinEnv
-    from harv_torchrl.training.policy_io import load_policy
+    from harv_torchrl.policies.policy_io import load_policy
 
     policy, info = load_policy(tiny_run)
     assert info["frames"] == 128 and info["net_cfg"]["hidden"] == [256, 128]
@@ -265,8 +265,8 @@ def test_exported_policy_loads_by_path_and_acts_within_bounds(tiny_run):
 
 
 def test_loading_a_missing_policy_is_a_clear_error(tmp_path):
-    from harv_torchrl.training.checkpoint import CheckpointError
-    from harv_torchrl.training.policy_io import load_policy
+    from harv_torchrl.policies.checkpoint import CheckpointError
+    from harv_torchrl.policies.policy_io import load_policy
 
     with pytest.raises(CheckpointError, match="no policy.pt"):
         load_policy(tmp_path)

@@ -1,10 +1,12 @@
-"""The policy and value networks, each usable on its own from Python.
+"""The policy and value networks, each usable on its own from Python, and the net config's
+schema.
 
 ``make_actor_critic`` -> TanhNormal ``ProbabilisticActor`` (an MLP, or a GRU/LSTM cell followed by
 the MLP with ``net.recurrent``) and a ``ValueOperator`` MLP; ``recurrent_transforms`` -> what a
 recurrent actor needs in its env (``InitTracker`` + the hidden-state primer); ``Stateful`` -> a
-recurrent policy that carries its own hidden state outside one. Each takes ``cfg.net`` (a Hydra
-config node) or a plain dict.
+recurrent policy that carries its own hidden state outside one. ``make_actor_critic`` takes
+``cfg.net`` (a Hydra config node) or a plain dict, checked by :func:`validate_net` against
+:data:`NET` (the training config's ``net`` group, and the net a policy file describes).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from torchrl.modules import (
     ValueOperator,
 )
 
-from .errors import ConfigError, require
+from ..checks import ConfigError, Field, Schema, check_block, plain, require
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "tanh": nn.Tanh,
@@ -75,6 +77,28 @@ def parse_net_spec(spec: str) -> list[int]:
 #: ``algo.critic_input`` values: what the critic reads (the policy's observation, or with
 #: altitude and the recovered latch added).
 CRITIC_INPUTS = ("observation", "privileged")
+#: Widest layer and most layers of ``net.hidden`` (a 4,096 x 4,096 layer is 64 MB of float32;
+#: a typo such as [40000, 40000] would ask for 6.4 GB); the widest recurrent cell too.
+MAX_WIDTH, MAX_LAYERS = 4096, 8
+#: ``cfg.net``: every key's type, range, choice and default.
+NET: Schema = {
+    "name": Field("str", null=True, default=None),
+    "hidden": Field("ints", 1, MAX_WIDTH, max_len=MAX_LAYERS),
+    "activation": Field("str", choices=tuple(ACTIVATIONS), default="tanh"),
+    "recurrent": Field("str", choices=RECURRENT_CELLS, null=True, default=None),
+    "recurrent_size": Field("int", 1, MAX_WIDTH, default=128),
+    "init_log_std": Field("num", -20, 5, default=0.0),
+    "scale_lb": Field("num", 0, 10, True, default=1e-4),
+    "loc_bound": Field("num", 0, 1_000, True, null=True, default=None),
+}
+
+
+def validate_net(net: Mapping) -> dict:
+    """``cfg.net`` checked against :data:`NET` (``hidden`` may be a ``"256x128"`` spec)."""
+    n = plain(net)
+    if isinstance(n.get("hidden"), str):
+        n["hidden"] = parse_net_spec(n["hidden"])
+    return check_block("net.", n, NET, error=ConfigError)
 
 
 def make_actor_critic(
@@ -92,11 +116,9 @@ def make_actor_critic(
     :func:`recurrent_transforms` in its env, or :class:`Stateful` outside one). Critic: MLP ->
     state value; reads ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and
     the recovered latch, which the policy does not see); it is never recurrent."""
-    from .schema import validate_net
-
-    net = validate_net(net_cfg)  # types, ranges and choices of every net key (schema.NET)
+    net = validate_net(net_cfg)  # types, ranges and choices of every net key (NET)
     hidden, act = net["hidden"], net["activation"]
-    cell = net["recurrent"]  # null, gru or lstm (schema.NET)
+    cell = net["recurrent"]  # null, gru or lstm (NET)
     spec = env.action_spec_unbatched
     n_obs = env.observation_spec["observation"].shape[-1]
     n_act = spec.shape[-1]
@@ -226,6 +248,9 @@ class Stateful(nn.Module):
 __all__ = [
     "ACTIVATIONS",
     "CRITIC_INPUTS",
+    "MAX_LAYERS",
+    "MAX_WIDTH",
+    "NET",
     "NET_SPEC",
     "RECURRENT_CELLS",
     "SoftBound",
@@ -235,4 +260,5 @@ __all__ = [
     "parse_net_spec",
     "recurrent_module",
     "recurrent_transforms",
+    "validate_net",
 ]

@@ -13,9 +13,10 @@ import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.envs.transforms import VecNormV2
 
+from ..checks import ConfigError
 from ..outputs import write_atomic
 from . import checkpoint as ckpt
-from .errors import ConfigError
+from .networks import MAX_LAYERS, MAX_WIDTH, make_actor_critic
 
 
 def find_obs_norm(env) -> VecNormV2 | None:
@@ -92,10 +93,6 @@ def export_policy(
     return path
 
 
-#: Caps on the network a policy file may describe (checked before anything is built): units per
-#: hidden layer (and of a recurrent cell), and hidden layers.
-MAX_WIDTH: int = 4_096
-MAX_LAYERS: int = 8
 #: Keys every ``policy.pt`` holds (:func:`export_policy`).
 POLICY_KEYS: tuple[str, ...] = ("actor", "net_cfg", "env_cfg", "obs_loc", "obs_scale", "frames")
 
@@ -106,10 +103,10 @@ def _width(value) -> bool:
 
 def check_policy_file(obj: dict, where: str) -> None:
     """Structural checks of a loaded policy record, before any network is built: the keys of
-    :data:`POLICY_KEYS`, ``net_cfg.hidden`` a list of 1..:data:`MAX_LAYERS` widths in
-    1..:data:`MAX_WIDTH` (``recurrent_size`` too), ``env_cfg`` a mapping, ``frames`` a count,
-    ``actor`` a mapping of finite float tensors. Raises :class:`CheckpointError` naming the
-    file (``where``) and the bad entry."""
+    :data:`POLICY_KEYS`, ``net_cfg.hidden`` a list of 1..:data:`~.networks.MAX_LAYERS` widths in
+    1..:data:`~.networks.MAX_WIDTH` (the net config's caps; ``recurrent_size`` too), ``env_cfg``
+    a mapping, ``frames`` a count, ``actor`` a mapping of finite float tensors. Raises
+    :class:`CheckpointError` naming the file (``where``) and the bad entry."""
 
     def bad(what: str) -> ckpt.CheckpointError:
         return ckpt.CheckpointError(f"policy {where}: {what}")
@@ -203,7 +200,6 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
     """
     from ..envs import HarvSpinEnv
-    from .networks import make_actor_critic
 
     obj = ckpt.load(path, name)
     where = repr(str(path))
