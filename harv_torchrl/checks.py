@@ -128,6 +128,8 @@ class Field:
 
 #: A block's schema: each key's :class:`Field`, or the schema of a nested block.
 Schema = Mapping[str, "Field | Schema"]
+#: torch CPU threads: ``train.py``'s ``threads`` and ``harv --threads``.
+THREADS: Field = Field("int", 1, 1024)
 
 
 def check_block(prefix: str, node: Any, schema: Schema, *, error=ValueError) -> dict:

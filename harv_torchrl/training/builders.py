@@ -21,6 +21,7 @@ from torchrl.objectives.value import GAE
 from ..checks import ConfigError, plain, require
 from ..envs import EnvConfigError, HarvSpinEnv, env_from_config
 from ..transforms import observation_norm
+from .schema import RUN_LOGGER, check_frames_per_batch
 
 
 def make_base_env(
@@ -117,8 +118,7 @@ def make_collector(
     a = plain(algo)
     n = env.batch_size.numel()
     fpb = int(a["frames_per_batch"])
-    if fpb % n:
-        raise ConfigError(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
+    check_frames_per_batch(fpb, n)
     total = int(total_frames if total_frames is not None else a["total_frames"])
     # whole batches: the collector rounds up anyway (and warns that it does)
     total = -(-total // fpb) * fpb
@@ -138,7 +138,7 @@ def make_logger(logger_cfg: Mapping, run_dir):
     ``image(tag, png_path, step)``, ``hparams(params, metrics)`` and ``close()`` will do."""
     from hydra.utils import instantiate
 
-    cfg = {"_target_": "harv_torchrl.training.logging.RunLogger"} | plain(logger_cfg)
+    cfg = {"_target_": RUN_LOGGER} | plain(logger_cfg)
     try:
         return instantiate(cfg, run_dir=str(run_dir))
     except Exception as err:  # an unknown class or backend (the class's own check)

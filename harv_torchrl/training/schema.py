@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ..checks import ConfigError, Field, Schema, check_block, plain, require
+from ..checks import THREADS, ConfigError, Field, Schema, check_block, plain, require
 from ..policies.networks import CRITIC_INPUTS, validate_net
 from .logging import LOGGERS, RunLogger
 
@@ -99,7 +99,7 @@ EVAL: Schema = {
 TOP: Schema = {
     "seed": _int(0, 2**63 - 1),
     "device": Field("str", default="cpu"),
-    "threads": _int(1, 256),
+    "threads": THREADS,
     "progress": Field("bool", default=True),
     "resume": Field("any", null=True, default=None),
     "eval": EVAL,
@@ -158,6 +158,15 @@ def validate_logger(logger: Mapping) -> dict:
     return check_block("logger.", cfg, LOGGER, error=ConfigError) if cls is RunLogger else cfg
 
 
+def check_frames_per_batch(frames_per_batch: int, num_envs: int) -> None:
+    """A batch is whole steps of every aircraft: ``algo.frames_per_batch`` a multiple of
+    ``env.num_envs`` (:func:`validate_config`, and the collector it builds)."""
+    require(
+        frames_per_batch % num_envs == 0,
+        f"algo.frames_per_batch={frames_per_batch} must be a multiple of env.num_envs={num_envs}",
+    )
+
+
 def validate_device(device: str) -> str:
     require(
         device in ("cpu", "cuda") or (device.startswith("cuda:") and device[5:].isdigit()),
@@ -213,8 +222,7 @@ def validate_config(cfg) -> Checked:
         env = options_from_config(whole["env"])
     except EnvConfigError as err:
         raise ConfigError(str(err)) from None
-    fpb, n = algo["frames_per_batch"], env.num_envs
-    require(fpb % n == 0, f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={n}")
+    check_frames_per_batch(algo["frames_per_batch"], env.num_envs)
     reward_stack(whole["reward"], gamma=algo["gamma"])  # each entry's class checks its arguments
     validate_logger(whole["logger"])
     return Checked(top=top, algo=algo, net=net, env=env)
@@ -231,6 +239,7 @@ __all__ = [
     "LOGGER",
     "TOP",
     "Checked",
+    "check_frames_per_batch",
     "validate_algo",
     "validate_apg",
     "validate_config",

@@ -95,6 +95,7 @@ CASES = [
         "train.py: error: logger.bakend is not an option of logger; choose from _target_, backend",
     ),
     ("device=gpu", "train.py: error: device 'gpu' is not cpu, cuda or cuda:N"),
+    ("threads=1025", "train.py: error: threads must be in [1, 1024], got 1025"),
 ]
 
 
