@@ -23,6 +23,29 @@ def test_threads_zero_is_one_line(capsys):
     )
 
 
+def test_harv_threads_and_train_py_threads_are_one_rule(capsys):
+    """``harv --threads`` and ``train.py threads=`` refuse the same values with the same range
+    (``checks.THREADS``) and accept its top."""
+    from hydra import compose, initialize_config_dir
+
+    from harv_torchrl import CONF_DIR
+    from harv_torchrl.checks import THREADS
+    from harv_torchrl.training.schema import validate_config
+
+    top = int(THREADS.hi)
+    harv_refuses(
+        ["--threads", str(top + 1), "trim", "level", "--speed", "600", "--altitude", "1"],
+        capsys,
+        f"harv: error: --threads must be in [1, {top}], got {top + 1}",
+    )
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        bad = compose(config_name="config", overrides=[f"threads={top + 1}"])
+        good = compose(config_name="config", overrides=[f"threads={top}"])
+    with pytest.raises(ValueError, match=rf"^threads must be in \[1, {top}\], got {top + 1}$"):
+        validate_config(bad)
+    assert validate_config(good).top["threads"] == top
+
+
 def test_an_argparse_error_is_one_line_too(capsys):
     harv_refuses(["trim", "spin", "--de", "abc"], capsys, "'abc' is not a number")
 

@@ -1,0 +1,73 @@
+"""The commands on trained runs: ``harv summarize`` (a multirun's table), ``harv curves``
+(training curves side by side) and ``harv export`` (a policy as one self-contained file)."""
+
+from __future__ import annotations
+
+from ..outputs import check_output_file
+
+
+def _cmd_summarize(args) -> int:
+    from ..training.summarize import collect, write
+
+    rows = collect(args.dir)
+    csv_path, md_path, md = write(rows, args.dir)
+    print(md, end="")
+    print(f"wrote {csv_path} and {md_path}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from ..training.export import export
+
+    path = export(args.policy, args.format, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_curves(args) -> int:
+    from ..training.curves import DEFAULT_TAGS, plot_curves
+
+    runs = {}
+    for item in args.runs:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"run {item!r} is not NAME=RUN_DIR")
+        runs[name] = path
+    tags = (
+        tuple(t.strip() for t in args.tags.split(",") if t.strip()) if args.tags else DEFAULT_TAGS
+    )
+    if not tags:
+        raise ValueError(f"--tags {args.tags!r} names no tag; give a comma list of scalar tags")
+    check_output_file(args.out)
+    png = plot_curves(runs, args.out, tags=tags, title=args.title)
+    print(f"wrote {png}")
+    return 0
+
+
+def add_run_parsers(sub) -> None:
+    """``harv summarize``, ``harv curves`` and ``harv export`` on the subparsers ``sub``."""
+    summ = sub.add_parser("summarize", help="table of a Hydra multirun's runs and metrics")
+    summ.add_argument("dir", help="multirun directory (or any folder of run directories)")
+    summ.set_defaults(func=_cmd_summarize)
+
+    cur = sub.add_parser("curves", help="training curves of runs side by side (PNG)")
+    cur.add_argument("runs", nargs="+", help="NAME=RUN_DIR (its tb/ events)")
+    cur.add_argument("--tags", default=None, help="comma list of scalar tags")
+    cur.add_argument("--out", default="outputs/curves.png", help="PNG path")
+    cur.add_argument("--title", default="", help="figure title")
+    cur.set_defaults(func=_cmd_curves)
+
+    exp = sub.add_parser(
+        "export",
+        help="a trained MLP policy as one torch.export, ONNX or TorchScript "
+        "file (raw observation in, surface commands in rad out)",
+    )
+    exp.add_argument("policy", help="run directory or policy.pt")
+    exp.add_argument(
+        "--format",
+        default="export",
+        help="export (a torch.export program, .pt2; the default), onnx (from that program) or "
+        "torchscript (deprecated by torch)",
+    )
+    exp.add_argument("--out", default=None, help="file (default: policy.pt2 beside the policy)")
+    exp.set_defaults(func=_cmd_export)
