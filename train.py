@@ -1,8 +1,8 @@
 """Train a PPO spin-recovery policy: ``python train.py reward=pbrs net=256x128``.
 
-Configuration: ``harv_torchrl/conf/`` (Hydra, shipped in the package). Sweeps:
-``python train.py -m net=64x64,256x128 seed=0,1,2``, or a search:
-``python train.py -m hydra/sweeper=optuna +sweep=ppo`` (``harv_torchrl/conf/sweep/``).
+Configuration: ``conf/`` beside this file (Hydra; an installed wheel carries the same files,
+:func:`harv_torchrl.find_conf`). Sweeps: ``python train.py -m net=64x64,256x128 seed=0,1,2``, or
+a search: ``python train.py -m hydra/sweeper=optuna +sweep=ppo`` (``conf/sweep/``).
 The builders live in ``harv_torchrl.training``; this file is only the entry point.
 """
 

@@ -23,9 +23,27 @@ from pathlib import Path
 
 __version__ = "0.1.0"
 
-#: The Hydra configuration (``config.yaml`` and its groups), shipped inside the package so that
-#: ``train.py``, ``harv`` and the benchmarks find it from an installed wheel.
-CONF_DIR = Path(__file__).resolve().parent / "conf"
+
+def find_conf(package: Path | None = None) -> Path:
+    """The Hydra configuration directory (``config.yaml`` and its groups) for the package at
+    ``package`` (default: this one).
+
+    One tree, ``conf/`` at the top of the repository. From a clone (an editable install, or
+    ``python train.py`` beside it) that is ``<package>/../conf``, recognised by the
+    ``pyproject.toml`` beside it; a wheel has no clone around it and carries the same files as
+    ``<package>/conf`` (``pyproject.toml`` maps ``conf/`` there at build time). Neither: the
+    wheel's path, which Hydra reports as missing.
+    """
+    package = Path(__file__).resolve().parent if package is None else Path(package)
+    clone = package.parent / "conf"
+    if (clone / "config.yaml").is_file() and (package.parent / "pyproject.toml").is_file():
+        return clone
+    return package / "conf"
+
+
+#: The Hydra configuration that ``train.py``, ``harv`` and the benchmarks compose
+#: (:func:`find_conf`).
+CONF_DIR = find_conf()
 
 
 def _register_gymnasium() -> None:
