@@ -2,7 +2,10 @@
 and how ``harv evaluate`` finds it (:func:`load_bound`) and divides by it (:func:`ratio`).
 
 A bound is keyed by the initial states (float32-rounded, as the env flies them) and the plant's
-source hash, so it goes stale, and is no longer found, once the physics changes.
+source hash, so it goes stale, and is no longer found, once the physics changes. ``harv evaluate``
+looks in the cache (``$HARV_CACHE_DIR/bounds/``, where ``harv optimal`` stores every bound), then
+among the bounds shipped with the package (:data:`SHIPPED`: the held-out batches of
+docs/evaluation.md, an hour of optimisation each on a laptop CPU).
 """
 
 from __future__ import annotations
@@ -14,6 +17,9 @@ from pathlib import Path
 import torch
 
 from ..envs.initial_conditions import cache_dir, plant_fingerprint
+
+#: Bounds shipped with the package, named ``<bound_key>.pt``.
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "bounds"
 
 
 def bound_key(states: torch.Tensor) -> str:
@@ -50,14 +56,19 @@ def bound_problem(data, n: int) -> str | None:
 
 
 def load_bound(states: torch.Tensor, path: str | Path | None = None) -> dict | None:
-    """The bound for exactly these ``states`` (from ``path`` or the cache), or None. A file
-    that cannot be read or is not a bound of ``len(states)`` aircraft is ignored with one
-    warning line naming it (a bound costs minutes of optimisation: it is not recomputed here)."""
+    """The bound for exactly these ``states`` (from ``path``, else the cache, else
+    :data:`SHIPPED`), or None. A file that cannot be read or is not a bound of ``len(states)``
+    aircraft is ignored with one warning line naming it (a bound costs minutes of optimisation:
+    it is not recomputed here)."""
     from ..envs.cache import load_data
     from ..outputs import warn
 
-    path = bound_path(states) if path is None else Path(path)
-    if path is None or not path.is_file():
+    if path is None:
+        cached = bound_path(states)
+        shipped = SHIPPED / f"{bound_key(states)}.pt"
+        path = cached if cached is not None and cached.is_file() else shipped
+    path = Path(path)
+    if not path.is_file():
         return None
     try:
         data = load_data(path)
@@ -84,4 +95,4 @@ def ratio(lost: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
     )
 
 
-__all__ = ["bound_key", "bound_path", "bound_problem", "load_bound", "ratio"]
+__all__ = ["SHIPPED", "bound_key", "bound_path", "bound_problem", "load_bound", "ratio"]
