@@ -57,13 +57,13 @@ def env_cell(spec: dict) -> None:
         # The plant alone at the same N: the control period's RK4 substeps through the env's
         # own (compiled) plant step, nothing else.
         td = state["td"]
-        x, params = td["plant_state"], base._plant_params(td["params"])
+        x, params = td["plant_state"], base.plant_params(td["params"])
         u = torch.cat((td["surfaces"], td["params", "thrust"].unsqueeze(-1)), -1)
 
         def plant():
             y = x
             for _ in range(base.substeps):
-                y = base._step_plant(y, u, params)
+                y = base.step_plant(y, u, params)
 
         plant_calls = rate(plant, spec["seconds"], sync)
     emit(

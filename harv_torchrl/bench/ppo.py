@@ -255,12 +255,12 @@ def profile_cell(spec: dict) -> None:
         td = state["td"]
         x, surfaces = td["plant_state"], td["surfaces"]
         u = torch.cat((surfaces, td["params", "thrust"].unsqueeze(-1)), -1)
-        params = base._plant_params(td["params"])
+        params = base.plant_params(td["params"])
 
         def plant():
             y = x
             for _ in range(base.substeps):
-                y = base._step_plant(y, u, params)
+                y = base.step_plant(y, u, params)
 
         seconds = spec["seconds"]
         plant_ms = 1e3 / rate(plant, seconds, sync)

@@ -5,13 +5,11 @@ spends its time dispatching some 200 small torch ops per derivative (about 2 ms 
 eagerly, 0.2 ms compiled). This module writes the same equations of ``docs/MODEL.md`` for one
 aircraft on float64 scalars, and Numba compiles them to machine code on first use (cached on
 disk, a few seconds once), so a whole control period of RK4 steps is one call of tens of
-microseconds. It is what the Gymnasium twin flies (:mod:`harv_torchrl.envs.single`).
-
-Same physics, not a port of a different model: it reads the same table and airframe
-(:func:`constants` from a :class:`~.params.HarvParams`), and the tests hold it to the torch plant
-to 1e-12 per step on random states and the twin to the batched env to 1e-6 over a 60 s
-closed-loop flight. Without Numba (an unsupported platform) the same functions run as plain
-Python, about 300 times slower.
+microseconds: the single-aircraft path (:mod:`harv_torchrl.envs.single`). Same physics, not a
+port of a different model: it reads the same table and airframe (:func:`constants` of a
+:class:`~.params.HarvParams`); the tests hold it to the torch plant to 1e-12 per step on random
+states and the twin to the batched env to 1e-6 over a 60 s closed-loop flight. Without Numba
+(an unsupported platform) the same functions run as plain Python, about 300 times slower.
 """
 
 from __future__ import annotations
@@ -233,7 +231,7 @@ def fly_period(
     spool,
     rho0,
 ):
-    """One control period, :func:`harv_torchrl.envs.task.fly_period` for one aircraft: returns
+    """One control period, :func:`harv_torchrl.envs.period.fly_period` for one aircraft: returns
     ``(x, surfaces, throttle)`` after ``substeps`` plant steps with the surface command
     ``acting`` (3,) and throttle command ``thr_acting`` held; surfaces follow ideally or through
     the rate limit ``rate`` (3,) rad/s, the throttle spools by ``spool`` per step; ``rho0`` the

@@ -1,4 +1,5 @@
-"""The recovery latch, as a pure function of one control step.
+"""The recovery latch, as a pure function of one control step, written once over an array
+namespace (:mod:`harv_torchrl.xp`: the batched env's tensors, the fast path's floats).
 
 An aircraft *recovers* once the recovered condition
 (:func:`~harv_torchrl.envs.terms.in_recovered_condition`, the tolerances of
@@ -13,6 +14,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import torch
+
+from ..xp import TORCH
 
 #: The tensordict entries the latch reads and writes, ``(N, 1)`` each.
 LATCH_KEYS: tuple[str, ...] = (
@@ -40,30 +43,32 @@ def initial_latch(h0: torch.Tensor) -> dict[str, torch.Tensor]:
 
 
 def update_latch(
-    prev: Mapping[str, torch.Tensor],
-    cond: torch.Tensor,
-    t: torch.Tensor,
-    h: torch.Tensor,
-    h_handover: torch.Tensor,
+    prev: Mapping,
+    cond,
+    t,
+    h,
+    h_handover,
     *,
     period: float,
     hold_periods: int,
-) -> dict[str, torch.Tensor]:
+    xp=TORCH,
+) -> dict:
     """The latch after a sample: ``prev`` the :data:`LATCH_KEYS` before it, ``cond`` ``(N, 1)``
     whether the recovered condition holds now, ``t`` ``(N, 1)`` seconds since handover, ``h``
-    ``(N, 1)`` altitude (ft). ``cond_time`` is the seconds the condition has held (0 at its
+    ``(N, 1)`` altitude (ft); with ``xp=SCALAR`` (:mod:`harv_torchrl.xp`) each is one
+    aircraft's float or bool. ``cond_time`` is the seconds the condition has held (0 at its
     first sample, -1 outside it), counted in whole periods so float32 time cannot drift."""
     before = prev["cond_time"]
-    held = torch.where(before >= 0, torch.round(before / period) + 1, torch.zeros_like(before))
+    held = xp.where(before >= 0, xp.round(before / period) + 1, xp.zeros_like(before))
     entering = cond & (before < 0)
-    start_t = torch.where(entering, t, prev["cond_start_t"])
-    start_h = torch.where(entering, h, prev["cond_start_h"])
-    newly = cond & (held >= hold_periods) & ~prev["recovered"]
+    start_t = xp.where(entering, t, prev["cond_start_t"])
+    start_h = xp.where(entering, h, prev["cond_start_h"])
+    newly = cond & (held >= hold_periods) & xp.logical_not(prev["recovered"])
     return {
-        "cond_time": torch.where(cond, held * period, -torch.ones_like(t)),
+        "cond_time": xp.where(cond, held * period, -xp.ones_like(t)),
         "cond_start_t": start_t,
         "cond_start_h": start_h,
         "recovered": prev["recovered"] | newly,
-        "time_to_recover": torch.where(newly, start_t, prev["time_to_recover"]),
-        "altitude_lost": torch.where(newly, h_handover - start_h, prev["altitude_lost"]),
+        "time_to_recover": xp.where(newly, start_t, prev["time_to_recover"]),
+        "altitude_lost": xp.where(newly, h_handover - start_h, prev["altitude_lost"]),
     }

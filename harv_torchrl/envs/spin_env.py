@@ -34,13 +34,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
-from ..dynamics import (
-    default_params,
-    plant_step,
-    rate_bounds,
-    saturate,
-    surface_bounds,
-)
+from ..dynamics import HarvParams, default_params, plant_step, rate_bounds, surface_bounds
 from ..dynamics.compile import LazyCompiled
 from ..dynamics.engine import throttle_thrust
 from ..dynamics.state import H
@@ -48,15 +42,19 @@ from . import terms as T
 from .aircraft import airframe
 from .latch import LATCH_KEYS, initial_latch
 from .options import OBS_NOISE_STD, EnvOptions
+from .period import fly_period
 from .resets import ResetSampler
-from .task import CARRIED, env_specs, fly_period, observe, step_tail
+from .specs import env_specs
+from .task import CARRIED, command, next_state, noise_draws, observation, observe, step_tail
 
 
 class HarvSpinEnv(EnvBase):
     """Batched spin-recovery environment (module docstring). Keyword arguments are the fields of
     :class:`EnvOptions` (or pass ``options``); ``initial_states`` ``(num_envs, 13)`` body states
-    and ``initial_surfaces`` ``(num_envs, 3)`` for ``reset_mode="states"``; ``dtype`` (float32
-    default), ``device``, ``seed``. The options are also attributes (``env.control_period``)."""
+    and ``initial_surfaces`` ``(num_envs, 3)`` for ``reset_mode="states"``; ``params`` the
+    nominal airframe (:func:`~harv_torchrl.dynamics.default_params` if not given; each
+    aircraft's ``"params"`` scale it); ``dtype`` (float32 default), ``device``, ``seed``. The
+    options are also attributes (``env.control_period``)."""
 
     metadata = {"render_modes": []}
     batch_locked = True
@@ -67,6 +65,7 @@ class HarvSpinEnv(EnvBase):
         *,
         initial_states: torch.Tensor | None = None,
         initial_surfaces: torch.Tensor | None = None,
+        params: HarvParams | None = None,
         dtype: torch.dtype = torch.float32,
         device=None,
         seed: int | None = None,
@@ -87,7 +86,7 @@ class HarvSpinEnv(EnvBase):
             dtype=dtype,
             device=dev,
         )
-        self._params = default_params(dtype=dtype, device=dev)
+        self._params = default_params(dtype=dtype, device=dev) if params is None else params
         self._lo, self._hi = surface_bounds(dtype=dtype, device=dev)
         self._rate = rate_bounds(dtype=dtype, device=dev)
         self._u_max = torch.maximum(self._lo.abs(), self._hi.abs())
@@ -120,8 +119,50 @@ class HarvSpinEnv(EnvBase):
         self.resets.rng = self.rng
         self._pool = None  # drawn from the new generator from the next reset on
 
-    def _plant_params(self, params: TensorDictBase):
+    # -- what the env's flight is made of (the single-aircraft path and the benchmarks) -----
+    @property
+    def params(self) -> HarvParams:
+        """The nominal airframe (each aircraft's ``"params"`` scale it)."""
+        return self._params
+
+    @property
+    def surface_limits(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(lo, hi)`` ``(3,)``: the surface position limits (rad) commands are clipped to."""
+        return self._lo, self._hi
+
+    @property
+    def rate_limits(self) -> torch.Tensor:
+        """``(3,)`` rad/s: the surface rate limits of the rate-limited actuator."""
+        return self._rate
+
+    @property
+    def u_max(self) -> torch.Tensor:
+        """``(3,)`` rad: the largest deflection magnitude per surface (scales the action terms)."""
+        return self._u_max
+
+    @property
+    def obs_std(self) -> torch.Tensor:
+        """``(8,)``: one standard deviation of the observation noise (``OBS_NOISE_STD``)."""
+        return self._obs_std
+
+    def plant_params(self, params: TensorDictBase | None) -> HarvParams:
+        """The plant parameters of each aircraft of a state's ``"params"``
+        (:func:`.aircraft.airframe`)."""
         return airframe(self._params, params)
+
+    def step_plant(self, x: torch.Tensor, u: torch.Tensor, params: HarvParams) -> torch.Tensor:
+        """One plant step of ``dt`` with controls ``u`` ``(N, 4)`` held, through the env's own
+        (with ``compile_plant``, compiled) plant step."""
+        return self._plant_step(x, u, params, self.dt, method=self.integrator)
+
+    def thrust_lbf(self, state: TensorDictBase) -> torch.Tensor:
+        """``(N, 1)`` lbf: each aircraft's thrust in ``state`` (idle, or with the throttle option
+        its setting's share of the military power left at its altitude)."""
+        idle = state["params", "thrust"].unsqueeze(-1)
+        if not self.throttle:
+            return idle
+        h = state["plant_state"][:, H : H + 1]
+        return throttle_thrust(h, idle, state["throttle"], self.max_thrust)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         N = self.num_envs
@@ -168,7 +209,15 @@ class HarvSpinEnv(EnvBase):
             device=dev,
         )
         reason = torch.zeros(n, 1, dtype=torch.int64, device=dev)
-        out = self._observe(fresh, fresh["surfaces"], fresh["surfaces"], reason)
+        out = observe(
+            self.options,
+            fresh,
+            fresh["surfaces"],
+            reason,
+            u_max=self._u_max,
+            obs_std=self._obs_std,
+            rng=self.rng,
+        )
         false = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
         return out
@@ -181,17 +230,16 @@ class HarvSpinEnv(EnvBase):
             action = action.to(device=self.device, dtype=self.dtype)
             tensordict.set("action", action)
         T.check_action(action, self.batch_size, self.throttle, finite=self.validate_actions)
-        cmd = saturate(action[..., :3], self._lo, self._hi)
-        # With a one-period delay the plant flies the previous command; the new one waits.
-        acting = tensordict["pending_action"] if self.action_delay else cmd
-        throttle = tensordict["throttle"]
-        thr_cmd = throttle
-        if self.throttle:
-            thr_cmd = action[..., 3:4].nan_to_num(0.0).clamp(0.0, 1.0).expand_as(throttle)
-        thr_acting = tensordict["pending_throttle"] if self.action_delay else thr_cmd
+        opts = self.options
+        cmd, acting, thr_cmd, thr_acting = command(opts, action, tensordict, self._lo, self._hi)
         x0 = tensordict["plant_state"]
         x, surfaces, throttle = self._integrate(
-            x0, tensordict["surfaces"], throttle, acting, thr_acting, tensordict["params"]
+            x0,
+            tensordict["surfaces"],
+            tensordict["throttle"],
+            acting,
+            thr_acting,
+            tensordict["params"],
         )
         latch = {k: tensordict[k] for k in LATCH_KEYS}
         tail = self._tail(
@@ -208,29 +256,18 @@ class HarvSpinEnv(EnvBase):
             throttle,
             self._u_max,
         )
+        clean = tail["clean"]
+        eps = noise_draws(
+            opts, clean.shape[0], rng=self.rng, dtype=clean.dtype, device=clean.device
+        )
+        obs = observation(opts, clean, eps, self._obs_std)
         state = tensordict.select(*CARRIED).clone(False)
         state.update(
-            {
-                "plant_state": tail["plant_state"],
-                "surfaces": surfaces,
-                "prev_action": cmd,
-                "pending_action": cmd,
-                "time": tail["time"],
-                "throttle": throttle,
-                "pending_throttle": thr_cmd,
-            }
+            next_state(
+                opts, tail, obs, surfaces=surfaces, cmd=cmd, throttle=throttle, thr_cmd=thr_cmd
+            )
         )
-        terminated, truncated = tail["terminated"], tail["truncated"]
-        out = self._observe(state, cmd, tensordict["prev_action"], tail["reason"], tail)
-        out.update(
-            {
-                "reward": -self.failure_penalty * terminated.to(self.dtype),
-                "done": terminated | truncated,
-                "terminated": terminated,
-                "truncated": truncated,
-            }
-        )
-        return out
+        return state
 
     def _integrate(self, x, surfaces, throttle, acting, thr_acting, params_td):
         """One control period of ``substeps`` plant steps with the commands held."""
@@ -242,29 +279,9 @@ class HarvSpinEnv(EnvBase):
             throttle,
             acting,
             thr_acting,
-            self._plant_params(params_td),
+            self.plant_params(params_td),
             params_td["thrust"].unsqueeze(-1),
             rate=self._rate,
             lo=self._lo,
             hi=self._hi,
-        )
-
-    def _step_plant(self, x: torch.Tensor, u: torch.Tensor, params) -> torch.Tensor:
-        return self._plant_step(x, u, params, self.dt, method=self.integrator)
-
-    def _thrust(self, h: torch.Tensor, idle: torch.Tensor, throttle: torch.Tensor):
-        return throttle_thrust(h, idle, throttle, self.max_thrust)  # lbf
-
-    def _observe(self, state, action, prev_action, reason, computed=None):
-        """Outputs, reward terms, the latch and the observations (:func:`.task.observe`)."""
-        return observe(
-            self.options,
-            state,
-            action,
-            prev_action,
-            reason,
-            u_max=self._u_max,
-            obs_std=self._obs_std,
-            rng=self.rng,
-            computed=computed,
         )

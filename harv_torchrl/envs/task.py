@@ -1,33 +1,22 @@
-"""The task of :class:`~.spin_env.HarvSpinEnv` as pure functions: its TorchRL specs, one
-control period of flight (:func:`fly_period`) and what the policy, the critic and the reward
-see of a state (:func:`observe`); the class around them is plumbing.
+"""The task of one aircraft of :class:`~.spin_env.HarvSpinEnv`, written once: what a step does
+around the plant's control period, and what the policy, the critic and the reward see of a
+state. The batched env runs it on tensors (``xp=TORCH``), the single-aircraft fast path
+(:mod:`.single`) on one aircraft's floats (``xp=SCALAR``, :mod:`harv_torchrl.xp`).
 
-:func:`fly_period` integrates ``substeps`` plant steps with the commands held, the surfaces
-following them ideally or through the rate-limited actuator, the throttle spooling with them
-(``throttle=True``); with ideal actuators and constant thrust it is
-:func:`~harv_torchrl.dynamics.integrate`, the same open-loop flight as the pro-spin hold.
+A step is :func:`command` (the clipped surface command, the one the plant flies, the throttle),
+then the backend's control period (:func:`.period.fly_period` or the compiled scalar plant),
+then :func:`step_tail` (the time grid, the termination, the failure and truncation flags, the
+reward terms, the recovered latch, the clean observation: :func:`observe_state`), then
+:func:`next_state`, the entries of the env's ``step(...)["next"]`` by name. A reset's state is
+observed by :func:`observe` (the env's tensors only: resets stay with the env).
 """
 
 from __future__ import annotations
 
-import torch
-from tensordict import TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
-
-from ..dynamics import SPOOL_SECONDS, flight_outputs, integrate, rate_limited
-from ..dynamics.engine import throttle_thrust
-from ..dynamics.params import column_names
-from ..dynamics.state import (
-    OBSERVED,
-    OUT,
-    OUTPUTS,
-    RATES,
-    H,
-    observation_layout,
-    privileged_layout,
-)
+from ..dynamics import flight_outputs
+from ..dynamics.state import OBSERVED, OUTPUTS, RATES
+from ..xp import TORCH
 from . import terms as T
-from .aircraft import PARAM_KEYS
 from .latch import LATCH_KEYS, update_latch
 from .options import EnvOptions
 
@@ -44,121 +33,47 @@ CARRIED: tuple[str, ...] = (
     "time_limit",
     "params",
 )
-#: Per-aircraft scalars the env carries in its tensordict.
-SCALAR_KEYS: tuple[str, ...] = (
-    "throttle",
-    "pending_throttle",
-    "time",
-    "h_handover",
-    "cond_time",
-    "cond_start_t",
-    "cond_start_h",
-    "altitude_loss",
-    "time_to_recover",
-    "altitude_lost",
-    "time_limit",
-)
 
 
-def env_specs(N: int, dtype, device, throttle: bool, lo, hi) -> dict:
-    """``observation_spec``, ``action_spec`` (the surface bounds ``lo``, ``hi``, and the
-    throttle in [0, 1] with ``throttle``), ``reward_spec`` and ``done_spec`` of N aircraft."""
-
-    def vec(n):
-        return Unbounded(shape=(N, n), dtype=dtype, device=device)
-
-    scalar, flag = vec(1), Categorical(2, shape=(N, 1), dtype=torch.bool, device=device)
-    n_coef = len(column_names())
-    params = {
-        k: Unbounded(shape=(N, n_coef) if k == "coef_scale" else (N,), dtype=dtype, device=device)
-        for k in PARAM_KEYS
-    }
-    observation = Composite(
-        observation=vec(len(observation_layout(throttle))),
-        privileged=vec(len(privileged_layout(throttle))),
-        flight=Composite({k: scalar.clone() for k in OUTPUTS}, shape=(N,)),
-        reward_terms=Composite({k: scalar.clone() for k in T.TERM_NAMES}, shape=(N,)),
-        plant_state=vec(13),
-        target=vec(3),
-        recovered=flag.clone(),
-        **{k: vec(3) for k in ("surfaces", "prev_action", "applied_action", "pending_action")},
-        **{k: scalar.clone() for k in SCALAR_KEYS},
-        termination_reason=Categorical(
-            len(T.Termination), shape=(N, 1), dtype=torch.int64, device=device
-        ),
-        params=Composite(params, shape=(N,)),
-        shape=(N,),
-    )
-    if throttle:
-        lo, hi = torch.cat((lo, lo.new_zeros(1))), torch.cat((hi, hi.new_ones(1)))
-    n = lo.shape[-1]
-    return {
-        "observation_spec": observation,
-        "action_spec": Bounded(
-            low=lo.expand(N, n), high=hi.expand(N, n), shape=(N, n), dtype=dtype, device=device
-        ),
-        "reward_spec": Unbounded(shape=(N, 1), dtype=dtype, device=device),
-        "done_spec": Composite(
-            done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(N,)
-        ),
-    }
+def command(opts: EnvOptions, action, state, lo, hi, *, xp=TORCH):
+    """``(cmd, acting, thr_cmd, thr_acting)`` of ``action`` in ``state`` (before the step): the
+    surface command clipped to ``[lo, hi]`` (the env's ``"applied_action"``), the one the plant
+    flies (with ``action_delay`` the last step's, ``"pending_action"``), and likewise the
+    throttle command (in [0, 1], NaN as 0; the setting kept without the ``throttle`` option)."""
+    cmd = xp.maximum(xp.minimum(action[..., :3], hi), lo)
+    acting = state["pending_action"] if opts.action_delay else cmd
+    thr_cmd = state["throttle"]
+    if opts.throttle:
+        thr = xp.clip(xp.nan_to_zero(xp.unbind(action)[3]), 0.0, 1.0)
+        thr_cmd = xp.expand_as(thr, thr_cmd)
+    thr_acting = state["pending_throttle"] if opts.action_delay else thr_cmd
+    return cmd, acting, thr_cmd, thr_acting
 
 
-def fly_period(
-    step, opts: EnvOptions, x, surfaces, throttle, acting, thr_acting, params, idle, *, rate, lo, hi
-):
-    """One control period: ``(x, surfaces, throttle)`` after ``opts.substeps`` plant steps
-    ``step`` (:func:`~harv_torchrl.dynamics.plant_step` or a compiled one) of ``opts.dt``, with
-    the surface command ``acting`` and the throttle command ``thr_acting`` held; ``idle``
-    ``(N, 1)`` lbf."""
-    dt, method = opts.dt, opts.integrator
-    if opts.actuator == "ideal" and not opts.throttle:
-        u = torch.cat((acting, idle), -1)
-        return (
-            integrate(x, u, params, dt, opts.substeps, method=method, step=step),
-            acting,
-            throttle,
-        )
-    spool = dt / SPOOL_SECONDS
-    for _ in range(opts.substeps):
-        if opts.actuator == "ideal":
-            surfaces = acting
-        else:
-            surfaces = rate_limited(surfaces, acting, rate, dt, lo, hi)
-        thrust = idle
-        if opts.throttle:
-            throttle = (
-                thr_acting
-                if opts.actuator == "ideal"
-                else throttle + (thr_acting - throttle).clamp(-spool, spool)
-            )
-            thrust = throttle_thrust(x[:, H : H + 1], idle, throttle, opts.max_thrust)
-        x = step(x, torch.cat((surfaces, thrust), -1), params, dt, method=method)
-    return x, surfaces, throttle
-
-
-def observe_tensors(
+def observe_state(
     opts: EnvOptions,
-    x: torch.Tensor,
-    y: torch.Tensor,
-    target: torch.Tensor,
-    surfaces: torch.Tensor,
-    action: torch.Tensor,
-    prev_action: torch.Tensor,
-    failure: torch.Tensor,
+    x,
+    y,
+    flight: dict,
+    target,
+    surfaces,
+    action,
+    prev_action,
+    failure,
     latch: dict,
-    t: torch.Tensor,
-    h0: torch.Tensor,
-    throttle: torch.Tensor,
-    u_max: torch.Tensor,
+    t,
+    h0,
+    throttle,
+    u_max,
+    *,
+    xp=TORCH,
 ) -> dict:
-    """What :func:`observe` computes, on tensors: the flight outputs by name, the reward terms,
-    the latch after the sample at time ``t`` (from ``latch``, its entries before), the clean
-    observation and the critic's ``privileged`` input, and the altitude loss; ``y`` the outputs
-    of the body state ``x``."""
-    flight = {k: y[:, i : i + 1] for i, k in enumerate(OUTPUTS)}
+    """What a state shows, from its body state ``x``, its outputs ``y`` and ``flight`` (``y``
+    by :data:`~harv_torchrl.dynamics.state.OUTPUTS` name): the reward terms, the latch after
+    the sample at time ``t`` (from ``latch``, its entries before), the clean observation and
+    the critic's ``privileged`` input, and the altitude loss."""
     terms = T.reward_terms(
-        x[:, RATES],
+        x[..., RATES],
         flight["alpha"],
         flight["beta"],
         flight["mu"],
@@ -168,7 +83,8 @@ def observe_tensors(
         prev_action,
         u_max,
         failure,
-        sink_rate=-flight["V"] * torch.sin(flight["gamma"]),
+        sink_rate=-flight["V"] * xp.sin(flight["gamma"]),
+        xp=xp,
     )
     h = flight["h"]
     new_latch = update_latch(
@@ -179,12 +95,13 @@ def observe_tensors(
         h0,
         period=opts.control_period,
         hold_periods=opts.periods(opts.recovery.hold_s),
+        xp=xp,
     )
     extra = (throttle,) if opts.throttle else ()
-    clean = torch.cat((y[:, : len(OBSERVED)], target, *extra), -1)
+    clean = xp.concat((y[..., : len(OBSERVED)], target, *extra))
     return {
         "clean": clean,
-        "privileged": torch.cat((clean, h, new_latch["recovered"].to(h.dtype)), -1),
+        "privileged": xp.concat((clean, h, xp.as_float(new_latch["recovered"], h))),
         "flight": flight,
         "reward_terms": terms,
         "latch": new_latch,
@@ -194,98 +111,133 @@ def observe_tensors(
 
 def step_tail(
     opts: EnvOptions,
-    x: torch.Tensor,
-    x0: torch.Tensor,
-    time: torch.Tensor,
-    time_limit: torch.Tensor,
+    x,
+    x0,
+    time,
+    time_limit,
     latch: dict,
-    target: torch.Tensor,
-    h0: torch.Tensor,
-    surfaces: torch.Tensor,
-    cmd: torch.Tensor,
-    prev_action: torch.Tensor,
-    throttle: torch.Tensor,
-    u_max: torch.Tensor,
+    target,
+    h0,
+    surfaces,
+    cmd,
+    prev_action,
+    throttle,
+    u_max,
+    *,
+    xp=TORCH,
+    outputs=flight_outputs,
 ) -> dict:
-    """Everything a step does after the control period's flight, on tensors (the env compiles
-    it with the plant): a non-finite row keeps its last state ``x0``, time advances one period
-    on the grid of whole periods, then the termination, the failure and truncation flags and
-    :func:`observe_tensors` of the new state; ``latch`` is the state's before the step."""
-    finite = torch.isfinite(x).all(-1, keepdim=True)
-    x = torch.where(finite, x, x0)
+    """Everything a step does after the control period's flight (the env compiles it with the
+    plant): a non-finite row keeps its last state ``x0``, time advances one period on the grid
+    of whole periods, then the termination, the failure and truncation flags and
+    :func:`observe_state` of the new state; ``latch`` is the state's before the step,
+    ``outputs`` the plant outputs of a body state (the backend's)."""
+    finite = xp.all_finite(x)
+    x = xp.where(finite, x, x0)
     # Time is kept on the grid of whole control periods: float32 time summed step by step
     # drifts (20,000 steps of 0.01 s add up to 199.97 s), which shifted truncation.
-    periods = torch.round(time / opts.control_period) + 1
+    periods = xp.round(time / opts.control_period) + 1
     t = periods * opts.control_period
-    y = flight_outputs(x)
-    V, alpha, h = (y[:, OUT[k] : OUT[k] + 1] for k in ("V", "alpha", "h"))
-    reason = T.termination(V, alpha, h, finite, opts.envelope)
-    terminated = T.is_failure(reason, latch["recovered"], opts.ground)
-    obs = observe_tensors(
-        opts, x, y, target, surfaces, cmd, prev_action, terminated, latch, t, h0, throttle, u_max
-    )
-    truncated = ((periods >= time_limit) | (reason != int(T.Termination.NONE))) & ~terminated
+    y = outputs(x)
+    flight = dict(zip(OUTPUTS, xp.columns(y)))
+    reason = T.termination(flight["V"], flight["alpha"], flight["h"], finite, opts.envelope, xp=xp)
+    terminated = T.is_failure(reason, latch["recovered"], opts.ground, xp=xp)
+    obs = observe_state(
+        opts, x, y, flight, target, surfaces, cmd, prev_action, terminated, latch, t, h0,
+        throttle, u_max, xp=xp,
+    )  # fmt: skip
+    ended = (periods >= time_limit) | (reason != int(T.Termination.NONE))
     return {
         **obs,
         "plant_state": x,
         "time": t,
         "reason": reason,
         "terminated": terminated,
+        "truncated": ended & xp.logical_not(terminated),
+    }
+
+
+def noise_draws(opts: EnvOptions, n: int, *, rng, dtype, device=None):
+    """``(n, 8)`` standard normal draws from the env's generator ``rng`` for the observation
+    noise of ``n`` aircraft, or ``None`` without ``obs_noise`` (nothing is drawn)."""
+    if opts.obs_noise <= 0:
+        return None
+    import torch
+
+    return torch.randn(n, len(OBSERVED), generator=rng, device=device, dtype=dtype)
+
+
+def observation(opts: EnvOptions, clean, eps, obs_std, *, xp=TORCH):
+    """The policy's ``"observation"``: the clean one with ``opts.obs_noise`` x ``obs_std`` x
+    ``eps`` (standard normal draws, the env's generator) on the observed outputs."""
+    if opts.obs_noise <= 0:
+        return clean
+    n = len(OBSERVED)
+    return xp.concat((clean[..., :n] + opts.obs_noise * obs_std * eps, clean[..., n:]))
+
+
+def observed(computed: dict, obs, action, reason) -> dict:
+    """The entries :func:`observe_state`'s ``computed`` gives a state, by the env's key, with
+    its (noisy) observation ``obs``, the applied ``action`` and the termination ``reason``."""
+    return {
+        "observation": obs,
+        "privileged": computed["privileged"],
+        "flight": computed["flight"],
+        "reward_terms": computed["reward_terms"],
+        "applied_action": action,
+        **computed["latch"],
+        "altitude_loss": computed["altitude_loss"],
+        "termination_reason": reason,
+    }
+
+
+def next_state(
+    opts: EnvOptions, tail: dict, obs, *, surfaces, cmd, throttle, thr_cmd, xp=TORCH
+) -> dict:
+    """Every entry of a step's next state that the step writes (the env's ``step(...)["next"]``
+    less the :data:`CARRIED` entries it does not touch), by key: :func:`step_tail`'s ``tail``,
+    the observation ``obs``, and the base env's reward (``-failure_penalty`` on a failing step,
+    the reward transforms add theirs)."""
+    terminated, truncated = tail["terminated"], tail["truncated"]
+    return {
+        "plant_state": tail["plant_state"],
+        "surfaces": surfaces,
+        "prev_action": cmd,
+        "pending_action": cmd,
+        "time": tail["time"],
+        "throttle": throttle,
+        "pending_throttle": thr_cmd,
+        **observed(tail, obs, cmd, tail["reason"]),
+        "reward": -opts.failure_penalty * xp.as_float(terminated, tail["time"]),
+        "done": terminated | truncated,
+        "terminated": terminated,
         "truncated": truncated,
     }
 
 
-def observe(
-    opts: EnvOptions,
-    state: TensorDictBase,
-    action: torch.Tensor,
-    prev_action: torch.Tensor,
-    reason: torch.Tensor,
-    *,
-    u_max: torch.Tensor,
-    obs_std: torch.Tensor,
-    rng: torch.Generator | None = None,
-    computed: dict | None = None,
-) -> TensorDictBase:
-    """Write into ``state`` (a post-step state) its outputs, reward terms, recovered latch
-    (:mod:`.latch`), ``observation`` (noisy with ``opts.obs_noise``, drawn from ``rng``) and
-    ``privileged`` critic input; ``computed`` is :func:`observe_tensors` of it if known (a
-    step's :func:`step_tail`), else the state is a fresh start (no failure) and it is computed
-    here. ``u_max`` the surface travel the action terms are scaled by, ``obs_std`` the noise's
-    standard deviations (``OBS_NOISE_STD``)."""
-    if computed is None:
-        x = state["plant_state"]
-        latch = {k: state[k] for k in LATCH_KEYS}
-        computed = observe_tensors(
-            opts,
-            x,
-            flight_outputs(x),
-            state["target"],
-            state["surfaces"],
-            action,
-            prev_action,
-            reason != int(T.Termination.NONE),
-            latch,
-            state["time"],
-            state["h_handover"],
-            state["throttle"],
-            u_max,
-        )
-    obs = computed["clean"]
-    if opts.obs_noise > 0:
-        n, y = len(OBSERVED), obs
-        eps = torch.randn(y.shape[0], n, generator=rng, device=y.device, dtype=y.dtype)
-        obs = torch.cat((y[:, :n] + opts.obs_noise * obs_std * eps, y[:, n:]), -1)
-    state.update(
-        {
-            "observation": obs,
-            "privileged": computed["privileged"],
-            "flight": computed["flight"],
-            "reward_terms": computed["reward_terms"],
-            "applied_action": action,
-            **computed["latch"],
-            "altitude_loss": computed["altitude_loss"],
-            "termination_reason": reason,
-        }
+def observe(opts: EnvOptions, state, action, reason, *, u_max, obs_std, rng=None):
+    """Write into a fresh start ``state`` (a reset's tensordict, no failure) its outputs,
+    reward terms, latch, observation (noisy with ``opts.obs_noise``, drawn from ``rng``) and
+    ``privileged`` critic input; ``action`` the surfaces it starts with."""
+    x = state["plant_state"]
+    y = flight_outputs(x)
+    computed = observe_state(
+        opts,
+        x,
+        y,
+        dict(zip(OUTPUTS, TORCH.columns(y))),
+        state["target"],
+        state["surfaces"],
+        action,
+        action,
+        reason != int(T.Termination.NONE),
+        {k: state[k] for k in LATCH_KEYS},
+        state["time"],
+        state["h_handover"],
+        state["throttle"],
+        u_max,
     )
+    clean = computed["clean"]
+    eps = noise_draws(opts, clean.shape[0], rng=rng, dtype=clean.dtype, device=clean.device)
+    state.update(observed(computed, observation(opts, clean, eps, obs_std), action, reason))
     return state

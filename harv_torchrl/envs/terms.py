@@ -1,9 +1,11 @@
-"""Reward terms, recovery bookkeeping and termination predicates of the spin-recovery task.
+"""Reward terms, the recovered condition and termination predicates of the spin-recovery task.
 
-Every function is pure and batched over the leading dims; shapes are ``(..., 1)`` as TorchRL
-expects for per-env scalars. The terms are the raw ingredients of the paper's reward (section
-IV-A); how they are weighted is the business of the reward transforms
-(:mod:`harv_torchrl.envs.transforms`).
+Every function is pure and written once over an array namespace ``xp``
+(:mod:`harv_torchrl.xp`): batched over the leading dims with ``xp=TORCH`` (the default; shapes
+``(..., 1)`` as TorchRL expects for per-env scalars), or on one aircraft's floats with
+``xp=SCALAR`` (the single-aircraft fast path). The terms are the raw ingredients of the paper's
+reward (section IV-A); how they are weighted is the business of the reward transforms
+(:mod:`harv_torchrl.transforms`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import torch
 from ..dynamics import DEG
 from ..dynamics.frames import wrap_angle
 from ..dynamics.state import OUT, OUT_RATES, TARGET
+from ..xp import TORCH
 
 #: Names of the reward terms the env emits under ``("reward_terms", name)``.
 TERM_NAMES: tuple[str, ...] = (
@@ -68,107 +71,122 @@ class RecoveryCriteria:
 
 
 def reward_terms(
-    omega: torch.Tensor,
-    alpha: torch.Tensor,
-    beta: torch.Tensor,
-    mu: torch.Tensor,
-    target: torch.Tensor,
-    surfaces: torch.Tensor,
-    action: torch.Tensor,
-    prev_action: torch.Tensor,
-    u_max: torch.Tensor,
-    failure: torch.Tensor,
-    sink_rate: torch.Tensor | None = None,
-) -> dict[str, torch.Tensor]:
-    """All :data:`TERM_NAMES` as ``(..., 1)`` tensors.
+    omega,
+    alpha,
+    beta,
+    mu,
+    target,
+    surfaces,
+    action,
+    prev_action,
+    u_max,
+    failure,
+    sink_rate=None,
+    *,
+    xp=TORCH,
+) -> dict:
+    """All :data:`TERM_NAMES`, ``(..., 1)`` tensors (or, with ``xp=SCALAR``, floats of one
+    aircraft; :mod:`harv_torchrl.xp`).
 
     Args: omega ``(..., 3)`` rad/s; alpha, beta, mu ``(..., 1)`` rad; target ``(..., 3)``
     [alpha_d, beta_d, mu_d]; surfaces (applied), action and prev_action (commanded) ``(..., 3)``
     rad; u_max ``(3,)`` the largest deflection magnitude per surface; failure ``(..., 1)`` bool;
     sink_rate ``(..., 1)`` ft/s (zero when not given).
     """
-    p, q, r = omega.split(1, dim=-1)
-    alpha_d, beta_d, mu_d = target.split(1, dim=-1)  # TARGET order
+    p, q, r = xp.unbind(omega)
+    alpha_d, beta_d, mu_d = xp.unbind(target)  # TARGET order
     e_a = alpha - alpha_d
-    rate_sq = (omega**2).sum(-1, keepdim=True)
+    rate_sq = xp.sum(omega**2)
     return {
         "rate_sq": rate_sq,
-        "rate_norm": torch.sqrt(rate_sq),
-        "rate_max": omega.abs().amax(-1, keepdim=True),
-        "coupling": (p * q).abs() + (q * r).abs() + (p * r).abs(),
+        "rate_norm": xp.sqrt(rate_sq),
+        "rate_max": xp.amax(abs(omega)),
+        "coupling": abs(p * q) + abs(q * r) + abs(p * r),
         "alpha_err": e_a,
         "beta_err": beta - beta_d,
-        "mu_err": wrap_angle(mu - mu_d),
+        "mu_err": xp.wrap_angle(mu - mu_d),
         "alpha_err_q": e_a * q,
-        "action_energy": ((surfaces / u_max) ** 2).sum(-1, keepdim=True),
-        "action_rate": (((action - prev_action) / u_max) ** 2).sum(-1, keepdim=True),
-        "failure": failure.to(omega.dtype),
-        "sink_rate": torch.zeros_like(alpha) if sink_rate is None else sink_rate,
+        "action_energy": xp.sum((surfaces / u_max) ** 2),
+        "action_rate": xp.sum(((action - prev_action) / u_max) ** 2),
+        "failure": xp.as_float(failure, alpha),
+        "sink_rate": xp.zeros_like(alpha) if sink_rate is None else sink_rate,
     }
 
 
-def termination(
-    V: torch.Tensor,
-    alpha: torch.Tensor,
-    h: torch.Tensor,
-    finite: torch.Tensor,
-    envelope: Envelope,
-) -> torch.Tensor:
-    """:class:`Termination` code ``(..., 1)`` int64; the first matching reason wins."""
-    reason = torch.zeros_like(V, dtype=torch.int64)
+def termination(V, alpha, h, finite, envelope: Envelope, *, xp=TORCH):
+    """:class:`Termination` code ``(..., 1)`` int64 (an ``int`` with ``xp=SCALAR``); the first
+    matching reason wins."""
+    reason = xp.zeros_int(V)
     checks = (
-        (~finite, Termination.NUMERICAL),
+        (xp.logical_not(finite), Termination.NUMERICAL),
         ((alpha < envelope.alpha_min) | (alpha > envelope.alpha_max), Termination.ALPHA_ENVELOPE),
         ((V < envelope.v_min) | (V > envelope.v_max), Termination.AIRSPEED),
         (h < envelope.h_min, Termination.GROUND),
     )
     for hit, code in reversed(checks):
-        reason = torch.where(hit, torch.full_like(reason, int(code)), reason)
+        reason = xp.where(hit, int(code), reason)
     return reason
+
+
+def recovery_margins(rate_norm, alpha_err, beta_err, mu_err, criteria: RecoveryCriteria):
+    """The recovered condition's four errors over their :class:`RecoveryCriteria` tolerances:
+    |omega|, |alpha - alpha_d|, |beta - beta_d|, |wrap(mu - mu_d)|; the condition holds where
+    all four are below 1 (:func:`within`). The one definition: the env's online latch
+    (:func:`in_recovered_condition`, on its reward terms) and the offline metrics and optimiser
+    (:func:`recovery_errors`, on recorded outputs) both read it."""
+    return (
+        rate_norm / criteria.rate,
+        abs(alpha_err) / criteria.alpha,
+        abs(beta_err) / criteria.beta,
+        abs(mu_err) / criteria.mu,
+    )
 
 
 def recovery_errors(
     outputs: torch.Tensor, target: torch.Tensor, criteria: RecoveryCriteria = RecoveryCriteria()
 ) -> torch.Tensor:
-    """``(..., T, 4)``: |omega|, |alpha - alpha_d|, |beta - beta_d|, |wrap(mu - mu_d)| over
-    their :class:`RecoveryCriteria` tolerances, from plant outputs ``(..., T, 13)``
-    (:data:`~harv_torchrl.dynamics.state.OUTPUTS`) and targets ``(..., 3)``. All four below 1
-    is the recovered condition (offline metrics and the optimiser; the env's online latch reads
-    the same tolerances from its reward terms, :func:`in_recovered_condition`)."""
+    """``(..., T, 4)``: :func:`recovery_margins` of plant outputs ``(..., T, 13)``
+    (:data:`~harv_torchrl.dynamics.state.OUTPUTS`) and targets ``(..., 3)``, for the offline
+    metrics and the optimiser."""
     tgt = target.unsqueeze(-2)
     a, b, m = OUT["alpha"], OUT["beta"], OUT["mu"]
     ia, ib, im = (TARGET.index(k) for k in ("alpha_d", "beta_d", "mu_d"))
-    return torch.stack(
-        (
-            outputs[..., OUT_RATES].norm(dim=-1) / criteria.rate,
-            (outputs[..., a] - tgt[..., ia]).abs() / criteria.alpha,
-            (outputs[..., b] - tgt[..., ib]).abs() / criteria.beta,
-            wrap_angle(outputs[..., m] - tgt[..., im]).abs() / criteria.mu,
-        ),
-        -1,
+    margins = recovery_margins(
+        outputs[..., OUT_RATES].norm(dim=-1),
+        outputs[..., a] - tgt[..., ia],
+        outputs[..., b] - tgt[..., ib],
+        wrap_angle(outputs[..., m] - tgt[..., im]),
+        criteria,
+    )
+    return torch.stack(margins, -1)
+
+
+def within(margins):
+    """The recovered condition from its four :func:`recovery_margins`: all below 1."""
+    rate, alpha, beta, mu = margins
+    return (rate < 1.0) & (alpha < 1.0) & (beta < 1.0) & (mu < 1.0)
+
+
+def in_recovered_condition(terms, crit: RecoveryCriteria):
+    """``(..., 1)`` bool (a ``bool`` of one aircraft's floats): the recovered condition of a
+    state's reward terms (:func:`within` its :func:`recovery_margins`)."""
+    return within(
+        recovery_margins(
+            terms["rate_norm"], terms["alpha_err"], terms["beta_err"], terms["mu_err"], crit
+        )
     )
 
 
-def in_recovered_condition(terms: dict[str, torch.Tensor], crit: RecoveryCriteria) -> torch.Tensor:
-    """``(..., 1)`` bool: rates low and alpha, beta, mu within tolerance of their targets."""
-    return (
-        (terms["rate_norm"] < crit.rate)
-        & (terms["alpha_err"].abs() < crit.alpha)
-        & (terms["beta_err"].abs() < crit.beta)
-        & (terms["mu_err"].abs() < crit.mu)
-    )
-
-
-def is_failure(reason: torch.Tensor, recovered: torch.Tensor, ground: str) -> torch.Tensor:
+def is_failure(reason, recovered, ground: str, *, xp=TORCH):
     """``(..., 1)`` bool: which episode ends are failures (the others truncate) under the env's
     ``ground`` option (:mod:`~harv_torchrl.envs.options`); ``recovered`` is the latch before
     the step."""
     failure = reason != int(Termination.NONE)
     hit = reason == int(Termination.GROUND)
     if ground == "truncate":
-        failure = failure & ~hit
+        failure = failure & xp.logical_not(hit)
     elif ground == "truncate_recovered":
-        failure = failure & ~(hit & recovered)
+        failure = failure & xp.logical_not(hit & recovered)
     return failure
 
 

@@ -44,7 +44,7 @@ import torch
 from ..dynamics import HarvParams, aero, density
 from ..dynamics.frames import air_data
 from ..dynamics.state import OUT, OUT_RATES, RATES, TARGET, VEL, H
-from ..envs.terms import RecoveryCriteria, recovery_errors, wrap_angle
+from ..envs.terms import RecoveryCriteria, recovery_errors, within, wrap_angle
 
 METRIC_KEYS: tuple[str, ...] = (
     "recovered",
@@ -114,8 +114,9 @@ def normal_load_factor(
 def recovered_condition(
     outputs: torch.Tensor, target: torch.Tensor, criteria: RecoveryCriteria = RecoveryCriteria()
 ) -> torch.Tensor:
-    """``(..., T)`` bool: the recovered condition at every sample."""
-    return (recovery_errors(outputs, target, criteria) < 1.0).all(-1)
+    """``(..., T)`` bool: the recovered condition at every sample
+    (:func:`~harv_torchrl.envs.terms.within` its margins)."""
+    return within(recovery_errors(outputs, target, criteria).unbind(-1))
 
 
 def recovery_index(cond: torch.Tensor, hold_samples: int) -> torch.Tensor:

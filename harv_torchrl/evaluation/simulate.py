@@ -16,7 +16,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from ..dynamics.state import OUTPUTS, H
+from ..dynamics.state import OUTPUTS
 from ..envs import HarvSpinEnv
 from ..scenario import Trajectory
 from .metrics import normal_load_factor, trajectory_metrics
@@ -76,12 +76,8 @@ def _sample(td: TensorDictBase, env: HarvSpinEnv, load_factor: bool = True):
     y = torch.cat([td["flight", k] for k in OUTPUTS], -1)
     nz = td["plant_state"]
     if load_factor:
-        nz = normal_load_factor(nz, td["surfaces"], env._plant_params(td["params"]))
-    idle = td["params", "thrust"].unsqueeze(-1)
-    thrust = (
-        env._thrust(td["plant_state"][:, H : H + 1], idle, td["throttle"]) if env.throttle else idle
-    )
-    return y, td["surfaces"], nz, thrust.squeeze(-1)
+        nz = normal_load_factor(nz, td["surfaces"], env.plant_params(td["params"]))
+    return y, td["surfaces"], nz, env.thrust_lbf(td).squeeze(-1)
 
 
 def single_aircraft(env) -> bool:
@@ -173,7 +169,7 @@ def simulate(
     load_factor = torch.stack(nzs, 1)
     if runner is not None:  # one call over the flight, not ~1.5 ms a sample at N = 1
         load_factor = normal_load_factor(
-            load_factor, torch.stack(us, 1), env._plant_params(td["params"])
+            load_factor, torch.stack(us, 1), env.plant_params(td["params"])
         )
     # A row that ended keeps the sample on which it ended (``seen``), so ground impact appears
     # in the figures; everything after it is masked.

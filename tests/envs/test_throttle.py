@@ -13,6 +13,7 @@ import torch
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.controllers.throttle import ThrottleProcedure
 from harv_torchrl.dynamics import IDLE_THRUST_LBF, MILITARY_THRUST_LBF, SPOOL_SECONDS
+from harv_torchrl.dynamics.engine import throttle_thrust
 from harv_torchrl.envs import HarvSpinEnv
 
 from ._states import at_state
@@ -60,11 +61,13 @@ def test_thrust_lapses_with_density_as_documented():
     env = _env(throttle=True)
     idle = torch.tensor([[IDLE_THRUST_LBF]], dtype=torch.float64)
     h = torch.tensor([[0.0], [20_000.0]], dtype=torch.float64)
-    full = env._thrust(h, idle, torch.ones(2, 1, dtype=torch.float64)).squeeze(-1)
+    full = throttle_thrust(h, idle, torch.ones(2, 1, dtype=torch.float64), env.max_thrust)
+    full = full.squeeze(-1)
     # ISA density ratio at 20,000 ft: 0.5328 (standard atmosphere tables)
     assert math.isclose(float(full[0]), MILITARY_THRUST_LBF, rel_tol=1e-9)
     assert math.isclose(float(full[1]), MILITARY_THRUST_LBF * 0.5328**0.7, rel_tol=2e-3)
-    half = env._thrust(h, idle, torch.full((2, 1), 0.5, dtype=torch.float64)).squeeze(-1)
+    half = throttle_thrust(h, idle, torch.full((2, 1), 0.5, dtype=torch.float64), env.max_thrust)
+    half = half.squeeze(-1)
     torch.testing.assert_close(half, (full + IDLE_THRUST_LBF) / 2)
 
 
@@ -77,10 +80,11 @@ def test_full_power_accelerates_by_thrust_over_mass():
     nxt = env.step(td)["next"]
     dV = float(nxt["flight", "V"][0] - nxt["flight", "V"][1])
     alpha, h = float(td["flight", "alpha"][0]), float(td["flight", "h"][0])
-    thrust = env._thrust(
+    thrust = throttle_thrust(
         torch.tensor([[h]], dtype=torch.float64),
         torch.tensor([[IDLE_THRUST_LBF]], dtype=torch.float64),
         torch.ones(1, 1, dtype=torch.float64),
+        env.max_thrust,
     )
     mass = float(td["params", "mass"][0])
     expected = float(thrust - IDLE_THRUST_LBF) * math.cos(alpha) / mass * 0.1
