@@ -5,10 +5,11 @@ transforms, so the task, its resets, rewards and terminations are those of the T
 is the paper's setup (one Gym env stepped from Python, e.g. by Stable-Baselines3).
 
 Between resets it flies the aircraft on the single-aircraft fast path
-(:mod:`harv_torchrl.envs.single`: the compiled scalar plant and the env's step on floats, about
-100x faster than a TorchRL step of one aircraft; a test holds the two to 1e-6 over a 60 s
-closed-loop flight). ``fast=False`` steps the TorchRL env itself; a reward transform without
-``scalar_part`` does so too.
+(:mod:`harv_torchrl.envs.single`: the compiled scalar plant, and the env's own task and reward
+terms run on one aircraft's floats, about 100x faster than a TorchRL step of one aircraft; a
+test holds the two to 1e-6 over a 60 s closed-loop flight). ``fast=False`` steps the TorchRL
+env itself; a reward transform that defines only ``part`` does so too. Either way the
+observation and ``info`` are read from the same entries of the step's next state.
 
 Spaces: observation ``Box(-inf, inf, (11,))`` float32 -- [V, alpha, beta, p, q, r, mu, gamma,
 alpha_d, beta_d, mu_d], whose physical ranges are paper Table 1 (unbounded here because the
@@ -27,12 +28,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, is_tensor_collection
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import step_mdp
 
 from ..transforms import reward_transforms
-from .single import SingleAircraft, unsupported
+from .single import SingleAircraft, scalars, unsupported
 from .spin_env import HarvSpinEnv
 from .terms import Termination
 
@@ -111,7 +112,8 @@ class HarvSpinGymEnv(gym.Env):
         self._td = self._env.reset()
         if self._fast is not None:
             self._fast.load(self._td)
-        return self._obs(self._td), self._info(self._td)
+        state = scalars(self._td)
+        return self._obs(state), self._info(state)
 
     @property
     def fast(self) -> bool:
@@ -124,32 +126,37 @@ class HarvSpinGymEnv(gym.Env):
         # clipped here, once, for both paths (the envs themselves refuse non-finite commands)
         a64 = clip_action(action, *self._bounds, self._n_act, validate=self._validate)
         if self._fast is not None:
-            return self._fast.step(a64)
-        a = torch.as_tensor(a64.astype(np.float32).reshape(1, self._n_act))
-        self._td.set("action", a)
-        out = self._env.step(self._td)
-        nxt = out["next"]
-        reward = float(nxt["reward"])
-        terminated, truncated = bool(nxt["terminated"]), bool(nxt["truncated"])
-        info = self._info(nxt)
-        self._td = step_mdp(out, keep_other=True)
-        return self._obs(nxt), reward, terminated, truncated, info
+            nxt, reward, parts = self._fast.step(a64)
+        else:
+            a = torch.as_tensor(a64.astype(np.float32).reshape(1, self._n_act))
+            self._td.set("action", a)
+            out = self._env.step(self._td)
+            nxt = scalars(out["next"])
+            reward, parts = nxt["reward"], None
+            self._td = step_mdp(out, keep_other=True)
+        info = self._info(nxt, parts)
+        return self._obs(nxt), reward, nxt["terminated"], nxt["truncated"], info
 
     @staticmethod
-    def _obs(td) -> np.ndarray:
-        return td["observation"][0].detach().numpy().astype(np.float32)
+    def _obs(state) -> np.ndarray:
+        return np.asarray(state["observation"], dtype=np.float32)
 
     @staticmethod
-    def _info(td) -> dict[str, Any]:
+    def _info(state, parts=None) -> dict[str, Any]:
+        """``info`` of a state (the env's tensordict, its :func:`~.single.scalars`, or the fast
+        path's) and its reward parts (by default the state's ``"reward_parts"``)."""
+        if is_tensor_collection(state):
+            state = scalars(state)
+        if parts is None:
+            parts = state.get("reward_parts", {})
         info = {
-            "termination_reason": Termination(int(td["termination_reason"])).name.lower(),
-            "recovered": bool(td["recovered"]),
-            "time": float(td["time"]),
-            "altitude_loss": float(td["altitude_loss"]),
-            "time_to_recover": float(td["time_to_recover"]),
-            "altitude_lost": float(td["altitude_lost"]),
-            "applied_action": td["applied_action"][0].detach().numpy(),
+            "termination_reason": Termination(state["termination_reason"]).name.lower(),
+            "recovered": state["recovered"],
+            "time": state["time"],
+            "altitude_loss": state["altitude_loss"],
+            "time_to_recover": state["time_to_recover"],
+            "altitude_lost": state["altitude_lost"],
+            "applied_action": state["applied_action"],
         }
-        if "reward_parts" in td.keys():
-            info.update({f"reward/{k}": float(v) for k, v in td["reward_parts"].items()})
+        info.update({f"reward/{k}": v for k, v in parts.items()})
         return info

@@ -41,13 +41,12 @@ Choices where the paper is ambiguous (each configurable):
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import torch
 from tensordict import TensorDictBase
 
-from .reward_term import RewardTerm, _term
+from .reward_term import RewardTerm, Transition, _term
 
 
 class TwoPhaseReward(RewardTerm):
@@ -98,7 +97,7 @@ class TwoPhaseReward(RewardTerm):
         self.w_alpha, self.w_beta, self.w_mu = w_alpha, w_beta, w_mu
 
     def _phases(self, t):
-        """``(r1, r2, extra)`` from the reward terms ``t`` (tensors or, one aircraft, floats)."""
+        """``(r1, r2, extra)`` from the reward terms ``t`` of s'."""
         e_a, e_b, e_mu = t["alpha_err"], t["beta_err"], t["mu_err"]
         r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
         r2 = (
@@ -117,19 +116,12 @@ class TwoPhaseReward(RewardTerm):
         )
         return r1, r2, extra
 
-    def part(self, tensordict, next_tensordict):
-        t = {k[-1]: next_tensordict.get(k) for k in self.in_keys}
-        r1, r2, extra = self._phases(t)
-        phase2 = t[self.indicator] < self.threshold
-        if self.bonus_in_phase1:
-            return torch.where(phase2, r2, r1) + extra
-        return torch.where(phase2, r2 + extra, r1)
-
-    def scalar_part(self, before, after):
+    def reward(self, xp, before, after):
         r1, r2, extra = self._phases(after)
-        if after[self.indicator] < self.threshold:
-            return r2 + extra
-        return r1 + extra if self.bonus_in_phase1 else r1
+        phase2 = after[self.indicator] < self.threshold
+        if self.bonus_in_phase1:
+            return xp.where(phase2, r2, r1) + extra
+        return xp.where(phase2, r2 + extra, r1)
 
 
 class PotentialShaping(RewardTerm):
@@ -171,38 +163,27 @@ class PotentialShaping(RewardTerm):
 
     def potential(self, td: TensorDictBase) -> torch.Tensor:
         """``scale * sigma`` of the state whose reward terms ``td`` holds, ``(..., 1)``."""
-        return self._sigma(lambda name: td.get(_term(name)))
+        return self._sigma(Transition(td))
 
-    def scalar_potential(self, terms) -> float:
-        """:meth:`potential` of one state's reward terms on floats."""
-        return self._sigma(terms.__getitem__)
-
-    def _sigma(self, term):
-        """``scale * sigma`` with ``term(name)`` the reward term ``name`` of the state."""
-        sigma = -(term("alpha_err") ** 2) - self.w_p21 * term("rate_sq")
+    def _sigma(self, terms):
+        """``scale * sigma`` of the state whose reward terms ``terms`` maps by name."""
+        sigma = -(terms["alpha_err"] ** 2) - self.w_p21 * terms["rate_sq"]
         if self.w_beta:
-            sigma = sigma - self.w_beta * term("beta_err") ** 2
+            sigma = sigma - self.w_beta * terms["beta_err"] ** 2
         if self.w_mu:
-            sigma = sigma - self.w_mu * term("mu_err") ** 2
+            sigma = sigma - self.w_mu * terms["mu_err"] ** 2
         return self.scale * sigma
 
-    def part(self, tensordict, next_tensordict):
-        if tensordict is None:
+    def reward(self, xp, before, after):
+        if before is None:
             raise RuntimeError(
                 "PotentialShaping needs the transition's state s: call it on a "
                 "tensordict with a 'next' entry (forward) or inside an env"
             )
-        sigma_next = self.potential(next_tensordict)
+        sigma_next = self._sigma(after)
         if self.terminal_potential == "zero":
-            terminated = next_tensordict.get("terminated")
-            sigma_next = torch.where(terminated, torch.zeros_like(sigma_next), sigma_next)
-        return self.gamma * sigma_next - self.potential(tensordict)
-
-    def scalar_part(self, before, after):
-        sigma_next = self.scalar_potential(after)
-        if self.terminal_potential == "zero" and after["terminated"]:
-            sigma_next = 0.0
-        return self.gamma * sigma_next - self.scalar_potential(before)
+            sigma_next = xp.where(after["terminated"], xp.zeros_like(sigma_next), sigma_next)
+        return self.gamma * sigma_next - self._sigma(before)
 
 
 class ActionRatePenalty(RewardTerm):
@@ -216,10 +197,7 @@ class ActionRatePenalty(RewardTerm):
         super().__init__([_term("action_rate")])
         self.weight = weight
 
-    def part(self, tensordict, next_tensordict):
-        return -self.weight * next_tensordict.get(_term("action_rate"))
-
-    def scalar_part(self, before, after):
+    def reward(self, xp, before, after):
         return -self.weight * after["action_rate"]
 
 
@@ -255,30 +233,19 @@ class AltitudePenalty(RewardTerm):
         self.weight, self.until_recovered, self.scale_ft = weight, until_recovered, scale_ft
         self.part_name = name  # ("reward_parts", name): two of them (linear + relative) can stack
 
-    def part(self, tensordict, next_tensordict):
+    def reward(self, xp, before, after):
         if self.scale_ft is None:
-            cost = next_tensordict.get(_term("sink_rate")).clamp_min(0.0)
+            cost = xp.clamp_min(after["sink_rate"], 0.0)
         else:
-            if tensordict is None:
+            if before is None:
                 raise RuntimeError(
                     "AltitudePenalty(scale_ft=...) needs the transition's state "
                     "s: call it inside an env"
                 )
             c = self.scale_ft
-            lost = next_tensordict.get("altitude_loss").clamp_min(0.0)
-            before = tensordict.get("altitude_loss").clamp_min(0.0)
-            cost = torch.log1p(lost / c) - torch.log1p(before / c)
+            lost = xp.clamp_min(after["altitude_loss"], 0.0)
+            prev = xp.clamp_min(before["altitude_loss"], 0.0)
+            cost = xp.log1p(lost / c) - xp.log1p(prev / c)
         if self.until_recovered:
-            cost = torch.where(next_tensordict.get("recovered"), torch.zeros_like(cost), cost)
-        return -self.weight * cost
-
-    def scalar_part(self, before, after):
-        if self.scale_ft is None:
-            cost = max(after["sink_rate"], 0.0)
-        else:
-            c = self.scale_ft
-            lost, prev = max(after["altitude_loss"], 0.0), max(before["altitude_loss"], 0.0)
-            cost = math.log1p(lost / c) - math.log1p(prev / c)
-        if self.until_recovered and after["recovered"]:
-            cost = 0.0
+            cost = xp.where(after["recovered"], xp.zeros_like(cost), cost)
         return -self.weight * cost

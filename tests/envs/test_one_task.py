@@ -12,10 +12,14 @@ import math
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 
 from harv_torchrl.dynamics import DEG, flight_outputs
-from harv_torchrl.envs import EnvOptions, UpsetDistribution, sample_upsets
+from harv_torchrl.envs import TERM_NAMES, EnvOptions, UpsetDistribution, sample_upsets
+from harv_torchrl.envs.single import scalars
 from harv_torchrl.envs.task import command, step_tail
+from harv_torchrl.transforms import reward_transforms
+from harv_torchrl.transforms.reward_term import Transition
 from harv_torchrl.xp import SCALAR
 
 N = 64
@@ -137,3 +141,30 @@ def test_the_command_on_floats_is_the_command_on_tensors():
         for b, o in zip(batched, one):
             np.testing.assert_array_equal(np.atleast_1d(o), b[i].numpy())
     assert batched[2][3].item() == 0.0 and batched[2][4].item() == 1.0  # NaN is 0, inf full
+
+
+def test_every_reward_term_on_floats_is_its_part_on_tensors():
+    gen = torch.Generator().manual_seed(2)
+    stack = reward_transforms(
+        "pbrs",
+        gamma=0.99,
+        action_rate={"weight": 0.01},
+        altitude={"weight": 300.0, "scale_ft": 300.0},
+    )
+
+    def state(extra):
+        terms = {k: 0.3 * torch.randn(N, 1, generator=gen, dtype=torch.float64) for k in TERM_NAMES}
+        terms["rate_norm"] = terms["rate_norm"].abs()  # about half below the phase threshold
+        terms["alpha_err"] = terms["alpha_err"] * 0.1  # some inside the bonus tolerance
+        loss = 2_000 * torch.randn(N, 1, generator=gen, dtype=torch.float64)
+        return TensorDict({"reward_terms": terms, "altitude_loss": loss, **extra}, [N])
+
+    flags = lambda p: torch.rand(N, 1, generator=gen) < p  # noqa: E731
+    td = state({})
+    td["next"] = state({"recovered": flags(0.5), "terminated": flags(0.3)})
+    for term in stack:
+        batched = term.part(td, td["next"])
+        for i in range(N):
+            row = scalars(td[i : i + 1])
+            one = term.reward(SCALAR, Transition(row), Transition(row["next"]))
+            assert one == pytest.approx(batched[i].item(), rel=1e-12, abs=1e-12), (term, i)

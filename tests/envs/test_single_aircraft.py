@@ -70,7 +70,7 @@ def _fly(twin, ref, controller, steps: int):
         assert reward == pytest.approx(nxt["reward"].item(), rel=1e-6, abs=1e-6), k
         for part, value in nxt["reward_parts"].items():
             assert info[f"reward/{part}"] == pytest.approx(value.item(), rel=1e-6, abs=1e-6)
-        terms = twin._fast.state["terms"]
+        terms = twin._fast.state["reward_terms"]
         for name, value in nxt["reward_terms"].items():  # every term, used or not
             # the sink rate in ft/s is V sin(gamma): its tolerance scales with V, as the
             # observation's does
@@ -170,7 +170,7 @@ def test_every_step_option_equals_the_batched_env(options):
     assert steps >= 5
 
 
-def test_a_reward_term_without_scalar_part_runs_the_twin_on_the_torchrl_env():
+def test_a_reward_term_with_only_part_runs_the_twin_on_the_torchrl_env():
     from harv_torchrl.transforms import RewardTerm
 
     class Mine(RewardTerm):
@@ -188,6 +188,6 @@ def test_a_reward_term_without_scalar_part_runs_the_twin_on_the_torchrl_env():
     twin.reset(seed=0)
     _, reward, *_, info = twin.step(np.zeros(3, np.float32))
     assert reward == info["reward/mine"] < 0
-    with pytest.raises(ValueError, match="Mine has no scalar_part"):
+    with pytest.raises(ValueError, match="Mine defines part, not reward"):
         HarvSpinGymEnv(transforms=[Mine()], fast=True, **kw)
-    assert HarvSpinGymEnv(**kw).fast  # the built-in terms all have it
+    assert HarvSpinGymEnv(**kw).fast  # the built-in terms all define reward(xp, ...)
