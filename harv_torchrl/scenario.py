@@ -8,11 +8,17 @@ this simulator, the env and the benchmark): at every step a controller reads a t
 target alpha_d, 0, 0), ``"surfaces"`` (the surfaces now applied) and ``"time"`` (s since the
 handover), and writes ``"action"`` (surface commands, rad; saturated to the paper's limits).
 The nominal airframe is flown, as the controllers assume without ``"params"``.
+
+The flight is the package's one flight loop (:func:`harv_torchrl.envs.flight.fly`): a
+:class:`~harv_torchrl.envs.HarvSpinEnv` of the given states with a control period of one
+integration step, ideal actuators, constant thrust and no envelope (nothing ends the flight but
+``seconds`` or ``stop_at_ground``), on the single-aircraft fast path for one aircraft.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,15 +28,16 @@ from tensordict import TensorDict, TensorDictBase
 
 from .dynamics import (
     IDLE_THRUST_LBF,
+    MILITARY_THRUST_LBF,
     HarvParams,
-    default_params,
-    flight_outputs,
-    plant_step,
     saturate,
     surface_bounds,
 )
 from .dynamics.state import OBSERVED, OUT, OUTPUTS
+from .envs.flight import fly
 from .envs.seed import EVAL_TARGET_ALPHA, HOLD_SECONDS, PRO_SPIN_SURFACES, seed_state
+from .envs.spin_env import HarvSpinEnv
+from .envs.terms import Envelope
 
 DT: float = 0.01  # paper: 0.01 s integration step
 
@@ -81,6 +88,13 @@ def fixed(surfaces: tuple[float, float, float]) -> Controller:
     return FixedSurfaces(surfaces=tuple(surfaces))
 
 
+#: No envelope: the simulator flies wherever the plant goes (a non-finite state stays at the
+#: last finite one, as in the env).
+_OPEN = Envelope(
+    alpha_min=-math.inf, alpha_max=math.inf, v_min=-math.inf, v_max=math.inf, h_min=-math.inf
+)
+
+
 def simulate(
     x0: torch.Tensor,
     controller: Controller,
@@ -102,43 +116,65 @@ def simulate(
     ``on_sample(t, outputs, controls)`` is called at *every* step (e.g. to stream it to disk),
     while the returned trajectory keeps every ``record_every``-th sample (and the last)."""
     dtype, dev = x0.dtype, x0.device
-    params = params or default_params(dtype=dtype, device=dev)
     lo, hi = surface_bounds(dtype=dtype, device=dev)
     pro_spin = fixed(PRO_SPIN_SURFACES)
     batch = x0.shape[:-1]
-    T = torch.full(batch + (1,), thrust, dtype=dtype, device=dev)
-    goal = torch.tensor(target, dtype=dtype, device=dev).expand(*batch, 3).clone()
-    surfaces = saturate(torch.tensor(PRO_SPIN_SURFACES, dtype=dtype, device=dev), lo, hi)
-    surfaces = surfaces.expand(*batch, 3).clone()
+    n_air = batch.numel()
+    start = saturate(torch.tensor(PRO_SPIN_SURFACES, dtype=dtype, device=dev), lo, hi)
     n = round((hold + seconds) / dt)
-    x = x0
-    ts, ys, us = [], [], []
-    for k in range(n + 1):
-        t = k * dt
-        y = flight_outputs(x)
-        td = TensorDict(
+    env = HarvSpinEnv(
+        num_envs=n_air,
+        reset_mode="states",
+        initial_states=x0.reshape(n_air, 13),
+        initial_surfaces=start.expand(n_air, 3).clone(),
+        control_period=dt,
+        dt=dt,
+        target_alpha=target[0],
+        max_seconds=min(max(n * dt, dt), 3_600.0),  # the env's flags only; the flight goes on
+        thrust=thrust,
+        max_thrust=max(thrust, MILITARY_THRUST_LBF),  # no throttle: only the check reads it
+        envelope=_OPEN,
+        validate_actions=False,
+        params=params,
+        dtype=dtype,
+        device=dev,
+        seed=0,
+    )
+    goal = torch.tensor(target, dtype=dtype, device=dev).expand(n_air, 3)
+    T = torch.full((n_air, 1), thrust, dtype=dtype, device=dev)
+
+    def law(td: TensorDictBase) -> TensorDictBase:
+        # the controller's inputs, as this simulator has always given them: time since the
+        # handover, the observation with the given target, the nominal airframe
+        t = round(float(td["time"].reshape(-1)[0]) / dt) * dt
+        view = TensorDict(
             {
-                "plant_state": x,
-                "observation": torch.cat((y[..., : len(OBSERVED)], goal), -1),
-                "surfaces": surfaces,
-                "time": torch.full(batch + (1,), t - hold, dtype=dtype, device=dev),
+                "plant_state": td["plant_state"],
+                "observation": torch.cat((td["observation"][..., : len(OBSERVED)], goal), -1),
+                "surfaces": td["surfaces"],
+                "time": torch.full((n_air, 1), t - hold, dtype=dtype, device=dev),
             },
-            batch_size=batch,
+            batch_size=(n_air,),
         )
-        law = pro_spin if t < hold - 1e-9 else controller
-        surfaces = saturate(law(td)["action"][..., :3].to(dtype), lo, hi)
-        u = torch.cat((surfaces, T), -1)
-        grounded = stop_at_ground and bool((y[..., OUT["h"]] < 0).all())
-        if on_sample is not None:
-            on_sample(t, y, u)
-        if k % record_every == 0 or grounded or k == n:
-            ts.append(t)
-            ys.append(y)
-            us.append(u)
-        if grounded:
-            break
-        if k < n:
-            x = plant_step(x, u, params, dt)
+        ctrl = pro_spin if t < hold - 1e-9 else controller
+        td["action"] = saturate(ctrl(view)["action"][..., :3].to(dtype), lo, hi)
+        return td
+
+    ts, ys, us = [], [], []
+    with torch.no_grad():
+        for k, td in fly(env, law, n, act_last=True):
+            t = k * dt
+            y = torch.cat([td["flight", name] for name in OUTPUTS], -1).reshape(*batch, 13)
+            u = torch.cat((td["action"], T), -1).reshape(*batch, 4)
+            grounded = stop_at_ground and bool((y[..., OUT["h"]] < 0).all())
+            if on_sample is not None:
+                on_sample(t, y, u)
+            if k % record_every == 0 or grounded or k == n:
+                ts.append(t)
+                ys.append(y)
+                us.append(u)
+            if grounded:
+                break
     return Trajectory(
         torch.tensor(ts, dtype=dtype),
         torch.stack(ys),

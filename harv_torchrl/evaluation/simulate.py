@@ -1,15 +1,16 @@
 """Closed-loop simulation of any controller in a :class:`HarvSpinEnv`, recording what the metrics
 and figures need (not whole tensordicts: a 1,000-aircraft, 90 s run stays ~100 MB).
 
-The loop steps the env with the policy's action and never resets: an aircraft whose episode ended
-(ground, envelope) is marked dead from the next sample on and its later samples are masked out
-(``alive``), the others fly on. It stops at ``seconds`` or, with ``stop_when_settled``, once every
-aircraft has either ended or latched the env's ``recovered`` flag.
+The flight is the package's one flight loop (:func:`harv_torchrl.envs.flight.fly`, on the
+single-aircraft fast path for one aircraft): it steps the env with the policy's action and never
+resets. An aircraft whose episode ended (ground, envelope) is marked dead from the next sample
+on and its later samples are masked out (``alive``), the others fly on. It stops at ``seconds``
+or, with ``stop_when_settled``, once every aircraft has either ended or latched the env's
+``recovered`` flag.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -18,10 +19,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..dynamics.state import OUTPUTS
 from ..envs import HarvSpinEnv
+from ..envs.flight import Policy, fly, single_aircraft, use_fast
 from ..scenario import Trajectory
 from .metrics import normal_load_factor, trajectory_metrics
 
-Policy = Callable[[TensorDictBase], TensorDictBase]
+__all__ = ["Policy", "Record", "simulate", "single_aircraft"]
 
 
 @dataclass
@@ -80,34 +82,6 @@ def _sample(td: TensorDictBase, env: HarvSpinEnv, load_factor: bool = True):
     return y, td["surfaces"], nz, env.thrust_lbf(td).squeeze(-1)
 
 
-def single_aircraft(env) -> bool:
-    """Whether :func:`simulate` flies ``env`` on the single-aircraft fast path: one aircraft of
-    a bare :class:`HarvSpinEnv` (no transforms) on the CPU."""
-    cpu = env.device is None or torch.device(env.device).type == "cpu"
-    return isinstance(env, HarvSpinEnv) and env.num_envs == 1 and cpu
-
-
-class _Fast:
-    """``env``'s steps on :class:`~harv_torchrl.envs.single.SingleAircraft`: ``reset()`` and
-    ``step(td)`` return what ``env.reset()`` and ``env.step(td)["next"]`` would (float64
-    physics, the entries in the env's dtype)."""
-
-    def __init__(self, env: HarvSpinEnv) -> None:
-        from ..envs.single import SingleAircraft
-
-        self.aircraft = SingleAircraft(env, [])
-        self.env = env
-
-    def reset(self) -> TensorDictBase:
-        td = self.env.reset()
-        self.aircraft.load(td)
-        return td
-
-    def step(self, td: TensorDictBase) -> TensorDictBase:
-        self.aircraft.step(td["action"].detach().reshape(-1).double().cpu().numpy())
-        return self.aircraft.tensordict()
-
-
 def simulate(
     env: HarvSpinEnv,
     policy: Policy,
@@ -126,13 +100,7 @@ def simulate(
     (``env.step`` at N = 1 is about 28 ms a control period in eager torch)."""
     seconds = env.max_seconds if seconds is None else seconds
     steps = round(seconds / env.control_period)
-    one = single_aircraft(env)
-    if fast and not one:
-        raise ValueError(
-            f"fast=True flies one aircraft of a bare HarvSpinEnv on the CPU; got "
-            f"{type(env).__name__} with num_envs={getattr(env, 'num_envs', '?')}"
-        )
-    runner = _Fast(env) if (one if fast is None else fast) else None
+    fast = use_fast(env, fast)
     ys, us, nzs, alives, ts, fs = [], [], [], [], [], []
     bar = None
     if progress:
@@ -140,34 +108,30 @@ def simulate(
 
         bar = tqdm(total=steps, desc=desc or "simulate", unit="step", leave=False)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.reset() if runner is None else runner.reset()
-        alive = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
-        seen = alive.clone()  # rows whose current sample was reached while still flying
-        end_reason = torch.zeros(env.num_envs, dtype=torch.int64, device=env.device)
-        target, initial = td["target"].clone(), torch.cat([td["flight", k] for k in OUTPUTS], -1)
-        for k in range(steps + 1):
-            y, u, nz, f = _sample(td, env, runner is None)
+        for k, td in fly(env, policy, steps, fast=fast):
+            if k == 0:
+                alive = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
+                seen = alive.clone()  # rows whose current sample was reached while still flying
+                end_reason = torch.zeros(env.num_envs, dtype=torch.int64, device=env.device)
+                target = td["target"].clone()
+                initial = torch.cat([td["flight", name] for name in OUTPUTS], -1)
+            else:
+                seen = alive.clone()
+                reason = td["termination_reason"].squeeze(-1)
+                ended = alive & td["done"].squeeze(-1) & (reason != 0)
+                end_reason = torch.where(ended, reason, end_reason)
+                alive = alive & ~td["done"].squeeze(-1)
+            y, u, nz, f = _sample(td, env, not fast)
             ys.append(y), us.append(u), nzs.append(nz), alives.append(seen), fs.append(f)
             ts.append(k * env.control_period)
-            if k == steps:
+            if k > 0 and stop_when_settled and ((~alive) | td["recovered"].squeeze(-1)).all():
                 break
-            td = env.step(policy(td))["next"] if runner is None else runner.step(policy(td))
-            seen = alive.clone()
-            reason = td["termination_reason"].squeeze(-1)
-            ended = alive & td["done"].squeeze(-1) & (reason != 0)
-            end_reason = torch.where(ended, reason, end_reason)
-            alive = alive & ~td["done"].squeeze(-1)
-            if stop_when_settled and ((~alive) | td["recovered"].squeeze(-1)).all():
-                y, u, nz, f = _sample(td, env, runner is None)
-                ys.append(y), us.append(u), nzs.append(nz), alives.append(seen), fs.append(f)
-                ts.append((k + 1) * env.control_period)
-                break
-            if bar is not None:
+            if bar is not None and k < steps:
                 bar.update(1)
     if bar is not None:
         bar.close()
     load_factor = torch.stack(nzs, 1)
-    if runner is not None:  # one call over the flight, not ~1.5 ms a sample at N = 1
+    if fast:  # one call over the flight, not ~1.5 ms a sample at N = 1
         load_factor = normal_load_factor(
             load_factor, torch.stack(us, 1), env.plant_params(td["params"])
         )
