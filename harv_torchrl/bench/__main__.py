@@ -95,10 +95,13 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--markdown", action="store_true", help="print markdown tables")
 
 
+def _add_seconds(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
+
+
 def _add_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sizes", type=sizes_arg, default=[1, 64, 1024, 4096, 16384])
     p.add_argument("--no-compile", action="store_true", help="eager rows only")
-    p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
     p.add_argument(
         "--control-period",
         type=float,
@@ -143,8 +146,6 @@ def _add_ppo(p: argparse.ArgumentParser) -> None:
         default=2048,
         help="SB3 steps per rollout (minibatch = 1/8 of it, as train.py's 8)",
     )
-    if not any(a.dest == "seconds" for a in p._actions):
-        p.add_argument("--seconds", type=float, default=2.0, help="min measuring time per cell")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -162,9 +163,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_export_parser(sub)
     add_simulate_parser(sub)
     for name, helptext, adders in (
-        ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_env,)),
-        ("ppo", "train.py's PPO vs SB3: frames/s, time to a recovering policy", (_add_ppo,)),
-        ("all", "env and ppo in one report", (_add_env, _add_ppo)),
+        ("env", "HarvSpinEnv vs the Gym twin, steps per second", (_add_seconds, _add_env)),
+        (
+            "ppo",
+            "train.py's PPO vs SB3: frames/s, time to a recovering policy",
+            (_add_seconds, _add_ppo),
+        ),
+        ("all", "env and ppo in one report", (_add_seconds, _add_env, _add_ppo)),
     ):
         p = sub.add_parser(name, help=helptext)
         _add_common(p)

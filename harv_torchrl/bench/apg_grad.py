@@ -22,8 +22,9 @@ import torch
 def measure(horizons: list[int], n: int = 32, per_aircraft: int = 8, seed: int = 0) -> list[dict]:
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from ..training.builders import make_actor_critic, make_env
-    from ..training.policy_io import find_obs_norm
+    from ..policies.networks import make_actor_critic
+    from ..policies.policy_io import find_obs_norm
+    from ..training.builders import make_env
     from .ppo import compose
 
     cfg = compose(

@@ -231,7 +231,8 @@ def profile_cell(spec: dict) -> None:
     the whole env step (plant + outputs, reward terms, transforms, resets) and the policy."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from ..training.builders import make_actor_critic, make_env
+    from ..policies.networks import make_actor_critic
+    from ..training.builders import make_env
     from .common import rate
 
     torch.set_num_threads(spec["threads"])

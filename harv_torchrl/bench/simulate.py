@@ -81,7 +81,7 @@ def run_simulate(args: argparse.Namespace) -> None:
     if not specs:
         raise SystemExit("error: --controllers is empty; e.g. --controllers pare,smc")
     from ..controllers import make_controller
-    from ..training.checkpoint import CheckpointError
+    from ..policies.checkpoint import CheckpointError
 
     for spec in specs:  # every name and path checked before any flight
         try:
