@@ -3,7 +3,9 @@
 Layers, bottom up; a module imports only from its own layer and those below it:
 
 - :mod:`harv_torchrl.checks`, :mod:`harv_torchrl.outputs` -- config checks, safe output files.
-- :mod:`harv_torchrl.dynamics` -- the batched, differentiable plant (pure functions).
+- :mod:`harv_torchrl.dynamics`, :mod:`harv_torchrl.xp` -- the batched, differentiable plant
+  (pure functions); the array namespaces (torch tensors, one aircraft's floats) that the task's
+  formulas are written over once.
 - :mod:`harv_torchrl.transforms`, :mod:`harv_torchrl.envs` -- reward transforms; the TorchRL
   environment and its Gymnasium twin.
 - :mod:`harv_torchrl.analysis` -- trim, spin equilibria and linearization by autograd.

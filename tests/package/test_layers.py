@@ -14,7 +14,7 @@ PACKAGE = Path(harv_torchrl.__file__).resolve().parent
 #: Bottom up; a module may import from its own layer and the layers before it.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("", "checks", "outputs"),  # "" is the package's own __init__ (CONF_DIR)
-    ("dynamics",),
+    ("dynamics", "xp"),
     ("transforms", "envs"),
     ("analysis",),
     ("policies",),
