@@ -88,6 +88,7 @@ class SingleAircraft:
         self.obs_std = _numpy(env.obs_std)
         self.rho0 = float(density(torch.zeros((), dtype=torch.float64)))
         self.state: dict[str, Any] = {}
+        self._template: TensorDictBase | None = None
         self._layout: tuple | None = None
         self._last: dict | None = None
 
@@ -125,7 +126,7 @@ class SingleAircraft:
             o.dt / SPOOL_SECONDS,
             self.rho0,
         )
-        self._last: dict | None = None
+        self._last = None
 
     # -- step -----------------------------------------------------------------------------
     def step(self, action: np.ndarray):
@@ -184,9 +185,7 @@ class SingleAircraft:
         paths, sizes, flags, carried = self._layout
         flat: list[float] = []
         for path in paths:
-            v = self.state
-            for k in path:
-                v = v[k]
+            v = _get(self.state, path)
             if isinstance(v, np.ndarray):
                 flat.extend(v.tolist())
             else:
@@ -196,10 +195,7 @@ class SingleAircraft:
         for path, value in zip(paths, parts):
             _put(out, path, value)
         for path, dtype in flags:
-            v = self.state
-            for k in path:
-                v = v[k]
-            _put(out, path, torch.tensor([[v]], dtype=dtype))
+            _put(out, path, torch.tensor([[_get(self.state, path)]], dtype=dtype))
         t = self._template
         return TensorDict(out, batch_size=t.batch_size, device=t.device)
 
@@ -212,11 +208,8 @@ class SingleAircraft:
         for path in written:
             dtype = spec[path]
             if dtype.is_floating_point:
-                v = self.state
-                for k in path:
-                    v = v[k]
                 paths.append(path)
-                sizes.append(np.size(v))
+                sizes.append(np.size(_get(self.state, path)))
             else:
                 flags.append((path, dtype))
         tops = {p[0] for p in written}
@@ -246,6 +239,12 @@ def _leaves(d: dict, prefix: tuple = ()) -> list[tuple]:
         else:
             out.append(prefix + (k,))
     return out
+
+
+def _get(d: dict, path: tuple):
+    for k in path:
+        d = d[k]
+    return d
 
 
 def _put(out: dict, path: tuple, value) -> None:

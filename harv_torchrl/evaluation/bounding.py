@@ -139,7 +139,7 @@ def best_known(
     rows_i, rows_K, rows_z, rows_src, rows_f = (
         [rows[j] for j in order] for rows in (rows_i, rows_K, rows_z, rows_src, rows_f)
     )
-    marks = sorted({*range(verify_every, cfg.iterations, verify_every), cfg.iterations})
+    marks = [*range(verify_every, cfg.iterations, verify_every), cfg.iterations]
     params = default_params(dtype=torch.float64)
     step = make_step(params, cfg.period, cfg.substeps, compile=compile)
     x_all = aircraft.states.double()

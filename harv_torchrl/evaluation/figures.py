@@ -95,13 +95,12 @@ def bound_convergence(
     as a share of its value at the first mark (the best warm start's own flight), median and
     10-90 % band over the aircraft with a positive loss at both ends."""
     it = iteration.numpy()
-    start = altitude_lost_ft[0]
-    end = altitude_lost_ft[-1]
-    ok = torch.isfinite(start) & (start > 0) & torch.isfinite(end) & (end > 0)
-    share = (altitude_lost_ft[:, ok] / start[ok]).numpy() if ok.any() else None
+    start, end = altitude_lost_ft[0], altitude_lost_ft[-1]
+    ok = (start > 0) & (end > 0)  # NaN compares False: both ends known and positive
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    if share is not None:
-        q = torch.tensor(share).nanquantile(torch.tensor([0.1, 0.5, 0.9], dtype=torch.float64), 1)
+    if ok.any():
+        share = altitude_lost_ft[:, ok].double() / start[ok].double()
+        q = share.quantile(torch.tensor([0.1, 0.5, 0.9], dtype=torch.float64), 1).numpy()
         ax.fill_between(it, q[0], q[2], alpha=0.25, label="10-90 % of aircraft")
         ax.plot(it, q[1], lw=2, label="median")
     ax.set_xlabel("optimiser iteration")
