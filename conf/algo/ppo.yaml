@@ -40,4 +40,21 @@ teacher:
   beta_end: 0.0
   init_std: 0.2               # the actor's exploration std (pre-tanh) after the warm start
   max_samples: 1000000        # most recent labelled states kept
+# The optimiser as a teacher (harv_torchrl.training.demos, docs/training.md): the best-known
+# recoveries (harv optimal) of n draws of the training env, computed once and cached under
+# $HARV_CACHE_DIR/demos, imitated at weight * decay**iteration beside PPO's loss (and in the
+# warm start with warm_start). Training draws only (a seed of their own), never held-out ones.
+demos:
+  n: 0                        # training aircraft bounded (0: off)
+  seed: 0                     # the draw's seed (shared by every run seed, so cached once)
+  warm: smc                   # the optimiser's warm starts (harv optimal --warm), comma-separated
+  iterations: 150             # optimiser iterations per aircraft
+  seconds: 90.0               # warm-start flight time
+  tail_s: 5.0                 # seconds after the recovery that are imitated too
+  weight: 1.0
+  decay: 1.0                  # per PPO iteration (DAPG's schedule); 1: constant
+  minibatch_size: 1024        # pairs per PPO minibatch
+  warm_start: true            # in the DAgger warm start too
+  compile: true               # torch.compile the optimiser's plant step
+  store: null                 # folder of demonstration files (null: $HARV_CACHE_DIR/demos)
 critic_warmup_iters: 5        # PPO iterations that fit only the critic after a warm start

@@ -63,13 +63,14 @@ def best_known(
 ) -> tuple[dict, dict[str, Trajectory]]:
     """Bound every aircraft (see the module docstring). Returns the bound, a dict of ``(n,)``
     tensors ``altitude_lost_ft``, ``time_to_recover_s``, ``recovered``, the per-aircraft
-    ``source`` names, the best ``commands`` ``(n, T, 3)`` (meaningful where the source is the
-    optimiser), each warm start's own metrics, the ``convergence`` (per aircraft, the verified
-    bound had the optimiser stopped at each ``iteration``, every ``verify_every`` and the last,
-    0 being the best warm start's own flight: ``altitude_lost_ft`` ``(marks, n)``) and the run's
-    settings (tensors and plain types
-    only, so ``torch.load(weights_only=True)`` reads it); and the first aircraft's warm-start
-    flights as :class:`Trajectory` objects, for its figure."""
+    ``source`` names, the best ``commands`` ``(n, T, 3)`` (the optimised history, or a warm
+    start's applied surfaces averaged over each knot where its own flight is the best known;
+    zero where none recovered), each warm start's own metrics, the ``convergence`` (per
+    aircraft, the verified bound had the optimiser stopped at each ``iteration``, every
+    ``verify_every`` and the last, 0 being the best warm start's own flight:
+    ``altitude_lost_ft`` ``(marks, n)``) and the run's settings (tensors and plain types only,
+    so ``torch.load(weights_only=True)`` reads it); and the first aircraft's warm-start flights
+    as :class:`Trajectory` objects, for its figure."""
     cfg = OptimalConfig() if cfg is None else cfg
     check_warm_starts(warm, fractions, restarts)
     if verify_every < 1:
@@ -116,8 +117,9 @@ def best_known(
     lost = torch.full((n,), math.nan, dtype=torch.float64)
     t_rec = torch.full((n,), math.nan, dtype=torch.float64)
     source = ["-"] * n
-    best_cmd = torch.zeros(n, 1, 3, dtype=torch.float64)
-    # The warm starts' own flights are known recoveries: the bound starts there.
+    best_cmd = torch.zeros(n, total, 3, dtype=torch.float64)
+    # The warm starts' own flights are known recoveries: the bound starts there (with their
+    # applied surfaces at the knots as the commands).
     for name, wm in warm_metrics.items():
         a = wm["altitude_lost_ft"].double()
         better = wm["recovered"] & ~(a >= lost)  # NaN-safe: not yet bounded, or lower
@@ -127,6 +129,7 @@ def best_known(
         )
         for i in better.nonzero().flatten().tolist():
             source[i] = name
+            best_cmd[i] = warm_cmds[name][i]
     log(
         f"{len(rows_i)} rows to optimise ({len(warm_cmds)} warm starts x {len(fractions)} "
         f"fractions x {restarts} restarts per recovered aircraft)"

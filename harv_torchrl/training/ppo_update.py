@@ -1,9 +1,10 @@
 """One PPO update from a collected batch: the behaviour log-probabilities rescored
 (``algo.behaviour_log_prob``), GAE, then ``algo.epochs`` passes of ClipPPOLoss minibatches with
 Adam and gradient clipping (plus the ``algo.smoothness`` regulariser on the policy,
-:mod:`.smoothness`); returns the iteration's ``reward/*``, ``train/*``, ``losses/*`` and
-``charts/lr`` scalars. Also the learning-rate schedule (``algo.lr_schedule``) and the loop of
-collected batches (:func:`ppo_iterations`)."""
+:mod:`.smoothness`, and the ``algo.demos`` demonstration term, :mod:`.demo_loss`); returns the
+iteration's ``reward/*``, ``train/*``, ``losses/*`` and ``charts/lr`` scalars. Also the
+learning-rate schedule (``algo.lr_schedule``) and the loop of collected batches
+(:func:`ppo_iterations`)."""
 
 from __future__ import annotations
 
@@ -55,13 +56,26 @@ class PPOUpdate:
     trains ``loss``'s actor and critic on one collected batch with ``optim``."""
 
     def __init__(
-        self, actor, loss, gae, optim, algo: dict, *, recurrent: bool, smoothness=None
+        self,
+        actor,
+        loss,
+        gae,
+        optim,
+        algo: dict,
+        *,
+        recurrent: bool,
+        smoothness=None,
+        demos=None,
+        obs_norm=None,
     ) -> None:
         self.actor, self.loss, self.gae, self.optim = actor, loss, gae, optim
         self.algo = algo
         self.recurrent = recurrent
         #: :class:`~.smoothness.Smoothness` added to the policy loss (``algo.smoothness``).
         self.smooth = smoothness if smoothness is not None and smoothness.active else None
+        #: :class:`~.demo_loss.DemoLoss` (``algo.demos``) and the normaliser its pairs go through.
+        self.demos = demos if demos is not None and demos.active else None
+        self.obs_norm = obs_norm
         #: Fraction of the last rescored batch's frames over :data:`UNSCORABLE_NATS`.
         self.unscorable: float = float("nan")
 
@@ -97,10 +111,13 @@ class PPOUpdate:
         elif mode == "drop_unscorable":
             batch.set(key, torch.where(unscorable, lp + 50.0, lp))
 
-    def update(self, batch, *, lr: float, critic_only: bool) -> dict[str, float]:
+    def update(
+        self, batch, *, lr: float, critic_only: bool, demo_weight: float = 0.0
+    ) -> dict[str, float]:
         """Rescore, GAE and the minibatch epochs at learning rate ``lr``; ``critic_only`` fits
         the critic alone (``algo.critic_warmup_iters`` after a teacher's warm start, so the
-        first policy gradients do not follow random advantages away from the imitation)."""
+        first policy gradients do not follow random advantages away from the imitation);
+        ``demo_weight`` is this iteration's weight of the demonstration term."""
         a = self.algo
         stats = episode_stats(batch)
         with torch.no_grad():
@@ -139,6 +156,11 @@ class PPOUpdate:
                     if self.smooth is not None:
                         nxt = part["next", "observation"] if temporal else None
                         reg, parts = self.smooth.loss(part["observation"], nxt)
+                        loss = loss + reg
+                        for name, v in parts.items():
+                            sums[name] = sums.get(name, 0.0) + v
+                    if self.demos is not None and demo_weight > 0:
+                        reg, parts = self.demos.loss(self.obs_norm, demo_weight)
                         loss = loss + reg
                         for name, v in parts.items():
                             sums[name] = sums.get(name, 0.0) + v

@@ -62,6 +62,20 @@ SMOOTHNESS: Schema = {
     "sigma": _num(0, 10, True, default=0.05),
     "warm_start": Field("bool", default=False),
 }
+DEMOS: Schema = {
+    "n": _int(0, 4096, default=0),
+    "seed": _int(0, 2**31 - 1, default=0),
+    "warm": Field("str", default="smc"),
+    "iterations": _int(0, 100_000, default=150),
+    "seconds": _num(0, 600, True, default=90.0),
+    "tail_s": _num(0, 600, default=5.0),
+    "weight": _num(0, 1e6, default=1.0),
+    "decay": _num(0, 1, default=1.0),
+    "minibatch_size": _int(1, 10_000_000, default=1024),
+    "warm_start": Field("bool", default=True),
+    "compile": Field("bool", default=True),
+    "store": Field("str", null=True, default=None),
+}
 ALGO: Schema = {
     "name": Field("str", null=True, default=None),
     "lr": _num(0, 1, True),
@@ -81,6 +95,7 @@ ALGO: Schema = {
     "smoothness": SMOOTHNESS,
     "critic_input": Field("str", choices=CRITIC_INPUTS, default="observation"),
     "teacher": TEACHER,
+    "demos": DEMOS,
     "critic_warmup_iters": _int(0, 1_000_000, default=0),
     "apg": APG,
 }
@@ -142,6 +157,11 @@ def validate_apg(block: Mapping | None) -> dict:
 def validate_smoothness(block: Mapping | None) -> dict:
     """``algo.smoothness`` checked against :data:`SMOOTHNESS` and completed."""
     return check_block("algo.smoothness.", plain(block), SMOOTHNESS, error=ConfigError)
+
+
+def validate_demos(block: Mapping | None) -> dict:
+    """``algo.demos`` checked against :data:`DEMOS` and completed."""
+    return check_block("algo.demos.", plain(block), DEMOS, error=ConfigError)
 
 
 def validate_logger(logger: Mapping) -> dict:
@@ -214,6 +234,10 @@ def validate_config(cfg) -> Checked:
             "algo=apg trains MLP policies only (net.recurrent must be null)",
         )
         require(
+            algo["demos"]["n"] == 0,
+            "algo.demos applies to PPO and the warm start, not algo=apg; set algo.demos.n=0",
+        )
+        require(
             not smooth,
             "algo.smoothness applies to PPO and the warm start, not algo=apg; set its "
             "temporal and spatial to 0",
@@ -232,6 +256,7 @@ __all__ = [
     "ALGO",
     "APG",
     "BEHAVIOUR_LOG_PROB",
+    "DEMOS",
     "EVAL",
     "SMOOTHNESS",
     "TEACHER",
@@ -243,6 +268,7 @@ __all__ = [
     "validate_algo",
     "validate_apg",
     "validate_config",
+    "validate_demos",
     "validate_logger",
     "validate_smoothness",
     "validate_teacher",

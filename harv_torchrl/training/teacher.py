@@ -50,7 +50,7 @@ def _squash(actor, loc: torch.Tensor) -> torch.Tensor:
     return low + (high - low) * (torch.tanh(loc) + 1) / 2
 
 
-def _mean_action(actor, obs_norm: torch.Tensor) -> torch.Tensor:
+def mean_action(actor, obs_norm: torch.Tensor) -> torch.Tensor:
     """The actor's deterministic action for normalised observations (differentiable)."""
     net, _ = _policy_net(actor)
     return _squash(actor, net(obs_norm))
@@ -68,7 +68,8 @@ def _sequence_mean_action(actor, rnn, seq) -> torch.Tensor:
     return _squash(actor, net(out["embed"]))
 
 
-def _normalize(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
+def normalize_obs(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
+    """Raw observations normalised by the env's normaliser (as they are once it has stats)."""
     if obs_norm_module is None or not obs_norm_module.initialized:
         return obs
     return (obs - obs_norm_module.loc["observation"]) / obs_norm_module.scale["observation"]
@@ -84,6 +85,7 @@ def dagger(
     seed: int = 0,
     should_stop=None,
     smoothness=None,
+    demos=None,
 ) -> dict:
     """Run the warm start on ``env`` (the training ``TransformedEnv``); returns statistics
     (``frames``, ``seconds``, the final imitation loss, the teacher's share of actions).
@@ -95,7 +97,9 @@ def dagger(
     A recurrent actor (``net.recurrent``) flies with its hidden state carried by the env's
     :func:`~harv_torchrl.policies.networks.recurrent_transforms`, and is fit on each round's
     rows (``steps`` consecutive control periods of one aircraft, from the hidden state it had at
-    the round's start) by back-propagation through time instead of on shuffled frames."""
+    the round's start) by back-propagation through time instead of on shuffled frames.
+    ``demos`` (:class:`~.demo_loss.DemoLoss`, ``algo.demos``) with ``warm_start`` adds its
+    demonstration term, at its initial weight, to every minibatch of an MLP actor's fit."""
     from tensordict import TensorDict
 
     from ..policies.networks import recurrent_module
@@ -117,6 +121,8 @@ def dagger(
     gen = torch.Generator(device=env.device).manual_seed(seed + 12345)
     use = smoothness is not None and smoothness.warm_start and smoothness.spatial > 0
     spatial = smoothness if use else None
+    demo = demos if demos is not None and demos.warm_start else None
+    demo_total = 0.0
     n_iter, steps = int(cfg["iterations"]), int(cfg["steps"])
     beta_end = float(cfg["beta_end"])
     obs_buf: list[torch.Tensor] = []
@@ -144,7 +150,7 @@ def dagger(
                 a_t = teacher(td.clone(False).set("observation", raw))["action"]
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     if rnn is None:
-                        a_s = _mean_action(actor, td["observation"])
+                        a_s = mean_action(actor, td["observation"])
                     else:  # writes ("next", hidden) into td, which the env step carries on
                         seq_init.append(td["is_init"].clone())
                         a_s = actor(td)["action"]
@@ -169,7 +175,7 @@ def dagger(
                 keep = int(cfg["max_samples"])
                 obs, act = obs[-keep:], act[-keep:]
                 obs_buf, act_buf = [obs], [act]
-            x = _normalize(obs_norm_module, obs)
+            x = normalize_obs(obs_norm_module, obs)
             n_samples = x.shape[0]
         else:
             T = len(seq_obs)
@@ -196,27 +202,31 @@ def dagger(
             while len(rounds) > 1 and sum(r.numel() for r in rounds[1:]) >= int(cfg["max_samples"]):
                 rounds.pop(0)
             n_samples = sum(r.numel() for r in rounds)
-        total, count = 0.0, 0
+        total, count, demo_total = 0.0, 0, 0.0
         for _ in range(int(cfg["epochs"])):
             if rnn is None:
                 for idx in torch.randperm(x.shape[0], device=x.device).split(
                     int(cfg["minibatch_size"])
                 ):
-                    pred = _mean_action(actor, x[idx])
+                    pred = mean_action(actor, x[idx])
                     loss = (((pred - act[idx]) / half) ** 2).mean()
                     if spatial is not None:
                         loss = loss + spatial.loss(x[idx], generator=gen)[0]
+                    total, count = total + float(loss.detach()), count + 1
+                    if demo is not None:  # logged apart: the imitation loss stays comparable
+                        reg, part = demo.loss(obs_norm_module, demo.weight_at(0))
+                        loss = loss + reg
+                        demo_total += part["demo"]
                     opt.zero_grad(set_to_none=True)
                     loss.backward()
                     torch.nn.utils.clip_grad_norm_(params, 1.0)
                     opt.step()
-                    total, count = total + float(loss.detach()), count + 1
                 continue
             for r in rounds:
                 per = max(1, int(cfg["minibatch_size"]) // r.shape[1])
                 for idx in torch.randperm(r.shape[0], device=r.device).split(per):
                     seq = r[idx]
-                    seq.set(rnn.in_keys[0], _normalize(obs_norm_module, seq["raw"]))
+                    seq.set(rnn.in_keys[0], normalize_obs(obs_norm_module, seq["raw"]))
                     pred = _sequence_mean_action(actor, rnn, seq)
                     loss = (((pred - seq["teacher"]) / half) ** 2).mean()
                     opt.zero_grad(set_to_none=True)
@@ -226,6 +236,7 @@ def dagger(
                     total, count = total + float(loss.detach()), count + 1
         stats = {
             "teacher/imitation_loss": total / max(count, 1),
+            **({"teacher/demo_loss": demo_total / max(count, 1)} if demo is not None else {}),
             "teacher/beta": beta,
             "teacher/teacher_share": teacher_steps,
             "teacher/frames": frames,

@@ -5,7 +5,8 @@ Logging (TensorBoard tags): ``train/episode_return``, ``train/episode_length``,
 ``train/ended_<reason>`` (fraction of finished episodes per termination reason),
 ``reward/<term>`` (per-step means of every env reward term and transform part),
 ``losses/{policy,value,entropy,approx_kl,clipfrac,explained_variance,grad_norm}`` and, with
-``algo.smoothness``, ``losses/smooth_{temporal,spatial}``; ``charts/{lr,fps,frames}``,
+``algo.smoothness``, ``losses/smooth_{temporal,spatial}``, with ``algo.demos``,
+``losses/demo{,_weight}`` and ``demos/*``; ``charts/{lr,fps,frames}``,
 ``eval/<metric>`` (every metric of ``harv evaluate``'s seed-spin table, smoothness included) and
 the ``eval/figure`` image; where the wall time goes: ``time/{collect,update,eval}_s`` per
 iteration (seconds) and ``time/elapsed_s``. Checkpoints every ``checkpoint.every`` iterations,
@@ -15,7 +16,8 @@ validation is off. ``eval.stop_when_recovered`` ends training at the first evalu
 recovers (time-to-solution benchmarks).
 
 The parts: :mod:`.schema` (the config, checked once), :mod:`.ppo_update` (one PPO update),
-:mod:`.smoothness` (its regulariser), :mod:`.teacher` (the warm start), :mod:`.periodic_eval`
+:mod:`.smoothness` (its regulariser), :mod:`.demo_loss` (the optimiser's demonstrations),
+:mod:`.teacher` (the warm start), :mod:`.periodic_eval`
 (the evaluations and the best policy), :mod:`.stats` (the ``train/*`` and ``reward/*``
 scalars), :mod:`.stop` (SIGINT/SIGTERM) and :mod:`.checkpoint` (the training state).
 """
@@ -36,6 +38,7 @@ from ..policies.networks import make_actor_critic, recurrent_module, recurrent_t
 from ..policies.policy_io import export_policy, find_obs_norm
 from . import checkpoint as ckpt
 from .builders import make_env, make_logger, make_loss, make_optimizer
+from .demo_loss import DemoLoss
 from .logging import RunLogger, flat_config, objective
 from .periodic_eval import PeriodicEval
 from .ppo_update import PPOUpdate, ppo_iterations, scheduled_lr
@@ -76,6 +79,14 @@ class Trainer:
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
         self.smoothness = Smoothness(self.actor, self.algo["smoothness"], recurrent=self.recurrent)
+        self.obs_norm = find_obs_norm(self.env)
+        self.demos = DemoLoss(
+            self.actor,
+            self.algo["demos"],
+            OmegaConf.to_container(cfg.env, resolve=True),
+            recurrent=self.recurrent,
+            seed=int(cfg.seed),
+        )
         self.ppo = PPOUpdate(
             self.actor,
             self.loss,
@@ -84,6 +95,8 @@ class Trainer:
             self.algo,
             recurrent=self.recurrent,
             smoothness=self.smoothness,
+            demos=self.demos,
+            obs_norm=self.obs_norm,
         )
         self.apg = None
         if self.algo.get("name") == "apg":  # analytic policy gradients through the env
@@ -91,7 +104,6 @@ class Trainer:
 
             self.apg = APG(self.env, self.actor, self.critic, self.algo, find_obs_norm(self.env))
         self.frames, self.iteration = 0, 0
-        self.obs_norm = find_obs_norm(self.env)
         self.evals = PeriodicEval(cfg, self.run_dir, self.device, self.actor, self.obs_norm)
         self.history: list[dict[str, float]] = []  # each iteration's logged scalars
         self.teacher = self.algo["teacher"] if self.algo["teacher"]["name"] else None
@@ -136,6 +148,8 @@ class Trainer:
         remaining = total - self.frames
         metrics: dict[str, float] = {}
         with StopFlag() as flag:
+            if self.demos.active and remaining > 0:  # computed once, then cached (.demos)
+                logger.scalars(self.demos.prepare(log=tqdm.write), self.frames)
             if (
                 self.teacher is not None
                 and self.frames == 0
@@ -152,6 +166,7 @@ class Trainer:
                     seed=int(self.cfg.seed),
                     should_stop=lambda: flag.stop,
                     smoothness=self.smoothness,
+                    demos=self.demos,
                 )
                 tqdm.write(
                     f"teacher {self.teacher['name']}: "
@@ -269,7 +284,12 @@ class Trainer:
         # first critic_warmup_iters iterations fit only the critic, so the first policy
         # gradients do not follow random advantages away from the imitation.
         critic_only = self.teacher is not None and self.iteration < self.critic_warmup
-        return self.ppo.update(batch, lr=self._lr(), critic_only=critic_only)
+        return self.ppo.update(
+            batch,
+            lr=self._lr(),
+            critic_only=critic_only,
+            demo_weight=self.demos.weight_at(self.iteration) if self.demos.active else 0.0,
+        )
 
 
 __all__ = ["Trainer"]

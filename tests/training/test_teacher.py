@@ -14,7 +14,7 @@ from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.dynamics.state import OUTPUTS
-from harv_torchrl.training.teacher import _mean_action
+from harv_torchrl.training.teacher import mean_action
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -45,7 +45,7 @@ def _teacher_gap(trainer, td) -> float:
     teacher = make_controller(trainer.cfg.algo.teacher.name)
     target = teacher(td.clone(False).set("observation", raw))["action"]
     with torch.no_grad():
-        mine = _mean_action(trainer.actor, td["observation"])
+        mine = mean_action(trainer.actor, td["observation"])
     return float(((mine - target) ** 2).mean())
 
 

@@ -1,0 +1,131 @@
+"""``algo.demos``: the best-known recoveries of training draws (:mod:`.demos`) as an imitation
+term in PPO's loss and, with ``warm_start``, in the DAgger warm start's.
+
+At PPO iteration k the term is ``weight * decay**k * mean(((a(s) - a_demo) / half)**2)`` over
+a minibatch of ``minibatch_size`` demonstration pairs, a(s) the actor's mean action on the
+pair's observation normalised by the run's current observation normaliser, ``half`` the
+surfaces' half-travel (the warm start's units). ``decay < 1`` hands the policy back to the
+reward over the run (DAPG's schedule, Rajeswaran et al., RSS 2018). Not during the critic-only
+iterations that follow a warm start. TensorBoard: ``losses/demo`` (the unweighted error) and
+``losses/demo_weight``; once, ``demos/{aircraft,pairs,altitude_lost_p50_ft,
+warm_altitude_lost_p50_ft}``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+
+import torch
+
+from ..checks import ConfigError
+from ..controllers import make_controller
+from .demos import bound_training, demonstrations
+from .schema import validate_demos
+from .teacher import mean_action, normalize_obs
+
+#: Warm-start fractions of :func:`.demos.bound_training` for ``algo.demos``.
+DEMO_FRACTIONS: tuple[float, ...] = (0.5, 0.7, 0.85)
+
+
+class DemoLoss:
+    """The demonstration term of one actor (module docstring). ``prepare()`` computes or
+    loads the demonstrations (before the warm start); ``loss(iteration)`` is the weighted term
+    and its unweighted value."""
+
+    def __init__(
+        self,
+        actor,
+        cfg: Mapping | None,
+        env_cfg: Mapping,
+        *,
+        recurrent: bool = False,
+        seed: int = 0,
+    ) -> None:
+        self.cfg = validate_demos(cfg)
+        self.actor, self.env_cfg = actor, dict(env_cfg)
+        self.active = self.cfg["n"] > 0
+        self.warm_start = self.active and self.cfg["warm_start"]
+        self.obs = self.act = None
+        self.stats: dict[str, float] = {}
+        self.gen = torch.Generator().manual_seed(seed + 4242)
+        if not self.active:
+            return
+        if recurrent:
+            raise ConfigError("algo.demos teaches MLP policies only (net.recurrent must be null)")
+        if self.env_cfg.get("throttle"):
+            raise ConfigError(
+                "algo.demos: the best-known recoveries fly the surfaces at idle thrust; "
+                "with env.throttle=true set algo.demos.n=0"
+            )
+        self.warm = [w.strip() for w in self.cfg["warm"].split(",") if w.strip()]
+        if not self.warm:
+            raise ConfigError("algo.demos.warm names no controller; give e.g. smc")
+        for spec in self.warm:
+            try:
+                make_controller(spec)
+            except (ValueError, OSError) as err:
+                raise ConfigError(f"algo.demos.warm={spec!r}: {err}") from None
+        spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
+        self.low, self.high = spec.space.low, spec.space.high
+        self.half = (self.high - self.low) / 2
+
+    def prepare(self, log=print) -> dict[str, float]:
+        """Bound the training draws (or find their cached file) and fly the demonstrations."""
+        if not self.active or self.obs is not None:
+            return self.stats
+        c, t0 = self.cfg, time.perf_counter()
+        record, _ = bound_training(
+            self.env_cfg,
+            n=c["n"],
+            seed=c["seed"],
+            warm=tuple(self.warm),
+            iterations=c["iterations"],
+            fractions=DEMO_FRACTIONS,
+            seconds=c["seconds"],
+            store=c["store"],
+            compile=c["compile"],
+            log=log,
+        )
+        period = float(self.env_cfg.get("control_period", 0.1))
+        pairs = demonstrations(record, control_period=period, tail_s=c["tail_s"])
+        device = self.half.device
+        self.obs = pairs["observation"].to(device)
+        # The optimiser's commands are within travel; the clamp only guards float rounding.
+        self.act = torch.minimum(torch.maximum(pairs["action"].to(device), self.low), self.high)
+        # The demonstrated aircraft's best known against their best warm start's own flight.
+        shown = pairs["aircraft"].unique()
+        warm_lost = torch.stack(
+            [m["altitude_lost_ft"].double()[shown] for m in record["warm_starts"].values()]
+        ).nan_to_num(float("inf"))
+        self.stats = {
+            "demos/aircraft": float(shown.numel()),
+            "demos/pairs": float(self.obs.shape[0]),
+            "demos/altitude_lost_p50_ft": float(record["altitude_lost_ft"][shown].median()),
+            "demos/warm_altitude_lost_p50_ft": float(warm_lost.min(0).values.median()),
+        }
+        st = self.stats
+        log(
+            f"demonstrations: {st['demos/pairs']:,.0f} pairs from {st['demos/aircraft']:.0f} "
+            f"training aircraft (best known p50 {st['demos/altitude_lost_p50_ft']:,.0f} ft, "
+            f"warm starts {st['demos/warm_altitude_lost_p50_ft']:,.0f} ft), "
+            f"{time.perf_counter() - t0:.0f} s"
+        )
+        return self.stats
+
+    def weight_at(self, iteration: int) -> float:
+        return float(self.cfg["weight"]) * float(self.cfg["decay"]) ** iteration
+
+    def loss(self, obs_norm, weight: float) -> tuple[torch.Tensor, dict[str, float]]:
+        """``weight`` times the mean squared error (in half-travel) of the actor's mean action
+        on a random minibatch of the pairs, normalised by ``obs_norm`` (the env's)."""
+        if self.obs is None:
+            raise RuntimeError("DemoLoss.prepare() has not run")
+        m = min(int(self.cfg["minibatch_size"]), self.obs.shape[0])
+        idx = torch.randint(self.obs.shape[0], (m,), generator=self.gen).to(self.obs.device)
+        pred = mean_action(self.actor, normalize_obs(obs_norm, self.obs[idx]))
+        err = (((pred - self.act[idx]) / self.half) ** 2).mean()
+        return weight * err, {"demo": float(err.detach()), "demo_weight": weight}
+
+
+__all__ = ["DEMO_FRACTIONS", "DemoLoss"]

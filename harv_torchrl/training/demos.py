@@ -1,0 +1,174 @@
+"""The optimiser as a teacher: demonstrations of best-known recoveries of *training* draws.
+
+``harv optimal`` finds, per aircraft, a surface history that recovers it with about half the
+altitude the controllers lose (docs/evaluation.md). This module turns that into training data
+(guided policy search in its simplest form, Levine & Koltun, ICML 2013; the demonstration loss of
+DAPG, Rajeswaran et al., RSS 2018):
+
+1. :func:`training_aircraft`: ``n`` handovers drawn from the training env's own reset
+   distribution (the run's ``env`` config, a generator seed of its own) -- never from the
+   held-out scenarios' draws.
+2. :func:`bound_training`: their best-known recoveries (:func:`~harv_torchrl.evaluation.
+   bounding.best_known`, warm-started by the given controllers), stored as a demonstration file
+   under the cache (``$HARV_CACHE_DIR/demos/<key>.pt``, or another ``store``) keyed by the
+   draw, the optimiser's settings and the plant. Deterministic for a seed: the draw, the
+   restarts' noise and the optimiser are seeded, so a second run finds the first one's file.
+3. :func:`demonstrations`: each optimised history re-flown open loop in the evaluation env at
+   the policy's control period, as labelled pairs ``(raw observation, commanded surfaces)`` for
+   every control step up to the recovery and ``tail_s`` after it (the settled flight the policy
+   should also imitate).
+
+The PPO side (``algo.demos``, :class:`DemoLoss`) adds ``weight * decay**iteration`` times the
+mean squared error of the actor's mean action on a minibatch of these pairs (surface travel in
+units of half-travel, as the DAgger warm start) to every PPO minibatch's loss, and, with
+``warm_start``, the pairs to the warm start's imitation data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+
+from ..analysis.optimal import OptimalConfig
+from ..dynamics.state import OUTPUTS
+from ..envs.config import env_from_config
+from ..envs.initial_conditions import cache_dir, plant_fingerprint
+from ..evaluation.bounding import best_known
+from ..evaluation.open_loop import OpenLoop
+from ..evaluation.scenarios import Aircraft, states_env
+from ..outputs import write_atomic
+
+#: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
+DEMO_SEED_OFFSET = 7_000_000
+
+
+def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
+    """``n`` handovers of the training distribution ``env_cfg`` (its reset mode, banks and
+    mixture), drawn by an env seeded ``DEMO_SEED_OFFSET + seed``."""
+    if not 1 <= n <= 4096:
+        raise ValueError(f"demos.n must be in [1, 4096] aircraft, got {n}")
+    env = env_from_config(
+        env_cfg,
+        seed=DEMO_SEED_OFFSET + seed,
+        num_envs=n,
+        compile_plant=False,
+        stagger_start=False,
+    )
+    td = env.reset()
+    return Aircraft("training", td["plant_state"].clone(), td["surfaces"].clone())
+
+
+def demo_key(aircraft: Aircraft, settings: dict) -> str:
+    """A hash of the draw (states and surfaces, float32), the optimiser's settings and the
+    plant: a demonstration file is stale once any of them changes."""
+    h = hashlib.sha256()
+    h.update(aircraft.states.to(torch.float32).contiguous().numpy().tobytes())
+    if aircraft.surfaces is not None:
+        h.update(aircraft.surfaces.to(torch.float32).contiguous().numpy().tobytes())
+    h.update(json.dumps(settings, sort_keys=True).encode())
+    h.update(plant_fingerprint().encode())
+    return h.hexdigest()[:20]
+
+
+def bound_training(
+    env_cfg: dict,
+    *,
+    n: int = 128,
+    seed: int = 0,
+    warm: tuple[str, ...] = ("smc",),
+    iterations: int = 150,
+    fractions: tuple[float, ...] = (0.5, 0.7, 0.85),
+    seconds: float = 90.0,
+    store: str | Path | None = None,
+    compile: bool = True,
+    log=print,
+) -> tuple[dict, Path | None]:
+    """The best-known recoveries of ``n`` training draws (module docstring, steps 1-2): the
+    bound record of :func:`best_known` plus ``initial_surfaces`` and ``demo_settings``, read
+    from ``store`` (default ``$HARV_CACHE_DIR/demos``; None with the cache off) when it is
+    there, written to it otherwise. Returns the record and its path (None with no store)."""
+    aircraft = training_aircraft(env_cfg, n, seed=seed)
+    cfg = OptimalConfig(iterations=iterations)
+    settings = {
+        "n": n,
+        "seed": seed,
+        "warm": list(warm),
+        "fractions": list(fractions),
+        "seconds": seconds,
+        "optimal": dataclasses.asdict(cfg),
+    }
+    if store is None:
+        root = cache_dir()
+        store = None if root is None else root / "demos"
+    path = None if store is None else Path(store) / f"{demo_key(aircraft, settings)}.pt"
+    if path is not None and path.is_file():
+        log(f"demonstrations: cached {path}")
+        return torch.load(path, weights_only=True), path
+    result, _ = best_known(
+        aircraft,
+        list(warm),
+        cfg,
+        fractions=fractions,
+        seconds=seconds,
+        verify_every=max(iterations, 1),
+        compile=compile,
+        seed=seed,
+        log=log,
+    )
+    result["initial_surfaces"] = aircraft.surfaces
+    result["demo_settings"] = settings
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, lambda fh: torch.save(result, fh))
+        log(f"demonstrations: stored {path}")
+    return result, path
+
+
+def demonstrations(
+    record: dict, *, control_period: float = 0.1, tail_s: float = 5.0
+) -> dict[str, torch.Tensor]:
+    """Labelled pairs from a bound record's best histories (module docstring, step 3):
+    ``observation`` ``(M, 11)`` raw (the eight flight outputs and the target, as the policy's
+    observation before its normaliser), ``action`` ``(M, 3)`` rad, and ``aircraft`` ``(M,)``
+    the row each pair came from, in flight order. Only aircraft with a stored history (every
+    recovered one of a current bound) whose re-flight here recovers too."""
+    cmds_all = record["commands"]
+    has = record["recovered"] & (cmds_all.abs().sum((1, 2)) > 0)
+    idx = has.nonzero().flatten()
+    if idx.numel() == 0:
+        raise ValueError("the bound record has no recovery with a stored history to demonstrate")
+    t_rec = record["time_to_recover_s"][idx].float()
+    seconds = float(t_rec.max()) + tail_s + control_period
+    surfaces = record.get("initial_surfaces")
+    env = states_env(
+        record["states"][idx].float(),
+        None if surfaces is None else surfaces[idx].float(),
+        seconds=seconds,
+        control_period=control_period,
+    )
+    ctrl = OpenLoop(cmds_all[idx].float(), control_period)
+    obs, act, keep = [], [], []
+    td = env.reset()
+    done = torch.zeros(idx.numel(), dtype=torch.bool)
+    for _ in range(round(seconds / control_period)):
+        t = td["time"].squeeze(-1)
+        obs.append(torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1))
+        td = ctrl(td)
+        act.append(td["action"].clone())
+        keep.append(~done & (t <= t_rec + tail_s))
+        td = env.step(td)["next"]
+        done = done | td["done"].squeeze(-1)
+    recovered = td["recovered"].squeeze(-1)  # the latch of the re-flight
+    mask = torch.stack(keep, 1) & recovered[:, None]  # (aircraft, steps)
+    return {
+        "observation": torch.stack(obs, 1)[mask],
+        "action": torch.stack(act, 1)[mask],
+        "aircraft": idx[:, None].expand(mask.shape)[mask],
+    }
+
+
+__all__ = ["DEMO_SEED_OFFSET", "bound_training", "demo_key", "demonstrations", "training_aircraft"]

@@ -1,0 +1,186 @@
+"""``algo.demos``, the optimiser as a teacher: training draws seeded apart from the held-out sets,
+their bound computed once and then found in the cache, the same for the same seed, the
+demonstrations replaying exactly the stored histories, the term teaching an actor, its checks,
+and a tiny training run with it on (the real plant, optimiser and PPO)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from harv_torchrl import CONF_DIR
+from harv_torchrl.checks import ConfigError
+from harv_torchrl.envs import HarvSpinEnv
+from harv_torchrl.policies.networks import make_actor_critic
+from harv_torchrl.training.demo_loss import DemoLoss
+from harv_torchrl.training.demos import bound_training, demonstrations, training_aircraft
+from harv_torchrl.training.schema import validate_demos
+from harv_torchrl.training.trainer import Trainer
+
+from .conftest import TINY
+
+#: A bound that takes seconds: one training aircraft (a draw PARE recovers in 9 s), its 14-s
+#: flight, two iterations.
+SMALL = {"n": 1, "seed": 3, "warm": "pare", "iterations": 2, "seconds": 14.0, "compile": False}
+SMALL_ARGS = SMALL | {"warm": ("pare",)}
+
+
+def _cfg(extra=(), base=TINY):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(
+            config_name="config",
+            overrides=[*base, "logger=none", "algo.total_frames=192", *extra],
+        )
+
+
+@pytest.fixture(scope="module")
+def env_cfg():
+    return OmegaConf.to_container(_cfg().env, resolve=True)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("demo_cache")
+
+
+@pytest.fixture(scope="module")
+def bound(env_cfg, cache):
+    """The small bound, computed into a fresh store (log lines kept)."""
+    lines: list[str] = []
+    record, path = bound_training(env_cfg, log=lines.append, store=cache, **SMALL_ARGS)
+    return record, path, lines
+
+
+def test_draws_are_seeded_training_handovers(env_cfg):
+    a, b = training_aircraft(env_cfg, 4, seed=0), training_aircraft(env_cfg, 4, seed=0)
+    c = training_aircraft(env_cfg, 4, seed=1)
+    assert torch.equal(a.states, b.states) and torch.equal(a.surfaces, b.surfaces)
+    assert not torch.equal(a.states, c.states)
+    with pytest.raises(ValueError, match=r"demos.n must be in \[1, 4096\] aircraft, got 0"):
+        training_aircraft(env_cfg, 0)
+
+
+def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
+    record, path, lines = bound
+    assert path is not None and path.is_file() and path.parent == cache
+    assert not any("cached" in s for s in lines)
+    assert record["demo_settings"]["warm"] == ["pare"] and record["states"].shape == (1, 13)
+    again: list[str] = []
+    found, same = bound_training(env_cfg, log=again.append, store=cache, **SMALL_ARGS)
+    assert same == path and any("cached" in s for s in again)
+    assert torch.allclose(
+        found["altitude_lost_ft"], record["altitude_lost_ft"], equal_nan=True, rtol=0, atol=0
+    )
+
+
+def test_the_bound_is_the_same_for_the_same_seed(bound, env_cfg, tmp_path):
+    fresh, path = bound_training(env_cfg, log=lambda s: None, store=tmp_path, **SMALL_ARGS)
+    assert path.parent == tmp_path  # computed again, not read back
+    record = bound[0]
+    assert torch.equal(fresh["commands"], record["commands"])
+    assert torch.allclose(
+        fresh["altitude_lost_ft"], record["altitude_lost_ft"], equal_nan=True, rtol=0, atol=0
+    )
+
+
+def test_demonstrations_replay_the_stored_histories(bound):
+    record = bound[0]
+    assert bool(record["recovered"].any()), "PARE recovers these training draws"
+    pairs = demonstrations(record, control_period=0.1, tail_s=1.0)
+    obs, act, who = pairs["observation"], pairs["action"], pairs["aircraft"]
+    assert obs.shape[1] == 11 and act.shape == (obs.shape[0], 3) and who.shape == act.shape[:1]
+    for i in who.unique().tolist():
+        assert bool(record["recovered"][i])
+        mine = act[who == i]
+        # one pair per 0.1-s knot from the handover, the knot's stored command, until the
+        # recovery plus the tail
+        assert torch.equal(mine, record["commands"][i, : mine.shape[0]].float())
+        steps = mine.shape[0]
+        assert steps == pytest.approx(float(record["time_to_recover_s"][i]) / 0.1 + 11, abs=2)
+        assert obs[who == i][0, 8:].tolist() == pytest.approx([0.3, 0.0, 0.0])  # alpha_d
+
+
+def test_the_term_teaches_an_actor(bound, cache, env_cfg):
+    torch.manual_seed(0)
+    env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
+    actor, _ = make_actor_critic({"hidden": [32, 32], "activation": "tanh"}, env)
+    demo = DemoLoss(actor, SMALL | {"minibatch_size": 4096, "store": str(cache)}, env_cfg)
+    stats = demo.prepare(log=lambda s: None)
+    assert stats["demos/pairs"] == demo.obs.shape[0] > 0
+    assert demo.weight_at(0) == 1.0
+    opt = torch.optim.Adam(actor.parameters(), lr=3e-3)
+    scale = demo.obs.std(0) + 1e-3
+    norm = _Norm(demo.obs.mean(0), scale)
+    first = demo.loss(norm, 1.0)[1]["demo"]
+    for _ in range(150):
+        loss, _ = demo.loss(norm, 1.0)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert demo.loss(norm, 1.0)[1]["demo"] < 0.5 * first
+
+
+class _Norm:
+    """A stand-in for the env's VecNorm with fixed statistics (what ``normalize_obs`` reads)."""
+
+    initialized = True
+
+    def __init__(self, loc, scale):
+        self.loc, self.scale = {"observation": loc}, {"observation": scale}
+
+
+@pytest.mark.parametrize(
+    ("block", "message"),
+    [
+        ({"n": -1}, "algo.demos.n must be in [0, 4096], got -1"),
+        ({"decay": 1.5}, "algo.demos.decay must be in [0, 1], got 1.5"),
+        ({"wieght": 1.0}, "algo.demos.wieght is not an option of algo.demos"),
+        ({"warm_start": "yes"}, "algo.demos.warm_start must be true or false"),
+    ],
+)
+def test_bad_blocks_name_the_key(block, message):
+    with pytest.raises(ConfigError) as err:
+        validate_demos(block)
+    assert str(err.value).startswith(message)
+
+
+def test_bad_combinations_are_refused(env_cfg):
+    env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
+    actor, _ = make_actor_critic({"hidden": [8]}, env)
+    assert not DemoLoss(actor, None, env_cfg).active  # off by default
+    with pytest.raises(ConfigError, match="MLP policies only"):
+        DemoLoss(actor, {"n": 2}, env_cfg, recurrent=True)
+    with pytest.raises(ConfigError, match="env.throttle=true"):
+        DemoLoss(actor, {"n": 2}, env_cfg | {"throttle": True})
+    with pytest.raises(ConfigError, match="algo.demos.warm='nosuch'"):
+        DemoLoss(actor, {"n": 2, "warm": "nosuch"}, env_cfg)
+    with pytest.raises(ConfigError, match="not algo=apg"):
+        Trainer(
+            _cfg(
+                ["algo=apg", "env=spin", "algo.demos.n=2"],
+                base=[o for o in TINY if not o.startswith(("env.departure", "algo.teacher"))],
+            ),
+            "/nonexistent/never_written",
+        )
+
+
+def test_a_tiny_run_imitates_the_demonstrations(bound, cache, tmp_path):
+    """The default warm start and PPO with the demonstration term (the stored small bound):
+    every policy iteration logs a finite error at weight * decay**iteration, the critic-only one
+    none."""
+    on = [f"algo.demos.{k}={str(v).lower()}" for k, v in SMALL.items()]
+    on.append(f"algo.demos.store={cache}")
+    on += ["algo.demos.decay=0.5", "algo.demos.weight=2.0", "eval.every=100"]
+    trainer = Trainer(_cfg([*on, "eval.validation.n=0"]), tmp_path / "on")
+    trainer.fit()
+    assert trainer.demos.stats["demos/pairs"] > 0
+    first, *policy_iters = trainer.history
+    assert "losses/demo" not in first  # critic_warmup_iters=1: critic only
+    assert len(policy_iters) == 2
+    for k, s in enumerate(policy_iters, start=1):
+        assert math.isfinite(s["losses/demo"]) and s["losses/demo"] > 0
+        assert s["losses/demo_weight"] == pytest.approx(2.0 * 0.5**k)
