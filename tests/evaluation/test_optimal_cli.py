@@ -12,6 +12,8 @@ import torch
 from harv_torchrl.cli import main as harv
 from harv_torchrl.evaluation.bounds import bound_key, bound_path, load_bound, ratio
 from harv_torchrl.evaluation.optimal import OpenLoop
+from harv_torchrl.evaluation.scenarios import states_env
+from harv_torchrl.evaluation.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERALIST = ROOT / "docs" / "policies" / "generalist"
@@ -68,6 +70,14 @@ def test_optimal_bounds_a_states_file_and_evaluate_prints_the_ratio(states_file,
     assert bool((lost[1:] <= lost[:-1]).all())
     assert float(lost[-1]) == float(bound["altitude_lost_ft"][0])
     assert summary["convergence"]["iteration"] == [0, 3, 6]
+    # the stored commands are the best known's history, whichever source it came from (the
+    # warm start's applied surfaces when its own flight stayed best): re-flown, the same loss
+    env = states_env(bound["states"].float(), seconds=5.0, control_period=0.1)
+    again = simulate(env, OpenLoop(bound["commands"].float(), 0.1)).metrics()
+    assert bool(again["recovered"][0]), bound["source"]
+    assert float(again["altitude_lost_ft"][0]) == pytest.approx(
+        float(bound["altitude_lost_ft"][0]), rel=1e-4
+    )
     assert (out / "convergence.png").stat().st_size > 0
     # registered in the cache under the states' hash, where evaluate looks
     cached = bound_path(bound["states"])
