@@ -35,12 +35,14 @@ import torch
 
 from ..analysis.optimal import OptimalConfig
 from ..dynamics.state import OUTPUTS
+from ..envs.cache import load_data, tensor_problem
 from ..envs.config import env_from_config
 from ..envs.initial_conditions import cache_dir, plant_fingerprint
 from ..evaluation.bounding import best_known
+from ..evaluation.bounds import bound_problem
 from ..evaluation.open_loop import OpenLoop
 from ..evaluation.scenarios import Aircraft, states_env
-from ..outputs import write_atomic
+from ..outputs import warn, write_atomic
 
 #: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
 DEMO_SEED_OFFSET = 7_000_000
@@ -106,8 +108,11 @@ def bound_training(
         store = None if root is None else root / "demos"
     path = None if store is None else Path(store) / f"{demo_key(aircraft, settings)}.pt"
     if path is not None and path.is_file():
-        log(f"demonstrations: cached {path}")
-        return torch.load(path, weights_only=True), path
+        record, problem = _read(path, n)
+        if problem is None:
+            log(f"demonstrations: cached {path}")
+            return record, path
+        warn(f"demonstration file {str(path)!r} is not usable ({problem}); recomputing it")
     result, _ = best_known(
         aircraft,
         list(warm),
@@ -126,6 +131,22 @@ def bound_training(
         write_atomic(path, lambda fh: torch.save(result, fh))
         log(f"demonstrations: stored {path}")
     return result, path
+
+
+def _read(path: Path, n: int) -> tuple[dict | None, str | None]:
+    """A stored record and None, or None and why it cannot be used: unreadable (truncated, a
+    foreign pickle), not a bound of ``n`` aircraft, or without the histories and surfaces."""
+    try:
+        record = load_data(path)
+    except Exception as err:  # any unreadable file is recomputed, never trusted
+        return None, f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
+    problem = bound_problem(record, n)
+    for name, shape in (("commands", (n, None, 3)), ("initial_surfaces", (n, 3))):
+        if problem is None:
+            problem = tensor_problem(record.get(name), name, shape, dtype=None)
+    if problem is None and not isinstance(record.get("source"), list):
+        problem = "source is not a list"
+    return (record, None) if problem is None else (None, problem)
 
 
 def demonstrations(

@@ -77,14 +77,24 @@ def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
     )
 
 
-def test_the_bound_is_the_same_for_the_same_seed(bound, env_cfg, tmp_path):
-    fresh, path = bound_training(env_cfg, log=lambda s: None, store=tmp_path, **SMALL_ARGS)
-    assert path.parent == tmp_path  # computed again, not read back
-    record = bound[0]
-    assert torch.equal(fresh["commands"], record["commands"])
+def test_a_bad_file_is_recomputed_and_the_same_seed_gives_the_same_bound(
+    bound, env_cfg, tmp_path, capsys
+):
+    """A truncated stored file is a one-line warning and a fresh computation, and that
+    computation (the draw, the optimiser, the re-flights) reproduces the first exactly."""
+    bad = tmp_path / "store"
+    bad.mkdir()
+    target = bad / bound[1].name
+    target.write_bytes(bound[1].read_bytes()[:100])  # truncated
+    lines: list[str] = []
+    record, path = bound_training(env_cfg, log=lines.append, store=bad, **SMALL_ARGS)
+    assert path == target and not any("cached" in s for s in lines)
+    assert "is not usable" in capsys.readouterr().err
+    assert torch.equal(record["commands"], bound[0]["commands"])  # recomputed, the same
     assert torch.allclose(
-        fresh["altitude_lost_ft"], record["altitude_lost_ft"], equal_nan=True, rtol=0, atol=0
+        record["altitude_lost_ft"], bound[0]["altitude_lost_ft"], equal_nan=True, rtol=0, atol=0
     )
+    assert torch.load(target, weights_only=True)["states"].shape == (1, 13)  # and rewritten
 
 
 def test_demonstrations_replay_the_stored_histories(bound):
