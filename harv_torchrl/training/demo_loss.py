@@ -13,17 +13,23 @@ warm_altitude_lost_p50_ft}``.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Mapping
+from pathlib import Path
 
 import torch
 
+from ..analysis.optimal import OptimalConfig
 from ..checks import ConfigError
 from ..controllers import make_controller
+from ..policies.checkpoint import CheckpointError
 from .demos import bound_training, demonstrations
 from .schema import validate_demos
 from .teacher import mean_action, normalize_obs
 
+#: The optimiser's knot period (s): one demonstration pair a knot, so the policy's period too.
+KNOT_PERIOD: float = OptimalConfig().period
 #: Warm-start fractions of :func:`.demos.bound_training` for ``algo.demos``.
 DEMO_FRACTIONS: tuple[float, ...] = (0.5, 0.7, 0.85)
 
@@ -64,8 +70,26 @@ class DemoLoss:
         for spec in self.warm:
             try:
                 make_controller(spec)
-            except (ValueError, OSError) as err:
+            except (ValueError, OSError, CheckpointError) as err:
                 raise ConfigError(f"algo.demos.warm={spec!r}: {err}") from None
+        period = float(self.env_cfg.get("control_period", KNOT_PERIOD))
+        if abs(period - KNOT_PERIOD) > 1e-9:
+            raise ConfigError(
+                f"algo.demos: the best-known histories have {KNOT_PERIOD} s knots and are "
+                f"imitated one pair a knot; env.control_period={period} must be {KNOT_PERIOD} "
+                "(or set algo.demos.n=0)"
+            )
+        if self.cfg["store"] is not None:  # before the bound is computed, not after
+            store = Path(self.cfg["store"])
+            try:
+                store.mkdir(parents=True, exist_ok=True)
+            except OSError as err:
+                raise ConfigError(
+                    f"algo.demos.store={str(store)!r} is not a folder that can be made: "
+                    f"{err.strerror or type(err).__name__}"
+                ) from None
+            if not os.access(store, os.W_OK):
+                raise ConfigError(f"algo.demos.store={str(store)!r} is not writable")
         spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
         self.low, self.high = spec.space.low, spec.space.high
         self.half = (self.high - self.low) / 2
@@ -87,8 +111,13 @@ class DemoLoss:
             compile=c["compile"],
             log=log,
         )
-        period = float(self.env_cfg.get("control_period", 0.1))
-        pairs = demonstrations(record, control_period=period, tail_s=c["tail_s"])
+        try:
+            pairs = demonstrations(record, control_period=KNOT_PERIOD, tail_s=c["tail_s"])
+        except ValueError as err:
+            raise ConfigError(
+                f"algo.demos: {err} (n={c['n']}, warm={c['warm']!r}, seconds={c['seconds']}: "
+                "more aircraft, a controller that recovers them, or longer flights)"
+            ) from None
         device = self.half.device
         self.obs = pairs["observation"].to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
@@ -128,4 +157,4 @@ class DemoLoss:
         return weight * err, {"demo": float(err.detach()), "demo_weight": weight}
 
 
-__all__ = ["DEMO_FRACTIONS", "DemoLoss"]
+__all__ = ["DEMO_FRACTIONS", "KNOT_PERIOD", "DemoLoss"]

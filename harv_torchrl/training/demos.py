@@ -44,6 +44,10 @@ from ..evaluation.open_loop import OpenLoop
 from ..evaluation.scenarios import Aircraft, states_env
 from ..outputs import warn, write_atomic
 
+#: Version of the stored record (in its key): 2 stores the warm starts' histories too.
+DEMO_FORMAT = 2
+#: Seconds a demonstration is flown past the bound's own recovery time plus the tail.
+REFLIGHT_MARGIN_S = 10.0
 #: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
 DEMO_SEED_OFFSET = 7_000_000
 
@@ -96,6 +100,7 @@ def bound_training(
     aircraft = training_aircraft(env_cfg, n, seed=seed)
     cfg = OptimalConfig(iterations=iterations)
     settings = {
+        "format": DEMO_FORMAT,
         "n": n,
         "seed": seed,
         "warm": list(warm),
@@ -156,14 +161,22 @@ def demonstrations(
     ``observation`` ``(M, 11)`` raw (the eight flight outputs and the target, as the policy's
     observation before its normaliser), ``action`` ``(M, 3)`` rad, and ``aircraft`` ``(M,)``
     the row each pair came from, in flight order. Only aircraft with a stored history (every
-    recovered one of a current bound) whose re-flight here recovers too."""
+    recovered one of a current bound) whose re-flight here recovers too. ``control_period``
+    is the policy's, and must be the histories' knot period (one pair a knot)."""
+    knot = float(record.get("settings", {}).get("config", {}).get("period", control_period))
+    if abs(knot - control_period) > 1e-9:
+        raise ValueError(
+            f"the histories have {knot} s knots; a policy at {control_period} s cannot imitate "
+            "them one pair a knot"
+        )
     cmds_all = record["commands"]
     has = record["recovered"] & (cmds_all.abs().sum((1, 2)) > 0)
     idx = has.nonzero().flatten()
     if idx.numel() == 0:
         raise ValueError("the bound record has no recovery with a stored history to demonstrate")
-    t_rec = record["time_to_recover_s"][idx].float()
-    seconds = float(t_rec.max()) + tail_s + control_period
+    # The re-flight may recover a little later than the bound's own flight (a warm start's
+    # history is its surfaces averaged over each knot): fly on, and cut at its own recovery.
+    seconds = float(record["time_to_recover_s"][idx].max()) + tail_s + REFLIGHT_MARGIN_S
     surfaces = record.get("initial_surfaces")
     env = states_env(
         record["states"][idx].float(),
@@ -172,19 +185,21 @@ def demonstrations(
         control_period=control_period,
     )
     ctrl = OpenLoop(cmds_all[idx].float(), control_period)
-    obs, act, keep = [], [], []
+    obs, act, times, live = [], [], [], []
     td = env.reset()
     done = torch.zeros(idx.numel(), dtype=torch.bool)
     for _ in range(round(seconds / control_period)):
-        t = td["time"].squeeze(-1)
+        times.append(td["time"].squeeze(-1).clone())
         obs.append(torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1))
         td = ctrl(td)
         act.append(td["action"].clone())
-        keep.append(~done & (t <= t_rec + tail_s))
+        live.append(~done)
         td = env.step(td)["next"]
         done = done | td["done"].squeeze(-1)
-    recovered = td["recovered"].squeeze(-1)  # the latch of the re-flight
-    mask = torch.stack(keep, 1) & recovered[:, None]  # (aircraft, steps)
+    recovered = td["recovered"].squeeze(-1)  # the latch of the re-flight, and when it began
+    t_rec = td["time_to_recover"].squeeze(-1)
+    mask = torch.stack(live, 1) & (torch.stack(times, 1) <= (t_rec + tail_s)[:, None])
+    mask &= recovered[:, None]  # (aircraft, steps)
     return {
         "observation": torch.stack(obs, 1)[mask],
         "action": torch.stack(act, 1)[mask],
@@ -192,4 +207,11 @@ def demonstrations(
     }
 
 
-__all__ = ["DEMO_SEED_OFFSET", "bound_training", "demo_key", "demonstrations", "training_aircraft"]
+__all__ = [
+    "DEMO_FORMAT",
+    "DEMO_SEED_OFFSET",
+    "bound_training",
+    "demo_key",
+    "demonstrations",
+    "training_aircraft",
+]

@@ -14,7 +14,9 @@ from omegaconf import OmegaConf
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
+from harv_torchrl.dynamics.state import OUTPUTS
 from harv_torchrl.envs import HarvSpinEnv
+from harv_torchrl.evaluation.scenarios import states_env
 from harv_torchrl.policies.networks import make_actor_critic
 from harv_torchrl.training.demo_loss import DemoLoss
 from harv_torchrl.training.demos import bound_training, demonstrations, training_aircraft
@@ -103,15 +105,33 @@ def test_demonstrations_replay_the_stored_histories(bound):
     pairs = demonstrations(record, control_period=0.1, tail_s=1.0)
     obs, act, who = pairs["observation"], pairs["action"], pairs["aircraft"]
     assert obs.shape[1] == 11 and act.shape == (obs.shape[0], 3) and who.shape == act.shape[:1]
+    assert who.unique().tolist() == [0]  # PARE's history, knot-averaged, recovers open loop
     for i in who.unique().tolist():
-        assert bool(record["recovered"][i])
-        mine = act[who == i]
+        mine, seen = act[who == i], obs[who == i]
         # one pair per 0.1-s knot from the handover, the knot's stored command, until the
         # recovery plus the tail
         assert torch.equal(mine, record["commands"][i, : mine.shape[0]].float())
         steps = mine.shape[0]
-        assert steps == pytest.approx(float(record["time_to_recover_s"][i]) / 0.1 + 11, abs=2)
-        assert obs[who == i][0, 8:].tolist() == pytest.approx([0.3, 0.0, 0.0])  # alpha_d
+        # (the re-flight recovers within a few knots of the bound's flight)
+        assert steps == pytest.approx(float(record["time_to_recover_s"][i]) / 0.1 + 11, abs=10)
+        # each observation is the state the paired command is applied from: the handover's
+        # outputs first, then those after one knot of the first command (an env of its own)
+        env = states_env(
+            record["states"][[i]].float(),
+            record["initial_surfaces"][[i]].float(),
+            seconds=5.0,
+            control_period=0.1,
+        )
+        td = env.reset()
+        first = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)[0]
+        td["action"] = mine[:1]
+        td = env.step(td)["next"]
+        second = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)[0]
+        assert torch.allclose(seen[0], first) and torch.allclose(seen[1], second)
+        assert not torch.allclose(seen[0], seen[1])
+        assert seen[0, 8:].tolist() == pytest.approx([0.3, 0.0, 0.0])  # alpha_d
+    with pytest.raises(ValueError, match="0.1 s knots; a policy at 0.05 s"):
+        demonstrations(record, control_period=0.05)
 
 
 def test_the_term_teaches_an_actor(bound, cache, env_cfg):
@@ -158,7 +178,7 @@ def test_bad_blocks_name_the_key(block, message):
     assert str(err.value).startswith(message)
 
 
-def test_bad_combinations_are_refused(env_cfg):
+def test_bad_combinations_are_refused(env_cfg, tmp_path):
     env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
     actor, _ = make_actor_critic({"hidden": [8]}, env)
     assert not DemoLoss(actor, None, env_cfg).active  # off by default
@@ -168,6 +188,14 @@ def test_bad_combinations_are_refused(env_cfg):
         DemoLoss(actor, {"n": 2}, env_cfg | {"throttle": True})
     with pytest.raises(ConfigError, match="algo.demos.warm='nosuch'"):
         DemoLoss(actor, {"n": 2, "warm": "nosuch"}, env_cfg)
+    with pytest.raises(ConfigError, match="algo.demos.warm='rl=/nonexistent/run'"):
+        DemoLoss(actor, {"n": 2, "warm": "rl=/nonexistent/run"}, env_cfg)
+    with pytest.raises(ConfigError, match="env.control_period=0.05 must be 0.1"):
+        DemoLoss(actor, {"n": 2}, env_cfg | {"control_period": 0.05})
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(ConfigError, match=r"algo.demos.store='.*a_file/demos' is not a folder"):
+        DemoLoss(actor, {"n": 2, "store": str(blocker / "demos")}, env_cfg)
     with pytest.raises(ConfigError, match="not algo=apg"):
         Trainer(
             _cfg(
