@@ -206,6 +206,15 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
         )
 
 
+def test_a_bound_that_recovers_nothing_is_a_config_error(env_cfg, tmp_path):
+    env = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
+    actor, _ = make_actor_critic({"hidden": [8]}, env)
+    # the draw of seed 0 is not recovered by PARE in 14 s
+    demo = DemoLoss(actor, SMALL | {"seed": 0, "store": str(tmp_path)}, env_cfg)
+    with pytest.raises(ConfigError, match=r"algo.demos: .*no recovery .*\(n=1, warm='pare'"):
+        demo.prepare(log=lambda s: None)
+
+
 def test_a_tiny_run_imitates_the_demonstrations(bound, cache, tmp_path):
     """The default warm start and PPO with the demonstration term (the stored small bound):
     every policy iteration logs a finite error at weight * decay**iteration, the critic-only one
