@@ -13,16 +13,15 @@ warm_altitude_lost_p50_ft}``.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Mapping
-from pathlib import Path
 
 import torch
 
 from ..analysis.optimal import OptimalConfig
 from ..checks import ConfigError
-from ..controllers import make_controller
+from ..evaluation.bounding import check_warm_starts
+from ..outputs import OutputError, check_output_dir
 from ..policies.checkpoint import CheckpointError
 from .demos import bound_training, demonstrations
 from .schema import validate_demos
@@ -65,13 +64,10 @@ class DemoLoss:
                 "with env.throttle=true set algo.demos.n=0"
             )
         self.warm = [w.strip() for w in self.cfg["warm"].split(",") if w.strip()]
-        if not self.warm:
-            raise ConfigError("algo.demos.warm names no controller; give e.g. smc")
-        for spec in self.warm:
-            try:
-                make_controller(spec)
-            except (ValueError, OSError, CheckpointError) as err:
-                raise ConfigError(f"algo.demos.warm={spec!r}: {err}") from None
+        try:  # harv optimal's own check: one at least, each name or path builds
+            check_warm_starts(self.warm, DEMO_FRACTIONS, 1)
+        except (ValueError, OSError, CheckpointError) as err:
+            raise ConfigError(f"algo.demos.warm={self.cfg['warm']!r}: {err}") from None
         period = float(self.env_cfg.get("control_period", KNOT_PERIOD))
         if abs(period - KNOT_PERIOD) > 1e-9:
             raise ConfigError(
@@ -80,16 +76,10 @@ class DemoLoss:
                 "(or set algo.demos.n=0)"
             )
         if self.cfg["store"] is not None:  # before the bound is computed, not after
-            store = Path(self.cfg["store"])
             try:
-                store.mkdir(parents=True, exist_ok=True)
-            except OSError as err:
-                raise ConfigError(
-                    f"algo.demos.store={str(store)!r} is not a folder that can be made: "
-                    f"{err.strerror or type(err).__name__}"
-                ) from None
-            if not os.access(store, os.W_OK):
-                raise ConfigError(f"algo.demos.store={str(store)!r} is not writable")
+                check_output_dir(self.cfg["store"], "algo.demos.store")
+            except OutputError as err:
+                raise ConfigError(str(err)) from None
         spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
         self.low, self.high = spec.space.low, spec.space.high
         self.half = (self.high - self.low) / 2
@@ -121,7 +111,7 @@ class DemoLoss:
         device = self.half.device
         self.obs = pairs["observation"].to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
-        self.act = torch.minimum(torch.maximum(pairs["action"].to(device), self.low), self.high)
+        self.act = pairs["action"].to(device).clamp(self.low, self.high)
         # The demonstrated aircraft's best known against their best warm start's own flight.
         shown = pairs["aircraft"].unique()
         warm_lost = torch.stack(

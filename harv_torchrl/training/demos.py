@@ -34,7 +34,6 @@ from pathlib import Path
 import torch
 
 from ..analysis.optimal import OptimalConfig
-from ..dynamics.state import OUTPUTS
 from ..envs.cache import load_data, tensor_problem
 from ..envs.config import env_from_config
 from ..envs.initial_conditions import cache_dir, plant_fingerprint
@@ -43,6 +42,7 @@ from ..evaluation.bounds import bound_problem
 from ..evaluation.open_loop import OpenLoop
 from ..evaluation.scenarios import Aircraft, states_env
 from ..outputs import warn, write_atomic
+from .teacher import raw_observation
 
 #: Version of the stored record (in its key): 2 stores the warm starts' histories too.
 DEMO_FORMAT = 2
@@ -190,7 +190,7 @@ def demonstrations(
     done = torch.zeros(idx.numel(), dtype=torch.bool)
     for _ in range(round(seconds / control_period)):
         times.append(td["time"].squeeze(-1).clone())
-        obs.append(torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1))
+        obs.append(raw_observation(td))
         td = ctrl(td)
         act.append(td["action"].clone())
         live.append(~done)

@@ -32,7 +32,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..checks import ConfigError
 from ..controllers import make_controller
-from ..dynamics.state import OUTPUTS
+from ..dynamics.state import OBSERVED
 
 
 def _policy_net(actor):
@@ -66,6 +66,13 @@ def _sequence_mean_action(actor, rnn, seq) -> torch.Tensor:
     with set_recurrent_mode(True):
         out = rnn(seq)
     return _squash(actor, net(out["embed"]))
+
+
+def raw_observation(td, *, throttle: bool = False) -> torch.Tensor:
+    """The policy's observation before its normaliser, rebuilt from an env tensordict: the
+    eight observed flight outputs, the target (and the throttle of a throttled env)."""
+    parts = [td["flight", k] for k in OBSERVED] + [td["target"]]
+    return torch.cat(parts + ([td["throttle"]] if throttle else []), -1)
 
 
 def normalize_obs(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
@@ -122,7 +129,6 @@ def dagger(
     use = smoothness is not None and smoothness.warm_start and smoothness.spatial > 0
     spatial = smoothness if use else None
     demo = demos if demos is not None and demos.warm_start else None
-    demo_total = 0.0
     n_iter, steps = int(cfg["iterations"]), int(cfg["steps"])
     beta_end = float(cfg["beta_end"])
     obs_buf: list[torch.Tensor] = []
@@ -141,12 +147,7 @@ def dagger(
             for _ in range(steps):
                 # The env's normaliser rewrites "observation" in place: the teacher reads the
                 # raw one, rebuilt from the flight outputs and the target.
-                raw = torch.cat(
-                    [td["flight", k] for k in OUTPUTS[:8]]
-                    + [td["target"]]
-                    + ([td["throttle"]] if throttled else []),
-                    -1,
-                )
+                raw = raw_observation(td, throttle=throttled)
                 a_t = teacher(td.clone(False).set("observation", raw))["action"]
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     if rnn is None:

@@ -14,13 +14,13 @@ from omegaconf import OmegaConf
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
-from harv_torchrl.dynamics.state import OUTPUTS
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.evaluation.scenarios import states_env
 from harv_torchrl.policies.networks import make_actor_critic
 from harv_torchrl.training.demo_loss import DemoLoss
 from harv_torchrl.training.demos import bound_training, demonstrations, training_aircraft
 from harv_torchrl.training.schema import validate_demos
+from harv_torchrl.training.teacher import raw_observation
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -123,10 +123,10 @@ def test_demonstrations_replay_the_stored_histories(bound):
             control_period=0.1,
         )
         td = env.reset()
-        first = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)[0]
+        first = raw_observation(td)[0]
         td["action"] = mine[:1]
         td = env.step(td)["next"]
-        second = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)[0]
+        second = raw_observation(td)[0]
         assert torch.allclose(seen[0], first) and torch.allclose(seen[1], second)
         assert not torch.allclose(seen[0], seen[1])
         assert seen[0, 8:].tolist() == pytest.approx([0.3, 0.0, 0.0])  # alpha_d
@@ -194,7 +194,7 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
         DemoLoss(actor, {"n": 2}, env_cfg | {"control_period": 0.05})
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    with pytest.raises(ConfigError, match=r"algo.demos.store='.*a_file/demos' is not a folder"):
+    with pytest.raises(ConfigError, match=r"algo.demos.store '.*a_file/demos' cannot be created"):
         DemoLoss(actor, {"n": 2, "store": str(blocker / "demos")}, env_cfg)
     with pytest.raises(ConfigError, match="not algo=apg"):
         Trainer(

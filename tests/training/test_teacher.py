@@ -13,8 +13,7 @@ from hydra import compose, initialize_config_dir
 from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
 from harv_torchrl.controllers import make_controller
-from harv_torchrl.dynamics.state import OUTPUTS
-from harv_torchrl.training.teacher import mean_action
+from harv_torchrl.training.teacher import mean_action, raw_observation
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -41,7 +40,7 @@ def _cfg(extra=()):
 
 
 def _teacher_gap(trainer, td) -> float:
-    raw = torch.cat([td["flight", k] for k in OUTPUTS[:8]] + [td["target"]], -1)
+    raw = raw_observation(td)
     teacher = make_controller(trainer.cfg.algo.teacher.name)
     target = teacher(td.clone(False).set("observation", raw))["action"]
     with torch.no_grad():
