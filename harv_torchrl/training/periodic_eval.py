@@ -85,7 +85,9 @@ class PeriodicEval:
         1.. of a spin bank of that seed: noisy s0 held pro-spin, never the exact seed spin),
         nominal plant, alpha_d = 0.3 rad, ground a failure, up to ``eval.validation.seconds``
         each. Logged as ``eval/validation_*``; ``best_policy.pt`` is chosen on it by success
-        rate, then by the mean log median altitude lost of the two groups."""
+        rate, then by ``score``: minus the mean log median altitude lost of the two groups,
+        less :func:`smoothness_penalty` with ``eval.validation.smoothness`` > 0 (then every
+        flight lasts the whole ``seconds``, so chatter after the recovery counts)."""
         from torchrl.envs import Compose, TransformedEnv
 
         from ..envs.departures import DepartureDistribution, departure_bank
@@ -116,11 +118,12 @@ class PeriodicEval:
                 compile_plant=self.cfg.env.get("compile_plant", False),
                 throttle=bool(self.cfg.env.get("throttle", False)),
             )
+        weight = float(val.get("smoothness", 0.0) or 0.0)
         parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(
             TransformedEnv(self._val_base, Compose(*parts)),
             Stateful(self.actor),
-            stop_when_settled=True,
+            stop_when_settled=weight == 0,
         )
         m = rec.metrics()
         out = {"success_rate": float(m["recovered"].double().mean())}
@@ -137,7 +140,13 @@ class PeriodicEval:
             out[f"{prefix}altitude_lost_p50_ft"] = p50 if p50 is not None else float("nan")
             out[f"{prefix}time_to_recover_p50_s"] = s["time_to_recover_s"]["p50"] or float("nan")
             logs.append(math.log(p50) if p50 else math.inf)
-        out["score"] = -sum(logs) / len(logs)
+        tv = m["control_total_variation"].double()
+        out["total_variation_p90_rad"] = float(torch.quantile(tv, 0.9)) if len(tv) else 0.0
+        out["altitude_score"] = -sum(logs) / len(logs)
+        out["smoothness_penalty"] = smoothness_penalty(
+            out["total_variation_p90_rad"], weight, float(val.get("tv_allowance", 10.0))
+        )
+        out["score"] = out["altitude_score"] - out["smoothness_penalty"]
         return out
 
     def log(
@@ -193,6 +202,17 @@ def eval_score(m: dict) -> tuple:
     if m["recovered"]:
         return (1, -m["altitude_lost_ft"])
     return (0, m["min_altitude_ft"])
+
+
+def smoothness_penalty(total_variation: float, weight: float, allowance: float) -> float:
+    """What chatter costs a validation score: ``weight * max(0, ln(total_variation /
+    allowance))``, the 90th percentile of the validation flights' surface total variation
+    (rad) against the ``allowance`` that costs nothing. In the units of the score (ln ft), so
+    with weight 0.25 a policy twice as jerky as the allowance must lose 16 % less altitude
+    to be kept (2**0.25 = 1.19). 0 with weight 0."""
+    if weight <= 0 or total_variation <= allowance:
+        return 0.0
+    return weight * math.log(total_variation / allowance)
 
 
 def base_hold(cfg) -> float:

@@ -104,6 +104,8 @@ VALIDATION: Schema = {
     "spins": _int(0, 20_000, default=0),
     "every": _int(1, None, default=20),
     "seconds": _num(0, 600, True, default=60.0),
+    "smoothness": _num(0, 100, default=0.0),
+    "tv_allowance": _num(0, 1e6, True, default=10.0),
 }
 EVAL: Schema = {
     "every": _int(1, None),
