@@ -54,12 +54,22 @@ def parse_controllers(text: str) -> list[str]:
     return specs
 
 
+def controller_names(specs: list[str]) -> dict[str, str]:
+    """A display name per spec: ``rl`` for one ``rl=<path>``, the specs themselves when two
+    would share a name (``rl=a,rl=b``), so no controller's results overwrite another's."""
+    names = {spec: "rl" if spec.startswith("rl=") else spec for spec in specs}
+    if len(set(names.values())) < len(names):
+        return {spec: spec for spec in specs}
+    return names
+
+
 __all__ = [
     "CONTROLLER_NAMES",
     "FixedSurfaces",
     "PareController",
     "RLController",
     "SlidingModeController",
+    "controller_names",
     "make_controller",
     "parse_controllers",
 ]

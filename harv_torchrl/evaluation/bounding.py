@@ -20,7 +20,7 @@ import time
 import torch
 
 from ..analysis.optimal import OptimalConfig, compress, from_commands, make_step, optimise
-from ..controllers import make_controller
+from ..controllers import controller_names, make_controller
 from ..dynamics import default_params
 from ..envs.terms import RecoveryCriteria
 from ..scenario import Trajectory
@@ -83,9 +83,8 @@ def best_known(
 
     # 1. Warm starts: every controller in the evaluation env; its knot commands and metrics.
     warm_cmds, warm_metrics, first = {}, {}, {}
-    for spec in warm:
+    for spec, name in controller_names(list(warm)).items():
         ctrl = make_controller(spec)
-        name = "rl" if spec.startswith("rl=") else spec
         env = aircraft.env(seconds=seconds, period=control_period_of(ctrl))
         rec = simulate(env, ctrl, stop_when_settled=False)
         m = rec.metrics()

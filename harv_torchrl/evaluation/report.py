@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 
-from ..controllers import make_controller
+from ..controllers import controller_names, make_controller
 from ..controllers.throttle import ThrottleProcedure
 from ..outputs import check_output_dir, refuse_links_in, write_atomic
 from .batch import fly_batch
@@ -117,9 +117,7 @@ def run_evaluation(
     if not controllers:
         raise ValueError("no controllers given; e.g. --controllers smc,pare")
     built = {spec: make_controller(spec) for spec in controllers}
-    names = {spec: (spec if not spec.startswith("rl=") else "rl") for spec in controllers}
-    if len(set(names.values())) < len(names):
-        names = {spec: spec for spec in controllers}
+    names = controller_names(controllers)
     built = {names[s]: c for s, c in built.items()}
     throttle = throttle or any(throttle_of(c) for c in built.values())
     if throttle:

@@ -9,6 +9,7 @@ import torch
 from harv_torchrl.controllers import (
     CONTROLLER_NAMES,
     RLController,
+    controller_names,
     make_controller,
     parse_controllers,
 )
@@ -72,6 +73,12 @@ def test_parse_controllers_splits_and_rejects_empty_items():
     with pytest.raises(ValueError, match="empty item"):
         parse_controllers("smc,,pare")
     assert "rl=<path>" in CONTROLLER_NAMES
+
+
+def test_two_policies_keep_a_name_each():
+    assert controller_names(["smc", "rl=runs/a"]) == {"smc": "smc", "rl=runs/a": "rl"}
+    both = controller_names(["smc", "rl=runs/a", "rl=runs/b"])
+    assert len(set(both.values())) == 3 and both["rl=runs/b"] == "rl=runs/b"
 
 
 def test_rl_controller_acts_at_its_training_control_period(tmp_path):
