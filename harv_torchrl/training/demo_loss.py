@@ -57,7 +57,10 @@ class DemoLoss:
         if not self.active:
             return
         if recurrent:
-            raise ConfigError("algo.demos teaches MLP policies only (net.recurrent must be null)")
+            raise ConfigError(
+                "algo.demos teaches MLP policies only (net.recurrent must be null); "
+                "with a recurrent net set algo.demos.n=0"
+            )
         if self.env_cfg.get("throttle"):
             raise ConfigError(
                 "algo.demos: the best-known recoveries fly the surfaces at idle thrust; "

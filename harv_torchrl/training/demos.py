@@ -13,6 +13,7 @@ DAPG, Rajeswaran et al., RSS 2018):
    under the cache (``$HARV_CACHE_DIR/demos/<key>.pt``, or another ``store``) keyed by the
    draw, the optimiser's settings and the plant. Deterministic for a seed: the draw, the
    restarts' noise and the optimiser are seeded, so a second run finds the first one's file.
+   The default run's file ships with the package (:data:`SHIPPED`), found by the same key.
 3. :func:`demonstrations`: each optimised history re-flown open loop in the evaluation env at
    the policy's control period, as labelled pairs ``(raw observation, commanded surfaces)`` for
    every control step up to the recovery and ``tail_s`` after it (the settled flight the policy
@@ -50,6 +51,9 @@ DEMO_FORMAT = 2
 REFLIGHT_MARGIN_S = 10.0
 #: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
 DEMO_SEED_OFFSET = 7_000_000
+#: Demonstration files shipped with the package (the default run's bound, found by its key
+#: like a cached one; read only, never written).
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "demos"
 
 
 def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
@@ -80,6 +84,19 @@ def demo_key(aircraft: Aircraft, settings: dict) -> str:
     return h.hexdigest()[:20]
 
 
+def demo_settings(n: int, seed: int, warm, iterations: int, fractions, seconds: float) -> dict:
+    """What a demonstration file's key records beside the draw and the plant."""
+    return {
+        "format": DEMO_FORMAT,
+        "n": n,
+        "seed": seed,
+        "warm": list(warm),
+        "fractions": list(fractions),
+        "seconds": seconds,
+        "optimal": dataclasses.asdict(OptimalConfig(iterations=iterations)),
+    }
+
+
 def bound_training(
     env_cfg: dict,
     *,
@@ -99,25 +116,19 @@ def bound_training(
     there, written to it otherwise. Returns the record and its path (None with no store)."""
     aircraft = training_aircraft(env_cfg, n, seed=seed)
     cfg = OptimalConfig(iterations=iterations)
-    settings = {
-        "format": DEMO_FORMAT,
-        "n": n,
-        "seed": seed,
-        "warm": list(warm),
-        "fractions": list(fractions),
-        "seconds": seconds,
-        "optimal": dataclasses.asdict(cfg),
-    }
+    settings = demo_settings(n, seed, warm, iterations, fractions, seconds)
     if store is None:
         root = cache_dir()
         store = None if root is None else root / "demos"
-    path = None if store is None else Path(store) / f"{demo_key(aircraft, settings)}.pt"
-    if path is not None and path.is_file():
-        record, problem = _read(path, n)
-        if problem is None:
-            log(f"demonstrations: cached {path}")
-            return record, path
-        warn(f"demonstration file {str(path)!r} is not usable ({problem}); recomputing it")
+    name = f"{demo_key(aircraft, settings)}.pt"
+    path = None if store is None else Path(store) / name
+    for found in (path, SHIPPED / name):  # the store first, then the package's own
+        if found is not None and found.is_file():
+            record, problem = _read(found, n)
+            if problem is None:
+                log(f"demonstrations: {'shipped' if found.parent == SHIPPED else 'cached'} {found}")
+                return record, found
+            warn(f"demonstration file {str(found)!r} is not usable ({problem}); recomputing it")
     result, _ = best_known(
         aircraft,
         list(warm),
@@ -211,6 +222,7 @@ __all__ = [
     "DEMO_FORMAT",
     "DEMO_SEED_OFFSET",
     "bound_training",
+    "demo_settings",
     "demo_key",
     "demonstrations",
     "training_aircraft",

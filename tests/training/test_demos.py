@@ -17,7 +17,7 @@ from harv_torchrl.checks import ConfigError
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.evaluation.scenarios import states_env
 from harv_torchrl.policies.networks import make_actor_critic
-from harv_torchrl.training.demo_loss import DemoLoss
+from harv_torchrl.training.demo_loss import DEMO_FRACTIONS, DemoLoss
 from harv_torchrl.training.demos import bound_training, demonstrations, training_aircraft
 from harv_torchrl.training.schema import validate_demos
 from harv_torchrl.training.teacher import raw_observation
@@ -77,6 +77,24 @@ def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
     assert torch.allclose(
         found["altitude_lost_ft"], record["altitude_lost_ft"], equal_nan=True, rtol=0, atol=0
     )
+
+
+def test_a_shipped_file_is_found_by_its_key_when_the_store_has_none(
+    bound, env_cfg, tmp_path, monkeypatch
+):
+    """The package's own demonstration files (the default run's bound) are read like a cached
+    one, nothing is computed and nothing is written to the empty store."""
+    import harv_torchrl.training.demos as demos_module
+
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / bound[1].name).write_bytes(bound[1].read_bytes())
+    monkeypatch.setattr(demos_module, "SHIPPED", shipped)
+    empty = tmp_path / "store"
+    lines: list[str] = []
+    record, path = bound_training(env_cfg, log=lines.append, store=empty, **SMALL_ARGS)
+    assert path == shipped / bound[1].name and any("shipped" in s for s in lines)
+    assert torch.equal(record["commands"], bound[0]["commands"]) and not empty.exists()
 
 
 def test_a_bad_file_is_recomputed_and_the_same_seed_gives_the_same_bound(
@@ -231,3 +249,22 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, tmp_path):
     for k, s in enumerate(policy_iters, start=1):
         assert math.isfinite(s["losses/demo"]) and s["losses/demo"] > 0
         assert s["losses/demo_weight"] == pytest.approx(2.0 * 0.5**k)
+
+
+@pytest.mark.slow
+def test_the_default_run_finds_its_shipped_bound(tmp_path):
+    """``python train.py``'s demonstration block keys to the file in harv_torchrl/data/demos,
+    so the default run reads it instead of a 16-minute optimisation (a change to the plant, the
+    draw or the settings makes it stale: recompute it with the block and ship the new file)."""
+    import harv_torchrl.training.demos as demos_module
+
+    cfg = _cfg(base=[])
+    block = cfg.algo.demos
+    env = OmegaConf.to_container(cfg.env, resolve=True)
+    aircraft = demos_module.training_aircraft(env, block.n, seed=block.seed)
+    warm = [w.strip() for w in block.warm.split(",")]
+    settings = demos_module.demo_settings(
+        block.n, block.seed, warm, block.iterations, DEMO_FRACTIONS, block.seconds
+    )
+    name = f"{demos_module.demo_key(aircraft, settings)}.pt"
+    assert (demos_module.SHIPPED / name).is_file(), sorted(demos_module.SHIPPED.glob("*.pt"))
