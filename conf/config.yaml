@@ -21,9 +21,9 @@ eval:
     n: 64            # eval/validation_*; best_policy.pt is chosen on it): departures (0 = off)
     spins: 16        # and noisy seed-spin handovers (never the exact seed spin)
     every: 20        # iterations between validations
-    seconds: 60      # flight per aircraft (each stops once recovered, unless smoothness > 0)
-    smoothness: 0.0  # > 0: the score also prices chatter, weight * max(0, ln(TV p90 / tv_allowance)),
-    tv_allowance: 10.0   # over whole flights (surface total variation, rad; docs/training.md)
+    seconds: 60      # flight per aircraft (the whole flight; with smoothness 0 each stops once recovered)
+    smoothness: 0.25 # the score also prices chatter, weight * max(0, ln(TV p90 / tv_allowance)),
+    tv_allowance: 10.0   # over whole flights (surface total variation, rad); 0: altitude only
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)
 

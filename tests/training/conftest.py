@@ -28,6 +28,7 @@ TINY = [
     "algo.teacher.iterations=1",
     "algo.teacher.steps=4",
     "algo.critic_warmup_iters=1",
+    "algo.demos.n=0",  # the default's 128-aircraft bound: tests/training/test_demos.py has its own
     "checkpoint.every=1",
     "progress=false",
     "threads=1",
