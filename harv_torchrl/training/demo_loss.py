@@ -23,7 +23,7 @@ from ..checks import ConfigError
 from ..evaluation.bounding import check_warm_starts
 from ..outputs import OutputError, check_output_dir
 from ..policies.checkpoint import CheckpointError
-from .demos import bound_training, demonstrations
+from .demos import bound_training, demonstrations, resolve_warm
 from .schema import validate_demos
 from .teacher import mean_action, normalize_obs
 
@@ -68,7 +68,7 @@ class DemoLoss:
             )
         self.warm = [w.strip() for w in self.cfg["warm"].split(",") if w.strip()]
         try:  # harv optimal's own check: one at least, each name or path builds
-            check_warm_starts(self.warm, DEMO_FRACTIONS, 1)
+            check_warm_starts([resolve_warm(w) for w in self.warm], DEMO_FRACTIONS, 1)
         except (ValueError, OSError, CheckpointError) as err:
             raise ConfigError(f"algo.demos.warm={self.cfg['warm']!r}: {err}") from None
         period = float(self.env_cfg.get("control_period", KNOT_PERIOD))

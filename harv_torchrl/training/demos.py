@@ -54,6 +54,8 @@ DEMO_SEED_OFFSET = 7_000_000
 #: Demonstration files shipped with the package (the default run's bound, found by its key
 #: like a cached one; read only, never written).
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "demos"
+#: The checkout the package lives in (an editable install), for the default's relative paths.
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 
 def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
@@ -82,6 +84,18 @@ def demo_key(aircraft: Aircraft, settings: dict) -> str:
     h.update(json.dumps(settings, sort_keys=True).encode())
     h.update(plant_fingerprint().encode())
     return h.hexdigest()[:20]
+
+
+def resolve_warm(spec: str) -> str:
+    """``spec`` as a controller to build: an ``rl=`` path relative to neither the working
+    directory nor anything there, but to the checkout this package lives in (the default's
+    ``rl=docs/policies/generalist``), made absolute so a run started elsewhere finds it. The
+    key keeps ``spec`` as written, so the shipped file is found from anywhere."""
+    name, sep, arg = spec.partition("=")
+    if name.strip() != "rl" or not sep or Path(arg).is_absolute() or Path(arg).exists():
+        return spec
+    here = PROJECT_ROOT / arg
+    return f"rl={here}" if here.exists() else spec
 
 
 def demo_settings(n: int, seed: int, warm, iterations: int, fractions, seconds: float) -> dict:
@@ -128,10 +142,11 @@ def bound_training(
             if problem is None:
                 log(f"demonstrations: {'shipped' if found.parent == SHIPPED else 'cached'} {found}")
                 return record, found
-            warn(f"demonstration file {str(found)!r} is not usable ({problem}); recomputing it")
+            warn(f"demonstration file {str(found)!r} is not usable ({problem}); skipping it")
+    log(f"demonstrations: no stored bound for this draw and settings; computing it ({n} aircraft)")
     result, _ = best_known(
         aircraft,
-        list(warm),
+        [resolve_warm(w) for w in warm],
         cfg,
         fractions=fractions,
         seconds=seconds,
@@ -223,6 +238,7 @@ __all__ = [
     "DEMO_SEED_OFFSET",
     "bound_training",
     "demo_settings",
+    "resolve_warm",
     "demo_key",
     "demonstrations",
     "training_aircraft",

@@ -141,7 +141,7 @@ class PeriodicEval:
             out[f"{prefix}time_to_recover_p50_s"] = s["time_to_recover_s"]["p50"] or float("nan")
             logs.append(math.log(p50) if p50 else math.inf)
         tv = m["control_total_variation"].double()
-        out["total_variation_p90_rad"] = float(torch.quantile(tv, 0.9)) if len(tv) else 0.0
+        out["total_variation_p90_rad"] = float(torch.nanquantile(tv, 0.9)) if len(tv) else 0.0
         out["altitude_score"] = -sum(logs) / len(logs)
         out["smoothness_penalty"] = smoothness_penalty(
             out["total_variation_p90_rad"], weight, float(val.get("tv_allowance", 10.0))
@@ -209,8 +209,12 @@ def smoothness_penalty(total_variation: float, weight: float, allowance: float) 
     allowance))``, the 90th percentile of the validation flights' surface total variation
     (rad) against the ``allowance`` that costs nothing. In the units of the score (ln ft), so
     with weight 0.25 a policy twice as jerky as the allowance must lose 16 % less altitude
-    to be kept (2**0.25 = 1.19). 0 with weight 0."""
-    if weight <= 0 or total_variation <= allowance:
+    to be kept (2**0.25 = 1.19). 0 with weight 0; infinite for a non-finite total variation."""
+    if weight <= 0:
+        return 0.0
+    if not math.isfinite(total_variation):  # NaN too: never kept over a measured policy
+        return math.inf
+    if total_variation <= allowance:
         return 0.0
     return weight * math.log(total_variation / allowance)
 

@@ -251,6 +251,35 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, tmp_path):
         assert s["losses/demo_weight"] == pytest.approx(2.0 * 0.5**k)
 
 
+def _default_block():
+    block = _cfg(base=[]).algo.demos
+    warm = [w.strip() for w in block.warm.split(",")]
+    return block, warm
+
+
+def test_the_shipped_bound_has_the_default_runs_settings():
+    """The file in harv_torchrl/data/demos was computed with what ``python train.py``'s block
+    asks for (the slow test below checks the draw too)."""
+    import harv_torchrl.training.demos as demos_module
+    from harv_torchrl.envs.cache import load_data
+
+    block, warm = _default_block()
+    expected = demos_module.demo_settings(
+        block.n, block.seed, warm, block.iterations, DEMO_FRACTIONS, block.seconds
+    )
+    shipped = sorted(demos_module.SHIPPED.glob("*.pt"))
+    assert [load_data(f)["demo_settings"] for f in shipped] == [expected]
+
+
+def test_a_relative_policy_warm_start_resolves_from_any_directory(tmp_path, monkeypatch):
+    from harv_torchrl.training.demos import PROJECT_ROOT, resolve_warm
+
+    monkeypatch.chdir(tmp_path)
+    spec = resolve_warm("rl=docs/policies/generalist")
+    assert spec == f"rl={PROJECT_ROOT / 'docs/policies/generalist'}"
+    assert resolve_warm("smc") == "smc" and resolve_warm("rl=nowhere") == "rl=nowhere"
+
+
 @pytest.mark.slow
 def test_the_default_run_finds_its_shipped_bound(tmp_path):
     """``python train.py``'s demonstration block keys to the file in harv_torchrl/data/demos,
@@ -258,11 +287,9 @@ def test_the_default_run_finds_its_shipped_bound(tmp_path):
     draw or the settings makes it stale: recompute it with the block and ship the new file)."""
     import harv_torchrl.training.demos as demos_module
 
-    cfg = _cfg(base=[])
-    block = cfg.algo.demos
-    env = OmegaConf.to_container(cfg.env, resolve=True)
+    block, warm = _default_block()
+    env = OmegaConf.to_container(_cfg(base=[]).env, resolve=True)
     aircraft = demos_module.training_aircraft(env, block.n, seed=block.seed)
-    warm = [w.strip() for w in block.warm.split(",")]
     settings = demos_module.demo_settings(
         block.n, block.seed, warm, block.iterations, DEMO_FRACTIONS, block.seconds
     )

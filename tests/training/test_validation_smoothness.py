@@ -26,6 +26,7 @@ def test_penalty_against_hand_computed_values():
     assert smoothness_penalty(90.0, 1.0, 9.0) == pytest.approx(math.log(10.0))
     assert smoothness_penalty(9.99, 1.0, 10.0) == 0.0  # within the allowance: free
     assert smoothness_penalty(500.0, 0.0, 10.0) == 0.0  # off
+    assert smoothness_penalty(float("nan"), 0.25, 10.0) == math.inf  # never kept over a number
 
 
 def test_a_smoother_policy_is_kept_over_a_jerkier_one_that_loses_a_little_less():
@@ -43,16 +44,27 @@ def test_a_smoother_policy_is_kept_over_a_jerkier_one_that_loses_a_little_less()
         assert (eval_score(jerky) > eval_score(smooth)) is jerky_wins
 
 
-def test_the_trainer_validation_reports_and_subtracts_the_penalty(tmp_path):
+def test_the_trainer_validation_reports_and_subtracts_the_penalty(tmp_path, monkeypatch):
     """A tiny run's policy validated unpriced and priced (allowance 0.01 rad, so any surface
     motion costs): the same altitude score and total variation, and the priced score is that
     less weight * ln(TV p90 / allowance)."""
+    import harv_torchrl.training.periodic_eval as periodic_eval
+
     trainer = Trainer(_cfg(["algo.total_frames=64", "eval.validation.tv_allowance=0.01"]), tmp_path)
     trainer.fit()
-    out = {}
+    out, early_stop = {}, {}
+    real = periodic_eval.simulate
+
+    def spy(*args, **kwargs):
+        early_stop[weight] = kwargs["stop_when_settled"]
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(periodic_eval, "simulate", spy)
     for weight in (0.0, 0.5):
         trainer.cfg.eval.validation.smoothness = weight
         out[weight] = trainer.evals.validation()
+    # priced, every flight lasts the whole time (chatter after a recovery counts)
+    assert early_stop == {0.0: True, 0.5: False}
     plain, priced = out[0.0], out[0.5]
     tv = priced["total_variation_p90_rad"]
     assert tv > 0.01 and tv == pytest.approx(plain["total_variation_p90_rad"])
