@@ -21,9 +21,9 @@ eval:
     n: 64            # eval/validation_*; best_policy.pt is chosen on it): departures (0 = off)
     spins: 16        # and noisy seed-spin handovers (never the exact seed spin)
     every: 20        # iterations between validations
-    seconds: 60      # flight per aircraft (the whole flight; with smoothness 0 each stops once recovered)
-    smoothness: 0.25 # the score also prices chatter, weight * max(0, ln(TV p90 / tv_allowance)),
-    tv_allowance: 10.0   # over whole flights (surface total variation, rad); 0: altitude only
+    seconds: 60      # flight per aircraft (whole flights; with smoothness 0 the batch stops once all recovered)
+    smoothness: 0.25 # 0: altitude only; > 0: the score also prices chatter,
+    tv_allowance: 10.0   # weight * max(0, ln(TV p90 / tv_allowance)), surface total variation in rad
 checkpoint:
   every: 10          # iterations between checkpoints (a crash loses at most this many)
 

@@ -1,7 +1,7 @@
 # @package hydra.sweeper
 # An Optuna (TPE) search over PPO's main knobs, minimising what train.py returns
-# (harv_torchrl.training.logging.objective: minus the validation score, or the seed spin's
-# altitude lost). Run: python train.py -m hydra/sweeper=optuna +sweep=ppo
+# (harv_torchrl.training.logging.objective: minus the validation score, chatter priced in,
+# or the seed spin's altitude lost). Run: python train.py -m hydra/sweeper=optuna +sweep=ppo
 # (pip install -e '.[sweep]'); compare the runs in TensorBoard's HParams tab or harv summarize.
 sampler:
   seed: 0

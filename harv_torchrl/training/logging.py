@@ -36,9 +36,10 @@ def flat_config(node, prefix: str = "") -> dict:
 
 def objective(metrics: dict) -> float:
     """The number ``train.py`` returns (what a sweep minimises): with validation on, minus the
-    validation score (the mean log median altitude lost of its departures and spins, ln ft),
-    plus 10 per unit of validation failure rate; without it, the seed spin's altitude lost in
-    ft, 1e6 if that evaluation did not recover. Lower is better either way."""
+    validation score (the mean log median altitude lost of its departures and spins, ln ft,
+    less ``eval.validation.smoothness``'s penalty on chatter), plus 10 per unit of validation
+    failure rate; without it, the seed spin's altitude lost in ft, 1e6 if that evaluation did
+    not recover. Lower is better either way."""
     score = metrics.get("validation_score")
     if score is not None and np.isfinite(score):
         return float(-score + 10.0 * (1.0 - metrics.get("validation_success_rate", 0.0)))

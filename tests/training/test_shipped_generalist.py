@@ -1,4 +1,5 @@
-"""The generalist shipped in ``docs/policies/generalist`` (the default ``python train.py`` run)
+"""The generalist shipped in ``docs/policies/generalist`` (the previous default run, and a warm
+start of the default's demonstrations)
 loads by path and recovers a handful of fixed departures (``tests/data/fixed_departures.csv``,
 drawn from the held-out departure distribution with a seed no benchmark uses), flown
 deterministically on the nominal plant, as ``harv evaluate`` flies them."""
