@@ -1,6 +1,7 @@
 """A training checkpoint (:func:`training_state`, read back by :func:`restore_training`): what a
-resumed run needs (networks, optimiser, observation statistics and random generators), written
-and read as every checkpoint file is (:mod:`harv_torchrl.policies.checkpoint`: atomic, data only).
+resumed run needs (networks, optimiser, observation statistics, random generators, and the score of
+the best policy so far with the evaluation settings it was scored under), written and read as
+every checkpoint file is (:mod:`harv_torchrl.policies.checkpoint`: atomic, data only).
 """
 
 from __future__ import annotations
@@ -11,11 +12,22 @@ from ..policies.checkpoint import FORMAT, CheckpointError, load
 
 
 def training_state(
-    *, frames: int, iteration: int, actor, critic, optimizer, obs_norm, env, config: str
+    *,
+    frames: int,
+    iteration: int,
+    actor,
+    critic,
+    optimizer,
+    obs_norm,
+    env,
+    config: str,
+    best: dict | None = None,
 ) -> dict:
     """A training checkpoint (``kind: training``): the networks, the optimiser (PPO's Adam or
-    the APG state), the observation normaliser, the torch and env generators and the config
-    (YAML), so a resumed run continues where this one stopped."""
+    the APG state), the observation normaliser, the torch and env generators, the config
+    (YAML) and ``best`` (``{"score": [...], "eval": {...}}``: the score ``best_policy.pt`` was
+    kept with and the ``eval`` block it was scored under; None before any evaluation), so a
+    resumed run continues where this one stopped."""
     return {
         "format": FORMAT,
         "kind": "training",
@@ -28,15 +40,18 @@ def training_state(
         "torch_rng": torch.get_rng_state(),
         "env_rng": env.base_env.rng.get_state(),
         "config": config,
+        "best": best,
     }
 
 
 def restore_training(
     path, *, actor, critic, optimizer, obs_norm, env, hidden: list, critic_input
-) -> tuple[int, int]:
+) -> tuple[int, int, dict]:
     """Load a :func:`training_state` into these objects (in place, generators included); returns
-    its ``(frames, iteration)``. A policy export, or networks of another shape (``hidden``,
-    ``critic_input``: this run's, named in the error), is a :class:`CheckpointError`."""
+    its ``(frames, iteration, saved)``, ``saved`` its ``config`` (YAML) and ``best`` (None in a
+    checkpoint written before it was stored). A policy export, or networks of another shape
+    (``hidden``, ``critic_input``: this run's, named in the error), is a
+    :class:`CheckpointError`."""
     obj = load(path)
     if obj.get("kind") != "training":
         raise CheckpointError(f"{str(path)!r} is a policy export, not a training checkpoint")
@@ -59,4 +74,5 @@ def restore_training(
         obs_norm.load_state_dict(obj["obs_norm"])
     torch.set_rng_state(obj["torch_rng"])
     env.base_env.rng.set_state(obj["env_rng"])
-    return int(obj["frames"]), int(obj["iteration"])
+    saved = {"config": obj.get("config"), "best": obj.get("best")}
+    return int(obj["frames"]), int(obj["iteration"]), saved

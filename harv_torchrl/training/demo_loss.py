@@ -18,17 +18,14 @@ from collections.abc import Mapping
 
 import torch
 
-from ..analysis.optimal import OptimalConfig
 from ..checks import ConfigError
 from ..evaluation.bounding import check_warm_starts
 from ..outputs import OutputError, check_output_dir
 from ..policies.checkpoint import CheckpointError
 from .demos import bound_training, demonstrations, resolve_warm
-from .schema import validate_demos
+from .schema import KNOT_PERIOD, check_demos_fit, validate_demos
 from .teacher import mean_action, normalize_obs
 
-#: The optimiser's knot period (s): one demonstration pair a knot, so the policy's period too.
-KNOT_PERIOD: float = OptimalConfig().period
 #: Warm-start fractions of :func:`.demos.bound_training` for ``algo.demos``.
 DEMO_FRACTIONS: tuple[float, ...] = (0.5, 0.7, 0.85)
 
@@ -56,28 +53,16 @@ class DemoLoss:
         self.gen = torch.Generator().manual_seed(seed + 4242)
         if not self.active:
             return
-        if recurrent:
-            raise ConfigError(
-                "algo.demos teaches MLP policies only (net.recurrent must be null); "
-                "with a recurrent net set algo.demos.n=0"
-            )
-        if self.env_cfg.get("throttle"):
-            raise ConfigError(
-                "algo.demos: the best-known recoveries fly the surfaces at idle thrust; "
-                "with env.throttle=true set algo.demos.n=0"
-            )
+        check_demos_fit(
+            recurrent,
+            bool(self.env_cfg.get("throttle")),
+            float(self.env_cfg.get("control_period", KNOT_PERIOD)),
+        )
         self.warm = [w.strip() for w in self.cfg["warm"].split(",") if w.strip()]
         try:  # harv optimal's own check: one at least, each name or path builds
             check_warm_starts([resolve_warm(w) for w in self.warm], DEMO_FRACTIONS, 1)
         except (ValueError, OSError, CheckpointError) as err:
             raise ConfigError(f"algo.demos.warm={self.cfg['warm']!r}: {err}") from None
-        period = float(self.env_cfg.get("control_period", KNOT_PERIOD))
-        if abs(period - KNOT_PERIOD) > 1e-9:
-            raise ConfigError(
-                f"algo.demos: the best-known histories have {KNOT_PERIOD} s knots and are "
-                f"imitated one pair a knot; env.control_period={period} must be {KNOT_PERIOD} "
-                "(or set algo.demos.n=0)"
-            )
         if self.cfg["store"] is not None:  # before the bound is computed, not after
             try:
                 check_output_dir(self.cfg["store"], "algo.demos.store")

@@ -166,6 +166,33 @@ def validate_demos(block: Mapping | None) -> dict:
     return check_block("algo.demos.", plain(block), DEMOS, error=ConfigError)
 
 
+#: The optimiser's knot period (s): ``algo.demos`` imitates one pair a knot, so the policy's
+#: control period must be this.
+KNOT_PERIOD: float = 0.1
+
+
+def check_demos_fit(recurrent, throttle: bool, control_period: float) -> None:
+    """Refuse ``algo.demos`` (``n > 0``) for what its demonstrations cannot teach: a recurrent
+    net, the throttle, or a control period other than the optimiser's knots. Raises a
+    :class:`ConfigError` that says to set ``algo.demos.n=0``."""
+    require(
+        not recurrent,
+        "algo.demos teaches MLP policies only (net.recurrent must be null); with a recurrent "
+        "net set algo.demos.n=0",
+    )
+    require(
+        not throttle,
+        "algo.demos: the best-known recoveries fly the surfaces at idle thrust; with "
+        "env.throttle=true set algo.demos.n=0",
+    )
+    require(
+        abs(float(control_period) - KNOT_PERIOD) <= 1e-9,
+        f"algo.demos: the best-known histories have {KNOT_PERIOD} s knots and are imitated one "
+        f"pair a knot; env.control_period={control_period} must be {KNOT_PERIOD} (or set "
+        "algo.demos.n=0)",
+    )
+
+
 def validate_logger(logger: Mapping) -> dict:
     """``cfg.logger``: its ``_target_`` importable and, for :class:`~.logging.RunLogger`, checked
     against :data:`LOGGER`, before any run directory is written."""
@@ -249,6 +276,8 @@ def validate_config(cfg) -> Checked:
     except EnvConfigError as err:
         raise ConfigError(str(err)) from None
     check_frames_per_batch(algo["frames_per_batch"], env.num_envs)
+    if algo["demos"]["n"] > 0:  # before any env, bank or bound is built
+        check_demos_fit(net["recurrent"], env.throttle, env.control_period)
     reward_stack(whole["reward"], gamma=algo["gamma"])  # each entry's class checks its arguments
     validate_logger(whole["logger"])
     return Checked(top=top, algo=algo, net=net, env=env)
@@ -266,6 +295,8 @@ __all__ = [
     "LOGGER",
     "TOP",
     "Checked",
+    "KNOT_PERIOD",
+    "check_demos_fit",
     "check_frames_per_batch",
     "validate_algo",
     "validate_apg",

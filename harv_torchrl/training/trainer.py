@@ -33,6 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from ..checks import ConfigError
+from ..outputs import warn
 from ..policies.checkpoint import CHECKPOINT_NAME, atomic_save
 from ..policies.networks import make_actor_critic, recurrent_module, recurrent_transforms
 from ..policies.policy_io import export_policy, find_obs_norm
@@ -42,6 +43,7 @@ from .demo_loss import DemoLoss
 from .logging import RunLogger, flat_config, objective
 from .periodic_eval import PeriodicEval
 from .ppo_update import PPOUpdate, ppo_iterations, scheduled_lr
+from .run_dir import PLUMBING
 from .schema import validate_config
 from .smoothness import Smoothness
 from .stats import episode_stats
@@ -114,7 +116,13 @@ class Trainer:
 
     # ---------------------------------------------------------------- state
     def state(self) -> dict:
-        return ckpt.training_state(config=OmegaConf.to_yaml(self.cfg), **self._parts())
+        best = None
+        if self.evals.best_score is not None:
+            best = {
+                "score": list(self.evals.best_score),
+                "eval": OmegaConf.to_container(self.cfg.eval, resolve=True),
+            }
+        return ckpt.training_state(config=OmegaConf.to_yaml(self.cfg), best=best, **self._parts())
 
     def save(self) -> Path:
         return atomic_save(self.state(), self.run_dir / CHECKPOINT_NAME)
@@ -122,9 +130,27 @@ class Trainer:
     def _restore(self, path) -> None:
         parts = self._parts()
         del parts["frames"], parts["iteration"]
-        self.frames, self.iteration = ckpt.restore_training(
+        self.frames, self.iteration, saved = ckpt.restore_training(
             path, hidden=self.cfg.net.hidden, critic_input=self.algo.get("critic_input"), **parts
         )
+        changed = config_changes(saved["config"], self.cfg)
+        if changed:
+            more = f" and {len(changed) - 5} more" if len(changed) > 5 else ""
+            warn(
+                f"resuming {str(path)!r} with a config that differs from the one it was "
+                f"trained with in {', '.join(changed[:5])}{more}; the run goes on with the "
+                "new values"
+            )
+        best = saved["best"]
+        if best is not None and best.get("eval") == OmegaConf.to_container(
+            self.cfg.eval, resolve=True
+        ):
+            self.evals.best_score = tuple(best["score"])  # best_policy.pt stays until beaten
+        elif best is not None:
+            warn(
+                "the resumed run's eval settings differ from those its best_policy.pt was "
+                "chosen under; the next evaluation replaces it"
+            )
 
     def _parts(self) -> dict:
         """What a training checkpoint holds (:func:`~.checkpoint.training_state`)."""
@@ -293,3 +319,15 @@ class Trainer:
 
 
 __all__ = ["Trainer"]
+
+
+def config_changes(saved_yaml: str | None, cfg) -> list[str]:
+    """The keys (``algo.lr``, ...) whose values differ between a checkpoint's config (YAML) and
+    ``cfg``, present in either; :data:`~.run_dir.PLUMBING` keys (``resume``, ``threads``,
+    ``progress``) do not count. Empty for a checkpoint without a config."""
+    if not saved_yaml:
+        return []
+    old = flat_config(OmegaConf.create(saved_yaml))
+    new = flat_config(cfg)
+    keys = sorted(set(old) | set(new))
+    return [k for k in keys if k.split(".")[0] not in PLUMBING and old.get(k) != new.get(k)]

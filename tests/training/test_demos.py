@@ -13,13 +13,14 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from harv_torchrl import CONF_DIR
+from harv_torchrl.analysis.optimal import OptimalConfig
 from harv_torchrl.checks import ConfigError
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.evaluation.scenarios import states_env
 from harv_torchrl.policies.networks import make_actor_critic
 from harv_torchrl.training.demo_loss import DEMO_FRACTIONS, DemoLoss
 from harv_torchrl.training.demos import bound_training, demonstrations, training_aircraft
-from harv_torchrl.training.schema import validate_demos
+from harv_torchrl.training.schema import KNOT_PERIOD, validate_config, validate_demos
 from harv_torchrl.training.teacher import raw_observation
 from harv_torchrl.training.trainer import Trainer
 
@@ -222,6 +223,28 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
             ),
             "/nonexistent/never_written",
         )
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["net=gru"], "MLP policies only"),
+        (["env.throttle=true"], "env.throttle=true set algo.demos.n=0"),
+        (["env.control_period=0.05"], "env.control_period=0.05 must be 0.1"),
+    ],
+)
+def test_the_default_demos_refuse_what_they_cannot_teach_before_any_work(extra, message):
+    """The default run's demonstrations with a recurrent net, the throttle or another control
+    period: refused by the config check itself, before an env, a bank or a bound is built."""
+    cfg = _cfg(extra, base=[])  # the default config: algo.demos.n=128
+    assert cfg.algo.demos.n > 0
+    with pytest.raises(ConfigError, match=message):
+        validate_config(cfg)
+    validate_config(_cfg([*extra, "algo.demos.n=0"], base=[]))  # the way out it names
+
+
+def test_the_knot_period_is_the_optimisers():
+    assert KNOT_PERIOD == OptimalConfig().period
 
 
 def test_a_bound_that_recovers_nothing_is_a_config_error(env_cfg, tmp_path):

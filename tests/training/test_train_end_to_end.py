@@ -8,10 +8,13 @@ import json
 import pytest
 import torch
 import yaml
+from hydra import compose, initialize_config_dir
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from harv_torchrl import CONF_DIR
 from harv_torchrl.cli import main as harv
 from harv_torchrl.policies.checkpoint import load
+from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY, run_train
 
@@ -80,6 +83,32 @@ def test_resume_continues_from_saved_frames_with_the_same_optimizer_state(tiny_r
     assert not torch.equal(
         next(iter(after["actor"].values())), next(iter(before["actor"].values()))
     )
+
+
+def _compose(overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def test_resume_keeps_the_best_score_unless_its_eval_settings_changed(tiny_run, tmp_path, capsys):
+    """The checkpoint carries the score ``best_policy.pt`` was kept with and the ``eval``
+    block it was scored under: a resumed run with the same ``eval`` keeps that score (so its
+    first validation does not overwrite a better policy); with another ``eval`` it starts
+    afresh and says so, and any changed key of the config is named."""
+    saved = load(tiny_run)["best"]
+    assert saved is not None and len(saved["score"]) == 3  # (validation, success, score)
+    assert saved["eval"]["validation"]["n"] == 2
+    same = Trainer(_compose([*TINY, f"resume={tiny_run}"]), tmp_path / "same")
+    assert same.evals.best_score == tuple(saved["score"])
+    assert "differ" not in capsys.readouterr().err
+    other = Trainer(
+        _compose([*TINY, "eval.validation.smoothness=0", "algo.lr=1e-4", f"resume={tiny_run}"]),
+        tmp_path / "other",
+    )
+    assert other.evals.best_score is None
+    err = capsys.readouterr().err
+    assert "algo.lr, eval.validation.smoothness" in err
+    assert "the next evaluation replaces it" in err
 
 
 def test_resume_from_a_missing_checkpoint_is_a_clear_error(tmp_path):
