@@ -62,7 +62,9 @@ def add_run_parsers(sub) -> None:
         help="a trained MLP policy as one torch.export, ONNX or TorchScript "
         "file (raw observation in, surface commands in rad out)",
     )
-    exp.add_argument("policy", help="run directory or policy.pt")
+    exp.add_argument(
+        "policy", help="run directory (its best_policy.pt, else policy.pt) or a policy file"
+    )
     exp.add_argument(
         "--format",
         default="export",

@@ -18,7 +18,8 @@ def add_evaluate_parser(sub, finite: Callable[[str], float]) -> argparse.Argumen
     ev.add_argument(
         "--controllers",
         default="smc,pare",
-        help="comma list of smc, pare, neutral, prospin, rl=<run dir|policy.pt>",
+        help="comma list of smc, pare, neutral, prospin, rl=<run dir|policy file> (a run "
+        "dir: its best_policy.pt, else policy.pt)",
     )
     ev.add_argument("--out", default="outputs/evaluate", help="report directory")
     ev.add_argument("--seconds", type=finite, default=90.0, help="flight after handover, s")

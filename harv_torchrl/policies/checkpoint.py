@@ -27,6 +27,8 @@ from ..outputs import write_atomic
 
 CHECKPOINT_NAME = "checkpoint.pt"
 POLICY_NAME = "policy.pt"
+#: The policy a run keeps as its best on validation (``train.py``'s periodic evaluation).
+BEST_POLICY_NAME = "best_policy.pt"
 FORMAT = "harv_torchrl/checkpoint-v1"
 
 

@@ -189,20 +189,34 @@ def _check_weights(actor, weights: dict, where: str) -> None:
             )
 
 
-def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLICY_NAME):
-    """Deterministic-capable actor reading the raw observation, from a run dir (its ``name``,
-    ``policy.pt`` by default; ``best_policy.pt`` for the best evaluation) or a file.
+def policy_file(path: str | Path, name: str | None = None) -> Path:
+    """The file a policy path means: a file as it is; in a run directory its ``name``, or with
+    no ``name`` its ``best_policy.pt`` (the policy the run chose on its validation split) where
+    it has one, else its ``policy.pt`` (the final policy; the only one of an export or a run
+    without evaluations). Raises :class:`CheckpointError` for a missing path or file."""
+    p = Path(path).expanduser()
+    if p.is_dir() and name is None:
+        name = ckpt.BEST_POLICY_NAME if (p / ckpt.BEST_POLICY_NAME).is_file() else ckpt.POLICY_NAME
+    return ckpt.resolve(p, name or ckpt.POLICY_NAME)
+
+
+def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = None):
+    """Deterministic-capable actor reading the raw observation, from a file or a run dir
+    (:func:`policy_file`: its ``best_policy.pt`` where it has one, else ``policy.pt``; ``name``
+    picks one).
 
     The file is checked before the network is built (:func:`check_policy_file`: keys, caps on
     its size), then every weight's shape against that network and ``obs_loc``/``obs_scale``
     against the observation size; any failure is a :class:`CheckpointError` naming the file.
-    Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor).
+    Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor),
+    ``info`` its ``frames``, ``env_cfg``, ``net_cfg`` and the ``file`` it was read from.
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
     """
     from ..envs import HarvSpinEnv
 
-    obj = ckpt.load(path, name)
-    where = repr(str(path))
+    file = policy_file(path, name)
+    obj = ckpt.load(file)
+    where = repr(str(file))
     check_policy_file(obj, where)
     env_cfg = obj["env_cfg"] or {}
     probe = HarvSpinEnv(
@@ -221,4 +235,5 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str = ckpt.POLIC
     _check_weights(actor, obj["actor"], where)
     actor.load_state_dict(obj["actor"])
     policy = TensorDictSequential(normalizer(loc.to(device), scale.to(device)), actor)
-    return policy, {"frames": obj["frames"], "env_cfg": obj["env_cfg"], "net_cfg": obj["net_cfg"]}
+    info = {"frames": obj["frames"], "env_cfg": obj["env_cfg"], "net_cfg": obj["net_cfg"]}
+    return policy, info | {"file": str(file)}

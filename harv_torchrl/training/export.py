@@ -57,7 +57,9 @@ class DeterministicPolicy(nn.Module):
 
 
 def deterministic_policy(path: str | Path) -> tuple[DeterministicPolicy, dict]:
-    """The policy at ``path`` (run directory or ``policy.pt``) as one plain module + its info."""
+    """The policy at ``path`` (a policy file, or a run directory: its ``best_policy.pt`` where
+    it has one, else ``policy.pt``; :func:`~harv_torchrl.policies.policy_io.policy_file`) as
+    one plain module + its info."""
     policy, info = load_policy(path)
     actor = policy[1]
     if recurrent_module(actor) is not None:

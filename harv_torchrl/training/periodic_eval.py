@@ -20,11 +20,11 @@ from ..evaluation.scenarios import EVAL_TARGET_ALPHA, seed_env, states_env
 from ..evaluation.simulate import simulate
 from ..outputs import write_atomic
 from ..plotting import twelve_panel
+from ..policies.checkpoint import BEST_POLICY_NAME
 from ..policies.networks import Stateful
 from ..policies.policy_io import frozen_normalizer
 from .logging import RunLogger
 
-BEST_POLICY_NAME = "best_policy.pt"
 #: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).
 VALIDATION_SEED: int = 500_009
 

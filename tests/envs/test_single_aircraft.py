@@ -1,8 +1,8 @@
 """The Gymnasium twin's single-aircraft fast path (:mod:`harv_torchrl.envs.single`) is the
 batched env: flown side by side from the same handover, each in its own closed loop, every
 observation, reward part, flag and recovery figure agrees with ``HarvSpinEnv(num_envs=1)`` in
-float64 to 1e-6, over a 60 s flight (PARE recovers from the seed spin and flies on), through a
-failure, and with every env option that changes the step.
+float64 to 1e-6, over a 30 s flight (PARE recovers from the seed spin and flies on; 60 s in
+the opt-in ``-m slow`` run), through a failure, and with every env option that changes the step.
 
 The loop is closed on each side's own observations, so the check is the one a user relies on:
 the fast path's differences (float64 rounding, and the float32 action the twin takes) do not
@@ -125,8 +125,10 @@ def _pare():
     return act
 
 
-def test_a_60_s_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory):
-    # the seed spin's handover (the suite's small bank), the training task's period and length
+@pytest.mark.parametrize("seconds", [30, pytest.param(60, marks=pytest.mark.slow)])
+def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, seconds):
+    # the seed spin's handover (the suite's small bank), the training task's period; the
+    # default suite flies 30 s (the recovery and 15 s after it), the opt-in one the task's 60
     handover = spin_env_factory(1, seed=0).reset()
     x0 = handover["plant_state"].double()
     twin, ref = _pair(
@@ -134,13 +136,13 @@ def test_a_60_s_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factor
         initial_states=x0,
         initial_surfaces=handover["surfaces"].double(),
         control_period=0.1,
-        max_seconds=60.0,
+        max_seconds=float(seconds),
         target_alpha=0.3,
         ground="truncate_recovered",
     )
-    info, steps, worst = _fly(twin, ref, _pare(), 600)
-    assert steps == 600  # the whole 60 s, truncated at its end
-    assert info["recovered"] and 5 < info["time_to_recover"] < 40
+    info, steps, worst = _fly(twin, ref, _pare(), 10 * seconds)
+    assert steps == 10 * seconds  # the whole flight, truncated at its end
+    assert info["recovered"] and 5 < info["time_to_recover"] < seconds - 10
     assert info["altitude_lost"] > 1_000  # a spin recovery, not a benign flight
     assert worst < 1e-6
 

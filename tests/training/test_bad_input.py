@@ -21,6 +21,15 @@ def _compose(overrides):
 
 CASES = [
     ("algo.lr=abc", "train.py: error: algo.lr must be a number, got 'abc'"),
+    ("algo.lr=-1", "train.py: error: algo.lr must be in (0, 1], got -1"),
+    (
+        "algo.frames_per_batch=63",
+        "train.py: error: algo.frames_per_batch=63 must be a multiple of env.num_envs=4",
+    ),
+    (
+        "algo.critic_input=oracle",
+        "train.py: error: algo.critic_input='oracle' is not one of observation, privileged",
+    ),
     ("seed=abc", "train.py: error: seed must be an integer, got 'abc'"),
     ("seed=1.5", "train.py: error: seed must be an integer, got 1.5"),
     ("env.num_envs=0", "train.py: error: env.num_envs must be in [1, 1e+06], got 0"),

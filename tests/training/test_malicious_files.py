@@ -85,5 +85,6 @@ def test_real_checkpoints_and_policies_still_load(tiny_run):
     # The project's own files are plain data: the restricted loader reads them whole.
     ck = load(tiny_run)
     assert ck["kind"] == "training" and isinstance(ck["optimizer"], dict)
-    policy, info = load_policy(tiny_run)
+    policy, info = load_policy(tiny_run, name="policy.pt")
     assert info["frames"] == ck["frames"]
+    assert load_policy(tiny_run)[1]["file"].endswith("best_policy.pt")

@@ -173,12 +173,11 @@ def _objective(run):
     [
         ("net=bogus", "'bogus'"),
         ("reward=shiny", "'shiny'"),
-        ("algo.lr=-1", "algo.lr must be in (0, 1], got -1"),
-        ("algo.frames_per_batch=63", "multiple of env.num_envs=4"),
-        ("algo.critic_input=oracle", "algo.critic_input='oracle' is not one of observation"),
     ],
 )
 def test_bad_override_exits_non_zero_with_one_line_naming_it(override, needle, tmp_path):
+    """A group option that does not exist, from the command line (Hydra's composition); bad
+    values of existing keys are tests/training/test_bad_input.py's, in process."""
     proc = run_train([*TINY, override, f"hydra.run.dir={tmp_path}"])
     assert proc.returncode != 0
     err = proc.stderr.strip()
@@ -281,7 +280,7 @@ def test_exported_policy_loads_by_path_and_acts_within_bounds(tiny_run):
     from harv_torchrl.envs import HarvSpinEnv
     from harv_torchrl.policies.policy_io import load_policy
 
-    policy, info = load_policy(tiny_run)
+    policy, info = load_policy(tiny_run, name="policy.pt")
     assert info["frames"] == 128 and info["net_cfg"]["hidden"] == [256, 128]
     env = HarvSpinEnv(num_envs=3, reset_mode="upset", seed=1)
     td = env.reset()
@@ -299,6 +298,31 @@ def test_loading_a_missing_policy_is_a_clear_error(tmp_path):
 
     with pytest.raises(CheckpointError, match="no policy.pt"):
         load_policy(tmp_path)
+
+
+def test_a_run_directory_means_its_best_policy_where_it_has_one(tiny_run, tmp_path):
+    """``rl=<run dir>``, ``harv export <run dir>`` and a warm start read :func:`policy_file`:
+    the run's ``best_policy.pt`` (its validation's choice) where there is one, else its
+    ``policy.pt``; a file is read as it is, and ``name`` picks one."""
+    import shutil
+
+    from harv_torchrl.controllers import make_controller
+    from harv_torchrl.policies.policy_io import load_policy, policy_file
+
+    best = json.loads((tiny_run / "best_metrics.json").read_text())
+    assert policy_file(tiny_run) == tiny_run / "best_policy.pt"
+    assert policy_file(tiny_run, "policy.pt") == tiny_run / "policy.pt"
+    assert policy_file(tiny_run / "policy.pt") == tiny_run / "policy.pt"
+    _, info = load_policy(tiny_run)
+    assert info["file"] == str(tiny_run / "best_policy.pt") and info["frames"] == best["frames"]
+    ctrl = make_controller(f"rl={tiny_run}")
+    assert ctrl.info["file"] == str(tiny_run / "best_policy.pt")
+    # an export (or a run without evaluations) holds policy.pt alone
+    only = tmp_path / "export"
+    only.mkdir()
+    shutil.copy(tiny_run / "policy.pt", only / "policy.pt")
+    assert policy_file(only) == only / "policy.pt"
+    assert load_policy(only)[1]["frames"] == 128
 
 
 def test_seed_evaluation_ignores_training_only_env_options():
@@ -334,7 +358,8 @@ def test_the_final_seed_spin_evaluation_is_harv_evaluates_flight_of_policy_pt(ti
 
     metrics = json.loads((tiny_run / "metrics.json").read_text())
     env_cfg = yaml.safe_load((tiny_run / "config.yaml").read_text())["env"]
-    rec = simulate(seed_env(env_cfg, seconds=2.0), make_controller(f"rl={tiny_run}"))
+    final = make_controller(f"rl={tiny_run / 'policy.pt'}")
+    rec = simulate(seed_env(env_cfg, seconds=2.0), final)
     m = rec.metrics()
     for key in ("control_effort", "control_total_variation", "peak_rate_rad_s", "min_altitude_ft"):
         assert metrics[key] == pytest.approx(float(m[key][0]), rel=1e-5, abs=1e-5), key

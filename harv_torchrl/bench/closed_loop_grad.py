@@ -1,0 +1,190 @@
+"""Can the plant's gradient fine-tune a trained policy on the bound's own objective?
+
+``python -m harv_torchrl.bench.closed_loop_grad [--policy DIR] [-n 64] [--window 30]``.
+
+``harv optimal`` lowers the altitude lost by differentiating
+:func:`~harv_torchrl.analysis.optimal.objective` (the altitude lost at a fixed recovery knot
+``K`` plus a penalty on the recovered condition over ``K .. K + hold``) with respect to an
+open-loop surface history. This bench differentiates the same objective with respect to a
+*policy's weights*, through the closed loop (the policy in the env), and asks whether a step
+along the gradient lowers it:
+
+1. ``n`` handovers of the policy's own training distribution (its ``config.yaml`` env, a
+   generator seed apart from training's and the benchmark's), flown without gradient in the
+   env at ``--dt`` (0.1 s: one RK4 step a control period, as the optimiser's knots) to find
+   each aircraft's recovery knot ``K``;
+2. the same handovers flown again with gradient, the state detached ``--window`` control
+   steps before each aircraft's ``K`` (0: the whole flight), and the objective at that ``K``
+   (margin ``--margin``) differentiated with respect to the actor;
+3. the weights moved by ``eps * |theta| * (-g / |g|)`` for each ``--eps`` and the same
+   handovers flown once more: the objective, the median altitude lost at ``K`` and the share of
+   aircraft that still meet the condition there.
+
+Prints a table (and, with ``--json``, writes it). The result is in docs/experiments.md ("The
+optimiser as a teacher"): the recovered condition, held at fixed knots, is so sensitive to the
+weights that no step size both keeps it and lowers the altitude.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+
+#: Generator-seed offset of the handovers: apart from training, the demonstrations and the
+#: benchmark's draws.
+SEED_OFFSET = 8_000_000
+
+
+def _fly(env, policy, steps: int, *, grad: bool, cut: torch.Tensor | None = None):
+    """Fly ``policy`` ``steps`` control periods from a reset: the outputs ``(N, steps + 1,
+    13)`` and the last state. With ``cut``, each aircraft's state is detached at its step
+    ``cut``; an aircraft whose episode ended sees a zero observation from then on (its
+    non-finite states never reach the weights)."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from ..dynamics.state import OUTPUTS
+
+    ys = []
+    td = env.reset()
+    alive = torch.ones(env.num_envs, dtype=torch.bool)
+    with torch.set_grad_enabled(grad), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for k in range(steps + 1):
+            if cut is not None:
+                here = (cut == k)[:, None]
+                for key in ("plant_state", "surfaces"):
+                    td.set(key, torch.where(here, td[key].detach(), td[key]))
+            obs = td["observation"]
+            ok = alive & torch.isfinite(obs).all(-1)
+            td.set("observation", torch.where(ok[:, None], obs, torch.zeros_like(obs)))
+            td = policy(td)
+            ys.append(torch.cat([td["flight", name] for name in OUTPUTS], -1))
+            if k == steps:
+                break
+            td = env.step(td)["next"]
+            alive = alive & ~td["done"].squeeze(-1)
+    return torch.stack(ys, 1).double(), td
+
+
+def measure(
+    policy_path: str,
+    *,
+    n: int = 64,
+    seconds: float = 60.0,
+    dt: float = 0.1,
+    window: int = 30,
+    margin: float = 0.8,
+    penalty: float = 1.0,
+    eps: tuple[float, ...] = (0.0, 1e-4, 4e-4, 1e-3, 4e-3, -1e-3),
+    seed: int = 0,
+    env_overrides: dict | None = None,
+) -> dict:
+    """The module docstring's three steps; ``env_overrides`` replace entries of the policy's
+    env config (e.g. smaller banks in a test). Returns the table and what it was measured on."""
+    from ..analysis.optimal import OptimalConfig, objective
+    from ..envs.config import env_from_config
+    from ..envs.terms import RecoveryCriteria
+    from ..policies.policy_io import load_policy
+
+    policy, info = load_policy(policy_path)
+    env_cfg = dict(info["env_cfg"] or {}) | dict(env_overrides or {})
+    period = float(env_cfg.get("control_period", 0.1))
+    hold = round(RecoveryCriteria().hold_s / period)
+
+    flights = env_from_config(
+        env_cfg, seed=0, num_envs=n, compile_plant=False, stagger_start=False, dt=dt
+    )
+
+    def env():  # the same handovers and airframes for every flight
+        flights.set_seed(SEED_OFFSET + seed)
+        return flights
+
+    t0 = time.perf_counter()
+    _, td = _fly(env(), policy, round(seconds / period), grad=False)
+    rec = td["recovered"].squeeze(-1)
+    K = (td["time_to_recover"].squeeze(-1) / period).round().long()
+    use = rec & (K > window)
+    if not bool(use.any()):
+        raise ValueError(f"none of the {n} aircraft recovered later than the window")
+    K = torch.where(use, K, torch.ones_like(K))
+    steps = int(K[use].max()) + hold + 1
+    cfg = OptimalConfig(margin=margin)
+    cut = (K - window).clamp(min=0) if window > 0 else None
+
+    def loss(grad: bool):
+        y, end = _fly(env(), policy, steps, grad=grad, cut=cut)
+        value, lost, met = objective(y, end["target"].double(), K, hold, penalty, cfg)
+        return value[use].mean(), lost[use], met[use]
+
+    params = [p for p in policy.parameters() if p.requires_grad]
+    value, _, _ = loss(True)
+    grads = torch.autograd.grad(value, params, allow_unused=True)
+    grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params)]
+    g_norm = float(torch.sqrt(sum((g.double() ** 2).sum() for g in grads)))
+    p_norm = float(torch.sqrt(sum((p.detach().double() ** 2).sum() for p in params)))
+    if not math.isfinite(g_norm) or g_norm == 0:
+        raise ValueError(f"the gradient is not usable: norm {g_norm}")
+    base = [p.detach().clone() for p in params]
+    rows = []
+    for e in eps:
+        with torch.no_grad():
+            for p, b, g in zip(params, base, grads):
+                p.copy_(b - e * p_norm * g / g_norm)
+        v, lost, met = loss(False)
+        rows.append(
+            {
+                "eps": e,
+                "objective": float(v),
+                "altitude_lost_p50_ft": float(lost.median()),
+                "met": float(met.float().mean()),
+            }
+        )
+    with torch.no_grad():
+        for p, b in zip(params, base):
+            p.copy_(b)
+    return {
+        "policy": str(policy_path),
+        "aircraft": n,
+        "used": int(use.sum()),
+        "objective": float(value),
+        "grad_norm": g_norm,
+        "param_norm": p_norm,
+        "window": window,
+        "dt": dt,
+        "seconds": time.perf_counter() - t0,
+        "rows": rows,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--policy", default="docs/policies/smooth/seed0")
+    p.add_argument("-n", type=int, default=64)
+    p.add_argument("--window", type=int, default=30, help="control steps before K; 0: all")
+    p.add_argument("--dt", type=float, default=0.1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--threads", type=int, default=1)
+    a = p.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    out = measure(a.policy, n=a.n, window=a.window, dt=a.dt, seed=a.seed)
+    print(
+        f"{out['used']} of {out['aircraft']} aircraft recovered; objective {out['objective']:.4f},"
+        f" |g| {out['grad_norm']:.3g}, |theta| {out['param_norm']:.3g}, {out['seconds']:.0f} s"
+    )
+    print(f"{'step (x |theta|)':>17} {'objective':>10} {'ft p50 at K':>12} {'meet at K':>10}")
+    for r in out["rows"]:
+        print(
+            f"{r['eps']:>17.0e} {r['objective']:>10.4f} {r['altitude_lost_p50_ft']:>12.0f} "
+            f"{r['met']:>10.2f}"
+        )
+    if a.json is not None:
+        a.json.write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
