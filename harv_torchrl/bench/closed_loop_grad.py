@@ -16,6 +16,7 @@ along the gradient lowers it:
 2. the same handovers flown again with gradient, the state detached ``--window`` control
    steps before each aircraft's ``K`` (0: the whole flight), and the objective at that ``K``
    (margin ``--margin``) differentiated with respect to the actor;
+   (``--soft``: :func:`soft_first_passage`, a surrogate without a fixed knot, instead);
 3. the weights moved by ``eps * |theta| * (-g / |g|)`` for each ``--eps`` and the same
    handovers flown once more: the objective, the median altitude lost at ``K`` and the share of
    aircraft that still meet the condition there.
@@ -70,6 +71,24 @@ def _fly(env, policy, steps: int, *, grad: bool, cut: torch.Tensor | None = None
     return torch.stack(ys, 1).double(), td
 
 
+def soft_first_passage(
+    y: torch.Tensor, target: torch.Tensor, upto: torch.Tensor, *, tau: float = 0.2
+) -> torch.Tensor:
+    """A surrogate without a fixed knot, per aircraft (thousands of ft): the altitude lost
+    over the samples before ``upto`` weighted by a soft "not yet in the condition for good":
+    the running maximum, from the end backwards, of ``sigmoid((max recovery error - 1) /
+    tau)`` (its gradient goes to the sample that sets the maximum)."""
+    from ..dynamics.state import OUTPUTS
+    from ..envs.terms import recovery_errors
+
+    out = torch.sigmoid((recovery_errors(y, target).amax(-1) - 1.0) / tau)
+    later = torch.flip(torch.cummax(torch.flip(out, [1]), 1).values, [1])
+    h = y[..., OUTPUTS.index("h")]
+    k = torch.arange(h.shape[1] - 1, device=y.device)
+    inside = k[None, :] < upto[:, None]
+    return (later[:, :-1] * (h[:, :-1] - h[:, 1:]) / 1000.0 * inside).sum(1)
+
+
 def measure(
     policy_path: str,
     *,
@@ -82,9 +101,12 @@ def measure(
     eps: tuple[float, ...] = (0.0, 1e-4, 4e-4, 1e-3, 4e-3, -1e-3),
     seed: int = 0,
     env_overrides: dict | None = None,
+    soft: bool = False,
 ) -> dict:
     """The module docstring's three steps; ``env_overrides`` replace entries of the policy's
-    env config (e.g. smaller banks in a test). Returns the table and what it was measured on."""
+    env config (e.g. smaller banks in a test). With ``soft`` the objective is
+    :func:`soft_first_passage` instead of the optimiser's. Returns the table and what it was
+    measured on."""
     from ..analysis.optimal import OptimalConfig, objective
     from ..envs.config import env_from_config
     from ..envs.terms import RecoveryCriteria
@@ -118,6 +140,8 @@ def measure(
     def loss(grad: bool):
         y, end = _fly(env(), policy, steps, grad=grad, cut=cut)
         value, lost, met = objective(y, end["target"].double(), K, hold, penalty, cfg)
+        if soft:
+            value = soft_first_passage(y, end["target"].double(), K + hold)
         return value[use].mean(), lost[use], met[use]
 
     params = [p for p in policy.parameters() if p.requires_grad]
@@ -167,11 +191,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--window", type=int, default=30, help="control steps before K; 0: all")
     p.add_argument("--dt", type=float, default=0.1)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--soft", action="store_true", help="the soft first-passage objective")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
-    out = measure(a.policy, n=a.n, window=a.window, dt=a.dt, seed=a.seed)
+    out = measure(a.policy, n=a.n, window=a.window, dt=a.dt, seed=a.seed, soft=a.soft)
     print(
         f"{out['used']} of {out['aircraft']} aircraft recovered; objective {out['objective']:.4f},"
         f" |g| {out['grad_norm']:.3g}, |theta| {out['param_norm']:.3g}, {out['seconds']:.0f} s"

@@ -28,3 +28,29 @@ def test_the_bench_differentiates_the_flight_it_then_re_flies():
     assert still["met"] == 1.0
     # a step moves the weights: the flight changes
     assert moved["objective"] != still["objective"]
+
+
+def test_the_soft_first_passage_counts_the_altitude_lost_before_the_last_exit():
+    """A synthetic history, 10 ft a sample: rolling at 1 rad/s (out of the condition) at
+    samples 0-3 and again at 6, calm at the target elsewhere. Up to the last exit (sample 6)
+    every step counts as out of the condition; after it, by sigmoid(-1 / tau) each; none
+    from ``upto`` on."""
+    import torch
+
+    from harv_torchrl.bench.closed_loop_grad import soft_first_passage
+    from harv_torchrl.dynamics.state import OUTPUTS
+
+    T = 12
+    y = torch.zeros(1, T, len(OUTPUTS), dtype=torch.float64)
+    y[0, :, OUTPUTS.index("V")] = 400.0
+    y[0, :, OUTPUTS.index("h")] = 10_000.0 - 10.0 * torch.arange(T, dtype=torch.float64)
+    y[0, [0, 1, 2, 3, 6], OUTPUTS.index("p")] = 1.0
+    target = torch.zeros(1, 3, dtype=torch.float64)
+    calm = torch.sigmoid(torch.tensor(-1.0 / 0.2, dtype=torch.float64)).item()
+    full = soft_first_passage(y, target, torch.tensor([T]))
+    # the steps from samples 0 .. 6 weigh `out` (the last exit is sample 6), those from 7 .. 10
+    # weigh `calm`
+    out = torch.sigmoid(torch.tensor((1.0 / 0.17 - 1.0) / 0.2, dtype=torch.float64)).item()
+    assert full.item() == pytest.approx((7 * out + 4 * calm) * 0.01, rel=1e-9)
+    cut = soft_first_passage(y, target, torch.tensor([4]))
+    assert cut.item() == pytest.approx(4 * out * 0.01, rel=1e-9)
