@@ -19,11 +19,12 @@ along the gradient lowers it:
    (``--soft``: :func:`soft_first_passage`, a surrogate without a fixed knot, instead);
 3. the weights moved by ``eps * |theta| * (-g / |g|)`` for each ``--eps`` and the same
    handovers flown once more: the objective, the median altitude lost at ``K`` and the share of
-   aircraft that still meet the condition there.
+   aircraft that still meet the condition there; and flown the whole ``seconds`` once more:
+   the share the env's latch still recovers and the median per-aircraft ratio of the altitude
+   lost it measures to step 0's (the benchmark's metric).
 
-Prints a table (and, with ``--json``, writes it). The result is in docs/experiments.md ("The
-optimiser as a teacher"): the recovered condition, held at fixed knots, is so sensitive to the
-weights that no step size both keeps it and lowers the altitude.
+Prints a table (and, with ``--json``, writes it). The result is in docs/experiments.md
+("Analytic fine-tuning through the closed loop").
 """
 
 from __future__ import annotations
@@ -126,8 +127,14 @@ def measure(
         return flights
 
     t0 = time.perf_counter()
+
+    def latch():  # the env's own recovery, not the objective's: what a benchmark measures
+        _, end = _fly(env(), policy, round(seconds / period), grad=False)
+        return end["recovered"].squeeze(-1), end["altitude_lost"].squeeze(-1).double()
+
     _, td = _fly(env(), policy, round(seconds / period), grad=False)
     rec = td["recovered"].squeeze(-1)
+    lost0 = td["altitude_lost"].squeeze(-1).double()
     K = (td["time_to_recover"].squeeze(-1) / period).round().long()
     use = rec & (K > window)
     if not bool(use.any()):
@@ -159,12 +166,20 @@ def measure(
             for p, b, g in zip(params, base, grads):
                 p.copy_(b - e * p_norm * g / g_norm)
         v, lost, met = loss(False)
+        now, alt = latch()
+        both = use & now
         rows.append(
             {
                 "eps": e,
                 "objective": float(v),
                 "altitude_lost_p50_ft": float(lost.median()),
                 "met": float(met.float().mean()),
+                # the whole flight again: of the aircraft used, the share the env's latch
+                # still recovers, and the median per-aircraft ratio of its altitude lost
+                "recovered": float(now[use].float().mean()),
+                "latch_ratio_p50": float((alt[both] / lost0[both]).median())
+                if bool(both.any())
+                else math.nan,
             }
         )
     with torch.no_grad():
@@ -201,11 +216,14 @@ def main(argv: list[str] | None = None) -> None:
         f"{out['used']} of {out['aircraft']} aircraft recovered; objective {out['objective']:.4f},"
         f" |g| {out['grad_norm']:.3g}, |theta| {out['param_norm']:.3g}, {out['seconds']:.0f} s"
     )
-    print(f"{'step (x |theta|)':>17} {'objective':>10} {'ft p50 at K':>12} {'meet at K':>10}")
+    print(
+        f"{'step (x |theta|)':>17} {'objective':>10} {'ft p50 at K':>12} {'meet at K':>10} "
+        f"{'recovered':>10} {'latch ft / step 0':>18}"
+    )
     for r in out["rows"]:
         print(
             f"{r['eps']:>17.0e} {r['objective']:>10.4f} {r['altitude_lost_p50_ft']:>12.0f} "
-            f"{r['met']:>10.2f}"
+            f"{r['met']:>10.2f} {r['recovered']:>10.2f} {r['latch_ratio_p50']:>18.3f}"
         )
     if a.json is not None:
         a.json.write_text(json.dumps(out, indent=2))

@@ -2,7 +2,8 @@
 (N, 3) rad out) usable as the ``policy`` of ``HarvSpinEnv.rollout``.
 
 :func:`make_controller` parses a spec: ``smc``, ``pare``, ``neutral``, ``prospin`` or
-``rl=<run dir | policy.pt>``. Gains of ``smc`` and ``pare`` are constructor keyword arguments
+``rl=<run dir | policy file>`` (a run directory's ``best_policy.pt`` where it has one, else
+its ``policy.pt``). Gains of ``smc`` and ``pare`` are constructor keyword arguments
 (``make_controller("smc", **cfg)`` with a Hydra/dict config).
 """
 
@@ -39,7 +40,7 @@ def make_controller(spec: str, **kwargs) -> torch.nn.Module:
     name, sep, arg = str(spec).strip().partition("=")
     if name == "rl":
         if not sep or not arg:
-            raise ValueError(f"controller {spec!r}: rl needs a path, rl=<run dir | policy.pt>")
+            raise ValueError(f"controller {spec!r}: rl needs a path, rl=<run dir | policy file>")
         return RLController(path=arg, **kwargs)
     if sep or name not in _FACTORIES:
         raise ValueError(f"unknown controller {spec!r}; choose from {', '.join(CONTROLLER_NAMES)}")

@@ -13,10 +13,11 @@ from ..policies.policy_io import load_policy
 
 
 class RLController(torch.nn.Module):
-    """Policy loaded from a run directory or ``policy.pt`` (:func:`load_policy`); reads the raw
-    ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad, always in deterministic mode. A
-    recurrent policy (``net.recurrent``) carries its hidden state itself (:class:`Stateful`:
-    zeroed on each aircraft's first step, where ``"time"`` is 0).
+    """Policy loaded from a policy file or a run directory (:func:`load_policy`: its
+    ``best_policy.pt`` where it has one, else ``policy.pt``; ``info["file"]`` says which);
+    reads the raw ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad, always in
+    deterministic mode. A recurrent policy (``net.recurrent``) carries its hidden state itself
+    (:class:`Stateful`: zeroed on each aircraft's first step, where ``"time"`` is 0).
 
     Raises :class:`~harv_torchrl.policies.checkpoint.CheckpointError` for a missing or bad path.
     """

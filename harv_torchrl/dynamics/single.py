@@ -8,7 +8,7 @@ disk, a few seconds once), so a whole control period of RK4 steps is one call of
 microseconds: the single-aircraft path (:mod:`harv_torchrl.envs.single`). Same physics, not a
 port of a different model: it reads the same table and airframe (:func:`constants` of a
 :class:`~.params.HarvParams`); the tests hold it to the torch plant to 1e-12 per step on random
-states and the twin to the batched env to 1e-6 over a 60 s closed-loop flight. Without Numba
+states and the twin to the batched env to 1e-6 over a 30 s closed-loop flight. Without Numba
 (an unsupported platform) the same functions run as plain Python, about 300 times slower.
 """
 

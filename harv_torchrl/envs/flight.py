@@ -12,7 +12,7 @@ evaluation, ``harv optimal``'s replays) and :func:`harv_torchrl.scenario.simulat
 Its backends: ``env.step`` for any N, or for one aircraft of a bare env on the CPU the
 single-aircraft fast path (:class:`.single.SingleAircraft`: the same task on floats, the
 control period on the compiled scalar plant, 20-60x faster at N = 1; a test holds the two to
-1e-6 over a 60 s closed-loop flight).
+1e-6 over a 30 s closed-loop flight).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ is the paper's setup (one Gym env stepped from Python, e.g. by Stable-Baselines3
 Between resets it flies the aircraft on the single-aircraft fast path
 (:mod:`harv_torchrl.envs.single`: the compiled scalar plant, and the env's own task and reward
 terms run on one aircraft's floats, about 100x faster than a TorchRL step of one aircraft; a
-test holds the two to 1e-6 over a 60 s closed-loop flight). ``fast=False`` steps the TorchRL
+test holds the two to 1e-6 over a 30 s closed-loop flight). ``fast=False`` steps the TorchRL
 env itself; a reward transform that defines only ``part`` does so too. Either way the
 observation and ``info`` are read from the same entries of the step's next state.
 

@@ -12,7 +12,7 @@ Its state is the env's tensordict as a nested dict of floats, bools and float64 
 (:func:`scalars`), and :meth:`SingleAircraft.tensordict` turns it back into the env's
 ``step(...)["next"]``. Resets, and the observation-noise draws, stay with the env and its
 generator, so an episode's start is the env's own. The tests hold a flight here to the batched
-env to 1e-6 over a 60 s closed-loop flight. Any env option is supported; a reward transform
+env to 1e-6 over a 30 s closed-loop flight. Any env option is supported; a reward transform
 that defines only ``part`` is not (:func:`unsupported`; the twin then steps the TorchRL env).
 """
 

@@ -96,7 +96,7 @@ def simulate(
 
     ``fast`` (default: where :func:`single_aircraft` allows it) flies one aircraft on the
     compiled scalar plant instead of ``env.step``: the same physics in float64 (a test holds
-    the two to 1e-6 over a 60 s closed-loop flight), 20-40x faster for one aircraft
+    the two to 1e-6 over a 30 s closed-loop flight), 20-40x faster for one aircraft
     (``env.step`` at N = 1 is about 28 ms a control period in eager torch)."""
     seconds = env.max_seconds if seconds is None else seconds
     steps = round(seconds / env.control_period)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import torch
 
-from ..policies.checkpoint import FORMAT, CheckpointError, load
+from ..policies.checkpoint import FORMAT, CheckpointError, load, resolve
 
 
 def training_state(
@@ -25,8 +25,9 @@ def training_state(
 ) -> dict:
     """A training checkpoint (``kind: training``): the networks, the optimiser (PPO's Adam or
     the APG state), the observation normaliser, the torch and env generators, the config
-    (YAML) and ``best`` (``{"score": [...], "eval": {...}}``: the score ``best_policy.pt`` was
-    kept with and the ``eval`` block it was scored under; None before any evaluation), so a
+    (YAML) and ``best`` (``{"score": [...], "selection": {...}}``: the score ``best_policy.pt``
+    was kept with and the settings it was scored under,
+    :func:`~.periodic_eval.selection_settings`; None until an evaluation keeps a policy), so a
     resumed run continues where this one stopped."""
     return {
         "format": FORMAT,
@@ -48,11 +49,12 @@ def restore_training(
     path, *, actor, critic, optimizer, obs_norm, env, hidden: list, critic_input
 ) -> tuple[int, int, dict]:
     """Load a :func:`training_state` into these objects (in place, generators included); returns
-    its ``(frames, iteration, saved)``, ``saved`` its ``config`` (YAML) and ``best`` (None in a
-    checkpoint written before it was stored). A policy export, or networks of another shape
-    (``hidden``, ``critic_input``: this run's, named in the error), is a
-    :class:`CheckpointError`."""
-    obj = load(path)
+    its ``(frames, iteration, saved)``: ``saved`` its ``config`` (YAML), its ``best`` (None in
+    a checkpoint written before it was stored) and the ``dir`` the checkpoint file is in. A
+    policy export, networks of another shape (``hidden``, ``critic_input``: this run's, named in
+    the error), or a ``config`` or ``best`` of the wrong shape is a :class:`CheckpointError`."""
+    file = resolve(path)
+    obj = load(file)
     if obj.get("kind") != "training":
         raise CheckpointError(f"{str(path)!r} is a policy export, not a training checkpoint")
     try:
@@ -74,5 +76,22 @@ def restore_training(
         obs_norm.load_state_dict(obj["obs_norm"])
     torch.set_rng_state(obj["torch_rng"])
     env.base_env.rng.set_state(obj["env_rng"])
-    saved = {"config": obj.get("config"), "best": obj.get("best")}
+    config, best = obj.get("config"), obj.get("best")
+    if config is not None and not isinstance(config, str):
+        raise CheckpointError(f"checkpoint {str(file)!r}: config is not YAML text")
+    if best is not None and not _best_ok(best):
+        raise CheckpointError(
+            f"checkpoint {str(file)!r}: best is not {{'score': [numbers], 'selection': {{...}}}}"
+        )
+    saved = {"config": config, "best": best, "dir": file.parent}
     return int(obj["frames"]), int(obj["iteration"]), saved
+
+
+def _best_ok(best) -> bool:
+    score = best.get("score") if isinstance(best, dict) else None
+    return (
+        isinstance(score, list)
+        and 1 <= len(score) <= 4
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in score)
+        and isinstance(best.get("selection"), dict)
+    )

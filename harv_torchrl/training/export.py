@@ -86,6 +86,8 @@ def metadata(info: dict, run: str | Path) -> dict:
         "observation": observation_names(throttle),
         "action": ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())],
         "frames": info.get("frames"),
+        # the file it was read from (a run directory's best_policy.pt where it has one)
+        "source": Path(info["file"]).name if info.get("file") else None,
         "config_sha256": digest,
         "deterministic": "tanh(mean) squashed into the action bounds",
     }

@@ -191,6 +191,29 @@ class PeriodicEval:
         return m
 
 
+#: Env options that change how the training aircraft fly but not the evaluations' flights.
+_TRAINING_ONLY_ENV = ("num_envs", "compile_plant", "stagger_start", "validate_actions")
+#: The files that hold the best policy so far and how it flew.
+BEST_FILES: tuple[str, ...] = (BEST_POLICY_NAME, "best_metrics.json", "best_eval_figure.png")
+
+
+def selection_settings(cfg) -> dict:
+    """What :func:`eval_score` of a run depends on beside the policy: the validation block
+    (less how often it runs), the seed spin's length when validation is off, and the env
+    options the evaluation flights are built from. Two runs whose settings are equal score
+    the same policy the same, so a resumed run may keep the best score it was saved with."""
+    ev = OmegaConf.to_container(cfg.eval, resolve=True)
+    val = {k: v for k, v in (ev.get("validation") or {}).items() if k != "every"}
+    env = OmegaConf.to_container(cfg.env, resolve=True)
+    out = {
+        "validation": val,
+        "env": {k: v for k, v in env.items() if k not in _TRAINING_ONLY_ENV},
+    }
+    if not val.get("n"):
+        out["seconds"] = ev.get("seconds")
+    return out
+
+
 def eval_score(m: dict) -> tuple:
     """Order of evaluations for ``best_policy.pt``: with validation, the validation success
     rate, then less median altitude lost; without, the seed spin: recovered first, then less

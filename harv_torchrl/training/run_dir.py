@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from ..outputs import DirLock, OutputError, check_output_dir, refuse_links
-from ..policies.checkpoint import CHECKPOINT_NAME, POLICY_NAME
+from ..policies.checkpoint import BEST_POLICY_NAME, CHECKPOINT_NAME, POLICY_NAME
 from .logging import flat_config
 
 #: Files a run writes into its directory (``tb/`` holds TensorBoard's events).
@@ -32,7 +32,7 @@ RUN_FILES: tuple[str, ...] = (
     "config.yaml",
     "metrics.json",
     POLICY_NAME,
-    "best_policy.pt",
+    BEST_POLICY_NAME,
     "best_metrics.json",
     CHECKPOINT_NAME,
     "eval_figure.png",

@@ -33,7 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from ..checks import ConfigError
-from ..outputs import warn
+from ..outputs import warn, write_atomic
 from ..policies.checkpoint import CHECKPOINT_NAME, atomic_save
 from ..policies.networks import make_actor_critic, recurrent_module, recurrent_transforms
 from ..policies.policy_io import export_policy, find_obs_norm
@@ -41,7 +41,7 @@ from . import checkpoint as ckpt
 from .builders import make_env, make_logger, make_loss, make_optimizer
 from .demo_loss import DemoLoss
 from .logging import RunLogger, flat_config, objective
-from .periodic_eval import PeriodicEval
+from .periodic_eval import BEST_FILES, PeriodicEval, selection_settings
 from .ppo_update import PPOUpdate, ppo_iterations, scheduled_lr
 from .run_dir import PLUMBING
 from .schema import validate_config
@@ -120,7 +120,7 @@ class Trainer:
         if self.evals.best_score is not None:
             best = {
                 "score": list(self.evals.best_score),
-                "eval": OmegaConf.to_container(self.cfg.eval, resolve=True),
+                "selection": selection_settings(self.cfg),
             }
         return ckpt.training_state(config=OmegaConf.to_yaml(self.cfg), best=best, **self._parts())
 
@@ -141,16 +141,34 @@ class Trainer:
                 f"trained with in {', '.join(changed[:5])}{more}; the run goes on with the "
                 "new values"
             )
-        best = saved["best"]
-        if best is not None and best.get("eval") == OmegaConf.to_container(
-            self.cfg.eval, resolve=True
-        ):
-            self.evals.best_score = tuple(best["score"])  # best_policy.pt stays until beaten
-        elif best is not None:
+        self._resume_best(saved["best"], Path(saved["dir"]))
+
+    def _resume_best(self, best: dict | None, old_dir: Path) -> None:
+        """Carry the best policy so far into the resumed run: its score, when it was scored
+        under this run's :func:`selection_settings`, and (resuming into another directory)
+        its files, so ``best_policy.pt`` is replaced only by a better one."""
+        had = (old_dir / BEST_FILES[0]).is_file()
+        if best is None:
+            if had:
+                warn(
+                    f"the checkpoint in {str(old_dir)!r} does not store the score of its "
+                    "best_policy.pt (written by an older version); the next evaluation "
+                    "chooses the best policy afresh"
+                )
+            return
+        if best["selection"] != selection_settings(self.cfg):
             warn(
-                "the resumed run's eval settings differ from those its best_policy.pt was "
-                "chosen under; the next evaluation replaces it"
+                "the resumed run's evaluation settings differ from those its best_policy.pt "
+                "was chosen under; the next evaluation chooses the best policy afresh"
             )
+            return
+        if not had:
+            return  # nothing to keep: the next evaluation writes one
+        if old_dir.resolve() != self.run_dir.resolve():
+            for name in BEST_FILES:
+                if (old_dir / name).is_file():
+                    write_atomic(self.run_dir / name, (old_dir / name).read_bytes())
+        self.evals.best_score = tuple(best["score"])
 
     def _parts(self) -> dict:
         """What a training checkpoint holds (:func:`~.checkpoint.training_state`)."""
@@ -256,6 +274,7 @@ class Trainer:
         self.save()
         if self.evals.frames != self.frames:  # the final policy is evaluated once
             metrics = self._log_eval(logger, validation=self.evals.val_n > 0)
+            self.save()  # with the best score that evaluation may have set
         self._export()
         keys = (
             "recovered",
@@ -318,16 +337,19 @@ class Trainer:
         )
 
 
-__all__ = ["Trainer"]
-
-
 def config_changes(saved_yaml: str | None, cfg) -> list[str]:
     """The keys (``algo.lr``, ...) whose values differ between a checkpoint's config (YAML) and
     ``cfg``, present in either; :data:`~.run_dir.PLUMBING` keys (``resume``, ``threads``,
     ``progress``) do not count. Empty for a checkpoint without a config."""
     if not saved_yaml:
         return []
-    old = flat_config(OmegaConf.create(saved_yaml))
+    try:
+        old = flat_config(OmegaConf.create(saved_yaml))
+    except Exception:  # unparsable text: every key counts as changed
+        return sorted(flat_config(cfg))
     new = flat_config(cfg)
     keys = sorted(set(old) | set(new))
     return [k for k in keys if k.split(".")[0] not in PLUMBING and old.get(k) != new.get(k)]
+
+
+__all__ = ["Trainer", "config_changes"]

@@ -26,6 +26,8 @@ def test_the_bench_differentiates_the_flight_it_then_re_flies():
     # recovered condition (margin 1) at the knot the env's latch gave it
     assert still["objective"] == pytest.approx(out["objective"], rel=1e-9)
     assert still["met"] == 1.0
+    # and the whole flight again recovers every one, with the same altitude lost
+    assert still["recovered"] == 1.0 and still["latch_ratio_p50"] == pytest.approx(1.0)
     # a step moves the weights: the flight changes
     assert moved["objective"] != still["objective"]
 

@@ -48,6 +48,7 @@ def test_exported_equals_eager_on_random_in_range_observations(tmp_path, name, f
     n_obs = len(meta["observation"])
     assert n_obs == (12 if name == "throttle" else 11) and meta["control_period_s"] == 0.1
     assert len(meta["config_sha256"]) == 64 and meta["frames"] > 0
+    assert meta["source"] == "policy.pt"  # the shipped directories hold the final policy only
     g = torch.Generator().manual_seed(0)
     obs = LOW[:n_obs] + (HIGH - LOW)[:n_obs] * torch.rand(512, n_obs, generator=g)
     ctrl = make_controller(f"rl={SHIPPED[name]}")

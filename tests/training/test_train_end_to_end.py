@@ -90,25 +90,57 @@ def _compose(overrides):
         return compose(config_name="config", overrides=overrides)
 
 
-def test_resume_keeps_the_best_score_unless_its_eval_settings_changed(tiny_run, tmp_path, capsys):
-    """The checkpoint carries the score ``best_policy.pt`` was kept with and the ``eval``
-    block it was scored under: a resumed run with the same ``eval`` keeps that score (so its
-    first validation does not overwrite a better policy); with another ``eval`` it starts
-    afresh and says so, and any changed key of the config is named."""
+def test_resume_carries_the_best_policy_unless_its_selection_changed(tiny_run, tmp_path, capsys):
+    """The checkpoint carries the score ``best_policy.pt`` was kept with and the settings it
+    was scored under: a run resumed into a new directory with the same settings starts with
+    that score and a copy of the best policy's files (so only a better one replaces it); with
+    other settings it chooses afresh and says so. Any changed key of the config is named."""
     saved = load(tiny_run)["best"]
     assert saved is not None and len(saved["score"]) == 3  # (validation, success, score)
-    assert saved["eval"]["validation"]["n"] == 2
+    assert saved["selection"]["validation"]["n"] == 2
     same = Trainer(_compose([*TINY, f"resume={tiny_run}"]), tmp_path / "same")
     assert same.evals.best_score == tuple(saved["score"])
+    for name in ("best_policy.pt", "best_metrics.json", "best_eval_figure.png"):
+        assert (tmp_path / "same" / name).read_bytes() == (tiny_run / name).read_bytes()
     assert "differ" not in capsys.readouterr().err
     other = Trainer(
         _compose([*TINY, "eval.validation.smoothness=0", "algo.lr=1e-4", f"resume={tiny_run}"]),
         tmp_path / "other",
     )
     assert other.evals.best_score is None
+    assert not (tmp_path / "other" / "best_policy.pt").exists()
     err = capsys.readouterr().err
     assert "algo.lr, eval.validation.smoothness" in err
-    assert "the next evaluation replaces it" in err
+    assert "the next evaluation chooses the best policy afresh" in err
+    # what the settings leave out: how often it validates
+    often = Trainer(
+        _compose([*TINY, "eval.validation.every=4", f"resume={tiny_run}"]), tmp_path / "often"
+    )
+    assert often.evals.best_score == tuple(saved["score"])
+
+
+def test_the_last_checkpoint_holds_the_score_of_the_final_evaluation(tmp_path):
+    """The final policy is evaluated after the last in-loop checkpoint; the checkpoint is
+    written again after it, so a best policy chosen there is on record."""
+    cfg = _compose([*TINY, "eval.every=3", "eval.validation.every=3", "logger=none"])
+    Trainer(cfg, tmp_path).fit()  # 2 iterations: no evaluation before the final one
+    best = json.loads((tmp_path / "best_metrics.json").read_text())
+    saved = load(tmp_path)["best"]
+    assert best["frames"] == 128 and saved is not None
+    assert saved["score"][0] == 2  # chosen on validation
+
+
+@pytest.mark.parametrize(
+    ("best", "needle"),
+    [("abc", "best is not"), ({"score": "abc", "selection": {}}, "best is not")],
+)
+def test_a_checkpoint_with_a_bad_best_record_is_a_clear_error(tiny_run, tmp_path, best, needle):
+    from harv_torchrl.policies.checkpoint import CheckpointError
+
+    obj = load(tiny_run) | {"best": best}
+    torch.save(obj, tmp_path / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match=needle):
+        Trainer(_compose([*TINY, f"resume={tmp_path}"]), tmp_path / "run")
 
 
 def test_resume_from_a_missing_checkpoint_is_a_clear_error(tmp_path):
