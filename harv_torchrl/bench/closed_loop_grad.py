@@ -37,39 +37,9 @@ from pathlib import Path
 
 import torch
 
-#: Generator-seed offset of the handovers: apart from training, the demonstrations and the
-#: benchmark's draws.
-SEED_OFFSET = 8_000_000
-
-
-def _fly(env, policy, steps: int, *, grad: bool, cut: torch.Tensor | None = None):
-    """Fly ``policy`` ``steps`` control periods from a reset: the outputs ``(N, steps + 1,
-    13)`` and the last state. With ``cut``, each aircraft's state is detached at its step
-    ``cut``; an aircraft whose episode ended sees a zero observation from then on (its
-    non-finite states never reach the weights)."""
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-    from ..dynamics.state import OUTPUTS
-
-    ys = []
-    td = env.reset()
-    alive = torch.ones(env.num_envs, dtype=torch.bool)
-    with torch.set_grad_enabled(grad), set_exploration_type(ExplorationType.DETERMINISTIC):
-        for k in range(steps + 1):
-            if cut is not None:
-                here = (cut == k)[:, None]
-                for key in ("plant_state", "surfaces"):
-                    td.set(key, torch.where(here, td[key].detach(), td[key]))
-            obs = td["observation"]
-            ok = alive & torch.isfinite(obs).all(-1)
-            td.set("observation", torch.where(ok[:, None], obs, torch.zeros_like(obs)))
-            td = policy(td)
-            ys.append(torch.cat([td["flight", name] for name in OUTPUTS], -1))
-            if k == steps:
-                break
-            td = env.step(td)["next"]
-            alive = alive & ~td["done"].squeeze(-1)
-    return torch.stack(ys, 1).double(), td
+#: Generator-seed offset of the handovers: apart from training, the demonstrations, the
+#: fine-tuning steps (:mod:`harv_torchrl.training.finetune`) and the benchmark's draws.
+SEED_OFFSET = 8_500_000
 
 
 def soft_first_passage(
@@ -112,6 +82,7 @@ def measure(
     from ..envs.config import env_from_config
     from ..envs.terms import RecoveryCriteria
     from ..policies.policy_io import load_policy
+    from ..training.finetune import fly
 
     policy, info = load_policy(policy_path)
     env_cfg = dict(info["env_cfg"] or {}) | dict(env_overrides or {})
@@ -129,10 +100,10 @@ def measure(
     t0 = time.perf_counter()
 
     def latch():  # the env's own recovery, not the objective's: what a benchmark measures
-        _, end = _fly(env(), policy, round(seconds / period), grad=False)
+        _, end = fly(env(), policy, round(seconds / period), grad=False)
         return end["recovered"].squeeze(-1), end["altitude_lost"].squeeze(-1).double()
 
-    _, td = _fly(env(), policy, round(seconds / period), grad=False)
+    _, td = fly(env(), policy, round(seconds / period), grad=False)
     rec = td["recovered"].squeeze(-1)
     lost0 = td["altitude_lost"].squeeze(-1).double()
     K = (td["time_to_recover"].squeeze(-1) / period).round().long()
@@ -145,7 +116,7 @@ def measure(
     cut = (K - window).clamp(min=0) if window > 0 else None
 
     def loss(grad: bool):
-        y, end = _fly(env(), policy, steps, grad=grad, cut=cut)
+        y, end = fly(env(), policy, steps, grad=grad, cut=cut)
         value, lost, met = objective(y, end["target"].double(), K, hold, penalty, cfg)
         if soft:
             value = soft_first_passage(y, end["target"].double(), K + hold)

@@ -1,5 +1,6 @@
 """The commands on trained runs: ``harv summarize`` (a multirun's table), ``harv curves``
-(training curves side by side) and ``harv export`` (a policy as one self-contained file)."""
+(training curves side by side), ``harv export`` (a policy as one self-contained file) and
+``harv finetune`` (the plant's gradient, line-searched on the env's recoveries)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,22 @@ def _cmd_export(args) -> int:
 
     path = export(args.policy, args.format, args.out)
     print(f"wrote {path}")
+    return 0
+
+
+def _cmd_finetune(args) -> int:
+    from ..training.finetune import finetune
+
+    hist = finetune(
+        args.policy,
+        args.out,
+        steps=args.steps,
+        aircraft=args.aircraft,
+        window=args.window,
+        seed=args.seed,
+    )
+    kept = sum(1 for h in hist if h["kept"])
+    print(f"wrote {args.out}/policy.pt ({kept} of {len(hist)} steps kept) and finetune.json")
     return 0
 
 
@@ -73,3 +90,21 @@ def add_run_parsers(sub) -> None:
     )
     exp.add_argument("--out", default=None, help="file (default: policy.pt2 beside the policy)")
     exp.set_defaults(func=_cmd_export)
+
+    ft = sub.add_parser(
+        "finetune",
+        help="fine-tune a trained MLP policy by the plant's gradient on its training "
+        "distribution, each step kept only if the env's recoveries lose less altitude",
+    )
+    ft.add_argument("policy", help="run directory (its best_policy.pt, else policy.pt) or a file")
+    ft.add_argument("--out", required=True, help="directory for policy.pt and finetune.json")
+    ft.add_argument("--steps", type=int, default=20, help="gradient steps (default 20)")
+    ft.add_argument("--aircraft", type=int, default=64, help="fresh handovers a step")
+    ft.add_argument(
+        "--window",
+        type=int,
+        default=0,
+        help="control steps differentiated before each recovery (0: the whole flight)",
+    )
+    ft.add_argument("--seed", type=int, default=0, help="seed of the handovers")
+    ft.set_defaults(func=_cmd_finetune)

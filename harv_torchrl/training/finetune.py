@@ -1,0 +1,221 @@
+"""Fine-tuning a trained policy by the plant's gradient, judged by the env's own recovery.
+
+``harv finetune POLICY --out DIR`` (:func:`finetune`). The bound's objective
+(:func:`~harv_torchrl.analysis.optimal.objective`: the altitude lost at a fixed recovery knot
+``K`` plus a penalty on the recovered condition over ``K .. K + hold``) is differentiated with
+respect to the policy's weights, through the policy flying the env. A step along that gradient
+shifts recovery knots, so the objective itself cannot judge it
+(docs/experiments.md, "Analytic fine-tuning through the closed loop"); the env's latch can.
+Each step:
+
+1. ``aircraft`` fresh handovers of the policy's own training distribution (its env config;
+   generator seeds :data:`SEED_OFFSET` + ``seed`` * 10,000 + step, apart from training's, the
+   demonstrations' and the benchmark's), flown without gradient for ``seconds`` in the env at
+   ``dt`` (0.1 s: one RK4 step a control period, the optimiser's knots): each aircraft's
+   recovery knot ``K`` and altitude lost, by the env's latch;
+2. the same handovers flown again with gradient up to ``max K + hold``, and the objective at
+   those ``K`` (recovered aircraft only, margin 0.8) differentiated, the state detached
+   ``window`` control steps before each ``K`` (0: the whole flight);
+3. the weights moved by each of ``steps_of`` times their norm along ``-g / |g|`` and the
+   handovers flown whole again: the step kept is the one that loses no recovery and lowers
+   the median per-aircraft ratio of the altitude lost most; none if none does, or if the
+   gradient is not finite.
+
+A line search on the benchmark's own metric, on training draws only. Writes ``DIR/policy.pt``
+(the policy file format, loadable by ``rl=DIR``), the source's ``config.yaml`` and
+``finetune.json`` (every step's figures), atomically after every step. Deterministic for a
+seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+from ..outputs import check_output_dir, write_atomic
+
+#: Generator-seed offset of the fine-tuning handovers.
+SEED_OFFSET = 8_000_000
+#: The step sizes tried each step, as shares of the weights' norm (the closed loop allows
+#: about 1e-3 before recoveries are lost).
+STEPS_OF: tuple[float, ...] = (2.5e-4, 5e-4, 1e-3)
+
+
+def fly(env, policy, steps: int, *, grad: bool, cut: torch.Tensor | None = None):
+    """Fly ``policy`` ``steps`` control periods from a reset of ``env``: the outputs ``(N,
+    steps + 1, 13)`` (float64) and the last state. With ``cut``, each aircraft's state is
+    detached at its step ``cut``; an aircraft whose episode ended sees a zero observation from
+    then on (its non-finite states never reach the weights)."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from ..dynamics.state import OUTPUTS
+
+    ys = []
+    td = env.reset()
+    alive = torch.ones(env.num_envs, dtype=torch.bool)
+    with torch.set_grad_enabled(grad), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for k in range(steps + 1):
+            if cut is not None:
+                here = (cut == k)[:, None]
+                for key in ("plant_state", "surfaces"):
+                    td.set(key, torch.where(here, td[key].detach(), td[key]))
+            obs = td["observation"]
+            ok = alive & torch.isfinite(obs).all(-1)
+            td.set("observation", torch.where(ok[:, None], obs, torch.zeros_like(obs)))
+            td = policy(td)
+            ys.append(torch.cat([td["flight", name] for name in OUTPUTS], -1))
+            if k == steps:
+                break
+            td = env.step(td)["next"]
+            alive = alive & ~td["done"].squeeze(-1)
+    return torch.stack(ys, 1).double(), td
+
+
+def latch(end) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(recovered, altitude lost ft, recovery knot)`` ``(N,)`` of a flight's last state."""
+    rec = end["recovered"].squeeze(-1)
+    lost = end["altitude_lost"].squeeze(-1).double()
+    return rec, lost, end["time_to_recover"].squeeze(-1)
+
+
+def finetune(
+    policy_path: str | Path,
+    out: str | Path,
+    *,
+    steps: int = 20,
+    aircraft: int = 64,
+    seconds: float = 60.0,
+    dt: float = 0.1,
+    window: int = 0,
+    steps_of: tuple[float, ...] = STEPS_OF,
+    seed: int = 0,
+    env_overrides: dict | None = None,
+    log: Callable[[str], None] = print,
+) -> list[dict]:
+    """The module docstring's loop; returns the per-step records written to
+    ``finetune.json``. ``env_overrides`` replace entries of the policy's env config (e.g.
+    smaller banks in a test). Raises ``ValueError`` for a bad argument, before any work."""
+    from ..analysis.optimal import OptimalConfig, objective
+    from ..envs.config import env_from_config
+    from ..envs.terms import RecoveryCriteria
+    from ..policies import checkpoint as ckpt
+    from ..policies.policy_io import load_policy
+
+    if not 1 <= steps <= 10_000 or not 1 <= aircraft <= 4096:
+        raise ValueError(
+            f"steps must be in [1, 10000] and aircraft in [1, 4096], got {steps}, {aircraft}"
+        )
+    if not 0 < seconds <= 600 or not 0 < dt <= 0.1 or window < 0:
+        raise ValueError(
+            f"seconds must be in (0, 600], dt in (0, 0.1], window >= 0; got "
+            f"{seconds}, {dt}, {window}"
+        )
+    if not steps_of or not all(0 < s < 0.1 for s in steps_of):
+        raise ValueError(
+            f"steps_of must be shares of the weights' norm in (0, 0.1), got {list(steps_of)}"
+        )
+    out = check_output_dir(out)
+    policy, info = load_policy(policy_path)
+    source = Path(info["file"])
+    record = ckpt.load(source)
+    env_cfg = dict(info["env_cfg"] or {})
+    if env_cfg.get("throttle"):
+        raise ValueError(
+            f"{str(source)!r} flies the throttle; fine-tuning is for surface-only policies"
+        )
+    env_cfg |= dict(env_overrides or {})
+    period = float(env_cfg.get("control_period", 0.1))
+    hold = round(RecoveryCriteria().hold_s / period)
+    n_steps = round(seconds / period)
+    flights = env_from_config(
+        env_cfg, seed=0, num_envs=aircraft, compile_plant=False, stagger_start=False, dt=dt
+    )
+    params = [p for p in policy.parameters() if p.requires_grad]
+    cfg = OptimalConfig(margin=0.8)
+    config = source.with_name("config.yaml")
+    history: list[dict] = []
+    for step in range(steps):
+        t0 = time.perf_counter()
+        handovers = SEED_OFFSET + 10_000 * seed + step
+
+        def env(seed_=handovers):  # the same handovers and airframes for every flight
+            flights.set_seed(seed_)
+            return flights
+
+        rec0, lost0, t_rec = latch(fly(env(), policy, n_steps, grad=False)[1])
+        K = (t_rec / period).round().long()
+        use = rec0 & (K > max(window, 1))
+        entry = {
+            "step": step,
+            "recovered": int(rec0.sum()),
+            "altitude_lost_p50_ft": float(lost0[rec0].median()) if bool(rec0.any()) else None,
+            "grad_norm": math.nan,
+            "tried": {},
+            "kept": 0.0,
+            "ratio_p50": 1.0,
+        }
+        if bool(use.any()):
+            K = torch.where(use, K, torch.ones_like(K))
+            cut = (K - window).clamp(min=0) if window > 0 else None
+            y, end = fly(env(), policy, int(K[use].max()) + hold + 1, grad=True, cut=cut)
+            value, _, _ = objective(y, end["target"].double(), K, hold, 1.0, cfg)
+            grads = torch.autograd.grad(value[use].mean(), params, allow_unused=True)
+            grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params)]
+            g_norm = float(torch.sqrt(sum((g.double() ** 2).sum() for g in grads)))
+            p_norm = float(torch.sqrt(sum((p.detach().double() ** 2).sum() for p in params)))
+            entry["grad_norm"] = g_norm
+            base = [p.detach().clone() for p in params]
+            best, kept = 1.0, 0.0
+            if math.isfinite(g_norm) and g_norm > 0:
+                for share in steps_of:
+                    _move(params, base, grads, share * p_norm / g_norm)
+                    rec, lost, _ = latch(fly(env(), policy, n_steps, grad=False)[1])
+                    both = rec0 & rec
+                    ratio = float((lost[both] / lost0[both]).median()) if bool(both.any()) else 1
+                    lost_any = int((rec0 & ~rec).sum())
+                    entry["tried"][f"{share:g}"] = {
+                        "lost": lost_any,
+                        "ratio_p50": ratio,
+                        "recovered": int(rec.sum()),
+                    }
+                    if lost_any == 0 and ratio < best:
+                        best, kept = ratio, share
+            _move(params, base, grads, kept * p_norm / g_norm if kept else 0.0)
+            entry["kept"], entry["ratio_p50"] = kept, best
+        entry["seconds"] = time.perf_counter() - t0
+        history.append(entry)
+        record["actor"] = {k: v.detach().clone() for k, v in policy[1].state_dict().items()}
+        ckpt.atomic_save(record, out / "policy.pt")
+        if config.is_file() and config.resolve() != (out / "config.yaml").resolve():
+            write_atomic(out / "config.yaml", config.read_bytes())
+        summary = {
+            "source": str(source),
+            "seed": seed,
+            "aircraft": aircraft,
+            "dt": dt,
+            "window": window,
+            "steps_of": list(steps_of),
+            "steps": history,
+        }
+        write_atomic(out / "finetune.json", json.dumps(summary, indent=2))
+        log(
+            f"step {step}: {entry['recovered']}/{aircraft} recovered, "
+            f"|g| {entry['grad_norm']:.3g}, kept {entry['kept']:g} "
+            f"(median altitude x{entry['ratio_p50']:.4f}), {entry['seconds']:.0f} s"
+        )
+    return history
+
+
+def _move(params, base, grads, scale: float) -> None:
+    """Set every weight to ``base - scale * grad``."""
+    with torch.no_grad():
+        for p, b, g in zip(params, base, grads):
+            p.copy_(b - scale * g if scale else b)
+
+
+__all__ = ["SEED_OFFSET", "STEPS_OF", "finetune", "fly", "latch"]

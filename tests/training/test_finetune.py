@@ -1,0 +1,70 @@
+"""``harv finetune`` (:mod:`harv_torchrl.training.finetune`) on a shipped policy, small: the
+policy it writes loads as a controller, a step is kept only where the env's latch says every
+recovery held and the median altitude fell, and the same seed gives the same weights."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from harv_torchrl.cli import main as harv
+from harv_torchrl.controllers import make_controller
+from harv_torchrl.policies.checkpoint import load
+from harv_torchrl.training.finetune import finetune
+
+from .conftest import ROOT
+
+POLICY = ROOT / "docs" / "policies" / "smooth" / "seed0"
+#: departures (they recover within seconds) from the suite's small banks
+SMALL = {"bank_size": 2, "departure_bank_size": 16, "reset_mode": "departure"}
+
+
+def _run(out):
+    return finetune(
+        POLICY, out, steps=1, aircraft=8, seconds=10.0, env_overrides=SMALL, log=lambda s: None
+    )
+
+
+def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_path):
+    hist = _run(tmp_path / "a")
+    (entry,) = hist
+    assert entry["recovered"] >= 1 and entry["tried"]  # a finite gradient, three sizes tried
+    for share, tried in entry["tried"].items():
+        assert set(tried) == {"lost", "ratio_p50", "recovered"}
+        if float(share) == entry["kept"]:
+            assert tried["lost"] == 0 and tried["ratio_p50"] < 1.0
+    if entry["kept"]:
+        better = [t for t in entry["tried"].values() if t["lost"] == 0]
+        assert entry["ratio_p50"] == min(t["ratio_p50"] for t in better)
+    else:
+        assert all(t["lost"] > 0 or t["ratio_p50"] >= 1.0 for t in entry["tried"].values())
+    written = json.loads((tmp_path / "a" / "finetune.json").read_text())
+    assert written["steps"][0]["kept"] == entry["kept"] and written["aircraft"] == 8
+    # the file is a policy file of the same net, and a controller flies it
+    new, old = load(tmp_path / "a" / "policy.pt"), load(POLICY / "policy.pt")
+    assert new["kind"] == "policy" and new["net_cfg"] == old["net_cfg"]
+    same = all(torch.equal(new["actor"][k], old["actor"][k]) for k in old["actor"])
+    assert same == (entry["kept"] == 0)
+    assert make_controller(f"rl={tmp_path / 'a'}").info["file"].endswith("policy.pt")
+    # deterministic for a seed: the same handovers, gradient and choice
+    again = _run(tmp_path / "b")
+    assert again[0]["grad_norm"] == entry["grad_norm"] and again[0]["kept"] == entry["kept"]
+    twin = load(tmp_path / "b" / "policy.pt")
+    assert all(torch.equal(twin["actor"][k], new["actor"][k]) for k in new["actor"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--steps", "0"], "steps must be in [1, 10000]"),
+        (["--aircraft", "5000"], "aircraft in [1, 4096]"),
+        (["--window", "-1"], "window >= 0"),
+    ],
+)
+def test_bad_arguments_are_one_line_before_any_work(tmp_path, capsys, argv, needle):
+    code = harv(["finetune", str(POLICY), "--out", str(tmp_path / "o"), *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
