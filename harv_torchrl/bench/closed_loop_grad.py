@@ -116,7 +116,7 @@ def measure(
     cut = (K - window).clamp(min=0) if window > 0 else None
 
     def loss(grad: bool):
-        y, end = fly(env(), policy, steps, grad=grad, cut=cut)
+        y, end = fly(env(), policy, steps, grad=grad, cut=cut, bounded=False)
         value, lost, met = objective(y, end["target"].double(), K, hold, penalty, cfg)
         if soft:
             value = soft_first_passage(y, end["target"].double(), K + hold)

@@ -46,11 +46,40 @@ SEED_OFFSET = 8_000_000
 STEPS_OF: tuple[float, ...] = (2.5e-4, 5e-4, 1e-3)
 
 
-def fly(env, policy, steps: int, *, grad: bool, cut: torch.Tensor | None = None):
+#: Cap on each aircraft's gradient norm with respect to one step's state or action.
+ROW_CAP: float = 100.0
+
+
+def _bounded(g: torch.Tensor) -> torch.Tensor:
+    g = g.nan_to_num(0.0, 0.0, 0.0)
+    norm = g.norm(dim=-1, keepdim=True)
+    return g * (ROW_CAP / norm.clamp_min(1e-30)).clamp(max=1.0)
+
+
+def _finite_grad(t: torch.Tensor) -> torch.Tensor:
+    """``t``, whose gradient on the way back has its non-finite entries zeroed and each
+    aircraft's norm capped at :data:`ROW_CAP`: one aircraft's singular or chaotic stretch
+    (its sensitivities grow by decades over a spin) does not decide every weight's step."""
+    if t.requires_grad:
+        t.register_hook(_bounded)
+    return t
+
+
+def fly(
+    env,
+    policy,
+    steps: int,
+    *,
+    grad: bool,
+    cut: torch.Tensor | None = None,
+    bounded: bool = True,
+):
     """Fly ``policy`` ``steps`` control periods from a reset of ``env``: the outputs ``(N,
     steps + 1, 13)`` (float64) and the last state. With ``cut``, each aircraft's state is
     detached at its step ``cut``; an aircraft whose episode ended sees a zero observation from
-    then on (its non-finite states never reach the weights)."""
+    then on (its non-finite states never reach the weights). With ``grad`` and ``bounded``,
+    the gradient of every step's state and action is bounded per aircraft
+    (:func:`_finite_grad`), as the optimiser bounds each row's."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from ..dynamics.state import OUTPUTS
@@ -71,7 +100,12 @@ def fly(env, policy, steps: int, *, grad: bool, cut: torch.Tensor | None = None)
             ys.append(torch.cat([td["flight", name] for name in OUTPUTS], -1))
             if k == steps:
                 break
+            if grad and bounded:
+                td.set("action", _finite_grad(td["action"]))
             td = env.step(td)["next"]
+            if grad and bounded:
+                for key in ("plant_state", "surfaces"):
+                    td.set(key, _finite_grad(td[key]))
             alive = alive & ~td["done"].squeeze(-1)
     return torch.stack(ys, 1).double(), td
 
@@ -218,4 +252,4 @@ def _move(params, base, grads, scale: float) -> None:
             p.copy_(b - scale * g if scale else b)
 
 
-__all__ = ["SEED_OFFSET", "STEPS_OF", "finetune", "fly", "latch"]
+__all__ = ["ROW_CAP", "SEED_OFFSET", "STEPS_OF", "finetune", "fly", "latch"]
