@@ -35,6 +35,7 @@ def _cmd_finetune(args) -> int:
         aircraft=args.aircraft,
         window=args.window,
         seed=args.seed,
+        confirm=not args.no_confirm,
     )
     kept = sum(1 for h in hist if h["kept"])
     print(f"wrote {args.out}/policy.pt ({kept} of {len(hist)} steps kept) and finetune.json")
@@ -107,4 +108,9 @@ def add_run_parsers(sub) -> None:
         help="control steps differentiated before each recovery (0: the whole flight)",
     )
     ft.add_argument("--seed", type=int, default=0, help="seed of the handovers")
+    ft.add_argument(
+        "--no-confirm",
+        action="store_true",
+        help="keep a step on its own handovers' word, without other handovers confirming it",
+    )
     ft.set_defaults(func=_cmd_finetune)

@@ -19,7 +19,11 @@ Each step:
 3. the weights moved by each of ``steps_of`` times their norm along ``-g / |g|`` and the
    handovers flown whole again: the step kept is the one that loses no recovery and lowers
    the median per-aircraft ratio of the altitude lost most; none if none does, or if the
-   gradient is not finite.
+   gradient is not finite;
+4. with ``confirm`` (the default), that step flown on ``aircraft`` other handovers
+   (:data:`CONFIRM_OFFSET`), with and without it: it is kept only if it loses no recovery
+   and lowers the median ratio there too (a step chosen on one draw can be that draw's
+   noise).
 
 A line search on the benchmark's own metric, on training draws only. Writes ``DIR/policy.pt``
 (the policy file format, loadable by ``rl=DIR``), the source's ``config.yaml`` and
@@ -41,6 +45,8 @@ from ..outputs import check_output_dir, write_atomic
 
 #: Generator-seed offset of the fine-tuning handovers.
 SEED_OFFSET = 8_000_000
+#: Generator-seed offset (from a step's own) of the handovers that confirm a step.
+CONFIRM_OFFSET = 5_000
 #: The step sizes tried each step, as shares of the weights' norm (the closed loop allows
 #: about 1e-3 before recoveries are lost).
 STEPS_OF: tuple[float, ...] = (2.5e-4, 5e-4, 1e-3)
@@ -128,6 +134,7 @@ def finetune(
     window: int = 0,
     steps_of: tuple[float, ...] = STEPS_OF,
     seed: int = 0,
+    confirm: bool = True,
     env_overrides: dict | None = None,
     log: Callable[[str], None] = print,
 ) -> list[dict]:
@@ -219,6 +226,17 @@ def finetune(
                     }
                     if lost_any == 0 and ratio < best:
                         best, kept = ratio, share
+            if kept and confirm:  # the same step on other handovers, before it is kept
+                others = CONFIRM_OFFSET + handovers
+                _move(params, base, grads, 0.0)
+                rec_a, lost_a, _ = latch(fly(env(others), policy, n_steps, grad=False)[1])
+                _move(params, base, grads, kept * p_norm / g_norm)
+                rec_b, lost_b, _ = latch(fly(env(others), policy, n_steps, grad=False)[1])
+                both = rec_a & rec_b
+                again = float((lost_b[both] / lost_a[both]).median()) if bool(both.any()) else 1
+                entry["confirm"] = {"lost": int((rec_a & ~rec_b).sum()), "ratio_p50": again}
+                if entry["confirm"]["lost"] or not again < 1.0:
+                    kept, best = 0.0, 1.0
             _move(params, base, grads, kept * p_norm / g_norm if kept else 0.0)
             entry["kept"], entry["ratio_p50"] = kept, best
         entry["seconds"] = time.perf_counter() - t0
@@ -252,4 +270,4 @@ def _move(params, base, grads, scale: float) -> None:
             p.copy_(b - scale * g if scale else b)
 
 
-__all__ = ["ROW_CAP", "SEED_OFFSET", "STEPS_OF", "finetune", "fly", "latch"]
+__all__ = ["CONFIRM_OFFSET", "ROW_CAP", "SEED_OFFSET", "STEPS_OF", "finetune", "fly", "latch"]

@@ -1,6 +1,7 @@
 """``harv finetune`` (:mod:`harv_torchrl.training.finetune`) on a shipped policy, small: the
 policy it writes loads as a controller, a step is kept only where the env's latch says every
-recovery held and the median altitude fell, and the same seed gives the same weights."""
+recovery held and the median altitude fell, on its handovers and on others, and the same seed
+gives the same weights."""
 
 from __future__ import annotations
 
@@ -35,11 +36,14 @@ def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_pa
         assert set(tried) == {"lost", "ratio_p50", "recovered"}
         if float(share) == entry["kept"]:
             assert tried["lost"] == 0 and tried["ratio_p50"] < 1.0
-    if entry["kept"]:
-        better = [t for t in entry["tried"].values() if t["lost"] == 0]
+    better = [t for t in entry["tried"].values() if t["lost"] == 0 and t["ratio_p50"] < 1.0]
+    if entry["kept"]:  # the best of the sizes, confirmed on other handovers
         assert entry["ratio_p50"] == min(t["ratio_p50"] for t in better)
+        assert entry["confirm"]["lost"] == 0 and entry["confirm"]["ratio_p50"] < 1.0
+    elif better:  # a size passed on its own handovers: the others refused it
+        assert entry["confirm"]["lost"] > 0 or entry["confirm"]["ratio_p50"] >= 1.0
     else:
-        assert all(t["lost"] > 0 or t["ratio_p50"] >= 1.0 for t in entry["tried"].values())
+        assert "confirm" not in entry
     written = json.loads((tmp_path / "a" / "finetune.json").read_text())
     assert written["steps"][0]["kept"] == entry["kept"] and written["aircraft"] == 8
     # the file is a policy file of the same net, and a controller flies it
