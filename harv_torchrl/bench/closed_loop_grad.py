@@ -37,9 +37,9 @@ from pathlib import Path
 
 import torch
 
-#: Generator-seed offset of the handovers: apart from training, the demonstrations, the
-#: fine-tuning steps (:mod:`harv_torchrl.training.finetune`) and the benchmark's draws.
-SEED_OFFSET = 8_500_000
+#: Generator-seed offset of the handovers: apart from training, the demonstrations and the
+#: benchmark's draws; the handovers of ``harv finetune``'s first step with ``--seed 0``.
+SEED_OFFSET = 8_000_000
 
 
 def soft_first_passage(
@@ -82,7 +82,7 @@ def measure(
     from ..envs.config import env_from_config
     from ..envs.terms import RecoveryCriteria
     from ..policies.policy_io import load_policy
-    from ..training.finetune import fly
+    from ..training.finetune import fly, latch, paired, weight_gradient
 
     policy, info = load_policy(policy_path)
     env_cfg = dict(info["env_cfg"] or {}) | dict(env_overrides or {})
@@ -99,14 +99,11 @@ def measure(
 
     t0 = time.perf_counter()
 
-    def latch():  # the env's own recovery, not the objective's: what a benchmark measures
-        _, end = fly(env(), policy, round(seconds / period), grad=False)
-        return end["recovered"].squeeze(-1), end["altitude_lost"].squeeze(-1).double()
+    def whole():  # the env's own recovery, not the objective's: what a benchmark measures
+        return latch(fly(env(), policy, round(seconds / period), grad=False)[1])
 
-    _, td = fly(env(), policy, round(seconds / period), grad=False)
-    rec = td["recovered"].squeeze(-1)
-    lost0 = td["altitude_lost"].squeeze(-1).double()
-    K = (td["time_to_recover"].squeeze(-1) / period).round().long()
+    rec, lost0, t_rec = whole()
+    K = (t_rec / period).round().long()
     use = rec & (K > window)
     if not bool(use.any()):
         raise ValueError(f"none of the {n} aircraft recovered later than the window")
@@ -124,10 +121,7 @@ def measure(
 
     params = [p for p in policy.parameters() if p.requires_grad]
     value, _, _ = loss(True)
-    grads = torch.autograd.grad(value, params, allow_unused=True)
-    grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params)]
-    g_norm = float(torch.sqrt(sum((g.double() ** 2).sum() for g in grads)))
-    p_norm = float(torch.sqrt(sum((p.detach().double() ** 2).sum() for p in params)))
+    grads, g_norm, p_norm = weight_gradient(value, params)
     if not math.isfinite(g_norm) or g_norm == 0:
         raise ValueError(f"the gradient is not usable: norm {g_norm}")
     base = [p.detach().clone() for p in params]
@@ -137,8 +131,8 @@ def measure(
             for p, b, g in zip(params, base, grads):
                 p.copy_(b - e * p_norm * g / g_norm)
         v, lost, met = loss(False)
-        now, alt = latch()
-        both = use & now
+        now, alt, _ = whole()
+        _, ratio = paired(use, lost0, now, alt, empty=math.nan)
         rows.append(
             {
                 "eps": e,
@@ -148,9 +142,7 @@ def measure(
                 # the whole flight again: of the aircraft used, the share the env's latch
                 # still recovers, and the median per-aircraft ratio of its altitude lost
                 "recovered": float(now[use].float().mean()),
-                "latch_ratio_p50": float((alt[both] / lost0[both]).median())
-                if bool(both.any())
-                else math.nan,
+                "latch_ratio_p50": ratio,
             }
         )
     with torch.no_grad():

@@ -117,10 +117,32 @@ def fly(
 
 
 def latch(end) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """``(recovered, altitude lost ft, recovery knot)`` ``(N,)`` of a flight's last state."""
+    """``(recovered, altitude lost ft, time to recover s)`` ``(N,)`` by the env's latch, from a
+    flight's last state."""
     rec = end["recovered"].squeeze(-1)
     lost = end["altitude_lost"].squeeze(-1).double()
     return rec, lost, end["time_to_recover"].squeeze(-1)
+
+
+def paired(
+    rec0: torch.Tensor, lost0: torch.Tensor, rec: torch.Tensor, lost: torch.Tensor, empty=1.0
+) -> tuple[int, float]:
+    """A flight against a reference flight of the same aircraft: how many of ``rec0``'s
+    recoveries it lost, and the median per-aircraft ratio of the altitude lost over the
+    aircraft both recovered (``empty`` where there is none)."""
+    both = rec0 & rec
+    ratio = float((lost[both] / lost0[both]).median()) if bool(both.any()) else empty
+    return int((rec0 & ~rec).sum()), ratio
+
+
+def weight_gradient(value: torch.Tensor, params: list) -> tuple[list, float, float]:
+    """``(grads, |g|, |theta|)`` of a scalar ``value`` with respect to ``params`` (zeros for
+    an unused one, as the deterministic action leaves the std)."""
+    grads = torch.autograd.grad(value, params, allow_unused=True)
+    grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params)]
+    g_norm = float(torch.sqrt(sum((g.double() ** 2).sum() for g in grads)))
+    p_norm = float(torch.sqrt(sum((p.detach().double() ** 2).sum() for p in params)))
+    return grads, g_norm, p_norm
 
 
 def finetune(
@@ -205,10 +227,7 @@ def finetune(
             cut = (K - window).clamp(min=0) if window > 0 else None
             y, end = fly(env(), policy, int(K[use].max()) + hold + 1, grad=True, cut=cut)
             value, _, _ = objective(y, end["target"].double(), K, hold, 1.0, cfg)
-            grads = torch.autograd.grad(value[use].mean(), params, allow_unused=True)
-            grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params)]
-            g_norm = float(torch.sqrt(sum((g.double() ** 2).sum() for g in grads)))
-            p_norm = float(torch.sqrt(sum((p.detach().double() ** 2).sum() for p in params)))
+            grads, g_norm, p_norm = weight_gradient(value[use].mean(), params)
             entry["grad_norm"] = g_norm
             base = [p.detach().clone() for p in params]
             best, kept = 1.0, 0.0
@@ -216,9 +235,7 @@ def finetune(
                 for share in steps_of:
                     _move(params, base, grads, share * p_norm / g_norm)
                     rec, lost, _ = latch(fly(env(), policy, n_steps, grad=False)[1])
-                    both = rec0 & rec
-                    ratio = float((lost[both] / lost0[both]).median()) if bool(both.any()) else 1
-                    lost_any = int((rec0 & ~rec).sum())
+                    lost_any, ratio = paired(rec0, lost0, rec, lost)
                     entry["tried"][f"{share:g}"] = {
                         "lost": lost_any,
                         "ratio_p50": ratio,
@@ -232,9 +249,8 @@ def finetune(
                 rec_a, lost_a, _ = latch(fly(env(others), policy, n_steps, grad=False)[1])
                 _move(params, base, grads, kept * p_norm / g_norm)
                 rec_b, lost_b, _ = latch(fly(env(others), policy, n_steps, grad=False)[1])
-                both = rec_a & rec_b
-                again = float((lost_b[both] / lost_a[both]).median()) if bool(both.any()) else 1
-                entry["confirm"] = {"lost": int((rec_a & ~rec_b).sum()), "ratio_p50": again}
+                lost_b, again = paired(rec_a, lost_a, rec_b, lost_b)
+                entry["confirm"] = {"lost": lost_b, "ratio_p50": again}
                 if entry["confirm"]["lost"] or not again < 1.0:
                     kept, best = 0.0, 1.0
             _move(params, base, grads, kept * p_norm / g_norm if kept else 0.0)
@@ -270,4 +286,14 @@ def _move(params, base, grads, scale: float) -> None:
             p.copy_(b - scale * g if scale else b)
 
 
-__all__ = ["CONFIRM_OFFSET", "ROW_CAP", "SEED_OFFSET", "STEPS_OF", "finetune", "fly", "latch"]
+__all__ = [
+    "CONFIRM_OFFSET",
+    "ROW_CAP",
+    "SEED_OFFSET",
+    "STEPS_OF",
+    "finetune",
+    "fly",
+    "latch",
+    "paired",
+    "weight_gradient",
+]
