@@ -153,6 +153,17 @@ def _same_place(a, b: Path) -> bool:
         return False
 
 
+def config_diff(old, new) -> list[str]:
+    """The keys (``algo.lr``, ...) whose values differ between two configs (nested mappings
+    or OmegaConf), present in either, sorted; :data:`PLUMBING` keys do not count."""
+    old_flat, new_flat = flat_config(old), flat_config(new)
+    return sorted(
+        k
+        for k in set(old_flat) | set(new_flat)
+        if k.split(".", 1)[0] not in PLUMBING and old_flat.get(k) != new_flat.get(k)
+    )
+
+
 def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:
     """Refuse a directory holding a run of another config unless ``resume`` is that run."""
     stored = run_dir / "config.yaml"
@@ -166,14 +177,11 @@ def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:
             f"run directory {str(run_dir)!r} holds a config.yaml that is not a run config; "
             "use a new hydra.run.dir"
         )
-    old_flat, new_flat = flat_config(old), flat_config(yaml.safe_load(cfg_yaml) or {})
-    keys = sorted(
-        k
-        for k in set(old_flat) | set(new_flat)
-        if k.split(".", 1)[0] not in PLUMBING and old_flat.get(k) != new_flat.get(k)
-    )
+    new = yaml.safe_load(cfg_yaml) or {}
+    keys = config_diff(old, new)
     if keys:
         k = keys[0]
+        old_flat, new_flat = flat_config(old), flat_config(new)
         raise OutputError(
             f"run directory {str(run_dir)!r} holds a run with another config ({k}: "
             f"{old_flat.get(k)} there, {new_flat.get(k)} now; {len(keys)} keys differ); "
@@ -198,6 +206,7 @@ def prepare(cfg, run_dir: str | Path) -> DirLock:
 
 __all__ = [
     "PLUMBING",
+    "config_diff",
     "RUN_FILES",
     "check_reuse",
     "check_reused_overrides",

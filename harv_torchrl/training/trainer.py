@@ -29,6 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+import yaml
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
@@ -43,7 +44,7 @@ from .demo_loss import DemoLoss
 from .logging import RunLogger, flat_config, objective
 from .periodic_eval import BEST_FILES, PeriodicEval, selection_settings
 from .ppo_update import PPOUpdate, ppo_iterations, scheduled_lr
-from .run_dir import PLUMBING
+from .run_dir import config_diff
 from .schema import validate_config
 from .smoothness import Smoothness
 from .stats import episode_stats
@@ -338,18 +339,18 @@ class Trainer:
 
 
 def config_changes(saved_yaml: str | None, cfg) -> list[str]:
-    """The keys (``algo.lr``, ...) whose values differ between a checkpoint's config (YAML) and
-    ``cfg``, present in either; :data:`~.run_dir.PLUMBING` keys (``resume``, ``threads``,
-    ``progress``) do not count. Empty for a checkpoint without a config."""
+    """:func:`~.run_dir.config_diff` of a checkpoint's config (YAML) and ``cfg``: the keys that
+    differ (``resume``, ``threads``, ``progress`` aside). Empty for a checkpoint without a
+    config; every key where its text is not a config."""
     if not saved_yaml:
         return []
     try:
-        old = flat_config(OmegaConf.create(saved_yaml))
-    except Exception:  # unparsable text: every key counts as changed
+        old = yaml.safe_load(saved_yaml)
+    except yaml.YAMLError:
+        old = None
+    if not isinstance(old, dict):
         return sorted(flat_config(cfg))
-    new = flat_config(cfg)
-    keys = sorted(set(old) | set(new))
-    return [k for k in keys if k.split(".")[0] not in PLUMBING and old.get(k) != new.get(k)]
+    return config_diff(old, cfg)
 
 
 __all__ = ["Trainer", "config_changes"]
