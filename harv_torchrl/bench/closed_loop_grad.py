@@ -37,9 +37,7 @@ from pathlib import Path
 
 import torch
 
-#: Generator-seed offset of the handovers: apart from training, the demonstrations and the
-#: benchmark's draws; the handovers of ``harv finetune``'s first step with ``--seed 0``.
-SEED_OFFSET = 8_000_000
+from ..training.finetune import SEED_OFFSET  # harv finetune's handovers, step 0 of seed 0
 
 
 def soft_first_passage(
