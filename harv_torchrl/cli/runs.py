@@ -34,6 +34,7 @@ def _cmd_finetune(args) -> int:
         steps=args.steps,
         aircraft=args.aircraft,
         window=args.window,
+        dt=args.dt,
         seed=args.seed,
         confirm=not args.no_confirm,
     )
@@ -106,6 +107,13 @@ def add_run_parsers(sub) -> None:
         type=int,
         default=0,
         help="control steps differentiated before each recovery (0: the whole flight)",
+    )
+    ft.add_argument(
+        "--dt",
+        type=float,
+        default=0.02,
+        help="the plant's RK4 step, s (default 0.02; the env's is 0.01, and 0.1 misjudges "
+        "steps: python -m harv_torchrl.bench.integration_step)",
     )
     ft.add_argument("--seed", type=int, default=0, help="seed of the handovers")
     ft.add_argument(

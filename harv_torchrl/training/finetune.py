@@ -10,9 +10,11 @@ Each step:
 
 1. ``aircraft`` fresh handovers of the policy's own training distribution (its env config;
    generator seeds :data:`SEED_OFFSET` + ``seed`` * 10,000 + step, apart from training's, the
-   demonstrations' and the benchmark's), flown without gradient for ``seconds`` in the env at
-   ``dt`` (0.1 s: one RK4 step a control period, the optimiser's knots): each aircraft's
-   recovery knot ``K`` and altitude lost, by the env's latch;
+   demonstrations' and the benchmark's), flown without gradient for ``seconds`` in the env
+   with an RK4 step of ``dt`` (0.02 s: within 0.3 % of the env's own 0.01 s at the median
+   aircraft, at 0.4 of its cost; one 0.1 s step a control period, the optimiser's knots, is
+   9 % off, more than a step gains: :mod:`~harv_torchrl.bench.integration_step`): each
+   aircraft's recovery knot ``K`` and altitude lost, by the env's latch;
 2. the same handovers flown again with gradient up to ``max K + hold``, and the objective at
    those ``K`` (recovered aircraft only, margin 0.8) differentiated, the state detached
    ``window`` control steps before each ``K`` (0: the whole flight);
@@ -45,8 +47,13 @@ from ..outputs import check_output_dir, write_atomic
 
 #: Generator-seed offset of the fine-tuning handovers.
 SEED_OFFSET = 8_000_000
-#: Generator-seed offset (from a step's own) of the handovers that confirm a step.
+#: Generator-seed offset (from a step's own) of the handovers that confirm a step; also the
+#: most steps a run takes, so that no step's handovers are another's confirming ones.
 CONFIRM_OFFSET = 5_000
+#: The largest ``seed``: the handovers of every seed lie in ``SEED_OFFSET`` ..
+#: ``SEED_OFFSET + 10_000 * (MAX_SEED + 1)``, apart from every other set's
+#: (docs/evaluation.md, "Training, validation and evaluation never share draws").
+MAX_SEED = 9_999
 #: The step sizes tried each step, as shares of the weights' norm (the closed loop allows
 #: about 1e-3 before recoveries are lost).
 STEPS_OF: tuple[float, ...] = (2.5e-4, 5e-4, 1e-3)
@@ -152,7 +159,7 @@ def finetune(
     steps: int = 20,
     aircraft: int = 64,
     seconds: float = 60.0,
-    dt: float = 0.1,
+    dt: float = 0.02,
     window: int = 0,
     steps_of: tuple[float, ...] = STEPS_OF,
     seed: int = 0,
@@ -169,10 +176,13 @@ def finetune(
     from ..policies import checkpoint as ckpt
     from ..policies.policy_io import load_policy
 
-    if not 1 <= steps <= 10_000 or not 1 <= aircraft <= 4096:
+    if not 1 <= steps <= CONFIRM_OFFSET or not 1 <= aircraft <= 4096:
         raise ValueError(
-            f"steps must be in [1, 10000] and aircraft in [1, 4096], got {steps}, {aircraft}"
+            f"steps must be in [1, {CONFIRM_OFFSET}] and aircraft in [1, 4096], got "
+            f"{steps}, {aircraft}"
         )
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed must be in [0, {MAX_SEED}], got {seed}")
     if not 0 < seconds <= 600 or not 0 < dt <= 0.1 or window < 0:
         raise ValueError(
             f"seconds must be in (0, 600], dt in (0, 0.1], window >= 0; got "
@@ -182,7 +192,6 @@ def finetune(
         raise ValueError(
             f"steps_of must be shares of the weights' norm in (0, 0.1), got {list(steps_of)}"
         )
-    out = check_output_dir(out)
     policy, info = load_policy(policy_path)
     source = Path(info["file"])
     record = ckpt.load(source)
@@ -193,6 +202,9 @@ def finetune(
         )
     env_cfg |= dict(env_overrides or {})
     period = float(env_cfg.get("control_period", 0.1))
+    if abs(period / dt - round(period / dt)) > 1e-6:
+        raise ValueError(f"dt={dt} must divide the policy's control period, {period} s")
+    out = check_output_dir(out)
     hold = round(RecoveryCriteria().hold_s / period)
     n_steps = round(seconds / period)
     flights = env_from_config(
@@ -288,6 +300,7 @@ def _move(params, base, grads, scale: float) -> None:
 
 __all__ = [
     "CONFIRM_OFFSET",
+    "MAX_SEED",
     "ROW_CAP",
     "SEED_OFFSET",
     "STEPS_OF",

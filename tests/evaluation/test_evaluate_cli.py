@@ -102,3 +102,31 @@ def test_evaluation_upsets_are_disjoint_from_training():
     train = UpsetDistribution()
     assert not disjoint_from_training(train, train)
     assert EVAL_UPSETS.h[0] >= train.h[1]  # the held-out coordinate: altitude above training
+
+
+def test_the_generator_seeds_of_every_set_lie_apart():
+    """The split table's seeds (docs/evaluation.md): validation, the benchmark's departures
+    and spins for any ``--seed`` below a million, the demonstrations' for any
+    ``algo.demos.seed`` below a million, and every ``harv finetune`` seed's handovers and
+    confirming handovers occupy ranges that do not meet."""
+    from harv_torchrl.evaluation.scenarios import DEPARTURE_SEED, SPIN_SEED
+    from harv_torchrl.training import finetune
+    from harv_torchrl.training.demos import DEMO_SEED_OFFSET
+    from harv_torchrl.training.periodic_eval import VALIDATION_SEED
+
+    million = 1_000_000
+    tuned = finetune.SEED_OFFSET + 10_000 * (finetune.MAX_SEED + 1)
+    # a step's handovers and its confirming ones stay inside its seed's 10,000
+    assert 2 * finetune.CONFIRM_OFFSET <= 10_000
+    ranges = sorted(
+        [
+            ("validation", VALIDATION_SEED, VALIDATION_SEED + 1),
+            ("departures", DEPARTURE_SEED, DEPARTURE_SEED + million),
+            ("spins", SPIN_SEED, SPIN_SEED + million),
+            ("demonstrations", DEMO_SEED_OFFSET, DEMO_SEED_OFFSET + million),
+            ("fine-tuning", finetune.SEED_OFFSET, tuned),
+        ],
+        key=lambda r: r[1],
+    )
+    for (a, _, end), (b, start, _) in zip(ranges, ranges[1:]):
+        assert end <= start, f"{a}'s seeds run into {b}'s"

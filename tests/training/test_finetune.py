@@ -23,8 +23,16 @@ SMALL = {"bank_size": 2, "departure_bank_size": 16, "reset_mode": "departure"}
 
 
 def _run(out):
+    # one RK4 step a control period: the mechanics, at a fifth of the default's flights
     return finetune(
-        POLICY, out, steps=1, aircraft=8, seconds=10.0, env_overrides=SMALL, log=lambda s: None
+        POLICY,
+        out,
+        steps=1,
+        aircraft=8,
+        seconds=10.0,
+        dt=0.1,
+        env_overrides=SMALL,
+        log=lambda s: None,
     )
 
 
@@ -62,9 +70,11 @@ def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_pa
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["--steps", "0"], "steps must be in [1, 10000]"),
+        (["--steps", "0"], "steps must be in [1, 5000]"),
         (["--aircraft", "5000"], "aircraft in [1, 4096]"),
         (["--window", "-1"], "window >= 0"),
+        (["--seed", "-1"], "seed must be in [0, 9999], got -1"),
+        (["--dt", "0.03"], "dt=0.03 must divide the policy's control period, 0.1 s"),
     ],
 )
 def test_bad_arguments_are_one_line_before_any_work(tmp_path, capsys, argv, needle):
