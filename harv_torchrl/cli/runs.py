@@ -37,6 +37,7 @@ def _cmd_finetune(args) -> int:
         dt=args.dt,
         seed=args.seed,
         confirm=not args.no_confirm,
+        validate=not args.no_validate,
     )
     kept = sum(1 for h in hist if h["kept"])
     print(f"wrote {args.out}/policy.pt ({kept} of {len(hist)} steps kept) and finetune.json")
@@ -120,5 +121,11 @@ def add_run_parsers(sub) -> None:
         "--no-confirm",
         action="store_true",
         help="keep a step on its own handovers' word, without other handovers confirming it",
+    )
+    ft.add_argument(
+        "--no-validate",
+        action="store_true",
+        help="keep a step without the source run's validation split agreeing (its "
+        "config.yaml's eval.validation)",
     )
     ft.set_defaults(func=_cmd_finetune)

@@ -25,7 +25,13 @@ Each step:
 4. with ``confirm`` (the default), that step flown on ``aircraft`` other handovers
    (:data:`CONFIRM_OFFSET`), with and without it: it is kept only if it loses no recovery
    and lowers the median ratio there too (a step chosen on one draw can be that draw's
-   noise).
+   noise);
+5. with ``validate`` (the default), the step flown on the source run's validation split
+   (:meth:`~harv_torchrl.training.periodic_eval.PeriodicEval.validation`: the split and the
+   score ``best_policy.pt`` was chosen by; nominal airframes, alpha_d 0.3 rad): kept only if
+   it recovers no fewer and scores no lower. The training handovers fly perturbed,
+   rate-limited airframes to random targets; a step good for them can cost a third more
+   altitude on the nominal spins (docs/experiments.md).
 
 A line search on the benchmark's own metric, on training draws only. Writes ``DIR/policy.pt``
 (the policy file format, loadable by ``rl=DIR``), the source's ``config.yaml`` and
@@ -164,12 +170,16 @@ def finetune(
     steps_of: tuple[float, ...] = STEPS_OF,
     seed: int = 0,
     confirm: bool = True,
+    validate: bool = True,
+    validation: dict | None = None,
     env_overrides: dict | None = None,
     log: Callable[[str], None] = print,
 ) -> list[dict]:
     """The module docstring's loop; returns the per-step records written to
     ``finetune.json``. ``env_overrides`` replace entries of the policy's env config (e.g.
-    smaller banks in a test). Raises ``ValueError`` for a bad argument, before any work."""
+    smaller banks in a test), ``validation`` entries of the source's ``eval.validation``
+    (e.g. fewer flights in a test). Raises ``ValueError`` for a bad argument, before any
+    work."""
     from ..analysis.optimal import OptimalConfig, objective
     from ..envs.config import env_from_config
     from ..envs.terms import RecoveryCriteria
@@ -204,6 +214,10 @@ def finetune(
     period = float(env_cfg.get("control_period", 0.1))
     if abs(period / dt - round(period / dt)) > 1e-6:
         raise ValueError(f"dt={dt} must divide the policy's control period, {period} s")
+    config = source.with_name("config.yaml")
+    validation_split = (
+        _validation_split(config, policy, dict(validation or {}), out) if validate else None
+    )
     out = check_output_dir(out)
     hold = round(RecoveryCriteria().hold_s / period)
     n_steps = round(seconds / period)
@@ -212,8 +226,9 @@ def finetune(
     )
     params = [p for p in policy.parameters() if p.requires_grad]
     cfg = OptimalConfig(margin=0.8)
-    config = source.with_name("config.yaml")
     history: list[dict] = []
+    valid = _scored(validation_split()) if validation_split else None
+    start = valid
     for step in range(steps):
         t0 = time.perf_counter()
         handovers = SEED_OFFSET + 10_000 * seed + step
@@ -265,6 +280,13 @@ def finetune(
                 entry["confirm"] = {"lost": lost_b, "ratio_p50": again}
                 if entry["confirm"]["lost"] or not again < 1.0:
                     kept, best = 0.0, 1.0
+            if kept and validation_split:  # and on the validation split, as the run chose
+                _move(params, base, grads, kept * p_norm / g_norm)
+                now = entry["validation"] = _scored(validation_split())
+                if (now["success_rate"], now["score"]) < (valid["success_rate"], valid["score"]):
+                    kept, best = 0.0, 1.0
+                else:
+                    valid = now
             _move(params, base, grads, kept * p_norm / g_norm if kept else 0.0)
             entry["kept"], entry["ratio_p50"] = kept, best
         entry["seconds"] = time.perf_counter() - t0
@@ -280,6 +302,7 @@ def finetune(
             "dt": dt,
             "window": window,
             "steps_of": list(steps_of),
+            "validation": {"source": start, "now": valid} if start else None,
             "steps": history,
         }
         write_atomic(out / "finetune.json", json.dumps(summary, indent=2))
@@ -289,6 +312,37 @@ def finetune(
             f"(median altitude x{entry['ratio_p50']:.4f}), {entry['seconds']:.0f} s"
         )
     return history
+
+
+def _validation_split(config: Path, policy, overrides: dict, out) -> Callable[[], dict]:
+    """The source run's validation flights of ``policy`` (its ``config.yaml``'s
+    ``eval.validation``, with ``overrides``), as a function."""
+    from omegaconf import OmegaConf
+
+    from .periodic_eval import PeriodicEval
+
+    if not config.is_file():
+        raise ValueError(
+            f"no config.yaml beside the policy ({str(config)!r}): its validation split is "
+            "unknown; give a run directory, or --no-validate"
+        )
+    cfg = OmegaConf.load(config)
+    val = OmegaConf.to_container(cfg.get("eval", {}).get("validation") or {}) | overrides
+    if not int(val.get("n", 0) or 0):
+        raise ValueError(
+            f"{str(config)!r} has no validation split (eval.validation.n is 0 or absent); "
+            "pass --no-validate to judge steps on training handovers alone"
+        )
+    cfg.eval.validation = val
+    cfg.env.compile_plant = False  # the same flights, without minutes of compiling
+    return PeriodicEval(cfg, Path(out), "cpu", policy, None).validation
+
+
+def _scored(v: dict) -> dict:
+    return {k: v[k] for k in ("success_rate", "score", "altitude_lost_p50_ft")} | {
+        "spins_altitude_lost_p50_ft": v.get("spins_altitude_lost_p50_ft"),
+        "total_variation_p90_rad": v["total_variation_p90_rad"],
+    }
 
 
 def _move(params, base, grads, scale: float) -> None:

@@ -6,6 +6,8 @@ gives the same weights."""
 from __future__ import annotations
 
 import json
+import math
+import shutil
 
 import pytest
 import torch
@@ -32,6 +34,7 @@ def _run(out):
         seconds=10.0,
         dt=0.1,
         env_overrides=SMALL,
+        validation={"n": 8, "spins": 2, "seconds": 20},
         log=lambda s: None,
     )
 
@@ -54,6 +57,15 @@ def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_pa
         assert "confirm" not in entry
     written = json.loads((tmp_path / "a" / "finetune.json").read_text())
     assert written["steps"][0]["kept"] == entry["kept"] and written["aircraft"] == 8
+    # the source run's validation split scored the start; a step it flew was kept only if
+    # it recovered no fewer and scored no lower there
+    start = written["validation"]["source"]
+    assert 0.0 <= start["success_rate"] <= 1.0 and math.isfinite(start["score"])
+    if "validation" in entry:
+        then = (entry["validation"]["success_rate"], entry["validation"]["score"])
+        assert (then >= (start["success_rate"], start["score"])) == (entry["kept"] > 0)
+    elif entry["kept"]:
+        pytest.fail("a step was kept without the validation split flying it")
     # the file is a policy file of the same net, and a controller flies it
     new, old = load(tmp_path / "a" / "policy.pt"), load(POLICY / "policy.pt")
     assert new["kind"] == "policy" and new["net_cfg"] == old["net_cfg"]
@@ -82,3 +94,26 @@ def test_bad_arguments_are_one_line_before_any_work(tmp_path, capsys, argv, need
     err = capsys.readouterr().err
     assert code == 2 and needle in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_a_bare_policy_file_has_no_validation_split_unless_told(tmp_path, capsys):
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    shutil.copy(POLICY / "policy.pt", bare / "policy.pt")
+    code = harv(["finetune", str(bare / "policy.pt"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "no config.yaml beside the policy" in err and "--no-validate" in err
+    assert not (tmp_path / "o").exists()
+    hist = finetune(
+        bare / "policy.pt",
+        tmp_path / "o",
+        steps=1,
+        aircraft=4,
+        seconds=5.0,
+        dt=0.1,
+        validate=False,
+        env_overrides=SMALL,
+        log=lambda s: None,
+    )
+    assert len(hist) == 1 and "validation" not in hist[0]
+    assert json.loads((tmp_path / "o" / "finetune.json").read_text())["validation"] is None
