@@ -37,6 +37,7 @@ def _cmd_finetune(args) -> int:
         dt=args.dt,
         seed=args.seed,
         confirm=not args.no_confirm,
+        smoothness=args.smoothness,
         validate=not args.no_validate,
     )
     kept = sum(1 for h in hist if h["kept"])
@@ -115,6 +116,13 @@ def add_run_parsers(sub) -> None:
         default=0.02,
         help="the plant's RK4 step, s (default 0.02; the env's is 0.01, and 0.1 misjudges "
         "steps: python -m harv_torchrl.bench.integration_step)",
+    )
+    ft.add_argument(
+        "--smoothness",
+        type=float,
+        default=0.05,
+        help="weight of the surfaces' total variation in the gradient's objective, "
+        "1,000 ft a rad (default 0.05; 0: altitude alone)",
     )
     ft.add_argument("--seed", type=int, default=0, help="seed of the handovers")
     ft.add_argument(

@@ -16,8 +16,9 @@ Each step:
    9 % off, more than a step gains: :mod:`~harv_torchrl.bench.integration_step`): each
    aircraft's recovery knot ``K`` and altitude lost, by the env's latch;
 2. the same handovers flown again with gradient up to ``max K + hold``, and the objective at
-   those ``K`` (recovered aircraft only, margin 0.8) differentiated, the state detached
-   ``window`` control steps before each ``K`` (0: the whole flight);
+   those ``K`` (recovered aircraft only, margin 0.8), plus ``smoothness`` times the
+   surfaces' total variation up to ``K + hold`` (:data:`SMOOTHNESS`), differentiated, the
+   state detached ``window`` control steps before each ``K`` (0: the whole flight);
 3. the weights moved by each of ``steps_of`` times their norm along ``-g / |g|`` and the
    handovers flown whole again: the step kept is the one that loses no recovery and lowers
    the median per-aircraft ratio of the altitude lost most; none if none does, or if the
@@ -65,6 +66,11 @@ MAX_SEED = 9_999
 STEPS_OF: tuple[float, ...] = (2.5e-4, 5e-4, 1e-3)
 
 
+#: Weight of the surfaces' total variation in the differentiated objective, 1,000 ft a rad
+#: (the objective's altitude is in 1,000 ft): a step that adds 10 rad of chatter up to an
+#: aircraft's recovery must save it 500 ft.
+SMOOTHNESS: float = 0.05
+
 #: Cap on each aircraft's gradient norm with respect to one step's state or action.
 ROW_CAP: float = 100.0
 
@@ -92,13 +98,15 @@ def fly(
     grad: bool,
     cut: torch.Tensor | None = None,
     bounded: bool = True,
+    surfaces: list | None = None,
 ):
     """Fly ``policy`` ``steps`` control periods from a reset of ``env``: the outputs ``(N,
     steps + 1, 13)`` (float64) and the last state. With ``cut``, each aircraft's state is
     detached at its step ``cut``; an aircraft whose episode ended sees a zero observation from
     then on (its non-finite states never reach the weights). With ``grad`` and ``bounded``,
     the gradient of every step's state and action is bounded per aircraft
-    (:func:`_finite_grad`), as the optimiser bounds each row's."""
+    (:func:`_finite_grad`), as the optimiser bounds each row's. A ``surfaces`` list gets
+    the surface positions ``(N, 3)`` after every step."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from ..dynamics.state import OUTPUTS
@@ -125,8 +133,19 @@ def fly(
             if grad and bounded:
                 for key in ("plant_state", "surfaces"):
                     td.set(key, _finite_grad(td[key]))
+            if surfaces is not None:
+                surfaces.append(td["surfaces"])
             alive = alive & ~td["done"].squeeze(-1)
     return torch.stack(ys, 1).double(), td
+
+
+def surface_variation(surfaces: list, upto: torch.Tensor) -> torch.Tensor:
+    """Per aircraft, the surfaces' total variation (rad) over the steps before ``upto``:
+    ``sum_k |u_k+1 - u_k|`` over the three surfaces, as ``Record.metrics()`` counts it."""
+    u = torch.stack(surfaces, 1).double()  # (N, T, 3)
+    step = (u[:, 1:] - u[:, :-1]).abs().sum(-1)  # (N, T - 1)
+    k = torch.arange(step.shape[1], device=step.device)
+    return (step * (k[None, :] < upto[:, None] - 1)).sum(1)
 
 
 def latch(end) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -170,6 +189,7 @@ def finetune(
     steps_of: tuple[float, ...] = STEPS_OF,
     seed: int = 0,
     confirm: bool = True,
+    smoothness: float = SMOOTHNESS,
     validate: bool = True,
     validation: dict | None = None,
     env_overrides: dict | None = None,
@@ -198,6 +218,8 @@ def finetune(
             f"seconds must be in (0, 600], dt in (0, 0.1], window >= 0; got "
             f"{seconds}, {dt}, {window}"
         )
+    if not 0 <= smoothness <= 10:
+        raise ValueError(f"smoothness must be in [0, 10] (1,000 ft a rad), got {smoothness}")
     if not steps_of or not all(0 < s < 0.1 for s in steps_of):
         raise ValueError(
             f"steps_of must be shares of the weights' norm in (0, 0.1), got {list(steps_of)}"
@@ -252,8 +274,13 @@ def finetune(
         if bool(use.any()):
             K = torch.where(use, K, torch.ones_like(K))
             cut = (K - window).clamp(min=0) if window > 0 else None
-            y, end = fly(env(), policy, int(K[use].max()) + hold + 1, grad=True, cut=cut)
+            moved: list = []
+            y, end = fly(
+                env(), policy, int(K[use].max()) + hold + 1, grad=True, cut=cut, surfaces=moved
+            )
             value, _, _ = objective(y, end["target"].double(), K, hold, 1.0, cfg)
+            if smoothness:  # the chatter a step would add, up to each aircraft's K + hold
+                value = value + smoothness * surface_variation(moved, K + hold)
             grads, g_norm, p_norm = weight_gradient(value[use].mean(), params)
             entry["grad_norm"] = g_norm
             base = [p.detach().clone() for p in params]
@@ -301,6 +328,7 @@ def finetune(
             "aircraft": aircraft,
             "dt": dt,
             "window": window,
+            "smoothness": smoothness,
             "steps_of": list(steps_of),
             "validation": {"source": start, "now": valid} if start else None,
             "steps": history,
@@ -357,10 +385,12 @@ __all__ = [
     "MAX_SEED",
     "ROW_CAP",
     "SEED_OFFSET",
+    "SMOOTHNESS",
     "STEPS_OF",
     "finetune",
     "fly",
     "latch",
     "paired",
+    "surface_variation",
     "weight_gradient",
 ]

@@ -117,3 +117,17 @@ def test_a_bare_policy_file_has_no_validation_split_unless_told(tmp_path, capsys
     )
     assert len(hist) == 1 and "validation" not in hist[0]
     assert json.loads((tmp_path / "o" / "finetune.json").read_text())["validation"] is None
+
+
+def test_the_surface_variation_counts_each_aircraft_up_to_its_own_knot():
+    from harv_torchrl.training.finetune import surface_variation
+
+    # two aircraft, four samples of the three surfaces: the first moves 0.1 rad on one
+    # surface each step, the second chatters +/-0.2 rad on two surfaces
+    a = [
+        torch.tensor([[0.1 * k, 0.0, 0.0], [0.2 * (k % 2), -0.2 * (k % 2), 0.5]]) for k in range(4)
+    ]
+    tv = surface_variation(a, torch.tensor([4, 3]))
+    # the first: 3 steps of 0.1; the second, up to sample 3: 2 steps of 0.2 + 0.2
+    assert tv.tolist() == pytest.approx([0.3, 0.8])
+    assert surface_variation(a, torch.tensor([1, 0])).tolist() == [0.0, 0.0]
