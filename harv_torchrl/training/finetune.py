@@ -12,7 +12,7 @@ Each step:
    generator seeds :data:`SEED_OFFSET` + ``seed`` * 10,000 + step, apart from training's, the
    demonstrations' and the benchmark's), flown without gradient for ``seconds`` in the env
    with an RK4 step of ``dt`` (0.02 s: within 0.3 % of the env's own 0.01 s at the median
-   aircraft, at 0.4 of its cost; one 0.1 s step a control period, the optimiser's knots, is
+   aircraft, at about half its cost; one 0.1 s step a control period, the optimiser's knots, is
    9 % off, more than a step gains: :mod:`~harv_torchrl.bench.integration_step`): each
    aircraft's recovery knot ``K`` and altitude lost, by the env's latch;
 2. the same handovers flown again with gradient up to ``max K + hold``, and the objective at
@@ -106,7 +106,7 @@ def fly(
     then on (its non-finite states never reach the weights). With ``grad`` and ``bounded``,
     the gradient of every step's state and action is bounded per aircraft
     (:func:`_finite_grad`), as the optimiser bounds each row's. A ``surfaces`` list gets
-    the surface positions ``(N, 3)`` after every step."""
+    the surface positions ``(N, 3)`` at every sample, the reset's first (after the ``cut``)."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from ..dynamics.state import OUTPUTS
@@ -120,6 +120,8 @@ def fly(
                 here = (cut == k)[:, None]
                 for key in ("plant_state", "surfaces"):
                     td.set(key, torch.where(here, td[key].detach(), td[key]))
+            if surfaces is not None:
+                surfaces.append(td["surfaces"])
             obs = td["observation"]
             ok = alive & torch.isfinite(obs).all(-1)
             td.set("observation", torch.where(ok[:, None], obs, torch.zeros_like(obs)))
@@ -133,19 +135,23 @@ def fly(
             if grad and bounded:
                 for key in ("plant_state", "surfaces"):
                     td.set(key, _finite_grad(td[key]))
-            if surfaces is not None:
-                surfaces.append(td["surfaces"])
             alive = alive & ~td["done"].squeeze(-1)
     return torch.stack(ys, 1).double(), td
 
 
-def surface_variation(surfaces: list, upto: torch.Tensor) -> torch.Tensor:
-    """Per aircraft, the surfaces' total variation (rad) over the steps before ``upto``:
-    ``sum_k |u_k+1 - u_k|`` over the three surfaces, as ``Record.metrics()`` counts it."""
+def surface_variation(
+    surfaces: list, upto: torch.Tensor, start: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Per aircraft, the surfaces' total variation (rad) from sample ``start`` (0 if None)
+    to sample ``upto``: ``sum_k |u_k+1 - u_k|`` over the three surfaces, as
+    ``Record.metrics()`` counts it, of the samples ``fly`` lists (sample 0: the reset's)."""
     u = torch.stack(surfaces, 1).double()  # (N, T, 3)
-    step = (u[:, 1:] - u[:, :-1]).abs().sum(-1)  # (N, T - 1)
-    k = torch.arange(step.shape[1], device=step.device)
-    return (step * (k[None, :] < upto[:, None] - 1)).sum(1)
+    step = (u[:, 1:] - u[:, :-1]).abs().sum(-1)  # (N, T - 1): step k from sample k to k + 1
+    k = torch.arange(step.shape[1], device=step.device)[None, :]
+    inside = k < upto[:, None]
+    if start is not None:
+        inside = inside & (k >= start[:, None])
+    return (step * inside).sum(1)
 
 
 def latch(end) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -279,8 +285,8 @@ def finetune(
                 env(), policy, int(K[use].max()) + hold + 1, grad=True, cut=cut, surfaces=moved
             )
             value, _, _ = objective(y, end["target"].double(), K, hold, 1.0, cfg)
-            if smoothness:  # the chatter a step would add, up to each aircraft's K + hold
-                value = value + smoothness * surface_variation(moved, K + hold)
+            if smoothness:  # the chatter a step would add, from the cut to K + hold
+                value = value + smoothness * surface_variation(moved, K + hold, cut)
             grads, g_norm, p_norm = weight_gradient(value[use].mean(), params)
             entry["grad_norm"] = g_norm
             base = [p.detach().clone() for p in params]
@@ -355,13 +361,14 @@ def _validation_split(config: Path, policy, overrides: dict, out) -> Callable[[]
             "unknown; give a run directory, or --no-validate"
         )
     cfg = OmegaConf.load(config)
-    val = OmegaConf.to_container(cfg.get("eval", {}).get("validation") or {}) | overrides
+    block = OmegaConf.select(cfg, "eval.validation")
+    val = (OmegaConf.to_container(block) if OmegaConf.is_config(block) else {}) | overrides
     if not int(val.get("n", 0) or 0):
         raise ValueError(
             f"{str(config)!r} has no validation split (eval.validation.n is 0 or absent); "
             "pass --no-validate to judge steps on training handovers alone"
         )
-    cfg.eval.validation = val
+    OmegaConf.update(cfg, "eval.validation", val, force_add=True)
     cfg.env.compile_plant = False  # the same flights, without minutes of compiling
     return PeriodicEval(cfg, Path(out), "cpu", policy, None).validation
 

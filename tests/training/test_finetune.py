@@ -61,6 +61,9 @@ def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_pa
     # it recovered no fewer and scored no lower there
     start = written["validation"]["source"]
     assert 0.0 <= start["success_rate"] <= 1.0 and math.isfinite(start["score"])
+    confirmed = "confirm" in entry and not entry["confirm"]["lost"]
+    confirmed = confirmed and entry["confirm"]["ratio_p50"] < 1.0
+    assert ("validation" in entry) == confirmed  # it flies every confirmed step, only those
     if "validation" in entry:
         then = (entry["validation"]["success_rate"], entry["validation"]["score"])
         assert (then >= (start["success_rate"], start["score"])) == (entry["kept"] > 0)
@@ -119,15 +122,29 @@ def test_a_bare_policy_file_has_no_validation_split_unless_told(tmp_path, capsys
     assert json.loads((tmp_path / "o" / "finetune.json").read_text())["validation"] is None
 
 
-def test_the_surface_variation_counts_each_aircraft_up_to_its_own_knot():
+def test_the_surface_variation_counts_each_aircraft_from_its_cut_to_its_own_knot():
     from harv_torchrl.training.finetune import surface_variation
 
-    # two aircraft, four samples of the three surfaces: the first moves 0.1 rad on one
-    # surface each step, the second chatters +/-0.2 rad on two surfaces
+    # two aircraft, four samples (0: the reset's, as fly lists them) of the three surfaces:
+    # the first moves 0.1 rad on one surface each step, the second chatters +/-0.2 rad on two
     a = [
         torch.tensor([[0.1 * k, 0.0, 0.0], [0.2 * (k % 2), -0.2 * (k % 2), 0.5]]) for k in range(4)
     ]
-    tv = surface_variation(a, torch.tensor([4, 3]))
-    # the first: 3 steps of 0.1; the second, up to sample 3: 2 steps of 0.2 + 0.2
-    assert tv.tolist() == pytest.approx([0.3, 0.8])
-    assert surface_variation(a, torch.tensor([1, 0])).tolist() == [0.0, 0.0]
+    # up to sample 3: the first's 3 steps of 0.1; up to sample 2: the second's 2 of 0.4
+    assert surface_variation(a, torch.tensor([3, 2])).tolist() == pytest.approx([0.3, 0.8])
+    # from a cut at sample 1 (the first) and 0 (the second)
+    tv = surface_variation(a, torch.tensor([3, 2]), torch.tensor([1, 0]))
+    assert tv.tolist() == pytest.approx([0.2, 0.8])
+    assert surface_variation(a, torch.tensor([0, 0])).tolist() == [0.0, 0.0]
+
+
+def test_a_run_without_a_validation_split_is_told_so(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(POLICY / "policy.pt", run / "policy.pt")
+    text = (POLICY / "config.yaml").read_text()
+    (run / "config.yaml").write_text(text.replace("\neval:", "\nold_eval:", 1))
+    code = harv(["finetune", str(run), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "has no validation split" in err and "--no-validate" in err
+    assert not (tmp_path / "o").exists()
