@@ -255,7 +255,7 @@ def finetune(
     params = [p for p in policy.parameters() if p.requires_grad]
     cfg = OptimalConfig(margin=0.8)
     history: list[dict] = []
-    valid = _scored(validation_split()) if validation_split else None
+    valid = validation_split() if validation_split else None
     start = valid
     for step in range(steps):
         t0 = time.perf_counter()
@@ -315,8 +315,8 @@ def finetune(
                     kept, best = 0.0, 1.0
             if kept and validation_split:  # and on the validation split, as the run chose
                 _move(params, base, grads, kept * p_norm / g_norm)
-                now = entry["validation"] = _scored(validation_split())
-                if (now["success_rate"], now["score"]) < (valid["success_rate"], valid["score"]):
+                now = entry["validation"] = validation_split()
+                if _rank(now) < _rank(valid):  # the order best_policy.pt was chosen in
                     kept, best = 0.0, 1.0
                 else:
                     valid = now
@@ -373,11 +373,12 @@ def _validation_split(config: Path, policy, overrides: dict, out) -> Callable[[]
     return PeriodicEval(cfg, Path(out), "cpu", policy, None).validation
 
 
-def _scored(v: dict) -> dict:
-    return {k: v[k] for k in ("success_rate", "score", "altitude_lost_p50_ft")} | {
-        "spins_altitude_lost_p50_ft": v.get("spins_altitude_lost_p50_ft"),
-        "total_variation_p90_rad": v["total_variation_p90_rad"],
-    }
+def _rank(validation: dict) -> tuple:
+    """A validation's place in the order ``best_policy.pt`` is chosen by
+    (:func:`~harv_torchrl.training.periodic_eval.eval_score`)."""
+    from .periodic_eval import eval_score
+
+    return eval_score({f"validation_{k}": v for k, v in validation.items()})
 
 
 def _move(params, base, grads, scale: float) -> None:
