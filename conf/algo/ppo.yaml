@@ -40,6 +40,7 @@ teacher:
   beta_end: 0.0
   init_std: 0.2               # the actor's exploration std (pre-tanh) after the warm start
   max_samples: 1000000        # most recent labelled states kept
+  options: null               # the teacher's constructor keywords, e.g. {pare: {k_ail: 3}} for pare_smc
 # The optimiser as a teacher (harv_torchrl.training.demos, docs/training.md): the best-known
 # recoveries (harv optimal) of n draws of the training env, computed once and cached under
 # $HARV_CACHE_DIR/demos, imitated at weight * decay**iteration beside PPO's loss (and in the

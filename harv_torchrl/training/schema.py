@@ -48,6 +48,7 @@ TEACHER: Schema = {
     "beta_end": _num(0, 1, default=0.0),
     "init_std": _num(0, 100, True, default=0.2),
     "max_samples": _int(1, 100_000_000, default=1_000_000),
+    "options": Field("any", null=True, default=None),
 }
 APG: Schema = {
     "horizon": _int(1, 10_000, default=16),
@@ -142,7 +143,31 @@ def validate_algo(algo: Mapping) -> dict:
         f"algo.minibatch_size {a['minibatch_size']} exceeds frames_per_batch "
         f"{a['frames_per_batch']}",
     )
+    check_teacher_options(a["teacher"])
     return a
+
+
+def check_teacher_options(teacher: Mapping) -> None:
+    """``algo.teacher.options``, keyword arguments of the teacher controller's constructor
+    (e.g. ``{pare: {k_ail: 3}}`` for ``pare_smc``): a mapping that builds the named controller,
+    else one :class:`ConfigError` line naming the option and what the constructor said."""
+    options = teacher.get("options")
+    if options is None:
+        return
+    where = "algo.teacher.options"
+    require(isinstance(options, Mapping), f"{where} must be a mapping, got {options!r}")
+    require(
+        teacher.get("name") is not None,
+        f"{where}={options!r} needs a teacher: set algo.teacher.name to one of "
+        f"{', '.join(TEACHERS)}",
+    )
+    from ..controllers import make_controller
+    from ..envs import HarvSpinEnv
+
+    try:  # built and flown for one step from the seed handover: a wrong type fails here
+        make_controller(teacher["name"], **options)(HarvSpinEnv(num_envs=1).reset())
+    except (TypeError, ValueError, RuntimeError) as err:
+        raise ConfigError(f"{where}={options!r} does not build {teacher['name']}: {err}") from None
 
 
 def validate_teacher(block: Mapping | None) -> dict | None:

@@ -111,7 +111,7 @@ def dagger(
 
     from ..policies.networks import recurrent_module
 
-    teacher = make_controller(cfg["name"])
+    teacher = make_controller(cfg["name"], **(cfg.get("options") or {}))
     throttled = bool(getattr(getattr(env, "base_env", env), "throttle", False))
     if throttled:
         from ..controllers.throttle import ThrottleProcedure

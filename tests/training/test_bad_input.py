@@ -97,7 +97,8 @@ CASES = [
     (
         "+algo.teacher.lrr=1",
         "train.py: error: algo.teacher.lrr is not an option of algo.teacher; choose from "
-        "beta_end, epochs, init_std, iterations, lr, max_samples, minibatch_size, name, steps",
+        "beta_end, epochs, init_std, iterations, lr, max_samples, minibatch_size, name, options, "
+        "steps",
     ),
     (
         "+logger.bakend=csv",

@@ -39,9 +39,9 @@ def _cfg(extra=()):
         return compose(config_name="config", overrides=[*TINY, *TEACHER, *extra])
 
 
-def _teacher_gap(trainer, td) -> float:
+def _teacher_gap(trainer, td, **options) -> float:
     raw = raw_observation(td)
-    teacher = make_controller(trainer.cfg.algo.teacher.name)
+    teacher = make_controller(trainer.cfg.algo.teacher.name, **options)
     target = teacher(td.clone(False).set("observation", raw))["action"]
     with torch.no_grad():
         mine = mean_action(trainer.actor, td["observation"])
@@ -80,9 +80,38 @@ def test_warm_start_imitates_the_teacher_then_warms_up_the_critic_alone(tmp_path
     )
 
 
+def test_the_warm_start_imitates_the_teacher_its_options_build(tmp_path):
+    # pare_smc with PARE's aileron with the spin (k_ail 1): at the spin handovers the two
+    # teachers differ by full aileron (neutral by default), and the student learns the one asked for
+    options = ["env.reset_mode=spin", "algo.teacher.options={pare:{k_ail:1.0}}"]
+    trainer = Trainer(_cfg(options), tmp_path)
+    trainer.fit()
+    td = trainer.env.reset()
+    raw = raw_observation(td)
+    with torch.no_grad():
+        aileron = mean_action(trainer.actor, td["observation"])[:, 1]
+    asked, default = (
+        make_controller("pare_smc", **options)(td.clone(False).set("observation", raw))["action"][
+            :, 1
+        ]
+        for options in ({"pare": {"k_ail": 1.0}}, {})
+    )
+    assert (asked - default).abs().min() > 0.3  # rad: the probe tells the two apart
+    assert (aileron - asked).abs().mean() < 0.5 * (aileron - default).abs().mean()
+
+
 @pytest.mark.parametrize(
     "override, match",
     [
+        (
+            "algo.teacher.options={pare:{k_foo:1}}",
+            "algo.teacher.options=.*does not build pare_smc: .*unexpected keyword argument 'k_foo'",
+        ),
+        ("algo.teacher.options=3", "algo.teacher.options must be a mapping, got 3"),
+        (
+            "algo.teacher.options={pare:{k_ail:fast}}",
+            "algo.teacher.options=.*'fast'.*does not build pare_smc",
+        ),
         ("algo.teacher.name=lqr", "algo.teacher.name='lqr' is not one of smc, pare, pare_smc"),
         ("algo.teacher.iterations=0", r"algo.teacher.iterations must be in \[1, 10000\], got 0"),
         ("algo.teacher.beta_end=2", r"algo.teacher.beta_end must be in \[0, 1\], got 2"),
