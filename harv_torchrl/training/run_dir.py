@@ -155,13 +155,20 @@ def _same_place(a, b: Path) -> bool:
 
 def config_diff(old, new) -> list[str]:
     """The keys (``algo.lr``, ...) whose values differ between two configs (nested mappings
-    or OmegaConf), present in either, sorted; :data:`PLUMBING` keys do not count."""
+    or OmegaConf), present in either, sorted; :data:`PLUMBING` keys do not count, and a key
+    absent from one is the same as null there."""
     old_flat, new_flat = flat_config(old), flat_config(new)
     return sorted(
         k
         for k in set(old_flat) | set(new_flat)
-        if k.split(".", 1)[0] not in PLUMBING and old_flat.get(k) != new_flat.get(k)
+        if k.split(".", 1)[0] not in PLUMBING and _unset(old_flat.get(k)) != _unset(new_flat.get(k))
     )
+
+
+def _unset(value):
+    """A key's flat value, with an absent key and a null one the same (a key added later, null
+    by default, does not make an older run's config differ)."""
+    return None if value in (None, "None") else value
 
 
 def check_reuse(cfg_yaml: str, resume, run_dir: Path) -> None:

@@ -14,6 +14,7 @@ allowed; ``train.py`` prints it and exits 2.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -147,10 +148,20 @@ def validate_algo(algo: Mapping) -> dict:
     return a
 
 
+def _leaves(node: Mapping, path: str):
+    """``(dotted key, value)`` of every non-mapping entry of a nested mapping."""
+    for key, value in node.items():
+        if isinstance(value, Mapping):
+            yield from _leaves(value, f"{path}.{key}")
+        else:
+            yield f"{path}.{key}", value
+
+
 def check_teacher_options(teacher: Mapping) -> None:
     """``algo.teacher.options``, keyword arguments of the teacher controller's constructor
-    (e.g. ``{pare: {k_ail: 3}}`` for ``pare_smc``): a mapping that builds the named controller,
-    else one :class:`ConfigError` line naming the option and what the constructor said."""
+    (e.g. ``{pare: {k_ail: 3}}`` for ``pare_smc``): every value a finite number (the SMC's
+    ``model`` a name), and the whole a controller that builds and flies one step from the seed
+    handover to finite surface commands; else one :class:`ConfigError` line naming the key."""
     options = teacher.get("options")
     if options is None:
         return
@@ -161,18 +172,31 @@ def check_teacher_options(teacher: Mapping) -> None:
         f"{where}={options!r} needs a teacher: set algo.teacher.name to one of "
         f"{', '.join(TEACHERS)}",
     )
+    for key, value in _leaves(options, where):
+        if key.rsplit(".", 1)[-1] == "model":  # the SMC's model: a name, checked by the SMC
+            continue
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        require(number and math.isfinite(value), f"{key}={value!r} must be a finite number")
+    import torch
+
     from ..controllers import make_controller
     from ..envs import HarvSpinEnv
 
-    try:  # built and flown for one step from the seed handover: a wrong type fails here
-        make_controller(teacher["name"], **options)(HarvSpinEnv(num_envs=1).reset())
-    except (TypeError, ValueError, RuntimeError) as err:
+    try:  # built and flown for one step from the seed handover
+        action = make_controller(teacher["name"], **options)(HarvSpinEnv(num_envs=1).reset())
+        action = action["action"]
+    except (TypeError, ValueError, RuntimeError, ArithmeticError) as err:
         raise ConfigError(f"{where}={options!r} does not build {teacher['name']}: {err}") from None
+    require(
+        bool(torch.isfinite(action).all()),
+        f"{where}={options!r}: {teacher['name']} commands non-finite surfaces at the seed handover",
+    )
 
 
 def validate_teacher(block: Mapping | None) -> dict | None:
     """``algo.teacher`` checked against :data:`TEACHER`; ``None`` when its name is null."""
     t = check_block("algo.teacher.", plain(block), TEACHER, error=ConfigError)
+    check_teacher_options(t)
     return t if t["name"] is not None else None
 
 

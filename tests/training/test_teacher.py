@@ -39,9 +39,9 @@ def _cfg(extra=()):
         return compose(config_name="config", overrides=[*TINY, *TEACHER, *extra])
 
 
-def _teacher_gap(trainer, td, **options) -> float:
+def _teacher_gap(trainer, td) -> float:
     raw = raw_observation(td)
-    teacher = make_controller(trainer.cfg.algo.teacher.name, **options)
+    teacher = make_controller(trainer.cfg.algo.teacher.name)
     target = teacher(td.clone(False).set("observation", raw))["action"]
     with torch.no_grad():
         mine = mean_action(trainer.actor, td["observation"])
@@ -91,10 +91,8 @@ def test_the_warm_start_imitates_the_teacher_its_options_build(tmp_path):
     with torch.no_grad():
         aileron = mean_action(trainer.actor, td["observation"])[:, 1]
     asked, default = (
-        make_controller("pare_smc", **options)(td.clone(False).set("observation", raw))["action"][
-            :, 1
-        ]
-        for options in ({"pare": {"k_ail": 1.0}}, {})
+        make_controller("pare_smc", **kw)(td.clone(False).set("observation", raw))["action"][:, 1]
+        for kw in ({"pare": {"k_ail": 1.0}}, {})
     )
     assert (asked - default).abs().min() > 0.3  # rad: the probe tells the two apart
     assert (aileron - asked).abs().mean() < 0.5 * (aileron - default).abs().mean()
@@ -110,7 +108,26 @@ def test_the_warm_start_imitates_the_teacher_its_options_build(tmp_path):
         ("algo.teacher.options=3", "algo.teacher.options must be a mapping, got 3"),
         (
             "algo.teacher.options={pare:{k_ail:fast}}",
-            "algo.teacher.options=.*'fast'.*does not build pare_smc",
+            r"algo.teacher.options.pare.k_ail='fast' must be a finite number",
+        ),
+        ("algo.teacher.options={pare:{k_ail:nan}}", "algo.teacher.options.pare.k_ail=nan must"),
+        ("algo.teacher.options={pare:{r_sat:inf}}", "algo.teacher.options.pare.r_sat=inf must"),
+        ("algo.teacher.options={pare:{k_ail:true}}", "algo.teacher.options.pare.k_ail=True must"),
+        (
+            "algo.teacher.options={omega_spin:1e400}",
+            "algo.teacher.options.omega_spin=inf must",
+        ),
+        (
+            "algo.teacher.options={pare:{k_ail:100000000000000000000000}}",
+            "algo.teacher.options=.*does not build pare_smc",
+        ),
+        (
+            "algo.teacher.options={smc:{model:exact}}",
+            "algo.teacher.options=.*does not build pare_smc: .*model='exact'",
+        ),
+        (
+            ("algo.teacher.name=null", "algo.teacher.options={pare:{k_ail:1}}"),
+            "algo.teacher.options=.*needs a teacher: set algo.teacher.name",
         ),
         ("algo.teacher.name=lqr", "algo.teacher.name='lqr' is not one of smc, pare, pare_smc"),
         ("algo.teacher.iterations=0", r"algo.teacher.iterations must be in \[1, 10000\], got 0"),
@@ -118,5 +135,6 @@ def test_the_warm_start_imitates_the_teacher_its_options_build(tmp_path):
     ],
 )
 def test_bad_teacher_settings_are_named(tmp_path, override, match):
+    overrides = [override] if isinstance(override, str) else list(override)
     with pytest.raises(ConfigError, match=match):
-        Trainer(_cfg([override]), tmp_path)
+        Trainer(_cfg(overrides), tmp_path)

@@ -28,3 +28,17 @@ def test_fit_calls_back_each_iteration_with_its_scalars_and_timings(tmp_path):
     assert seen[1]["eval/recovered"] in (0.0, 1.0)
     assert seen[-1]["time/elapsed_s"] >= seen[0]["time/elapsed_s"]
     assert "recovered" in metrics and trainer.frames == 192
+
+
+def test_a_key_added_later_as_null_does_not_make_an_older_config_differ():
+    from harv_torchrl.training.run_dir import config_diff
+
+    old = {"algo": {"lr": 3e-4, "teacher": {"name": "pare_smc"}}}
+    new = {"algo": {"lr": 3e-4, "teacher": {"name": "pare_smc", "options": None}}}
+    assert config_diff(old, new) == []
+    new["algo"]["teacher"]["options"] = {"pare": {"k_ail": 1}}
+    assert config_diff(old, new) == ["algo.teacher.options.pare.k_ail"]
+    assert config_diff(old, {"algo": {"lr": 1e-4, "teacher": {"name": None}}}) == [
+        "algo.lr",
+        "algo.teacher.name",
+    ]
