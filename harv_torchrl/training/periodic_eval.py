@@ -160,7 +160,10 @@ class PeriodicEval:
         last: dict | None = None,
     ) -> dict[str, float]:
         """Seed-spin evaluation and/or validation; logs ``eval/*`` and keeps the best policy
-        (chosen on validation when it is on, else on the seed spin; ``export(name)`` writes it)."""
+        (chosen on validation when it is on, else on the seed spin; ``export(name)`` writes it).
+        A validation that keeps a new best on an iteration without a seed-spin evaluation flies
+        the seed spin too, so ``best_metrics.json`` and ``best_eval_figure.png`` describe the
+        kept policy, not the last one evaluated."""
         m = (
             self.seed_spin(frames)
             if seed_spin
@@ -172,6 +175,11 @@ class PeriodicEval:
         if self.val_n == 0 or validation:
             score = eval_score(m)
             if self.best_score is None or score > self.best_score:
+                if not seed_spin:  # the kept record and figure are this policy's own flight
+                    m = self.seed_spin(frames) | {
+                        k: v for k, v in m.items() if k.startswith("validation_")
+                    }
+                    seed_spin = True
                 self.best_score = score
                 export(BEST_POLICY_NAME)
                 best_fig = self.run_dir / "best_eval_figure.png"

@@ -396,3 +396,29 @@ def test_the_final_seed_spin_evaluation_is_harv_evaluates_flight_of_policy_pt(ti
     for key in ("control_effort", "control_total_variation", "peak_rate_rad_s", "min_altitude_ft"):
         assert metrics[key] == pytest.approx(float(m[key][0]), rel=1e-5, abs=1e-5), key
     assert metrics["control_effort"] > 0
+
+
+def test_a_best_kept_between_seed_spin_evaluations_is_recorded_with_its_own_flight(
+    tmp_path, monkeypatch
+):
+    """A validation that keeps a new best on an iteration without a seed-spin evaluation flies
+    the seed spin of that policy: ``best_metrics.json`` is not the last evaluated policy's."""
+    from harv_torchrl.training.logging import RunLogger
+
+    trainer = Trainer(_compose([*TINY, "logger=none"]), tmp_path)
+    trainer.fit()  # a trained policy and observation normaliser, evaluated at 128 frames
+    evals, log = trainer.evals, RunLogger("none", tmp_path)
+    evals.best_score = None
+    first = evals.log(log, 192, trainer._export, seed_spin=True, validation=True)
+    with torch.no_grad():  # another policy, which flies the seed spin differently
+        for p in trainer.actor.parameters():
+            p.add_(0.5 * torch.randn_like(p))
+    better = {k[len("validation_") :]: v for k, v in first.items() if k.startswith("validation_")}
+    better |= {"success_rate": 1.0, "score": 0.0}
+    monkeypatch.setattr(evals, "validation", lambda: better)  # this validation keeps it
+    evals.log(log, 256, trainer._export, seed_spin=False, validation=True, last=first)
+    best = json.loads((tmp_path / "best_metrics.json").read_text())
+    own = evals.seed_spin(256, tag="check")
+    assert best["frames"] == 256 and best["validation_score"] == 0.0
+    assert best["control_total_variation"] == pytest.approx(own["control_total_variation"])
+    assert best["control_total_variation"] != pytest.approx(first["control_total_variation"])
