@@ -56,8 +56,12 @@ def check_value(
     else:
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise error(f"{key} must be a number, got {_short(value)}")
-        if not math.isfinite(float(value)):
-            raise error(f"{key} must be finite, got {value!r}")
+        try:
+            finite = math.isfinite(float(value))
+        except OverflowError:  # an integer beyond any float
+            finite = False
+        if not finite:
+            raise error(f"{key} must be finite, got {_short(value)}")
     low_bad = lo is not None and (value <= lo if lo_open else value < lo)
     high_bad = hi is not None and value > hi
     if low_bad or high_bad:

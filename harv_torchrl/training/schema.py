@@ -14,11 +14,19 @@ allowed; ``train.py`` prints it and exits 2.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ..checks import THREADS, ConfigError, Field, Schema, check_block, plain, require
+from ..checks import (
+    THREADS,
+    ConfigError,
+    Field,
+    Schema,
+    check_block,
+    check_value,
+    plain,
+    require,
+)
 from ..policies.networks import CRITIC_INPUTS, validate_net
 from .logging import LOGGERS, RunLogger
 
@@ -175,8 +183,7 @@ def check_teacher_options(teacher: Mapping) -> None:
     for key, value in _leaves(options, where):
         if key.rsplit(".", 1)[-1] == "model":  # the SMC's model: a name, checked by the SMC
             continue
-        number = isinstance(value, (int, float)) and not isinstance(value, bool)
-        require(number and math.isfinite(value), f"{key}={value!r} must be a finite number")
+        check_value(key, value, _NUM, error=ConfigError)
     import torch
 
     from ..controllers import make_controller

@@ -77,6 +77,11 @@ CASES = [
     ),
     ("env.param_spread.mass=nan", "train.py: error: env.param_spread.mass must be finite, got nan"),
     ("env.target_alpha=nan", "train.py: error: env.target_alpha must be finite, got nan"),
+    (  # an integer beyond any float
+        "env.target_alpha=1" + "0" * 400,
+        "train.py: error: env.target_alpha must be finite, got 100000000000000000000000000000000"
+        "000000000000000000000000... (401 characters)",
+    ),
     (
         "env.failure_penalty=1e308",
         "train.py: error: env.failure_penalty must be in [0, 1e+06], got 1e+308",

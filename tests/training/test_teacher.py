@@ -108,14 +108,23 @@ def test_the_warm_start_imitates_the_teacher_its_options_build(tmp_path):
         ("algo.teacher.options=3", "algo.teacher.options must be a mapping, got 3"),
         (
             "algo.teacher.options={pare:{k_ail:fast}}",
-            r"algo.teacher.options.pare.k_ail='fast' must be a finite number",
+            r"algo.teacher.options.pare.k_ail must be a number, got 'fast'",
         ),
-        ("algo.teacher.options={pare:{k_ail:nan}}", "algo.teacher.options.pare.k_ail=nan must"),
-        ("algo.teacher.options={pare:{r_sat:inf}}", "algo.teacher.options.pare.r_sat=inf must"),
-        ("algo.teacher.options={pare:{k_ail:true}}", "algo.teacher.options.pare.k_ail=True must"),
+        (
+            "algo.teacher.options={pare:{k_ail:nan}}",
+            "algo.teacher.options.pare.k_ail must be finite, got nan",
+        ),
+        (
+            "algo.teacher.options={pare:{r_sat:inf}}",
+            "algo.teacher.options.pare.r_sat must be finite, got inf",
+        ),
+        (
+            "algo.teacher.options={pare:{k_ail:true}}",
+            "algo.teacher.options.pare.k_ail must be a number, got True",
+        ),
         (
             "algo.teacher.options={omega_spin:1e400}",
-            "algo.teacher.options.omega_spin=inf must",
+            "algo.teacher.options.omega_spin must be finite, got inf",
         ),
         (
             "algo.teacher.options={pare:{k_ail:100000000000000000000000}}",
