@@ -1,0 +1,69 @@
+"""The imitation bench (``harv_torchrl.bench.imitation``): the fit learns and is deterministic
+per seed, and a bound-like record of real SMC flights goes through pairs, fit and flight with
+the ratio to the record's own altitude."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from harv_torchrl.bench.imitation import Cloned, _bounds, fit, fly, pairs
+from harv_torchrl.controllers import make_controller
+from harv_torchrl.evaluation.metrics import trajectory_metrics
+from harv_torchrl.evaluation.open_loop import knot_commands
+from harv_torchrl.evaluation.scenarios import scenario_states, states_env
+from harv_torchrl.evaluation.simulate import simulate
+
+
+def test_fit_learns_a_smooth_map_and_repeats_for_a_seed():
+    low, high = _bounds()
+    gen = torch.Generator().manual_seed(1)
+    obs = torch.randn(2048, 11, generator=gen)
+    w = torch.randn(11, 3, generator=gen) * 0.3
+    act = (high + low) / 2 + (high - low) / 2 * torch.tanh(obs @ w)
+    policy, loss = fit(obs, act, low, high, epochs=20, seed=3)
+    before = (((act - (high + low) / 2) / ((high - low) / 2)) ** 2).mean()
+    assert loss < 0.05 * float(before)
+    again, loss2 = fit(obs, act, low, high, epochs=20, seed=3)
+    assert loss2 == loss and torch.equal(policy(obs[:8]), again(obs[:8]))
+    out = policy(obs[:64])
+    assert ((out >= low - 1e-6) & (out <= high + 1e-6)).all()
+
+
+def _smc_record(n: int = 3, seconds: float = 12.0) -> dict:
+    """A record shaped like a bound's: the SMC's own flights of ``n`` departures (the first
+    does not recover within 12 s)."""
+    x, u = scenario_states("departures", n, seed=0)
+    rec = simulate(states_env(x.float(), u.float(), seconds=seconds), make_controller("smc"))
+    m = trajectory_metrics(rec.t, rec.outputs, rec.surfaces, rec.target, alive=rec.alive)
+    return {
+        "states": x,
+        "initial_surfaces": u,
+        "commands": knot_commands(rec, 0.1, round(seconds / 0.1)).double(),
+        "recovered": m["recovered"],
+        "time_to_recover_s": m["time_to_recover_s"],
+        "altitude_lost_ft": m["altitude_lost_ft"],
+    }
+
+
+@pytest.mark.slow  # five flights of 12-22 s: about a minute on a busy 2-core machine
+def test_pairs_keep_the_first_recovered_aircraft_and_a_fit_of_them_flies():
+    record = _smc_record()
+    first = record["recovered"].nonzero().flatten()[:2]  # only recoveries are demonstrations
+    assert first.numel() == 2 and not record["recovered"].all()
+    obs, act, x, u, b = pairs([record], limit=2)
+    assert x.shape == (2, 13) and torch.equal(x, record["states"][first])
+    assert torch.equal(b, record["altitude_lost_ft"][first])
+    assert obs.shape[0] == act.shape[0] > 20 and obs.shape[1] == 11
+    one = pairs([record], limit=1)
+    assert 0 < one[0].shape[0] < obs.shape[0] and torch.equal(one[2], record["states"][first[:1]])
+    # the SMC flown again against its own flights: every ratio is 1
+    smc = fly(make_controller("smc"), x, u, b, seconds=12.0)
+    assert smc["recovered"] == 1.0 and smc["ratio_p50"] == pytest.approx(1.0, abs=1e-6)
+    assert smc["altitude_p50_ft"] == pytest.approx(float(b.double().median()), rel=1e-5)
+    low, high = _bounds()
+    policy, _ = fit(obs, act, low, high, epochs=30)
+    row = fly(Cloned(policy), x, u, torch.full((2,), float("nan")), seconds=12.0)
+    assert row["aircraft"] == 2 and 0.0 <= row["recovered"] <= 1.0
+    assert row["ratio_p50"] != row["ratio_p50"]  # NaN: no finite bound, no ratio
+    assert row["tv_p50_rad"] > 0.0
