@@ -3,18 +3,23 @@ demonstrated aircraft.
 
 ``python -m harv_torchrl.bench.imitation --fit 1,2,3,4 --test 0 [--sizes 32,64,128,512]``
 
-Each bank is ``algo.demos``' bound of 128 draws of the default run's training distribution
-(:func:`~harv_torchrl.training.demos.bound_training`, the draw seeded by the bank's number,
-one warm start and one fraction by default, cached under ``$HARV_CACHE_DIR/demos`` like the
-run's own). For each size, a state-feedback MLP (the policy's 256x128 tanh layers, a tanh on
+Each bank is a bound of 128 draws of the default run's training distribution by
+:func:`~harv_torchrl.training.demos.bound_training`, ``algo.demos``' own (the draw seeded by
+the bank's number, cached under ``$HARV_CACHE_DIR/demos`` or ``--store``), with one warm
+start and one fraction by default where a run's ``algo.demos`` uses three fractions.
+
+For each size, a state-feedback MLP (the policy's 256x128 tanh layers, a tanh on
 the output, surfaces in half-travel) is fitted by least squares to the pairs of the first
 ``size`` aircraft of the ``--fit`` banks, and then flies, closed loop on the nominal plant with
 ideal surfaces as the bounds were computed:
 
 - the aircraft it was fitted on (does a state-feedback law reproduce the open-loop optima?);
 - the ``--test`` banks' aircraft, training draws it never saw (does it generalise?);
-- with ``--benchmark``, the bounded held-out batch (100 departures and 50 developed spins,
-  ``--seed 2``, 90 s), against the stored bound, as ``harv evaluate`` reports it.
+- with ``--benchmark``, the bounded held-out batch (100 departures and 50 developed spins of
+  ``harv evaluate --seed 2``, 90 s), against the stored bound, as ``harv evaluate`` reports it.
+
+``--compare`` flies named controllers (e.g. ``smc,rl=docs/policies/smooth/seed0``) on the same
+test and held-out aircraft.
 
 Per flight: the share recovered and the median of the per-aircraft ratio to the aircraft's
 own best known (over those recovered), and the surface total variation. The fits choose
@@ -82,24 +87,27 @@ class Cloned:
 
 
 def fly(controller, states, surfaces, bound, *, seconds: float) -> dict:
-    """Recovered share, per-aircraft ratio to ``bound`` (p50 over the recovered) and the
-    surface total variation (p50) of ``controller`` (e.g. a :class:`Cloned` fit) flying
-    ``states`` on the nominal plant with ideal surfaces."""
-    from ..evaluation.scenarios import states_env
+    """Recovered share, the median per-aircraft ratio to ``bound`` (over the aircraft with a
+    recovery and a finite bound, interpolated as ``harv evaluate`` reports it) and the median
+    surface total variation of ``controller`` (e.g. a :class:`Cloned` fit) flying ``states``
+    at its own control period on the nominal plant with ideal surfaces."""
+    from ..evaluation.bounds import ratio
+    from ..evaluation.scenarios import control_period_of, states_env
     from ..evaluation.simulate import simulate
+    from ..evaluation.tables import percentiles
 
     surf = None if surfaces is None else surfaces.float()
-    env = states_env(states.float(), surf, seconds=seconds)
+    env = states_env(
+        states.float(), surf, seconds=seconds, control_period=control_period_of(controller)
+    )
     m = simulate(env, controller, progress=False).metrics()
     ok = m["recovered"]
-    ratio = m["altitude_lost_ft"].double() / bound.double()
-    good = ok & torch.isfinite(ratio) & (bound > 0)
+    lost = m["altitude_lost_ft"].double()
     return {
         "aircraft": int(states.shape[0]),
         "recovered": float(ok.double().mean()),
-        "ratio_p50": float(ratio[good].median()) if good.any() else float("nan"),
-        "altitude_p50_ft": float(m["altitude_lost_ft"][ok].median()) if ok.any() else float("nan"),
-        "tv_p50_rad": float(m["control_total_variation"].median()),
+        "ratio_p50": percentiles(ratio(lost, bound.double()))["p50"],
+        "tv_p50_rad": percentiles(m["control_total_variation"])["p50"],
     }
 
 
@@ -115,6 +123,7 @@ def banks(seeds, *, warm, iterations, fractions, store=None, log=print) -> list[
         env_cfg = OmegaConf.to_container(compose(config_name="config").env, resolve=True)
     out = []
     for s in seeds:
+        torch._dynamo.reset()  # a fresh compile per bank (else the recompile limit, then eager)
         t0 = time.perf_counter()
         rec, path = bound_training(
             env_cfg,
@@ -167,6 +176,9 @@ def main(argv=None) -> None:
     ap.add_argument("--store", default=None, help="bank folder (default: the demos cache)")
     ap.add_argument("--epochs", type=int, default=200)
     ap.add_argument("--benchmark", action="store_true", help="fly the bounded held-out batch too")
+    ap.add_argument(
+        "--compare", default="", help="controllers flown on the same aircraft, comma-separated"
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None, help="write the rows here")
@@ -184,7 +196,18 @@ def main(argv=None) -> None:
     low, high = _bounds()
     bench = _benchmark() if args.benchmark else {}
     sizes = ints(args.sizes) or [None]
+    if any(size <= 0 for size in sizes if size is not None):
+        raise SystemExit(f"--sizes must be positive aircraft counts, got {args.sizes!r}")
     rows = []
+    for spec in [c for c in args.compare.split(",") if c.strip()]:
+        from ..controllers import make_controller
+
+        ctrl = make_controller(spec)
+        row = {"controller": spec, "test": fly(ctrl, t_x, t_u, t_b, seconds=60.0)}
+        for name, (states, surfaces, bound) in bench.items():
+            row[name] = fly(ctrl, states, surfaces, bound, seconds=90.0)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
     for size in sizes:
         obs, act, x, u, b = pairs(fit_recs, size)
         t0 = time.perf_counter()
@@ -224,7 +247,10 @@ def _benchmark() -> dict:
     out = {}
     for name, n in (("departures", 100), ("spins", 50)):
         x, u = scenario_states(name, n, seed=2)
-        out[name] = (x, u, load_bound(x)["altitude_lost_ft"])
+        bound = load_bound(x)
+        if bound is None:
+            raise SystemExit(f"--benchmark: no stored bound for the {n} held-out {name}")
+        out[name] = (x, u, bound["altitude_lost_ft"])
     return out
 
 

@@ -1,6 +1,6 @@
 """The imitation bench (``harv_torchrl.bench.imitation``): the fit learns and is deterministic
-per seed, and a bound-like record of real SMC flights goes through pairs, fit and flight with
-the ratio to the record's own altitude."""
+per seed, a controller flies at its own control period, and a bound-like record of real SMC
+flights goes through pairs, fit and flight with the ratio to the record's own altitude."""
 
 from __future__ import annotations
 
@@ -26,15 +26,38 @@ def test_fit_learns_a_smooth_map_and_repeats_for_a_seed():
     assert loss < 0.05 * float(before)
     again, loss2 = fit(obs, act, low, high, epochs=20, seed=3)
     assert loss2 == loss and torch.equal(policy(obs[:8]), again(obs[:8]))
-    out = policy(obs[:64])
-    assert ((out >= low - 1e-6) & (out <= high + 1e-6)).all()
+    other, loss3 = fit(obs, act, low, high, epochs=20, seed=4)
+    assert not torch.equal(policy(obs[:8]), other(obs[:8]))
+
+
+class _Probe:
+    """The SMC at a 0.1-s period, recording when it is asked."""
+
+    control_period = 0.1
+
+    def __init__(self):
+        self.smc, self.times = make_controller("smc"), []
+
+    def __call__(self, td):
+        self.times.append(float(td["time"][0]))
+        return self.smc(td)
+
+
+def test_a_controller_flies_at_its_own_control_period():
+    x, u = scenario_states("departures", 2, seed=0)
+    probe = _Probe()
+    fly(probe, x, u, torch.full((2,), float("nan")), seconds=2.0)
+    steps = torch.tensor(probe.times).diff()
+    assert len(probe.times) == 20 and torch.allclose(steps, torch.full_like(steps, 0.1))
+    assert Cloned.control_period == 0.1  # the demonstrations' knot period
 
 
 def _smc_record(n: int = 3, seconds: float = 12.0) -> dict:
     """A record shaped like a bound's: the SMC's own flights of ``n`` departures (the first
     does not recover within 12 s)."""
     x, u = scenario_states("departures", n, seed=0)
-    rec = simulate(states_env(x.float(), u.float(), seconds=seconds), make_controller("smc"))
+    env = states_env(x.float(), u.float(), seconds=seconds)
+    rec = simulate(env, make_controller("smc"))
     m = trajectory_metrics(rec.t, rec.outputs, rec.surfaces, rec.target, alive=rec.alive)
     return {
         "states": x,
@@ -46,7 +69,7 @@ def _smc_record(n: int = 3, seconds: float = 12.0) -> dict:
     }
 
 
-@pytest.mark.slow  # five flights of 12-22 s: about a minute on a busy 2-core machine
+@pytest.mark.slow  # six flights of 12-22 s: about a minute on a busy 2-core machine
 def test_pairs_keep_the_first_recovered_aircraft_and_a_fit_of_them_flies():
     record = _smc_record()
     first = record["recovered"].nonzero().flatten()[:2]  # only recoveries are demonstrations
@@ -57,13 +80,18 @@ def test_pairs_keep_the_first_recovered_aircraft_and_a_fit_of_them_flies():
     assert obs.shape[0] == act.shape[0] > 20 and obs.shape[1] == 11
     one = pairs([record], limit=1)
     assert 0 < one[0].shape[0] < obs.shape[0] and torch.equal(one[2], record["states"][first[:1]])
-    # the SMC flown again against its own flights: every ratio is 1
+    three = pairs([record, record], limit=3)  # the limit carries over to the next bank
+    assert torch.equal(three[2], record["states"][torch.cat((first, first[:1]))])
+    # the SMC flown again against its own flights: every ratio is 1; a NaN bound is left out
     smc = fly(make_controller("smc"), x, u, b, seconds=12.0)
     assert smc["recovered"] == 1.0 and smc["ratio_p50"] == pytest.approx(1.0, abs=1e-6)
-    assert smc["altitude_p50_ft"] == pytest.approx(float(b.double().median()), rel=1e-5)
+    half = fly(make_controller("smc"), x, u, torch.stack((b[0] / 2, b[1] * 0 + 1e9)), seconds=12.0)
+    assert half["ratio_p50"] == pytest.approx((2.0 + float(b[1]) / 1e9) / 2, rel=1e-6)
+    nan = fly(
+        make_controller("smc"), x, u, torch.stack((b[0] / 2, b[1] * float("nan"))), seconds=12.0
+    )
+    assert nan["ratio_p50"] == pytest.approx(2.0, rel=1e-6)
     low, high = _bounds()
     policy, _ = fit(obs, act, low, high, epochs=30)
-    row = fly(Cloned(policy), x, u, torch.full((2,), float("nan")), seconds=12.0)
-    assert row["aircraft"] == 2 and 0.0 <= row["recovered"] <= 1.0
-    assert row["ratio_p50"] != row["ratio_p50"]  # NaN: no finite bound, no ratio
-    assert row["tv_p50_rad"] > 0.0
+    row = fly(Cloned(policy), x, u, b, seconds=12.0)
+    assert row["aircraft"] == 2 and row["tv_p50_rad"] > 0.0
