@@ -32,9 +32,12 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import torch
+
+from ..dynamics.actuators import surface_bounds
+from ..outputs import write_atomic
+from ..training.schema import KNOT_PERIOD
 
 
 def fit(obs: torch.Tensor, act: torch.Tensor, low, high, *, epochs: int, seed: int = 0):
@@ -72,9 +75,10 @@ def fit(obs: torch.Tensor, act: torch.Tensor, low, high, *, epochs: int, seed: i
 
 
 class Cloned:
-    """A :func:`fit` policy as a controller of the evaluation env."""
+    """A :func:`fit` policy as a controller of the evaluation env, at the demonstrations' knot
+    period."""
 
-    control_period = 0.1
+    control_period = KNOT_PERIOD
 
     def __init__(self, policy):
         self.policy = policy
@@ -161,8 +165,13 @@ def pairs(records: list[dict], limit: int | None = None):
         bound.append(rec["altitude_lost_ft"][rows])
         if left is not None and left <= 0:
             break
-    cat = lambda xs: torch.cat(xs)  # noqa: E731
-    return cat(obs).float(), cat(act).float(), cat(states), cat(surf), cat(bound)
+    return (
+        torch.cat(obs).float(),
+        torch.cat(act).float(),
+        torch.cat(states),
+        torch.cat(surf),
+        torch.cat(bound),
+    )
 
 
 def main(argv=None) -> None:
@@ -193,7 +202,7 @@ def main(argv=None) -> None:
     )
     fit_recs, test_recs = banks(ints(args.fit), **kw), banks(ints(args.test), **kw)
     t_obs, t_act, t_x, t_u, t_b = pairs(test_recs)
-    low, high = _bounds()
+    low, high = surface_bounds(dtype=torch.float32)
     bench = _benchmark() if args.benchmark else {}
     sizes = ints(args.sizes) or [None]
     if any(size <= 0 for size in sizes if size is not None):
@@ -228,16 +237,7 @@ def main(argv=None) -> None:
         rows.append(row)
         print(json.dumps(row), flush=True)
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1))
-
-
-def _bounds():
-    from ..evaluation.scenarios import states_env
-
-    x = torch.zeros(1, 13)
-    x[0, 0] = 300.0
-    spec = states_env(x).action_spec_unbatched.space
-    return spec.low.float(), spec.high.float()
+        write_atomic(args.json, json.dumps(rows, indent=1))
 
 
 def _benchmark() -> dict:

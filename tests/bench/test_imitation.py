@@ -7,8 +7,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from harv_torchrl.bench.imitation import Cloned, _bounds, fit, fly, pairs
+from harv_torchrl.bench.imitation import Cloned, fit, fly, pairs
 from harv_torchrl.controllers import make_controller
+from harv_torchrl.dynamics.actuators import surface_bounds
 from harv_torchrl.evaluation.metrics import trajectory_metrics
 from harv_torchrl.evaluation.open_loop import knot_commands
 from harv_torchrl.evaluation.scenarios import scenario_states, states_env
@@ -16,7 +17,7 @@ from harv_torchrl.evaluation.simulate import simulate
 
 
 def test_fit_learns_a_smooth_map_and_repeats_for_a_seed():
-    low, high = _bounds()
+    low, high = surface_bounds(dtype=torch.float32)
     gen = torch.Generator().manual_seed(1)
     obs = torch.randn(2048, 11, generator=gen)
     w = torch.randn(11, 3, generator=gen) * 0.3
@@ -91,7 +92,7 @@ def test_pairs_keep_the_first_recovered_aircraft_and_a_fit_of_them_flies():
         make_controller("smc"), x, u, torch.stack((b[0] / 2, b[1] * float("nan"))), seconds=12.0
     )
     assert nan["ratio_p50"] == pytest.approx(2.0, rel=1e-6)
-    low, high = _bounds()
+    low, high = surface_bounds(dtype=torch.float32)
     policy, _ = fit(obs, act, low, high, epochs=30)
     row = fly(Cloned(policy), x, u, b, seconds=12.0)
     assert row["aircraft"] == 2 and row["tv_p50_rad"] > 0.0
