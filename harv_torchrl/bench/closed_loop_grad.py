@@ -79,10 +79,11 @@ def measure(
     from ..analysis.optimal import OptimalConfig, objective
     from ..envs.config import env_from_config
     from ..envs.terms import RecoveryCriteria
-    from ..policies.policy_io import load_policy
+    from ..policies.policy_io import check_position_policy, load_policy
     from ..training.finetune import fly, latch, paired, weight_gradient
 
     policy, info = load_policy(policy_path)
+    check_position_policy(info, "bench.closed_loop_grad")
     env_cfg = dict(info["env_cfg"] or {}) | dict(env_overrides or {})
     period = float(env_cfg.get("control_period", 0.1))
     hold = round(RecoveryCriteria().hold_s / period)

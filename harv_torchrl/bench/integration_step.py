@@ -43,12 +43,13 @@ def measure(
     """One row a ``dt`` (the smallest first: the reference); ``env_overrides`` replace entries
     of the policy's env config (e.g. smaller banks in a test)."""
     from ..envs.config import env_from_config
-    from ..policies.policy_io import load_policy
+    from ..policies.policy_io import check_position_policy, load_policy
     from ..training.finetune import fly, latch
 
     if not dts or not all(0 < d <= 1 for d in dts):
         raise ValueError(f"dt values must be in (0, 1] s, got {list(dts)}")
     policy, info = load_policy(policy_path)
+    check_position_policy(info, "bench.integration_step")
     env_cfg = dict(info["env_cfg"] or {}) | dict(env_overrides or {})
     period = float(env_cfg.get("control_period", 0.1))
     rows, ref = [], None

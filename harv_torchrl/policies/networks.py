@@ -28,6 +28,7 @@ from torchrl.modules import (
 )
 
 from ..checks import ConfigError, Field, Schema, check_block, plain, require
+from ..transforms.surface_rate import ACTIONS, limits, rate_command, with_commands
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "tanh": nn.Tanh,
@@ -90,6 +91,9 @@ NET: Schema = {
     "init_log_std": Field("num", -20, 5, default=0.0),
     "scale_lb": Field("num", 0, 10, True, default=1e-4),
     "loc_bound": Field("num", 0, 1_000, True, null=True, default=None),
+    # what the action means: surface positions (rad) or surface rates (rad/s,
+    # harv_torchrl.transforms.surface_rate; the policy then also observes its last command)
+    "action": Field("str", choices=ACTIONS, default="position"),
 }
 
 
@@ -245,6 +249,33 @@ class Stateful(nn.Module):
         return td
 
 
+class RateCommand(nn.Module):
+    """A surface-rate policy (``net.action=rate``) flown in a position env: it reads the env's
+    ``"observation"`` and ``"prev_action"`` (the command last applied), gives the policy its
+    observation with that command appended
+    (:func:`~harv_torchrl.transforms.surface_rate.with_commands`), and writes as ``"action"``
+    the position command its rate moves to in ``control_period`` s
+    (:func:`~harv_torchrl.transforms.surface_rate.rate_command`), the rate itself as ``"rate"``:
+    the training env's :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`, on the
+    policy's side. ``policy`` reads the raw observation (its normaliser inside it)."""
+
+    def __init__(self, policy, control_period: float) -> None:
+        super().__init__()
+        self.policy = policy
+        self.control_period = float(control_period)
+        self._lim: dict | None = None
+
+    def forward(self, td):
+        obs, prev = td["observation"], td["prev_action"].to(td["observation"].dtype)
+        if self._lim is None or self._lim["lo"].dtype != obs.dtype:
+            self._lim = limits(dtype=obs.dtype, device=obs.device)
+        work = td.clone(False).set("observation", with_commands(obs, prev, self._lim))
+        rate = self.policy(work)["action"]
+        td.set("rate", rate)
+        td.set("action", rate_command(prev, rate.to(obs.dtype), self.control_period, self._lim))
+        return td
+
+
 __all__ = [
     "ACTIVATIONS",
     "CRITIC_INPUTS",
@@ -253,6 +284,7 @@ __all__ = [
     "NET",
     "NET_SPEC",
     "RECURRENT_CELLS",
+    "RateCommand",
     "SoftBound",
     "Stateful",
     "loc_scale_module",

@@ -200,6 +200,16 @@ def policy_file(path: str | Path, name: str | None = None) -> Path:
     return ckpt.resolve(p, name or ckpt.POLICY_NAME)
 
 
+def check_position_policy(info: dict, what: str) -> None:
+    """Raise :class:`CheckpointError` when a loaded policy commands surface rates
+    (``net.action=rate``), for tools that fly its network on position commands (``what``)."""
+    if (info.get("net_cfg") or {}).get("action", "position") != "position":
+        raise ckpt.CheckpointError(
+            f"{what} flies position policies; {info.get('file')!r} commands surface rates "
+            "(net.action=rate): evaluate it with harv evaluate --controllers rl=PATH"
+        )
+
+
 def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = None):
     """Deterministic-capable actor reading the raw observation, from a file or a run dir
     (:func:`policy_file`: its ``best_policy.pt`` where it has one, else ``policy.pt``; ``name``
@@ -209,7 +219,9 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = Non
     its size), then every weight's shape against that network and ``obs_loc``/``obs_scale``
     against the observation size; any failure is a :class:`CheckpointError` naming the file.
     Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor),
-    ``info`` its ``frames``, ``env_cfg``, ``net_cfg`` and the ``file`` it was read from.
+    ``info`` its ``frames``, ``env_cfg``, ``net_cfg`` and the ``file`` it was read from. A
+    surface-rate policy (``net.action=rate``) reads the observation with its last command
+    appended and writes rates (:class:`~.networks.RateCommand` flies it in a position env).
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
     """
     from ..envs import HarvSpinEnv
@@ -226,6 +238,13 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = Non
         device=device,
         throttle=bool(env_cfg.get("throttle", False)),
     )
+    if (obj["net_cfg"] or {}).get("action", "position") == "rate":
+        from torchrl.envs import TransformedEnv
+
+        from ..transforms.surface_rate import SurfaceRateAction
+
+        period = float(env_cfg.get("control_period") or 0.1)
+        probe = TransformedEnv(probe, SurfaceRateAction(period))
     n = probe.observation_spec["observation"].shape[-1]
     loc, scale = _check_norm(obj, n, where)
     try:

@@ -44,12 +44,24 @@ def make_env(
     device: str = "cpu",
     seed: int = 0,
     normalize: bool = True,
+    action: str = "position",
     **overrides,
 ) -> TransformedEnv:
     """Physics env + the reward's transforms (:func:`reward_stack`) + observation norm +
-    episode return/length."""
+    episode return/length; ``action="rate"`` (``net.action``) puts
+    :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction` before the norm."""
+    from ..transforms.surface_rate import ACTIONS, SurfaceRateAction
+
+    require(action in ACTIONS, f"net.action={action!r} is not one of {ACTIONS}")
     parts = [reward_stack(reward_cfg, gamma=gamma)]  # first: a bad entry fails before any work
     base = make_base_env(env_cfg, device=device, seed=seed, **overrides)
+    if action == "rate":
+        require(
+            not base.throttle,
+            "net.action=rate commands the three surfaces' rates; env.throttle=true adds a "
+            "throttle action it does not cover (set one of them back)",
+        )
+        parts.append(SurfaceRateAction(base.control_period))
     if normalize:
         parts.append(observation_norm())
     parts += [RewardSum(), StepCounter()]

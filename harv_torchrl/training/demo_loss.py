@@ -4,7 +4,9 @@ term in PPO's loss and, with ``warm_start``, in the DAgger warm start's.
 At PPO iteration k the term is ``weight * decay**k * mean(((a(s) - a_demo) / half)**2)`` over
 a minibatch of ``minibatch_size`` demonstration pairs, a(s) the actor's mean action on the
 pair's observation normalised by the run's current observation normaliser, ``half`` the
-surfaces' half-travel (the warm start's units). ``decay < 1`` hands the policy back to the
+surfaces' half-travel (the warm start's units). A surface-rate policy (``net.action=rate``)
+imitates the rate between consecutive commands, within the rate limits, in units of the limit,
+from the observation with the last command appended. ``decay < 1`` hands the policy back to the
 reward over the run (DAPG's schedule, Rajeswaran et al., RSS 2018). Not during the critic-only
 iterations that follow a warm start. TensorBoard: ``losses/demo`` (the unweighted error) and
 ``losses/demo_weight``; once, ``demos/{aircraft,pairs,altitude_lost_p50_ft,
@@ -22,6 +24,7 @@ from ..checks import ConfigError
 from ..evaluation.bounding import check_warm_starts
 from ..outputs import OutputError, check_output_dir
 from ..policies.checkpoint import CheckpointError
+from ..transforms.surface_rate import limits, rate_label, with_commands
 from .demos import bound_training, demonstrations, resolve_warm
 from .schema import KNOT_PERIOD, check_demos_fit, validate_demos
 from .teacher import mean_action, normalize_obs
@@ -43,8 +46,10 @@ class DemoLoss:
         *,
         recurrent: bool = False,
         seed: int = 0,
+        action: str = "position",
     ) -> None:
         self.cfg = validate_demos(cfg)
+        self.action = action  # net.action: a rate policy imitates the rates between commands
         self.actor, self.env_cfg = actor, dict(env_cfg)
         self.active = self.cfg["n"] > 0
         self.warm_start = self.active and self.cfg["warm_start"]
@@ -97,9 +102,14 @@ class DemoLoss:
                 "more aircraft, a controller that recovers them, or longer flights)"
             ) from None
         device = self.half.device
-        self.obs = pairs["observation"].to(device)
+        obs, act = pairs["observation"], pairs["action"]
+        if self.action == "rate":  # the observation with its last command, the rate as label
+            lim = limits(dtype=obs.dtype)
+            obs = with_commands(obs, pairs["prev_action"], lim)
+            act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
+        self.obs = obs.to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
-        self.act = pairs["action"].to(device).clamp(self.low, self.high)
+        self.act = act.to(device).clamp(self.low, self.high)
         # The demonstrated aircraft's best known against their best warm start's own flight.
         shown = pairs["aircraft"].unique()
         warm_lost = torch.stack(

@@ -185,10 +185,11 @@ def demonstrations(
 ) -> dict[str, torch.Tensor]:
     """Labelled pairs from a bound record's best histories (module docstring, step 3):
     ``observation`` ``(M, 11)`` raw (the eight flight outputs and the target, as the policy's
-    observation before its normaliser), ``action`` ``(M, 3)`` rad, and ``aircraft`` ``(M,)``
-    the row each pair came from, in flight order. Only aircraft with a stored history (every
-    recovered one of a current bound) whose re-flight here recovers too. ``control_period``
-    is the policy's, and must be the histories' knot period (one pair a knot)."""
+    observation before its normaliser), ``action`` ``(M, 3)`` rad, ``prev_action`` ``(M, 3)``
+    rad (the command applied before it: a surface-rate policy's integrator state), and
+    ``aircraft`` ``(M,)`` the row each pair came from, in flight order. Only aircraft with a
+    stored history (every recovered one of a current bound) whose re-flight here recovers too.
+    ``control_period`` is the policy's, and must be the histories' knot period (one pair a knot)."""
     knot = float(record.get("settings", {}).get("config", {}).get("period", control_period))
     if abs(knot - control_period) > 1e-9:
         raise ValueError(
@@ -211,12 +212,13 @@ def demonstrations(
         control_period=control_period,
     )
     ctrl = OpenLoop(cmds_all[idx].float(), control_period)
-    obs, act, times, live = [], [], [], []
+    obs, act, prev, times, live = [], [], [], [], []
     td = env.reset()
     done = torch.zeros(idx.numel(), dtype=torch.bool)
     for _ in range(round(seconds / control_period)):
         times.append(td["time"].squeeze(-1).clone())
         obs.append(raw_observation(td))
+        prev.append(td["prev_action"].clone())
         td = ctrl(td)
         act.append(td["action"].clone())
         live.append(~done)
@@ -229,6 +231,7 @@ def demonstrations(
     return {
         "observation": torch.stack(obs, 1)[mask],
         "action": torch.stack(act, 1)[mask],
+        "prev_action": torch.stack(prev, 1)[mask],
         "aircraft": idx[:, None].expand(mask.shape)[mask],
     }
 

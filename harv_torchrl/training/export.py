@@ -32,6 +32,7 @@ from ..outputs import check_output_file, write_atomic
 from ..policies.checkpoint import CheckpointError
 from ..policies.networks import loc_scale_module, recurrent_module
 from ..policies.policy_io import load_policy
+from ..transforms.surface_rate import COMMAND_NAMES, COMMAND_UNIT, limits
 
 FORMATS: tuple[str, ...] = ("export", "onnx", "torchscript")
 SUFFIX = {"export": ".pt2", "torchscript": ".torchscript.pt", "onnx": ".onnx"}
@@ -80,11 +81,25 @@ def metadata(info: dict, run: str | Path) -> dict:
     throttle = bool(env.get("throttle", False))
     cfg = Path(run) / "config.yaml" if Path(run).is_dir() else Path(run).with_name("config.yaml")
     digest = hashlib.sha256(cfg.read_bytes()).hexdigest() if cfg.exists() else None
+    observation = observation_names(throttle)
+    action = ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())]
+    rate = {}
+    if (info.get("net_cfg") or {}).get("action", "position") == "rate":  # net.action=rate
+        observation += [f"{k} {COMMAND_UNIT}" for k in COMMAND_NAMES]
+        action = ["de_rate rad/s", "da_rate rad/s", "dr_rate rad/s"]
+        rate = {
+            "command": "u_k = clip(u_(k-1) + clip(action, -rate, rate) * control_period_s, "
+            "lo, hi), u_(k-1) the last command (the observation's *_cmd entries times its "
+            "largest deflection)",
+            "rate_limits_rad_s": limits()["rate"].tolist(),
+            "surface_limits_rad": [limits()["lo"].tolist(), limits()["hi"].tolist()],
+        }
     return {
         "format": "harv_torchrl policy",
         "control_period_s": env.get("control_period"),
-        "observation": observation_names(throttle),
-        "action": ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())],
+        "observation": observation,
+        "action": action,
+        **rate,
         "frames": info.get("frames"),
         # the file it was read from (a run directory's best_policy.pt where it has one)
         "source": Path(info["file"]).name if info.get("file") else None,

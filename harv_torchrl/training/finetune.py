@@ -210,7 +210,7 @@ def finetune(
     from ..envs.config import env_from_config
     from ..envs.terms import RecoveryCriteria
     from ..policies import checkpoint as ckpt
-    from ..policies.policy_io import load_policy
+    from ..policies.policy_io import check_position_policy, load_policy
 
     if not 1 <= steps <= CONFIRM_OFFSET or not 1 <= aircraft <= 4096:
         raise ValueError(
@@ -231,6 +231,7 @@ def finetune(
             f"steps_of must be shares of the weights' norm in (0, 0.1), got {list(steps_of)}"
         )
     policy, info = load_policy(policy_path)
+    check_position_policy(info, "harv finetune")
     source = Path(info["file"])
     record = ckpt.load(source)
     env_cfg = dict(info["env_cfg"] or {})

@@ -21,8 +21,9 @@ from ..evaluation.simulate import simulate
 from ..outputs import write_atomic
 from ..plotting import twelve_panel
 from ..policies.checkpoint import BEST_POLICY_NAME
-from ..policies.networks import Stateful
+from ..policies.networks import RateCommand, Stateful
 from ..policies.policy_io import frozen_normalizer
+from ..transforms.surface_rate import SurfaceRateAction
 from .logging import RunLogger
 
 #: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).
@@ -42,6 +43,9 @@ class PeriodicEval:
         self.val_n, self.val_every = int(val.get("n", 0)), int(val.get("every", 20))
         self.best_score: tuple | None = None
         self.frames = -1  # training frames at the last evaluation
+        # a surface-rate actor (net.action=rate) flies these position envs through its rates
+        self.rate = (cfg.get("net") or {}).get("action", "position") == "rate"
+        self.period = float(cfg.env.control_period)
 
     def seed_spin(self, frames: int, tag: str = "eval") -> dict[str, float]:
         """Deterministic seed-spin flight (:func:`~harv_torchrl.evaluation.scenarios.seed_env`
@@ -62,7 +66,8 @@ class PeriodicEval:
         policy = self.actor
         if self.obs_norm is not None and self.obs_norm.initialized:
             policy = TensorDictSequential(frozen_normalizer(self.obs_norm), policy)
-        rec = simulate(self._eval_base, Stateful(policy))
+        policy = Stateful(policy)
+        rec = simulate(self._eval_base, RateCommand(policy, self.period) if self.rate else policy)
         metrics: dict = {
             k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
             for k, v in rec.metrics().items()
@@ -119,7 +124,8 @@ class PeriodicEval:
                 throttle=bool(self.cfg.env.get("throttle", False)),
             )
         weight = float(val.get("smoothness", 0.0) or 0.0)
-        parts = [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
+        parts = [SurfaceRateAction(self.period)] if self.rate else []
+        parts += [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(
             TransformedEnv(self._val_base, Compose(*parts)),
             Stateful(self.actor),

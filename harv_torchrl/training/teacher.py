@@ -33,6 +33,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..checks import ConfigError
 from ..controllers import make_controller
 from ..dynamics.state import OBSERVED
+from ..transforms.surface_rate import find_rate_action, rate_label, with_commands
 
 
 def _policy_net(actor):
@@ -117,6 +118,9 @@ def dagger(
         from ..controllers.throttle import ThrottleProcedure
 
         teacher = ThrottleProcedure(teacher)  # idle, then military power once recovered
+    # A surface-rate actor (net.action=rate): it reads its last command too, and the teacher's
+    # positions become the rates that reach them (rate_label) before they are labels or flown.
+    rates = find_rate_action(env)
     spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
     low, high = spec.space.low, spec.space.high
     half = (high - low) / 2
@@ -149,6 +153,10 @@ def dagger(
                 # raw one, rebuilt from the flight outputs and the target.
                 raw = raw_observation(td, throttle=throttled)
                 a_t = teacher(td.clone(False).set("observation", raw))["action"]
+                if rates is not None:
+                    lim = rates.lim(a_t)
+                    a_t = rate_label(a_t, td["prev_action"], rates.control_period, lim)
+                    raw = with_commands(raw, td["prev_action"], lim)
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     if rnn is None:
                         a_s = mean_action(actor, td["observation"])

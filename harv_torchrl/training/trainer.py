@@ -57,7 +57,8 @@ class Trainer:
 
     def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
         # Every rule of every group, once, before any work (schema.py).
-        self.algo = validate_config(cfg).algo
+        checked = validate_config(cfg)
+        self.algo, action = checked.algo, checked.net["action"]
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -70,7 +71,12 @@ class Trainer:
         torch.manual_seed(int(cfg.seed))
         self.device = str(cfg.device)
         self.env = make_env(
-            cfg.env, cfg.reward, gamma=self.algo["gamma"], device=self.device, seed=int(cfg.seed)
+            cfg.env,
+            cfg.reward,
+            gamma=self.algo["gamma"],
+            device=self.device,
+            seed=int(cfg.seed),
+            action=action,
         )
         self.actor, self.critic = make_actor_critic(
             cfg.net, self.env, critic_key=self.algo.get("critic_input", "observation")
@@ -89,6 +95,7 @@ class Trainer:
             OmegaConf.to_container(cfg.env, resolve=True),
             recurrent=self.recurrent,
             seed=int(cfg.seed),
+            action=action,
         )
         self.ppo = PPOUpdate(
             self.actor,

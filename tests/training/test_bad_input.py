@@ -87,6 +87,12 @@ CASES = [
         "train.py: error: env.failure_penalty must be in [0, 1e+06], got 1e+308",
     ),
     ("net.hidden=[40000,40000]", "train.py: error: net.hidden[0] must be in [1, 4096], got 40000"),
+    ("net.action=speed", "train.py: error: net.action='speed' is not one of position, rate"),
+    (
+        "net.action=rate env.throttle=true",
+        "train.py: error: net.action=rate commands the three surfaces' rates; env.throttle=true "
+        "adds a throttle action it does not cover (set net.action=position or env.throttle=false)",
+    ),
     (
         "+algo.totl_frames=100",
         "train.py: error: algo.totl_frames is not an option of algo; choose from apg, "
@@ -117,7 +123,7 @@ CASES = [
 @pytest.mark.parametrize(("override", "line"), CASES, ids=[c[0] for c in CASES])
 def test_each_bad_override_is_one_exact_line_before_any_work(override, line, tmp_path, capsys):
     env = ["env=mixed"] if ("mixture" in override or "action_delay" in override) else []
-    cfg = _compose([*TINY, *env, override])
+    cfg = _compose([*TINY, *env, *override.split(" ")])  # one override, or two
     code, metrics = main_entry(cfg, tmp_path / "run")
     err = capsys.readouterr().err
     assert code == 2 and metrics == {}

@@ -173,6 +173,33 @@ def test_the_term_teaches_an_actor(bound, cache, env_cfg):
     assert demo.loss(norm, 1.0)[1]["demo"] < 0.5 * first
 
 
+def test_a_rate_policy_imitates_the_rates_between_commands(bound, cache, env_cfg):
+    """``net.action=rate``: each pair's observation gains the command applied before it, and
+    its label is the rate from that command to the demonstrated one, within the rate limits."""
+    from torchrl.envs import TransformedEnv
+
+    from harv_torchrl.transforms.surface_rate import SurfaceRateAction, limits
+
+    base = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
+    env = TransformedEnv(base, SurfaceRateAction(0.1))
+    actor, _ = make_actor_critic({"hidden": [32, 32], "action": "rate"}, env)
+    demo = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, action="rate")
+    demo.prepare(log=lambda s: None)
+    pairs = demonstrations(bound[0], control_period=KNOT_PERIOD, tail_s=demo.cfg["tail_s"])
+    prev, act = pairs["prev_action"], pairs["action"]
+    # in flight order, each command is applied before the next pair (ideal surfaces, in travel)
+    assert torch.allclose(prev[1:], act[:-1])
+    assert torch.allclose(prev[0], bound[0]["initial_surfaces"][0].float())
+    lim = limits()
+    assert demo.obs.shape == (act.shape[0], 14)
+    assert torch.equal(demo.obs[:, :11], pairs["observation"])
+    assert torch.allclose(demo.obs[:, 11:], prev / lim["u_max"])
+    want = ((act - prev) / 0.1).clamp(-lim["rate"], lim["rate"])
+    assert torch.allclose(demo.act, want, atol=1e-5)
+    assert bool((demo.act.abs() == lim["rate"]).any())  # a bang-bang history meets the limit
+    assert bool((demo.act.abs() < 0.5 * lim["rate"]).any())
+
+
 class _Norm:
     """A stand-in for the env's VecNorm with fixed statistics (what ``normalize_obs`` reads)."""
 

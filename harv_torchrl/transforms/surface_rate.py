@@ -1,0 +1,161 @@
+"""Surface-rate actions: the policy commands how fast each surface moves, not where it goes.
+
+With ``net.action=rate`` the policy's action is a surface rate ``a`` (rad/s, within the
+actuator's rate limits ``R``: stabilator 40, aileron 100, rudder 82 deg/s) and the command the
+plant flies is the last one moved by a control period's worth of it, inside the position limits::
+
+    u_k = clip(u_{k-1} + clip(a_k, -R, R) * T, lo, hi)
+
+so the commanded surfaces are a continuous, rate-bounded path whatever the network does, and a
+command can only reverse as fast as the real actuator can (the rate-limited actuator then
+follows it exactly). The policy observes that integrator state, ``u_{k-1} / u_max`` per surface
+(the env's ``"prev_action"``, the command last applied), appended to its ``"observation"`` and to
+the critic's ``"privileged"`` input, so the task stays Markov. A smoothness option built into
+the action parametrisation: the surface total variation over a flight is ``T * sum |a_k|``.
+
+Written once, three ways: the pure maps (:func:`rate_command`, :func:`rate_label`,
+:func:`with_commands`), the TorchRL transform :class:`SurfaceRateAction` that training's env
+stacks first (the env itself stays a position env: reward terms, the benchmark and every
+baseline see position commands), and :class:`~harv_torchrl.policies.rate.RateCommand`, which
+flies such a policy in any position env (evaluation, the validation split, the exported policy's
+controller).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Bounded, Composite
+from torchrl.envs.transforms import Transform
+
+from ..dynamics import rate_bounds, surface_bounds
+
+#: ``net.action``: what the policy's action means: surface positions (rad, the paper's) or
+#: surface rates (rad/s, this module).
+ACTIONS: tuple[str, ...] = ("position", "rate")
+#: The names (and unit) of the entries :func:`with_commands` appends.
+COMMAND_NAMES: tuple[str, ...] = ("de_cmd", "da_cmd", "dr_cmd")
+COMMAND_UNIT = "1 (of the largest deflection)"
+
+
+def limits(*, dtype=torch.float32, device=None) -> dict[str, torch.Tensor]:
+    """``lo``, ``hi`` (rad), ``u_max`` (rad, the largest deflection magnitude) and ``rate``
+    (rad/s) of the three surfaces, ``(3,)`` each."""
+    lo, hi = surface_bounds(dtype=dtype, device=device)
+    return {
+        "lo": lo,
+        "hi": hi,
+        "u_max": torch.maximum(lo.abs(), hi.abs()),
+        "rate": rate_bounds(dtype=dtype, device=device),
+    }
+
+
+def rate_command(prev, rate, period: float, lim: dict) -> torch.Tensor:
+    """The surface command ``(..., 3)`` rad after one control period of ``period`` s at the
+    surface ``rate`` (rad/s, clipped to the rate limits) from the last command ``prev``."""
+    a = torch.maximum(torch.minimum(rate, lim["rate"]), -lim["rate"])
+    return torch.maximum(torch.minimum(prev + a * period, lim["hi"]), lim["lo"])
+
+
+def rate_label(command, prev, period: float, lim: dict) -> torch.Tensor:
+    """The rate (rad/s, within the rate limits) that moves ``prev`` toward the position
+    ``command`` in one control period: a position controller's action as a rate policy's
+    label (the warm start's teacher, the optimiser's demonstrations). A command farther than
+    one period at the rate limit gets the limit, as the rate-limited actuator would fly it."""
+    a = (command - prev) / period
+    return torch.maximum(torch.minimum(a, lim["rate"]), -lim["rate"])
+
+
+def with_commands(obs, prev, lim: dict) -> torch.Tensor:
+    """``obs`` with the last command ``prev`` in units of the largest deflection appended."""
+    return torch.cat((obs, prev / lim["u_max"]), -1)
+
+
+class SurfaceRateAction(Transform):
+    """The rate action on a :class:`~harv_torchrl.envs.HarvSpinEnv` (module docstring): its
+    action spec becomes the rate limits, its ``"observation"`` and ``"privileged"`` gain the
+    last command (:func:`with_commands`), and each action is turned into the position command
+    the env flies (:func:`rate_command`, from the input's ``"prev_action"``) before the step.
+    The rollout keeps the policy's rate as ``"action"``; the env's ``"applied_action"`` is the
+    position it flew. Stack it before the observation normaliser. ``control_period`` in s."""
+
+    KEYS = ("observation", "privileged")
+
+    def __init__(self, control_period: float) -> None:
+        super().__init__(in_keys=[], out_keys=[])
+        if not control_period > 0:
+            raise ValueError(f"control_period={control_period!r} must be > 0 s")
+        self.control_period = float(control_period)
+        self._lim: dict | None = None
+
+    def lim(self, ref: torch.Tensor) -> dict:
+        if self._lim is None or self._lim["lo"].dtype != ref.dtype:
+            self._lim = limits(dtype=ref.dtype, device=ref.device)
+        return self._lim
+
+    def _extend(self, td: TensorDictBase) -> TensorDictBase:
+        prev = td.get("prev_action")
+        lim = self.lim(prev)
+        for key in self.KEYS:
+            if key in td.keys():
+                td.set(key, with_commands(td.get(key), prev, lim))
+        return td
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return self._extend(next_tensordict)
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
+        return self._extend(tensordict_reset)
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        rate = tensordict.get("action")
+        cmd = rate_command(
+            tensordict.get("prev_action").to(rate.dtype), rate, self.control_period, self.lim(rate)
+        )
+        return tensordict.set("action", cmd)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        for key in self.KEYS:
+            if key in observation_spec.keys():
+                spec = observation_spec[key]
+                shape = (*spec.shape[:-1], spec.shape[-1] + 3)
+                observation_spec[key] = spec.__class__(
+                    shape=shape, dtype=spec.dtype, device=spec.device
+                )
+        return observation_spec
+
+    def transform_action_spec(self, action_spec):
+        if isinstance(action_spec, Composite):  # the full action spec
+            action_spec["action"] = self.transform_action_spec(action_spec["action"])
+            return action_spec
+        if action_spec.shape[-1] != 3:
+            raise ValueError(
+                f"surface-rate actions need the three surfaces as the action, got an action of "
+                f"{action_spec.shape[-1]} (env.throttle=true is not available with net.action=rate)"
+            )
+        rate = self.lim(action_spec.space.low)["rate"].expand(action_spec.shape)
+        return Bounded(
+            low=-rate, high=rate, shape=action_spec.shape, dtype=action_spec.dtype,
+            device=action_spec.device,
+        )  # fmt: skip
+
+
+def find_rate_action(env) -> SurfaceRateAction | None:
+    """The :class:`SurfaceRateAction` among a ``TransformedEnv``'s transforms, if any."""
+    transform = getattr(env, "transform", None)
+    if transform is None:
+        return None
+    return next((m for m in transform.modules() if isinstance(m, SurfaceRateAction)), None)
+
+
+__all__ = [
+    "ACTIONS",
+    "COMMAND_NAMES",
+    "COMMAND_UNIT",
+    "SurfaceRateAction",
+    "find_rate_action",
+    "limits",
+    "rate_command",
+    "rate_label",
+    "with_commands",
+]
