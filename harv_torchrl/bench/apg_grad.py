@@ -31,7 +31,13 @@ def measure(horizons: list[int], n: int = 32, per_aircraft: int = 8, seed: int =
         ["env=spin", f"env.num_envs={n}", "env.compile_plant=false", "env.stagger_start=false"]
     )
     torch.manual_seed(seed)
-    env = make_env(cfg.env, cfg.reward, gamma=float(cfg.algo.gamma), seed=seed)
+    env = make_env(
+        cfg.env,
+        cfg.reward,
+        gamma=float(cfg.algo.gamma),
+        seed=seed,
+        action=cfg.net.get("action", "position"),
+    )
     actor, _ = make_actor_critic(cfg.net, env, critic_key="privileged")
     norm = find_obs_norm(env)
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):

@@ -41,7 +41,12 @@ def bench_export(policy: str, calls: int = 3000, repeats: int = 5) -> dict:
     n_obs = ctrl.n_obs
     obs = torch.zeros(1, n_obs)
     obs[0, 0], obs[0, 1], obs[0, 8] = 300.0, 0.5, 0.3
-    td = TensorDict({"observation": obs, "time": torch.ones(1, 1)}, batch_size=[1])
+    td = TensorDict(
+        {"observation": obs, "time": torch.ones(1, 1), "prev_action": torch.zeros(1, 3)},
+        batch_size=[1],
+    )
+    if ctrl.action == "rate":  # the exported network reads the last command too (zeros here)
+        obs = torch.cat((obs, torch.zeros(1, 3)), -1)
     rows = {}
     with torch.no_grad():
         rows["eager (TensorDict policy)"] = _time(lambda: ctrl(td.clone(False)), calls, repeats)

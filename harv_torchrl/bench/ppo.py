@@ -239,7 +239,14 @@ def profile_cell(spec: dict) -> None:
     cfg = compose([f"device={spec['device']}"] + list(spec.get("overrides", [])))
     dev = spec["device"]
     sync = torch.cuda.synchronize if dev.startswith("cuda") else (lambda: None)
-    env = make_env(cfg.env, cfg.reward, gamma=float(cfg.algo.gamma), device=dev, seed=0)
+    env = make_env(
+        cfg.env,
+        cfg.reward,
+        gamma=float(cfg.algo.gamma),
+        device=dev,
+        seed=0,
+        action=cfg.net.get("action", "position"),
+    )
     actor, _ = make_actor_critic(cfg.net, env)
     base = env.base_env
     state = {"td": env.reset()}

@@ -121,6 +121,15 @@ def make_actor_critic(
     state value; reads ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and
     the recovered latch, which the policy does not see); it is never recurrent."""
     net = validate_net(net_cfg)  # types, ranges and choices of every net key (NET)
+    from ..transforms.surface_rate import find_rate_action
+
+    rates = find_rate_action(env) is not None
+    require(
+        rates == (net["action"] == "rate"),
+        f"net.action={net['action']!r} but the env "
+        + ("commands surface rates" if rates else "has no SurfaceRateAction transform")
+        + " (training.builders.make_env(..., action=net.action) builds the matching env)",
+    )
     hidden, act = net["hidden"], net["activation"]
     cell = net["recurrent"]  # null, gru or lstm (NET)
     spec = env.action_spec_unbatched
@@ -266,8 +275,14 @@ class RateCommand(nn.Module):
         self._lim: dict | None = None
 
     def forward(self, td):
+        if "prev_action" not in td.keys():
+            raise KeyError(
+                'a surface-rate policy (net.action=rate) needs the env\'s "prev_action" (its '
+                "last command) beside the observation, one call a control period"
+            )
         obs, prev = td["observation"], td["prev_action"].to(td["observation"].dtype)
-        if self._lim is None or self._lim["lo"].dtype != obs.dtype:
+        lim = self._lim
+        if lim is None or lim["lo"].dtype != obs.dtype or lim["lo"].device != obs.device:
             self._lim = limits(dtype=obs.dtype, device=obs.device)
         work = td.clone(False).set("observation", with_commands(obs, prev, self._lim))
         rate = self.policy(work)["action"]

@@ -46,13 +46,23 @@ def training_state(
 
 
 def restore_training(
-    path, *, actor, critic, optimizer, obs_norm, env, hidden: list, critic_input
+    path,
+    *,
+    actor,
+    critic,
+    optimizer,
+    obs_norm,
+    env,
+    hidden: list,
+    critic_input,
+    action: str = "position",
 ) -> tuple[int, int, dict]:
     """Load a :func:`training_state` into these objects (in place, generators included); returns
     its ``(frames, iteration, saved)``: ``saved`` its ``config`` (YAML), its ``best`` (None in
     a checkpoint written before it was stored) and the ``dir`` the checkpoint file is in. A
-    policy export, networks of another shape (``hidden``, ``critic_input``: this run's, named in
-    the error), or a ``config`` or ``best`` of the wrong shape is a :class:`CheckpointError`."""
+    policy export, networks of another shape (``hidden``, ``critic_input``, ``action``: this
+    run's, named in the error), or a ``config`` or ``best`` of the wrong shape is a
+    :class:`CheckpointError`."""
     file = resolve(path)
     obj = load(file)
     if obj.get("kind") != "training":
@@ -69,7 +79,7 @@ def restore_training(
         )
         raise CheckpointError(
             f"checkpoint {str(path)!r} does not fit this run's networks (net.hidden="
-            f"{list(hidden)}, critic_input={critic_input}): "
+            f"{list(hidden)}, critic_input={critic_input}, net.action={action}): "
             f"{detail}; resume with the net it was trained with"
         ) from None
     if obs_norm is not None and obj["obs_norm"] is not None:

@@ -6,10 +6,13 @@ The exported module is the deterministic policy with everything inside: observat
 normalisation, the MLP, the tanh squashing into the surface bounds. It reads the raw observation
 ``(N, 11)`` ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma, alpha_d, beta_d, mu_d rad]``
 (12 with the throttle) and returns the commands ``(N, 3)`` ``[de, da, dr]`` rad (4 with the
-throttle, the last in [0, 1]), with a dynamic batch dimension. Its metadata holds the control
-period, the observation and action layouts with units, the frames trained and a hash of the
-training config: for ``torch.export`` (``policy.pt2``) ``metadata.json`` among the archive's
-extra files (``extra = {"metadata.json": ""}; program = torch.export.load(path,
+throttle, the last in [0, 1]), with a dynamic batch dimension. A surface-rate policy
+(``net.action=rate``) reads 14 entries, the last three its previous command ``[de_cmd, da_cmd,
+dr_cmd]`` in units of the largest deflection (the surfaces at handover on the first call), and
+returns surface rates ``(N, 3)`` rad/s; its metadata gives the integration rule. The metadata
+holds the control period, the observation and action layouts with units, the frames trained and
+a hash of the training config: for ``torch.export`` (``policy.pt2``) ``metadata.json`` among the
+archive's extra files (``extra = {"metadata.json": ""}; program = torch.export.load(path,
 extra_files=extra); program.module()(obs)``), for TorchScript the same inside its archive
 (``torch.jit.load(path, _extra_files=extra)``), for ONNX the model's ``metadata_props`` (key
 ``harv_torchrl``; ``pip install -e '.[export]'``: onnx, onnxscript, onnxruntime).
@@ -90,7 +93,7 @@ def metadata(info: dict, run: str | Path) -> dict:
         rate = {
             "command": "u_k = clip(u_(k-1) + clip(action, -rate, rate) * control_period_s, "
             "lo, hi), u_(k-1) the last command (the observation's *_cmd entries times its "
-            "largest deflection)",
+            "largest deflection; the surfaces at handover on the first call)",
             "rate_limits_rad_s": limits()["rate"].tolist(),
             "surface_limits_rad": [limits()["lo"].tolist(), limits()["hi"].tolist()],
         }

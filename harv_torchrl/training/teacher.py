@@ -76,6 +76,21 @@ def raw_observation(td, *, throttle: bool = False) -> torch.Tensor:
     return torch.cat(parts + ([td["throttle"]] if throttle else []), -1)
 
 
+def teacher_label(teacher, td, *, throttle: bool = False, rates=None):
+    """``(raw, label)`` at an env state ``td``: the student's observation before its
+    normaliser (:func:`raw_observation`) and the teacher's action on it. With ``rates`` (the
+    env's :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`) the observation
+    gains the last command and the label is the rate from it to the teacher's position
+    (:func:`~harv_torchrl.transforms.surface_rate.rate_label`); the teacher reads the eleven."""
+    raw = raw_observation(td, throttle=throttle)
+    a_t = teacher(td.clone(False).set("observation", raw))["action"]
+    if rates is None:
+        return raw, a_t
+    lim, prev = rates.lim(raw), td["prev_action"].to(raw.dtype)
+    label = rate_label(a_t.to(raw.dtype), prev, rates.control_period, lim)
+    return with_commands(raw, prev, lim), label
+
+
 def normalize_obs(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
     """Raw observations normalised by the env's normaliser (as they are once it has stats)."""
     if obs_norm_module is None or not obs_norm_module.initialized:
@@ -151,12 +166,7 @@ def dagger(
             for _ in range(steps):
                 # The env's normaliser rewrites "observation" in place: the teacher reads the
                 # raw one, rebuilt from the flight outputs and the target.
-                raw = raw_observation(td, throttle=throttled)
-                a_t = teacher(td.clone(False).set("observation", raw))["action"]
-                if rates is not None:
-                    lim = rates.lim(a_t)
-                    a_t = rate_label(a_t, td["prev_action"], rates.control_period, lim)
-                    raw = with_commands(raw, td["prev_action"], lim)
+                raw, a_t = teacher_label(teacher, td, throttle=throttled, rates=rates)
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     if rnn is None:
                         a_s = mean_action(actor, td["observation"])

@@ -139,7 +139,11 @@ class Trainer:
         parts = self._parts()
         del parts["frames"], parts["iteration"]
         self.frames, self.iteration, saved = ckpt.restore_training(
-            path, hidden=self.cfg.net.hidden, critic_input=self.algo.get("critic_input"), **parts
+            path,
+            hidden=self.cfg.net.hidden,
+            critic_input=self.algo.get("critic_input"),
+            action=self.cfg.net.get("action", "position"),
+            **parts,
         )
         changed = config_changes(saved["config"], self.cfg)
         if changed:

@@ -14,9 +14,10 @@ the critic's ``"privileged"`` input, so the task stays Markov. A smoothness opti
 the action parametrisation: the surface total variation over a flight is ``T * sum |a_k|``.
 
 Written once, three ways: the pure maps (:func:`rate_command`, :func:`rate_label`,
-:func:`with_commands`), the TorchRL transform :class:`SurfaceRateAction` that training's env
-stacks first (the env itself stays a position env: reward terms, the benchmark and every
-baseline see position commands), and :class:`~harv_torchrl.policies.rate.RateCommand`, which
+:func:`with_commands`), the TorchRL transform :class:`SurfaceRateAction` in training's env,
+before the observation normaliser (the env itself stays a position env: reward terms, the
+benchmark and every baseline see position commands), and
+:class:`~harv_torchrl.policies.networks.RateCommand`, which
 flies such a policy in any position env (evaluation, the validation split, the exported policy's
 controller).
 """
@@ -89,7 +90,9 @@ class SurfaceRateAction(Transform):
         self._lim: dict | None = None
 
     def lim(self, ref: torch.Tensor) -> dict:
-        if self._lim is None or self._lim["lo"].dtype != ref.dtype:
+        """:func:`limits` in ``ref``'s dtype and on its device."""
+        lim = self._lim
+        if lim is None or lim["lo"].dtype != ref.dtype or lim["lo"].device != ref.device:
             self._lim = limits(dtype=ref.dtype, device=ref.device)
         return self._lim
 

@@ -186,10 +186,13 @@ def test_a_rate_policy_imitates_the_rates_between_commands(bound, cache, env_cfg
     demo = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, action="rate")
     demo.prepare(log=lambda s: None)
     pairs = demonstrations(bound[0], control_period=KNOT_PERIOD, tail_s=demo.cfg["tail_s"])
-    prev, act = pairs["prev_action"], pairs["action"]
-    # in flight order, each command is applied before the next pair (ideal surfaces, in travel)
-    assert torch.allclose(prev[1:], act[:-1])
-    assert torch.allclose(prev[0], bound[0]["initial_surfaces"][0].float())
+    prev, act, who = pairs["prev_action"], pairs["action"], pairs["aircraft"]
+    # in flight order, each command is applied before the aircraft's next pair (ideal
+    # surfaces, in travel); its first pair starts from the surfaces at handover
+    same = who[1:] == who[:-1]
+    assert bool(same.any()) and torch.allclose(prev[1:][same], act[:-1][same])
+    first = torch.cat((torch.ones(1, dtype=torch.bool), ~same))
+    assert torch.allclose(prev[first], bound[0]["initial_surfaces"][who[first]].float())
     lim = limits()
     assert demo.obs.shape == (act.shape[0], 14)
     assert torch.equal(demo.obs[:, :11], pairs["observation"])

@@ -9,14 +9,20 @@ import json
 
 import pytest
 import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from harv_torchrl.controllers import make_controller
+from harv_torchrl.controllers.rl import RLController
 from harv_torchrl.evaluation.scenarios import seed_env
 from harv_torchrl.evaluation.simulate import simulate
 from harv_torchrl.policies.checkpoint import CheckpointError
+from harv_torchrl.policies.networks import make_actor_critic
+from harv_torchrl.policies.policy_io import export_policy, find_obs_norm
+from harv_torchrl.training.builders import make_base_env, make_env
 from harv_torchrl.training.export import export
 from harv_torchrl.training.finetune import finetune
-from harv_torchrl.transforms.surface_rate import limits
+from harv_torchrl.training.teacher import teacher_label
+from harv_torchrl.transforms.surface_rate import find_rate_action, limits, rate_label
 
 from .conftest import TINY, run_train
 
@@ -38,6 +44,8 @@ def test_a_rate_run_trains_and_writes_a_rate_policy(rate_run):
     assert saved["obs_loc"].shape == (14,)  # the eleven entries and the three commands
     metrics = json.loads((rate_run / "best_metrics.json").read_text())
     assert metrics["frames"] > 0 and "control_total_variation" in metrics
+    # the validation split flew it (through the same transform, before the frozen normaliser)
+    assert metrics["validation_success_rate"] >= 0 and "validation_score" in metrics
 
 
 def test_its_controller_flies_a_position_env_with_rate_bounded_commands(rate_run):
@@ -64,6 +72,60 @@ def test_it_exports_with_its_commands_as_inputs_and_rates_as_outputs(rate_run, t
     with torch.no_grad():
         a = module(torch.zeros(8, 14) + torch.linspace(-1, 1, 8)[:, None])
     assert a.shape == (8, 3) and bool((a.abs() <= limits()["rate"] + 1e-6).all())
+
+
+def test_a_trained_actor_flies_its_env_as_its_file_flies_a_position_env(tmp_path):
+    """The training env (transform, normaliser) with the actor, and a plain position env with
+    the controller read back from the actor's policy file: the same commands and states, with
+    a delayed actuator and a partial reset's mix of rows."""
+    torch.manual_seed(0)
+    env_cfg = {"num_envs": 3, "reset_mode": "upset", "control_period": 0.1, "action_delay": 1}
+    env = make_env(env_cfg, {"name": "pbrs"}, gamma=0.99, seed=1, action="rate")
+    net = {"hidden": [16, 16], "action": "rate"}
+    actor, _ = make_actor_critic(net, env)
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.add_(torch.randn_like(p) * 0.5)
+    td = env.reset()
+    for _ in range(10):  # normaliser statistics
+        _, td = env.step_and_maybe_reset(actor(td))
+    find_obs_norm(env).freeze()
+    export_policy(tmp_path, actor, env, "x: 1\n", net, env_cfg, 100)
+    ctrl = RLController(path=tmp_path / "policy.pt")
+    env.set_seed(7)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        inside = env.rollout(15, actor, break_when_any_done=False)
+    outside = make_base_env(env_cfg, seed=7).rollout(15, ctrl, break_when_any_done=False)
+    got, want = outside["next", "applied_action"], inside["next", "applied_action"]
+    assert torch.allclose(got, want, atol=1e-6)
+    assert torch.allclose(outside["next", "plant_state"], inside["next", "plant_state"])
+    assert float((want - inside["prev_action"]).abs().max()) > 0.01  # the commands move
+
+
+def test_the_teachers_label_is_the_rate_to_its_command():
+    """The warm start's labels in a rate env: the teacher reads the eleven entries, the student
+    the fourteen, and flying a label reaches the teacher's command wherever it is in reach."""
+    cfg = {"num_envs": 8, "reset_mode": "upset", "control_period": 0.1}
+    env = make_env(cfg, {"name": "pbrs"}, gamma=0.99,
+                   seed=2, action="rate", normalize=False)  # fmt: skip
+    rates = find_rate_action(env)
+    teacher = make_controller("smc")
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(env.rand_action(td))["next"]
+    lim = limits()
+    cmd = teacher(td.clone(False).set("observation", td["observation"][:, :11]))["action"]
+    # half the aircraft within a period's reach of the (bang-bang) teacher's command
+    near = (cmd - 0.5 * lim["rate"] * 0.1 * cmd.sign()).clamp(lim["lo"], lim["hi"])
+    td["prev_action"][:4] = near[:4]
+    raw, label = teacher_label(teacher, td, rates=rates)
+    assert raw.shape == (8, 14) and torch.allclose(raw[:, 11:], td["prev_action"] / lim["u_max"])
+    assert torch.allclose(label, rate_label(cmd, td["prev_action"], 0.1, lim))
+    flown = env.step(td.clone().set("action", label))["next", "applied_action"]
+    reach = (cmd - td["prev_action"]).abs() <= lim["rate"] * 0.1
+    assert bool(reach.any()) and bool((~reach).any())
+    assert torch.allclose(flown[reach], cmd[reach], atol=1e-6)
+    assert bool((flown[~reach] != cmd[~reach]).all())  # the rest moved at the rate limit
 
 
 def test_tools_that_fly_position_policies_refuse_it(rate_run, tmp_path):

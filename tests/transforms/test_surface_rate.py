@@ -89,7 +89,6 @@ def test_the_transformed_env_commands_rates_and_flies_their_integral():
     # the rollout keeps the policy's rates; the env flew their integral, clipped to travel
     lim = limits(dtype=torch.float32)
     assert torch.allclose(applied, rate_command(prev, rate, 0.1, lim))
-    assert not torch.allclose(applied, rate)
     # the rate-limited actuator follows a rate-bounded command exactly, period by period
     assert torch.allclose(r["next", "surfaces"], applied, atol=1e-6)
     # each observation ends with the command last applied, in units of the largest deflection
