@@ -37,6 +37,7 @@ def measure(horizons: list[int], n: int = 32, per_aircraft: int = 8, seed: int =
         gamma=float(cfg.algo.gamma),
         seed=seed,
         action=cfg.net.get("action", "position"),
+        rate_scale=float(cfg.net.get("rate_scale", 1.0)),
     )
     actor, _ = make_actor_critic(cfg.net, env, critic_key="privileged")
     norm = find_obs_norm(env)

@@ -246,6 +246,7 @@ def profile_cell(spec: dict) -> None:
         device=dev,
         seed=0,
         action=cfg.net.get("action", "position"),
+        rate_scale=float(cfg.net.get("rate_scale", 1.0)),
     )
     actor, _ = make_actor_critic(cfg.net, env)
     base = env.base_env

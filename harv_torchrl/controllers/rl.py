@@ -48,7 +48,8 @@ class RLController(torch.nn.Module):
                     f"policy {self.info['file']!r} commands surface rates but its env_cfg "
                     "gives no control_period to integrate them over"
                 )
-            self.policy = RateCommand(self.policy, float(self.control_period))
+            scale = float(self.info["net_cfg"].get("rate_scale", 1.0))
+            self.policy = RateCommand(self.policy, float(self.control_period), scale)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         with set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -28,7 +28,13 @@ from torchrl.modules import (
 )
 
 from ..checks import ConfigError, Field, Schema, check_block, plain, require
-from ..transforms.surface_rate import ACTIONS, limits, rate_command, with_commands
+from ..transforms.surface_rate import (
+    ACTIONS,
+    MAX_RATE_SCALE,
+    limits,
+    rate_command,
+    with_commands,
+)
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "tanh": nn.Tanh,
@@ -94,6 +100,8 @@ NET: Schema = {
     # what the action means: surface positions (rad) or surface rates (rad/s,
     # harv_torchrl.transforms.surface_rate; the policy then also observes its last command)
     "action": Field("str", choices=ACTIONS, default="position"),
+    # net.action=rate: the rates allowed, times the actuator's rate limits
+    "rate_scale": Field("num", 0, MAX_RATE_SCALE, True, default=1.0),
 }
 
 
@@ -123,7 +131,13 @@ def make_actor_critic(
     net = validate_net(net_cfg)  # types, ranges and choices of every net key (NET)
     from ..transforms.surface_rate import find_rate_action
 
-    rates = find_rate_action(env) is not None
+    found = find_rate_action(env)
+    rates = found is not None
+    require(
+        not rates or found.rate_scale == net["rate_scale"],
+        f"net.rate_scale={net['rate_scale']} but the env's SurfaceRateAction has "
+        f"{getattr(found, 'rate_scale', None)}",
+    )
     require(
         rates == (net["action"] == "rate"),
         f"net.action={net['action']!r} but the env "
@@ -266,12 +280,13 @@ class RateCommand(nn.Module):
     the position command its rate moves to in ``control_period`` s
     (:func:`~harv_torchrl.transforms.surface_rate.rate_command`), the rate itself as ``"rate"``:
     the training env's :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`, on the
-    policy's side. ``policy`` reads the raw observation (its normaliser inside it)."""
+    policy's side. ``policy`` reads the raw observation (its normaliser inside it);
+    ``rate_scale`` is its ``net.rate_scale``."""
 
-    def __init__(self, policy, control_period: float) -> None:
+    def __init__(self, policy, control_period: float, rate_scale: float = 1.0) -> None:
         super().__init__()
         self.policy = policy
-        self.control_period = float(control_period)
+        self.control_period, self.rate_scale = float(control_period), float(rate_scale)
         self._lim: dict | None = None
 
     def forward(self, td):
@@ -283,7 +298,7 @@ class RateCommand(nn.Module):
         obs, prev = td["observation"], td["prev_action"].to(td["observation"].dtype)
         lim = self._lim
         if lim is None or lim["lo"].dtype != obs.dtype or lim["lo"].device != obs.device:
-            self._lim = limits(dtype=obs.dtype, device=obs.device)
+            self._lim = limits(dtype=obs.dtype, device=obs.device, rate_scale=self.rate_scale)
         work = td.clone(False).set("observation", with_commands(obs, prev, self._lim))
         rate = self.policy(work)["action"]
         td.set("rate", rate)

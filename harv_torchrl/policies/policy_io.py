@@ -244,7 +244,8 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = Non
         from ..transforms.surface_rate import SurfaceRateAction
 
         period = float(env_cfg.get("control_period") or 0.1)
-        probe = TransformedEnv(probe, SurfaceRateAction(period))
+        scale = float((obj["net_cfg"] or {}).get("rate_scale", 1.0))
+        probe = TransformedEnv(probe, SurfaceRateAction(period, scale))
     n = probe.observation_spec["observation"].shape[-1]
     loc, scale = _check_norm(obj, n, where)
     try:

@@ -45,11 +45,13 @@ def make_env(
     seed: int = 0,
     normalize: bool = True,
     action: str = "position",
+    rate_scale: float = 1.0,
     **overrides,
 ) -> TransformedEnv:
     """Physics env + the reward's transforms (:func:`reward_stack`) + observation norm +
     episode return/length; ``action="rate"`` (``net.action``) puts
-    :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction` before the norm."""
+    :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction` (``rate_scale``,
+    ``net.rate_scale``) before the norm."""
     from ..transforms.surface_rate import ACTIONS, SurfaceRateAction
 
     require(action in ACTIONS, f"net.action={action!r} is not one of {ACTIONS}")
@@ -61,7 +63,7 @@ def make_env(
             "net.action=rate commands the three surfaces' rates; env.throttle=true adds a "
             "throttle action it does not cover (set one of them back)",
         )
-        parts.append(SurfaceRateAction(base.control_period))
+        parts.append(SurfaceRateAction(base.control_period, rate_scale))
     if normalize:
         parts.append(observation_norm())
     parts += [RewardSum(), StepCounter()]

@@ -47,9 +47,11 @@ class DemoLoss:
         recurrent: bool = False,
         seed: int = 0,
         action: str = "position",
+        rate_scale: float = 1.0,
     ) -> None:
         self.cfg = validate_demos(cfg)
-        self.action = action  # net.action: a rate policy imitates the rates between commands
+        # net.action: a rate policy imitates the rates between commands (net.rate_scale)
+        self.action, self.rate_scale = action, float(rate_scale)
         self.actor, self.env_cfg = actor, dict(env_cfg)
         self.active = self.cfg["n"] > 0
         self.warm_start = self.active and self.cfg["warm_start"]
@@ -104,7 +106,7 @@ class DemoLoss:
         device = self.half.device
         obs, act = pairs["observation"], pairs["action"]
         if self.action == "rate":  # the observation with its last command, the rate as label
-            lim = limits(dtype=obs.dtype)
+            lim = limits(dtype=obs.dtype, rate_scale=self.rate_scale)
             obs = with_commands(obs, pairs["prev_action"], lim)
             act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
         self.obs = obs.to(device)

@@ -87,14 +87,15 @@ def metadata(info: dict, run: str | Path) -> dict:
     observation = observation_names(throttle)
     action = ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())]
     rate = {}
-    if (info.get("net_cfg") or {}).get("action", "position") == "rate":  # net.action=rate
+    net = info.get("net_cfg") or {}
+    if net.get("action", "position") == "rate":  # net.action=rate
         observation += [f"{k} {COMMAND_UNIT}" for k in COMMAND_NAMES]
         action = ["de_rate rad/s", "da_rate rad/s", "dr_rate rad/s"]
         rate = {
             "command": "u_k = clip(u_(k-1) + clip(action, -rate, rate) * control_period_s, "
             "lo, hi), u_(k-1) the last command (the observation's *_cmd entries times its "
             "largest deflection; the surfaces at handover on the first call)",
-            "rate_limits_rad_s": limits()["rate"].tolist(),
+            "rate_limits_rad_s": limits(rate_scale=net.get("rate_scale", 1.0))["rate"].tolist(),
             "surface_limits_rad": [limits()["lo"].tolist(), limits()["hi"].tolist()],
         }
     return {

@@ -44,7 +44,9 @@ class PeriodicEval:
         self.best_score: tuple | None = None
         self.frames = -1  # training frames at the last evaluation
         # a surface-rate actor (net.action=rate) flies these position envs through its rates
-        self.rate = (cfg.get("net") or {}).get("action", "position") == "rate"
+        net = cfg.get("net") or {}
+        self.rate = net.get("action", "position") == "rate"
+        self.rate_scale = float(net.get("rate_scale", 1.0))
         self.period = float(cfg.env.control_period)
 
     def seed_spin(self, frames: int, tag: str = "eval") -> dict[str, float]:
@@ -67,7 +69,9 @@ class PeriodicEval:
         if self.obs_norm is not None and self.obs_norm.initialized:
             policy = TensorDictSequential(frozen_normalizer(self.obs_norm), policy)
         policy = Stateful(policy)
-        rec = simulate(self._eval_base, RateCommand(policy, self.period) if self.rate else policy)
+        if self.rate:
+            policy = RateCommand(policy, self.period, self.rate_scale)
+        rec = simulate(self._eval_base, policy)
         metrics: dict = {
             k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
             for k, v in rec.metrics().items()
@@ -124,7 +128,7 @@ class PeriodicEval:
                 throttle=bool(self.cfg.env.get("throttle", False)),
             )
         weight = float(val.get("smoothness", 0.0) or 0.0)
-        parts = [SurfaceRateAction(self.period)] if self.rate else []
+        parts = [SurfaceRateAction(self.period, self.rate_scale)] if self.rate else []
         parts += [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(
             TransformedEnv(self._val_base, Compose(*parts)),

@@ -59,6 +59,7 @@ class Trainer:
         # Every rule of every group, once, before any work (schema.py).
         checked = validate_config(cfg)
         self.algo, action = checked.algo, checked.net["action"]
+        rate_scale = checked.net["rate_scale"]
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -77,6 +78,7 @@ class Trainer:
             device=self.device,
             seed=int(cfg.seed),
             action=action,
+            rate_scale=rate_scale,
         )
         self.actor, self.critic = make_actor_critic(
             cfg.net, self.env, critic_key=self.algo.get("critic_input", "observation")
@@ -96,6 +98,7 @@ class Trainer:
             recurrent=self.recurrent,
             seed=int(cfg.seed),
             action=action,
+            rate_scale=rate_scale,
         )
         self.ppo = PPOUpdate(
             self.actor,

@@ -37,17 +37,20 @@ ACTIONS: tuple[str, ...] = ("position", "rate")
 #: The names (and unit) of the entries :func:`with_commands` appends.
 COMMAND_NAMES: tuple[str, ...] = ("de_cmd", "da_cmd", "dr_cmd")
 COMMAND_UNIT = "1 (of the largest deflection)"
+#: The largest ``net.rate_scale`` (times the actuator's rate limits).
+MAX_RATE_SCALE = 100.0
 
 
-def limits(*, dtype=torch.float32, device=None) -> dict[str, torch.Tensor]:
+def limits(*, dtype=torch.float32, device=None, rate_scale: float = 1.0) -> dict[str, torch.Tensor]:
     """``lo``, ``hi`` (rad), ``u_max`` (rad, the largest deflection magnitude) and ``rate``
-    (rad/s) of the three surfaces, ``(3,)`` each."""
+    (rad/s: the actuator's rate limits times ``rate_scale``) of the three surfaces, ``(3,)``
+    each."""
     lo, hi = surface_bounds(dtype=dtype, device=device)
     return {
         "lo": lo,
         "hi": hi,
         "u_max": torch.maximum(lo.abs(), hi.abs()),
-        "rate": rate_bounds(dtype=dtype, device=device),
+        "rate": rate_bounds(dtype=dtype, device=device) * float(rate_scale),
     }
 
 
@@ -78,22 +81,27 @@ class SurfaceRateAction(Transform):
     last command (:func:`with_commands`), and each action is turned into the position command
     the env flies (:func:`rate_command`, from the input's ``"prev_action"``) before the step.
     The rollout keeps the policy's rate as ``"action"``; the env's ``"applied_action"`` is the
-    position it flew. Stack it before the observation normaliser. ``control_period`` in s."""
+    position it flew. Stack it before the observation normaliser. ``control_period`` in s;
+    ``rate_scale`` (``net.rate_scale``) multiplies the actuator's rate limits: above 1 the
+    command may run ahead of a rate-limited actuator, as a position command does, and move
+    ideal surfaces faster than the real ones."""
 
     KEYS = ("observation", "privileged")
 
-    def __init__(self, control_period: float) -> None:
+    def __init__(self, control_period: float, rate_scale: float = 1.0) -> None:
         super().__init__(in_keys=[], out_keys=[])
         if not control_period > 0:
             raise ValueError(f"control_period={control_period!r} must be > 0 s")
-        self.control_period = float(control_period)
+        if not 0 < rate_scale <= MAX_RATE_SCALE:
+            raise ValueError(f"rate_scale={rate_scale!r} must be in (0, {MAX_RATE_SCALE}]")
+        self.control_period, self.rate_scale = float(control_period), float(rate_scale)
         self._lim: dict | None = None
 
     def lim(self, ref: torch.Tensor) -> dict:
         """:func:`limits` in ``ref``'s dtype and on its device."""
         lim = self._lim
         if lim is None or lim["lo"].dtype != ref.dtype or lim["lo"].device != ref.device:
-            self._lim = limits(dtype=ref.dtype, device=ref.device)
+            self._lim = limits(dtype=ref.dtype, device=ref.device, rate_scale=self.rate_scale)
         return self._lim
 
     def _extend(self, td: TensorDictBase) -> TensorDictBase:
@@ -155,6 +163,7 @@ __all__ = [
     "ACTIONS",
     "COMMAND_NAMES",
     "COMMAND_UNIT",
+    "MAX_RATE_SCALE",
     "SurfaceRateAction",
     "find_rate_action",
     "limits",

@@ -88,6 +88,7 @@ CASES = [
     ),
     ("net.hidden=[40000,40000]", "train.py: error: net.hidden[0] must be in [1, 4096], got 40000"),
     ("net.action=speed", "train.py: error: net.action='speed' is not one of position, rate"),
+    ("net.rate_scale=0", "train.py: error: net.rate_scale must be in (0, 100], got 0"),
     (
         "net.action=rate env.throttle=true",
         "train.py: error: net.action=rate commands the three surfaces' rates; env.throttle=true "

@@ -66,10 +66,8 @@ def test_the_observation_gains_the_command_in_units_of_the_largest_deflection():
 
 
 def _env(n=3, seed=0, **kw):
-    base = HarvSpinEnv(
-        num_envs=n, reset_mode="upset", seed=seed, control_period=0.1, actuator="rate_limited", **kw
-    )
-    return base
+    kw = {"actuator": "rate_limited"} | kw
+    return HarvSpinEnv(num_envs=n, reset_mode="upset", seed=seed, control_period=0.1, **kw)
 
 
 def test_the_transformed_env_commands_rates_and_flies_their_integral():
@@ -111,22 +109,30 @@ class _Linear(torch.nn.Module):
         return td.set("action", torch.tanh(td["observation"] @ self.w) * 2.0)
 
 
-def test_the_adapter_flies_a_position_env_as_the_transformed_env_flies():
+@pytest.mark.parametrize("scale", [1.0, 3.0])
+def test_the_adapter_flies_a_position_env_as_the_transformed_env_flies(scale):
     policy = _Linear()
-    env = TransformedEnv(_env(seed=5), SurfaceRateAction(0.1))
+    env = TransformedEnv(_env(seed=5, actuator="ideal"), SurfaceRateAction(0.1, scale))
+    assert env.action_spec_unbatched.space.high.tolist() == pytest.approx(
+        (scale * LIM["rate"]).float().tolist()
+    )
     inside = env.rollout(30, policy)
-    outside = _env(seed=5).rollout(30, RateCommand(policy, 0.1))
+    outside = _env(seed=5, actuator="ideal").rollout(30, RateCommand(policy, 0.1, scale))
     assert torch.allclose(inside["next", "applied_action"], outside["next", "applied_action"])
     assert torch.allclose(inside["next", "plant_state"], outside["next", "plant_state"])
     assert torch.allclose(inside["action"], outside["rate"])  # the rate each flew
-    steps = outside["next", "applied_action"] - outside["prev_action"]
+    steps = (outside["next", "applied_action"] - outside["prev_action"]).abs()
     lim = limits(dtype=torch.float32)
-    assert bool((steps.abs() <= lim["rate"] * 0.1 + 1e-6).all())
-    assert float(steps.abs().max()) > 0.5 * float((lim["rate"] * 0.1).min())
+    assert bool((steps <= scale * lim["rate"] * 0.1 + 1e-6).all())
+    # the policy's +/-2 rad/s reach the stabilator's 40 deg/s limit, and past it at scale 3
+    assert bool((steps[..., 0] > 0.9 * lim["rate"][0] * 0.1).any())
+    assert bool((steps[..., 0] > 1.1 * lim["rate"][0] * 0.1).any()) == (scale > 1)
 
 
-def test_a_bad_period_or_a_throttle_is_refused():
+def test_a_bad_period_scale_or_a_throttle_is_refused():
     with pytest.raises(ValueError, match=r"control_period=0 must be > 0 s"):
         SurfaceRateAction(0)
+    with pytest.raises(ValueError, match=r"rate_scale=0 must be in \(0, 100.0\]"):
+        SurfaceRateAction(0.1, 0)
     with pytest.raises(ValueError, match="env.throttle=true is not available with net.action"):
         TransformedEnv(_env(throttle=True), SurfaceRateAction(0.1)).action_spec  # noqa: B018
