@@ -1,6 +1,7 @@
 """The default run's policies shipped in ``docs/policies/smooth/seed0|1|2`` load by path,
 recover the paper's seed spin without the previous default's chatter, and carry the default
-run's configuration (the demonstrations and the priced selection)."""
+run's configuration (the demonstrations and the priced selection); the surface-rate policies
+(``docs/policies/rate/seed0|1``) recover it near the best-known bound within the rate limits."""
 
 from __future__ import annotations
 
@@ -43,3 +44,25 @@ def test_the_previous_default_chatters_there():
     the control rate after the pull-out (64 rad)."""
     m = _seed_spin(POLICIES / "generalist")
     assert m["recovered"] and m["control_total_variation"] > 4 * SMC_SEED_SPIN_TV
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_shipped_rate_policy_recovers_the_seed_spin_near_the_bound_at_the_rate_limits(seed):
+    """``docs/policies/rate/seed0|1`` (``net.action=rate``): the seed spin within 1.2x the
+    best-known recovery, every command within a control period's travel at the rate limits."""
+    from harv_torchrl.evaluation.bounds import load_bound
+    from harv_torchrl.evaluation.scenarios import seed_aircraft
+    from harv_torchrl.transforms.surface_rate import limits
+
+    path = POLICIES / "rate" / f"seed{seed}"
+    policy = make_controller(f"rl={path}")
+    assert policy.action == "rate" and policy.n_obs == 11
+    env = seed_env(seconds=90.0, control_period=control_period_of(policy))
+    rec = simulate(env, policy)
+    m = {k: float(v[0]) for k, v in rec.metrics().items()}
+    best = float(load_bound(seed_aircraft().states)["altitude_lost_ft"][0])
+    assert m["recovered"] and m["altitude_lost_ft"] <= 1.2 * best, (m["altitude_lost_ft"], best)
+    u = rec.surfaces[0, rec.alive[0]]  # ideal surfaces: the commands, one a period
+    assert bool(((u[1:] - u[:-1]).abs() <= limits()["rate"] * 0.1 + 1e-5).all())
+    cfg = yaml.safe_load((path / "config.yaml").read_text())
+    assert cfg["seed"] == seed and cfg["net"]["action"] == "rate"
