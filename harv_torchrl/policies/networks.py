@@ -31,7 +31,7 @@ from ..checks import ConfigError, Field, Schema, check_block, plain, require
 from ..transforms.surface_rate import (
     ACTIONS,
     MAX_RATE_SCALE,
-    limits,
+    SurfaceRateAction,
     rate_command,
     with_commands,
 )
@@ -286,8 +286,8 @@ class RateCommand(nn.Module):
     def __init__(self, policy, control_period: float, rate_scale: float = 1.0) -> None:
         super().__init__()
         self.policy = policy
-        self.control_period, self.rate_scale = float(control_period), float(rate_scale)
-        self._lim: dict | None = None
+        # the training env's transform, for its period, scale and limits (never attached)
+        self.rates = SurfaceRateAction(control_period, rate_scale)
 
     def forward(self, td):
         if "prev_action" not in td.keys():
@@ -296,13 +296,11 @@ class RateCommand(nn.Module):
                 "last command) beside the observation, one call a control period"
             )
         obs, prev = td["observation"], td["prev_action"].to(td["observation"].dtype)
-        lim = self._lim
-        if lim is None or lim["lo"].dtype != obs.dtype or lim["lo"].device != obs.device:
-            self._lim = limits(dtype=obs.dtype, device=obs.device, rate_scale=self.rate_scale)
-        work = td.clone(False).set("observation", with_commands(obs, prev, self._lim))
+        lim, period = self.rates.lim(obs), self.rates.control_period
+        work = td.clone(False).set("observation", with_commands(obs, prev, lim))
         rate = self.policy(work)["action"]
         td.set("rate", rate)
-        td.set("action", rate_command(prev, rate.to(obs.dtype), self.control_period, self._lim))
+        td.set("action", rate_command(prev, rate.to(obs.dtype), period, lim))
         return td
 
 

@@ -57,12 +57,7 @@ def make_env(
     require(action in ACTIONS, f"net.action={action!r} is not one of {ACTIONS}")
     parts = [reward_stack(reward_cfg, gamma=gamma)]  # first: a bad entry fails before any work
     base = make_base_env(env_cfg, device=device, seed=seed, **overrides)
-    if action == "rate":
-        require(
-            not base.throttle,
-            "net.action=rate commands the three surfaces' rates; env.throttle=true adds a "
-            "throttle action it does not cover (set one of them back)",
-        )
+    if action == "rate":  # (it refuses a throttle env itself)
         parts.append(SurfaceRateAction(base.control_period, rate_scale))
     if normalize:
         parts.append(observation_norm())

@@ -24,7 +24,7 @@ from ..checks import ConfigError
 from ..evaluation.bounding import check_warm_starts
 from ..outputs import OutputError, check_output_dir
 from ..policies.checkpoint import CheckpointError
-from ..transforms.surface_rate import limits, rate_label, with_commands
+from ..transforms.surface_rate import rate_label, with_commands
 from .demos import bound_training, demonstrations, resolve_warm
 from .schema import KNOT_PERIOD, check_demos_fit, validate_demos
 from .teacher import mean_action, normalize_obs
@@ -46,12 +46,11 @@ class DemoLoss:
         *,
         recurrent: bool = False,
         seed: int = 0,
-        action: str = "position",
-        rate_scale: float = 1.0,
+        rates=None,
     ) -> None:
         self.cfg = validate_demos(cfg)
-        # net.action: a rate policy imitates the rates between commands (net.rate_scale)
-        self.action, self.rate_scale = action, float(rate_scale)
+        # the env's SurfaceRateAction (net.action=rate): imitate the rates between commands
+        self.rates = rates
         self.actor, self.env_cfg = actor, dict(env_cfg)
         self.active = self.cfg["n"] > 0
         self.warm_start = self.active and self.cfg["warm_start"]
@@ -105,8 +104,8 @@ class DemoLoss:
             ) from None
         device = self.half.device
         obs, act = pairs["observation"], pairs["action"]
-        if self.action == "rate":  # the observation with its last command, the rate as label
-            lim = limits(dtype=obs.dtype, rate_scale=self.rate_scale)
+        if self.rates is not None:  # the observation with its last command, the rate as label
+            lim = self.rates.lim(obs)
             obs = with_commands(obs, pairs["prev_action"], lim)
             act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
         self.obs = obs.to(device)

@@ -183,7 +183,7 @@ def test_a_rate_policy_imitates_the_rates_between_commands(bound, cache, env_cfg
     base = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
     env = TransformedEnv(base, SurfaceRateAction(0.1))
     actor, _ = make_actor_critic({"hidden": [32, 32], "action": "rate"}, env)
-    demo = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, action="rate")
+    demo = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, rates=env.transform)
     demo.prepare(log=lambda s: None)
     pairs = demonstrations(bound[0], control_period=KNOT_PERIOD, tail_s=demo.cfg["tail_s"])
     prev, act, who = pairs["prev_action"], pairs["action"], pairs["aircraft"]
