@@ -45,7 +45,7 @@ def bench_export(policy: str, calls: int = 3000, repeats: int = 5) -> dict:
         {"observation": obs, "time": torch.ones(1, 1), "prev_action": torch.zeros(1, 3)},
         batch_size=[1],
     )
-    if ctrl.action == "rate":  # the exported network reads the last command too (zeros here)
+    if ctrl.action != "position":  # the exported network reads the last command too (zeros)
         obs = torch.cat((obs, torch.zeros(1, 3)), -1)
     rows = {}
     with torch.no_grad():

@@ -9,18 +9,18 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..policies.checkpoint import CheckpointError
-from ..policies.networks import RateCommand, Stateful
+from ..policies.networks import Stateful, command_policy
 from ..policies.policy_io import load_policy
 
 
 class RLController(torch.nn.Module):
     """Policy loaded from a policy file or a run directory (:func:`load_policy`: its
     ``best_policy.pt`` where it has one, else ``policy.pt``; ``info["file"]`` says which);
-    reads the raw ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad (a surface-rate
-    policy, ``net.action=rate``, through :class:`RateCommand`, from the env's ``"prev_action"``
-    too), always in
-    deterministic mode. A recurrent policy (``net.recurrent``) carries its hidden state itself
-    (:class:`Stateful`: zeroed on each aircraft's first step, where ``"time"`` is 0).
+    reads the raw ``"observation"`` (N, 11), writes ``"action"`` (N, 3) rad (a policy that
+    observes its last command, ``net.action=position_observed`` or ``rate``, reads the env's
+    ``"prev_action"`` too, through :func:`command_policy`), always in deterministic mode. A
+    recurrent policy (``net.recurrent``) carries its hidden state itself (:class:`Stateful`:
+    zeroed on each aircraft's first step, where ``"time"`` is 0).
 
     Raises :class:`~harv_torchrl.policies.checkpoint.CheckpointError` for a missing or bad path.
     """
@@ -36,20 +36,19 @@ class RLController(torch.nn.Module):
         self.throttle = bool(env_cfg.get("throttle", False))
         # Act at the rate it was trained at (the evaluation env reads this).
         self.control_period = env_cfg.get("control_period")
-        # A surface-rate policy (net.action=rate) reads its last command too (3 more entries,
-        # appended by RateCommand from the env's "prev_action"), and commands positions here.
+        # A policy that observes its last command (net.action=position_observed or rate)
+        # reads 3 more entries, appended by command_policy from the env's "prev_action"; a
+        # surface-rate one integrates its rates into the position commands it writes here.
         self.action = (self.info.get("net_cfg") or {}).get("action", "position")
         n_net = int(policy[0].module.loc.shape[-1])
-        self.n_obs = n_net - 3 if self.action == "rate" else n_net
-        self.policy = Stateful(policy)
-        if self.action == "rate":
-            if self.control_period is None:
-                raise CheckpointError(
-                    f"policy {self.info['file']!r} commands surface rates but its env_cfg "
-                    "gives no control_period to integrate them over"
-                )
-            scale = float(self.info["net_cfg"].get("rate_scale", 1.0))
-            self.policy = RateCommand(self.policy, float(self.control_period), scale)
+        self.n_obs = n_net if self.action == "position" else n_net - 3
+        if self.action == "rate" and self.control_period is None:
+            raise CheckpointError(
+                f"policy {self.info['file']!r} commands surface rates but its env_cfg "
+                "gives no control_period to integrate them over"
+            )
+        scale = float((self.info.get("net_cfg") or {}).get("rate_scale", 1.0))
+        self.policy = command_policy(Stateful(policy), self.action, self.control_period, scale)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         with set_exploration_type(ExplorationType.DETERMINISTIC):

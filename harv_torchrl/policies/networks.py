@@ -31,6 +31,7 @@ from ..checks import ConfigError, Field, Schema, check_block, plain, require
 from ..transforms.surface_rate import (
     ACTIONS,
     MAX_RATE_SCALE,
+    LastCommandObservation,
     SurfaceRateAction,
     rate_command,
     with_commands,
@@ -97,8 +98,8 @@ NET: Schema = {
     "init_log_std": Field("num", -20, 5, default=0.0),
     "scale_lb": Field("num", 0, 10, True, default=1e-4),
     "loc_bound": Field("num", 0, 1_000, True, null=True, default=None),
-    # what the action means: surface positions (rad) or surface rates (rad/s,
-    # harv_torchrl.transforms.surface_rate; the policy then also observes its last command)
+    # what the action means: surface positions (rad), the same with the last command observed,
+    # or surface rates (rad/s, harv_torchrl.transforms.surface_rate; the last command observed)
     "action": Field("str", choices=ACTIONS, default="position"),
     # net.action=rate: the rates allowed, times the actuator's rate limits
     "rate_scale": Field("num", 0, MAX_RATE_SCALE, True, default=1.0),
@@ -129,20 +130,19 @@ def make_actor_critic(
     state value; reads ``critic_key`` (default ``obs_key``; ``"privileged"`` adds altitude and
     the recovered latch, which the policy does not see); it is never recurrent."""
     net = validate_net(net_cfg)  # types, ranges and choices of every net key (NET)
-    from ..transforms.surface_rate import find_rate_action
+    from ..transforms.surface_rate import find_command_transform
 
-    found = find_rate_action(env)
-    rates = found is not None
+    found = find_command_transform(env)
+    kind = "position" if found is None else found.action
     require(
-        not rates or found.rate_scale == net["rate_scale"],
+        kind != "rate" or found.rate_scale == net["rate_scale"],
         f"net.rate_scale={net['rate_scale']} but the env's SurfaceRateAction has "
         f"{getattr(found, 'rate_scale', None)}",
     )
     require(
-        rates == (net["action"] == "rate"),
-        f"net.action={net['action']!r} but the env "
-        + ("commands surface rates" if rates else "has no SurfaceRateAction transform")
-        + " (training.builders.make_env(..., action=net.action) builds the matching env)",
+        kind == net["action"],
+        f"net.action={net['action']!r} but the env is built for net.action={kind!r} "
+        "(training.builders.make_env(..., action=net.action) builds the matching env)",
     )
     hidden, act = net["hidden"], net["activation"]
     cell = net["recurrent"]  # null, gru or lstm (NET)
@@ -272,36 +272,72 @@ class Stateful(nn.Module):
         return td
 
 
-class RateCommand(nn.Module):
-    """A surface-rate policy (``net.action=rate``) flown in a position env: it reads the env's
-    ``"observation"`` and ``"prev_action"`` (the command last applied), gives the policy its
-    observation with that command appended
-    (:func:`~harv_torchrl.transforms.surface_rate.with_commands`), and writes as ``"action"``
-    the position command its rate moves to in ``control_period`` s
-    (:func:`~harv_torchrl.transforms.surface_rate.rate_command`), the rate itself as ``"rate"``:
-    the training env's :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`, on the
-    policy's side. ``policy`` reads the raw observation (its normaliser inside it);
-    ``rate_scale`` is its ``net.rate_scale``."""
+class ObservedCommand(nn.Module):
+    """A policy that observes its last command (``net.action=position_observed``) flown in a
+    position env: it reads the env's ``"observation"`` and ``"prev_action"`` (the command last
+    applied), gives the policy its observation with that command appended
+    (:func:`~harv_torchrl.transforms.surface_rate.with_commands`) and writes its action: the
+    training env's :class:`~harv_torchrl.transforms.surface_rate.LastCommandObservation`, on
+    the policy's side. ``policy`` reads the raw observation (its normaliser inside it)."""
 
-    def __init__(self, policy, control_period: float, rate_scale: float = 1.0) -> None:
+    def __init__(self, policy, transform=None) -> None:
         super().__init__()
         self.policy = policy
-        # the training env's transform, for its period, scale and limits (never attached)
-        self.rates = SurfaceRateAction(control_period, rate_scale)
+        # the training env's transform, for its limits (never attached to an env)
+        self.transform = LastCommandObservation() if transform is None else transform
+
+    def command(self, prev, action, lim):
+        """The position command the env flies for the policy's ``action``."""
+        return action
 
     def forward(self, td):
         if "prev_action" not in td.keys():
             raise KeyError(
-                'a surface-rate policy (net.action=rate) needs the env\'s "prev_action" (its '
-                "last command) beside the observation, one call a control period"
+                f"a policy that observes its last command (net.action={self.transform.action}) "
+                'needs the env\'s "prev_action" (its last command) beside the observation, one '
+                "call a control period"
             )
         obs, prev = td["observation"], td["prev_action"].to(td["observation"].dtype)
-        lim, period = self.rates.lim(obs), self.rates.control_period
+        lim = self.transform.lim(obs)
         work = td.clone(False).set("observation", with_commands(obs, prev, lim))
-        rate = self.policy(work)["action"]
-        td.set("rate", rate)
-        td.set("action", rate_command(prev, rate.to(obs.dtype), period, lim))
+        action = self.policy(work)["action"]
+        td.set("action", self.command(prev, action.to(obs.dtype), lim))
         return td
+
+
+class RateCommand(ObservedCommand):
+    """A surface-rate policy (``net.action=rate``) flown in a position env: as
+    :class:`ObservedCommand`, and it writes as ``"action"`` the position command its rate moves
+    to in ``control_period`` s (:func:`~harv_torchrl.transforms.surface_rate.rate_command`),
+    the rate itself as ``"rate"``: the training env's
+    :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`, on the policy's side.
+    ``rate_scale`` is its ``net.rate_scale``."""
+
+    def __init__(self, policy, control_period: float, rate_scale: float = 1.0) -> None:
+        super().__init__(policy, SurfaceRateAction(control_period, rate_scale))
+
+    def command(self, prev, action, lim):
+        self._rate = action
+        return rate_command(prev, action, self.transform.control_period, lim)
+
+    def forward(self, td):
+        td = super().forward(td)
+        return td.set("rate", self._rate)
+
+
+def command_policy(policy, action: str, control_period: float | None, rate_scale: float = 1.0):
+    """``policy`` (trained with ``net.action=action``) as a position controller: itself for
+    ``"position"``, else wrapped in :class:`ObservedCommand` or :class:`RateCommand`
+    (``control_period`` s, the one it was trained at, is needed for rates)."""
+    if action == "position":
+        return policy
+    if action == "position_observed":
+        return ObservedCommand(policy)
+    if action != "rate":
+        raise ValueError(f"net.action={action!r} is not one of {ACTIONS}")
+    if control_period is None:
+        raise ValueError("a surface-rate policy needs the control period it was trained at")
+    return RateCommand(policy, float(control_period), rate_scale)
 
 
 __all__ = [
@@ -312,9 +348,11 @@ __all__ = [
     "NET",
     "NET_SPEC",
     "RECURRENT_CELLS",
+    "ObservedCommand",
     "RateCommand",
     "SoftBound",
     "Stateful",
+    "command_policy",
     "loc_scale_module",
     "make_actor_critic",
     "parse_net_spec",

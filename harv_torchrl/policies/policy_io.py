@@ -201,12 +201,14 @@ def policy_file(path: str | Path, name: str | None = None) -> Path:
 
 
 def check_position_policy(info: dict, what: str) -> None:
-    """Raise :class:`CheckpointError` when a loaded policy commands surface rates
-    (``net.action=rate``), for tools that fly its network on position commands (``what``)."""
-    if (info.get("net_cfg") or {}).get("action", "position") != "position":
+    """Raise :class:`CheckpointError` when a loaded policy observes its last command or
+    commands surface rates (``net.action`` other than ``position``), for tools that fly its
+    network on the eleven observations alone (``what``)."""
+    action = (info.get("net_cfg") or {}).get("action", "position")
+    if action != "position":
         raise ckpt.CheckpointError(
-            f"{what} flies position policies; {info.get('file')!r} commands surface rates "
-            "(net.action=rate): evaluate it with harv evaluate --controllers rl=PATH"
+            f"{what} flies net.action=position policies; {info.get('file')!r} was trained with "
+            f"net.action={action}: evaluate it with harv evaluate --controllers rl=PATH"
         )
 
 
@@ -220,8 +222,9 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = Non
     against the observation size; any failure is a :class:`CheckpointError` naming the file.
     Returns ``(policy, info)``; ``policy`` is a ``TensorDictSequential`` (normalise, actor),
     ``info`` its ``frames``, ``env_cfg``, ``net_cfg`` and the ``file`` it was read from. A
-    surface-rate policy (``net.action=rate``) reads the observation with its last command
-    appended and writes rates (:class:`~.networks.RateCommand` flies it in a position env).
+    policy of ``net.action=position_observed`` or ``rate`` reads the observation with its last
+    command appended, and a ``rate`` one writes rates (:func:`~.networks.command_policy` flies
+    either in a position env).
     Use under ``set_exploration_type(ExplorationType.DETERMINISTIC)`` for the mode action.
     """
     from ..envs import HarvSpinEnv
@@ -238,14 +241,19 @@ def load_policy(path: str | Path, *, device: str = "cpu", name: str | None = Non
         device=device,
         throttle=bool(env_cfg.get("throttle", False)),
     )
-    if (obj["net_cfg"] or {}).get("action", "position") == "rate":
+    net_cfg = obj["net_cfg"] or {}
+    if net_cfg.get("action", "position") != "position":
         from torchrl.envs import TransformedEnv
 
-        from ..transforms.surface_rate import SurfaceRateAction
+        from ..transforms.surface_rate import command_transform
 
         period = float(env_cfg.get("control_period") or 0.1)
-        scale = float((obj["net_cfg"] or {}).get("rate_scale", 1.0))
-        probe = TransformedEnv(probe, SurfaceRateAction(period, scale))
+        scale = float(net_cfg.get("rate_scale", 1.0))
+        try:
+            command = command_transform(net_cfg["action"], period, scale)
+        except ValueError as err:
+            raise ckpt.CheckpointError(f"policy {where} has a bad net config: {err}") from None
+        probe = TransformedEnv(probe, command)
     n = probe.observation_spec["observation"].shape[-1]
     loc, scale = _check_norm(obj, n, where)
     try:

@@ -49,16 +49,17 @@ def make_env(
     **overrides,
 ) -> TransformedEnv:
     """Physics env + the reward's transforms (:func:`reward_stack`) + observation norm +
-    episode return/length; ``action="rate"`` (``net.action``) puts
-    :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction` (``rate_scale``,
+    episode return/length; ``action`` (``net.action``) other than ``"position"`` puts its
+    :func:`~harv_torchrl.transforms.surface_rate.command_transform` (``rate_scale``,
     ``net.rate_scale``) before the norm."""
-    from ..transforms.surface_rate import ACTIONS, SurfaceRateAction
+    from ..transforms.surface_rate import ACTIONS, command_transform
 
     require(action in ACTIONS, f"net.action={action!r} is not one of {ACTIONS}")
     parts = [reward_stack(reward_cfg, gamma=gamma)]  # first: a bad entry fails before any work
     base = make_base_env(env_cfg, device=device, seed=seed, **overrides)
-    if action == "rate":  # (it refuses a throttle env itself)
-        parts.append(SurfaceRateAction(base.control_period, rate_scale))
+    command = command_transform(action, base.control_period, rate_scale)
+    if command is not None:  # (it refuses a throttle env itself)
+        parts.append(command)
     if normalize:
         parts.append(observation_norm())
     parts += [RewardSum(), StepCounter()]

@@ -46,11 +46,13 @@ class DemoLoss:
         *,
         recurrent: bool = False,
         seed: int = 0,
-        rates=None,
+        command=None,
     ) -> None:
         self.cfg = validate_demos(cfg)
-        # the env's SurfaceRateAction (net.action=rate): imitate the rates between commands
-        self.rates = rates
+        # the env's find_command_transform (net.action=position_observed or rate): the pairs'
+        # observations gain their last command, and a surface-rate actor imitates the rates
+        # between commands
+        self.command = command
         self.actor, self.env_cfg = actor, dict(env_cfg)
         self.active = self.cfg["n"] > 0
         self.warm_start = self.active and self.cfg["warm_start"]
@@ -104,10 +106,11 @@ class DemoLoss:
             ) from None
         device = self.half.device
         obs, act = pairs["observation"], pairs["action"]
-        if self.rates is not None:  # the observation with its last command, the rate as label
-            lim = self.rates.lim(obs)
+        if self.command is not None:  # the observation with its last command
+            lim = self.command.lim(obs)
             obs = with_commands(obs, pairs["prev_action"], lim)
-            act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
+            if self.command.action == "rate":  # the rate as label
+                act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
         self.obs = obs.to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
         self.act = act.to(device).clamp(self.low, self.high)

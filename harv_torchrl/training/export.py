@@ -6,10 +6,11 @@ The exported module is the deterministic policy with everything inside: observat
 normalisation, the MLP, the tanh squashing into the surface bounds. It reads the raw observation
 ``(N, 11)`` ``[V ft/s, alpha, beta rad, p, q, r rad/s, mu, gamma, alpha_d, beta_d, mu_d rad]``
 (12 with the throttle) and returns the commands ``(N, 3)`` ``[de, da, dr]`` rad (4 with the
-throttle, the last in [0, 1]), with a dynamic batch dimension. A surface-rate policy
-(``net.action=rate``) reads 14 entries, the last three its previous command ``[de_cmd, da_cmd,
-dr_cmd]`` in units of the largest deflection (the surfaces at handover on the first call), and
-returns surface rates ``(N, 3)`` rad/s; its metadata gives the integration rule. The metadata
+throttle, the last in [0, 1]), with a dynamic batch dimension. A policy that observes its last
+command (``net.action=position_observed`` or ``rate``) reads 14 entries, the last three its
+previous command ``[de_cmd, da_cmd, dr_cmd]`` in units of the largest deflection (the surfaces
+at handover on the first call); a surface-rate one (``net.action=rate``) returns surface rates
+``(N, 3)`` rad/s, and its metadata gives the integration rule. The metadata
 holds the control period, the observation and action layouts with units, the frames trained and
 a hash of the training config: for ``torch.export`` (``policy.pt2``) ``metadata.json`` among the
 archive's extra files (``extra = {"metadata.json": ""}; program = torch.export.load(path,
@@ -86,12 +87,21 @@ def metadata(info: dict, run: str | Path) -> dict:
     digest = hashlib.sha256(cfg.read_bytes()).hexdigest() if cfg.exists() else None
     observation = observation_names(throttle)
     action = ["de rad", "da rad", "dr rad", *(("throttle 0..1",) if throttle else ())]
-    rate = {}
+    command = {}  # how a policy that observes its last command is flown
     net = info.get("net_cfg") or {}
-    if net.get("action", "position") == "rate":  # net.action=rate
+    kind = net.get("action", "position")
+    if kind != "position":  # net.action=position_observed or rate: the last command observed
         observation += [f"{k} {COMMAND_UNIT}" for k in COMMAND_NAMES]
+    if kind == "position_observed":
+        command = {
+            "command": "the action is the surface command; the observation's *_cmd entries are "
+            "the last command over its largest deflection (the surfaces at handover on the "
+            "first call)",
+            "surface_limits_rad": [limits()["lo"].tolist(), limits()["hi"].tolist()],
+        }
+    if kind == "rate":
         action = ["de_rate rad/s", "da_rate rad/s", "dr_rate rad/s"]
-        rate = {
+        command = {
             "command": "u_k = clip(u_(k-1) + clip(action, -rate, rate) * control_period_s, "
             "lo, hi), u_(k-1) the last command (the observation's *_cmd entries times its "
             "largest deflection; the surfaces at handover on the first call)",
@@ -103,7 +113,7 @@ def metadata(info: dict, run: str | Path) -> dict:
         "control_period_s": env.get("control_period"),
         "observation": observation,
         "action": action,
-        **rate,
+        **command,
         "frames": info.get("frames"),
         # the file it was read from (a run directory's best_policy.pt where it has one)
         "source": Path(info["file"]).name if info.get("file") else None,

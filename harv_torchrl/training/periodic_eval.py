@@ -21,9 +21,9 @@ from ..evaluation.simulate import simulate
 from ..outputs import write_atomic
 from ..plotting import twelve_panel
 from ..policies.checkpoint import BEST_POLICY_NAME
-from ..policies.networks import RateCommand, Stateful
+from ..policies.networks import Stateful, command_policy
 from ..policies.policy_io import frozen_normalizer
-from ..transforms.surface_rate import SurfaceRateAction
+from ..transforms.surface_rate import command_transform
 from .logging import RunLogger
 
 #: Generator seed of the trainer's validation departures (training bank: 0; benchmark: 1,000,003+).
@@ -43,9 +43,10 @@ class PeriodicEval:
         self.val_n, self.val_every = int(val.get("n", 0)), int(val.get("every", 20))
         self.best_score: tuple | None = None
         self.frames = -1  # training frames at the last evaluation
-        # a surface-rate actor (net.action=rate) flies these position envs through its rates
+        # an actor that observes its last command (net.action=position_observed or rate) flies
+        # these position envs through command_policy / command_transform
         net = cfg.get("net") or {}
-        self.rate = net.get("action", "position") == "rate"
+        self.action = net.get("action", "position")
         self.rate_scale = float(net.get("rate_scale", 1.0))
         self.period = float(cfg.env.control_period)
 
@@ -68,9 +69,7 @@ class PeriodicEval:
         policy = self.actor
         if self.obs_norm is not None and self.obs_norm.initialized:
             policy = TensorDictSequential(frozen_normalizer(self.obs_norm), policy)
-        policy = Stateful(policy)
-        if self.rate:
-            policy = RateCommand(policy, self.period, self.rate_scale)
+        policy = command_policy(Stateful(policy), self.action, self.period, self.rate_scale)
         rec = simulate(self._eval_base, policy)
         metrics: dict = {
             k: bool(v[0]) if v.dtype == torch.bool else float(v[0])
@@ -128,7 +127,8 @@ class PeriodicEval:
                 throttle=bool(self.cfg.env.get("throttle", False)),
             )
         weight = float(val.get("smoothness", 0.0) or 0.0)
-        parts = [SurfaceRateAction(self.period, self.rate_scale)] if self.rate else []
+        command = command_transform(self.action, self.period, self.rate_scale)
+        parts = [command] if command is not None else []
         parts += [self.obs_norm.frozen_copy()] if self.obs_norm is not None else []
         rec = simulate(
             TransformedEnv(self._val_base, Compose(*parts)),

@@ -334,8 +334,9 @@ def validate_config(cfg) -> Checked:
     check_frames_per_batch(algo["frames_per_batch"], env.num_envs)
     require(
         net["action"] == "position" or not env.throttle,
-        "net.action=rate commands the three surfaces' rates; env.throttle=true adds a throttle "
-        "action it does not cover (set net.action=position or env.throttle=false)",
+        f"net.action={net['action']} observes or commands the three surfaces only; "
+        "env.throttle=true adds a throttle action it does not cover (set net.action=position "
+        "or env.throttle=false)",
     )
     if algo["demos"]["n"] > 0:  # before any env, bank or bound is built
         check_demos_fit(net["recurrent"], env.throttle, env.control_period)

@@ -33,7 +33,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..checks import ConfigError
 from ..controllers import make_controller
 from ..dynamics.state import OBSERVED
-from ..transforms.surface_rate import find_rate_action, rate_label, with_commands
+from ..transforms.surface_rate import find_command_transform, rate_label, with_commands
 
 
 def _policy_net(actor):
@@ -76,19 +76,22 @@ def raw_observation(td, *, throttle: bool = False) -> torch.Tensor:
     return torch.cat(parts + ([td["throttle"]] if throttle else []), -1)
 
 
-def teacher_label(teacher, td, *, throttle: bool = False, rates=None):
+def teacher_label(teacher, td, *, throttle: bool = False, command=None):
     """``(raw, label)`` at an env state ``td``: the student's observation before its
-    normaliser (:func:`raw_observation`) and the teacher's action on it. With ``rates`` (the
-    env's :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`) the observation
-    gains the last command and the label is the rate from it to the teacher's position
-    (:func:`~harv_torchrl.transforms.surface_rate.rate_label`); the teacher reads the eleven."""
+    normaliser (:func:`raw_observation`) and the teacher's action on it. With ``command`` (the
+    env's :func:`~harv_torchrl.transforms.surface_rate.find_command_transform`) the observation
+    gains the last command, and for a
+    :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction` the label is the rate from
+    it to the teacher's position (:func:`~harv_torchrl.transforms.surface_rate.rate_label`);
+    the teacher reads the eleven."""
     raw = raw_observation(td, throttle=throttle)
     a_t = teacher(td.clone(False).set("observation", raw))["action"]
-    if rates is None:
+    if command is None:
         return raw, a_t
-    lim, prev = rates.lim(raw), td["prev_action"].to(raw.dtype)
-    label = rate_label(a_t.to(raw.dtype), prev, rates.control_period, lim)
-    return with_commands(raw, prev, lim), label
+    lim, prev = command.lim(raw), td["prev_action"].to(raw.dtype)
+    if command.action == "rate":
+        a_t = rate_label(a_t.to(raw.dtype), prev, command.control_period, lim)
+    return with_commands(raw, prev, lim), a_t
 
 
 def normalize_obs(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:
@@ -133,9 +136,10 @@ def dagger(
         from ..controllers.throttle import ThrottleProcedure
 
         teacher = ThrottleProcedure(teacher)  # idle, then military power once recovered
-    # A surface-rate actor (net.action=rate): it reads its last command too, and the teacher's
-    # positions become the rates that reach them (rate_label) before they are labels or flown.
-    rates = find_rate_action(env)
+    # An actor that reads its last command too (net.action=position_observed or rate); for a
+    # surface-rate one the teacher's positions become the rates that reach them (rate_label)
+    # before they are labels or flown.
+    command = find_command_transform(env)
     spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
     low, high = spec.space.low, spec.space.high
     half = (high - low) / 2
@@ -166,7 +170,7 @@ def dagger(
             for _ in range(steps):
                 # The env's normaliser rewrites "observation" in place: the teacher reads the
                 # raw one, rebuilt from the flight outputs and the target.
-                raw, a_t = teacher_label(teacher, td, throttle=throttled, rates=rates)
+                raw, a_t = teacher_label(teacher, td, throttle=throttled, command=command)
                 with set_exploration_type(ExplorationType.DETERMINISTIC):
                     if rnn is None:
                         a_s = mean_action(actor, td["observation"])

@@ -38,7 +38,7 @@ from ..outputs import warn, write_atomic
 from ..policies.checkpoint import CHECKPOINT_NAME, atomic_save
 from ..policies.networks import make_actor_critic, recurrent_module, recurrent_transforms
 from ..policies.policy_io import export_policy, find_obs_norm
-from ..transforms.surface_rate import find_rate_action
+from ..transforms.surface_rate import find_command_transform
 from . import checkpoint as ckpt
 from .builders import make_env, make_logger, make_loss, make_optimizer
 from .demo_loss import DemoLoss
@@ -98,7 +98,7 @@ class Trainer:
             OmegaConf.to_container(cfg.env, resolve=True),
             recurrent=self.recurrent,
             seed=int(cfg.seed),
-            rates=find_rate_action(self.env),
+            command=find_command_transform(self.env),
         )
         self.ppo = PPOUpdate(
             self.actor,

@@ -13,13 +13,19 @@ follows it exactly). The policy observes that integrator state, ``u_{k-1} / u_ma
 the critic's ``"privileged"`` input, so the task stays Markov. A smoothness option built into
 the action parametrisation: the surface total variation over a flight is ``T * sum |a_k|``.
 
+The option has two effects, and ``net.action=position_observed`` keeps only the first: a
+position policy (the paper's action) that observes its last command the same way
+(:class:`LastCommandObservation`, the observation part of the transform alone). With it the
+default reward's action-rate term, a function of the last command, becomes a function of what
+the policy sees.
+
 Written once, three ways: the pure maps (:func:`rate_command`, :func:`rate_label`,
-:func:`with_commands`), the TorchRL transform :class:`SurfaceRateAction` in training's env,
-before the observation normaliser (the env itself stays a position env: reward terms, the
-benchmark and every baseline see position commands), and
-:class:`~harv_torchrl.policies.networks.RateCommand`, which
-flies such a policy in any position env (evaluation, the validation split, the exported policy's
-controller).
+:func:`with_commands`), the TorchRL transforms (:func:`command_transform`:
+:class:`LastCommandObservation`, :class:`SurfaceRateAction`) in training's env, before the
+observation normaliser (the env itself stays a position env: reward terms, the benchmark and
+every baseline see position commands), and
+:func:`~harv_torchrl.policies.networks.command_policy`, which flies such a policy in any position
+env (evaluation, the validation split, the exported policy's controller).
 """
 
 from __future__ import annotations
@@ -31,9 +37,10 @@ from torchrl.envs.transforms import Transform
 
 from ..dynamics import rate_bounds, surface_bounds
 
-#: ``net.action``: what the policy's action means: surface positions (rad, the paper's) or
-#: surface rates (rad/s, this module).
-ACTIONS: tuple[str, ...] = ("position", "rate")
+#: ``net.action``: what the policy's action means and whether it observes its last command:
+#: surface positions (rad, the paper's), surface positions with the last command observed, or
+#: surface rates (rad/s, this module; the last command observed).
+ACTIONS: tuple[str, ...] = ("position", "position_observed", "rate")
 #: The names (and unit) of the entries :func:`with_commands` appends.
 COMMAND_NAMES: tuple[str, ...] = ("de_cmd", "da_cmd", "dr_cmd")
 COMMAND_UNIT = "1 (of the largest deflection)"
@@ -75,26 +82,20 @@ def with_commands(obs, prev, lim: dict) -> torch.Tensor:
     return torch.cat((obs, prev / lim["u_max"]), -1)
 
 
-class SurfaceRateAction(Transform):
-    """The rate action on a :class:`~harv_torchrl.envs.HarvSpinEnv` (module docstring): its
-    action spec becomes the rate limits, its ``"observation"`` and ``"privileged"`` gain the
-    last command (:func:`with_commands`), and each action is turned into the position command
-    the env flies (:func:`rate_command`, from the input's ``"prev_action"``) before the step.
-    The rollout keeps the policy's rate as ``"action"``; the env's ``"applied_action"`` is the
-    position it flew. Stack it before the observation normaliser. ``control_period`` in s;
-    ``rate_scale`` (``net.rate_scale``) multiplies the actuator's rate limits: above 1 the
-    command may run ahead of a rate-limited actuator, as a position command does, and move
-    ideal surfaces faster than the real ones."""
+class LastCommandObservation(Transform):
+    """The last command in the policy's inputs (``net.action=position_observed``, and the
+    observation part of :class:`SurfaceRateAction`): the ``"observation"`` and ``"privileged"``
+    of a :class:`~harv_torchrl.envs.HarvSpinEnv` gain its ``"prev_action"`` in units of each
+    surface's largest deflection (:func:`with_commands`); the action is unchanged. Stack it
+    before the observation normaliser."""
 
     KEYS = ("observation", "privileged")
+    #: the ``net.action`` this transform implements
+    action = "position_observed"
 
-    def __init__(self, control_period: float, rate_scale: float = 1.0) -> None:
+    def __init__(self) -> None:
         super().__init__(in_keys=[], out_keys=[])
-        if not control_period > 0:
-            raise ValueError(f"control_period={control_period!r} must be > 0 s")
-        if not 0 < rate_scale <= MAX_RATE_SCALE:
-            raise ValueError(f"rate_scale={rate_scale!r} must be in (0, {MAX_RATE_SCALE}]")
-        self.control_period, self.rate_scale = float(control_period), float(rate_scale)
+        self.rate_scale = 1.0
         self._lim: dict | None = None
 
     def lim(self, ref: torch.Tensor) -> dict:
@@ -106,6 +107,12 @@ class SurfaceRateAction(Transform):
 
     def _extend(self, td: TensorDictBase) -> TensorDictBase:
         prev = td.get("prev_action")
+        if prev.shape[-1] != 3:
+            raise ValueError(
+                f"net.action={self.action} observes the three surfaces' last command, got a "
+                f"last action of {prev.shape[-1]} (env.throttle=true is not available with "
+                f"net.action={self.action})"
+            )
         lim = self.lim(prev)
         for key in self.KEYS:
             if key in td.keys():
@@ -117,13 +124,6 @@ class SurfaceRateAction(Transform):
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
         return self._extend(tensordict_reset)
-
-    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        rate = tensordict.get("action")
-        cmd = rate_command(
-            tensordict.get("prev_action").to(rate.dtype), rate, self.control_period, self.lim(rate)
-        )
-        return tensordict.set("action", cmd)
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         for key in self.KEYS:
@@ -141,9 +141,45 @@ class SurfaceRateAction(Transform):
             return action_spec
         if action_spec.shape[-1] != 3:
             raise ValueError(
-                f"surface-rate actions need the three surfaces as the action, got an action of "
-                f"{action_spec.shape[-1]} (env.throttle=true is not available with net.action=rate)"
+                f"net.action={self.action} needs the three surfaces as the action, got an "
+                f"action of {action_spec.shape[-1]} (env.throttle=true is not available with "
+                f"net.action={self.action})"
             )
+        return action_spec
+
+
+class SurfaceRateAction(LastCommandObservation):
+    """The rate action on a :class:`~harv_torchrl.envs.HarvSpinEnv` (module docstring): its
+    action spec becomes the rate limits, its ``"observation"`` and ``"privileged"`` gain the
+    last command (:class:`LastCommandObservation`), and each action is turned into the position
+    command the env flies (:func:`rate_command`, from the input's ``"prev_action"``) before the
+    step. The rollout keeps the policy's rate as ``"action"``; the env's ``"applied_action"`` is
+    the position it flew. Stack it before the observation normaliser. ``control_period`` in s;
+    ``rate_scale`` (``net.rate_scale``) multiplies the actuator's rate limits: above 1 the
+    command may run ahead of a rate-limited actuator, as a position command does, and move
+    ideal surfaces faster than the real ones."""
+
+    action = "rate"
+
+    def __init__(self, control_period: float, rate_scale: float = 1.0) -> None:
+        super().__init__()
+        if not control_period > 0:
+            raise ValueError(f"control_period={control_period!r} must be > 0 s")
+        if not 0 < rate_scale <= MAX_RATE_SCALE:
+            raise ValueError(f"rate_scale={rate_scale!r} must be in (0, {MAX_RATE_SCALE}]")
+        self.control_period, self.rate_scale = float(control_period), float(rate_scale)
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        rate = tensordict.get("action")
+        cmd = rate_command(
+            tensordict.get("prev_action").to(rate.dtype), rate, self.control_period, self.lim(rate)
+        )
+        return tensordict.set("action", cmd)
+
+    def transform_action_spec(self, action_spec):
+        action_spec = super().transform_action_spec(action_spec)
+        if isinstance(action_spec, Composite):
+            return action_spec
         rate = self.lim(action_spec.space.low)["rate"].expand(action_spec.shape)
         return Bounded(
             low=-rate, high=rate, shape=action_spec.shape, dtype=action_spec.dtype,
@@ -151,12 +187,25 @@ class SurfaceRateAction(Transform):
         )  # fmt: skip
 
 
-def find_rate_action(env) -> SurfaceRateAction | None:
-    """The :class:`SurfaceRateAction` among a ``TransformedEnv``'s transforms, if any."""
+def command_transform(
+    action: str, control_period: float, rate_scale: float = 1.0
+) -> LastCommandObservation | None:
+    """The transform that gives a position env the action ``action`` (``net.action``): none
+    for ``"position"``, :class:`LastCommandObservation` or :class:`SurfaceRateAction`."""
+    if action not in ACTIONS:
+        raise ValueError(f"net.action={action!r} is not one of {ACTIONS}")
+    if action == "rate":
+        return SurfaceRateAction(control_period, rate_scale)
+    return LastCommandObservation() if action == "position_observed" else None
+
+
+def find_command_transform(env) -> LastCommandObservation | None:
+    """The :class:`LastCommandObservation` (or :class:`SurfaceRateAction`) among a
+    ``TransformedEnv``'s transforms, if any: its ``action`` is the env's ``net.action``."""
     transform = getattr(env, "transform", None)
     if transform is None:
         return None
-    return next((m for m in transform.modules() if isinstance(m, SurfaceRateAction)), None)
+    return next((m for m in transform.modules() if isinstance(m, LastCommandObservation)), None)
 
 
 __all__ = [
@@ -164,8 +213,10 @@ __all__ = [
     "COMMAND_NAMES",
     "COMMAND_UNIT",
     "MAX_RATE_SCALE",
+    "LastCommandObservation",
     "SurfaceRateAction",
-    "find_rate_action",
+    "command_transform",
+    "find_command_transform",
     "limits",
     "rate_command",
     "rate_label",

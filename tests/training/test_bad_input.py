@@ -87,12 +87,16 @@ CASES = [
         "train.py: error: env.failure_penalty must be in [0, 1e+06], got 1e+308",
     ),
     ("net.hidden=[40000,40000]", "train.py: error: net.hidden[0] must be in [1, 4096], got 40000"),
-    ("net.action=speed", "train.py: error: net.action='speed' is not one of position, rate"),
+    (
+        "net.action=speed",
+        "train.py: error: net.action='speed' is not one of position, position_observed, rate",
+    ),
     ("net.rate_scale=0", "train.py: error: net.rate_scale must be in (0, 100], got 0"),
     (
         "net.action=rate env.throttle=true",
-        "train.py: error: net.action=rate commands the three surfaces' rates; env.throttle=true "
-        "adds a throttle action it does not cover (set net.action=position or env.throttle=false)",
+        "train.py: error: net.action=rate observes or commands the three surfaces only; "
+        "env.throttle=true adds a throttle action it does not cover (set net.action=position "
+        "or env.throttle=false)",
     ),
     (
         "+algo.totl_frames=100",

@@ -173,17 +173,22 @@ def test_the_term_teaches_an_actor(bound, cache, env_cfg):
     assert demo.loss(norm, 1.0)[1]["demo"] < 0.5 * first
 
 
-def test_a_rate_policy_imitates_the_rates_between_commands(bound, cache, env_cfg):
+def test_a_command_observing_policy_imitates_from_its_last_command(bound, cache, env_cfg):
     """``net.action=rate``: each pair's observation gains the command applied before it, and
-    its label is the rate from that command to the demonstrated one, within the rate limits."""
+    its label is the rate from that command to the demonstrated one, within the rate limits;
+    ``position_observed``: the same observation, the demonstrated command as label."""
     from torchrl.envs import TransformedEnv
 
-    from harv_torchrl.transforms.surface_rate import SurfaceRateAction, limits
+    from harv_torchrl.transforms.surface_rate import (
+        LastCommandObservation,
+        SurfaceRateAction,
+        limits,
+    )
 
     base = HarvSpinEnv(num_envs=1, reset_mode="upset", seed=0)
     env = TransformedEnv(base, SurfaceRateAction(0.1))
     actor, _ = make_actor_critic({"hidden": [32, 32], "action": "rate"}, env)
-    demo = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, rates=env.transform)
+    demo = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, command=env.transform)
     demo.prepare(log=lambda s: None)
     pairs = demonstrations(bound[0], control_period=KNOT_PERIOD, tail_s=demo.cfg["tail_s"])
     prev, act, who = pairs["prev_action"], pairs["action"], pairs["aircraft"]
@@ -201,6 +206,13 @@ def test_a_rate_policy_imitates_the_rates_between_commands(bound, cache, env_cfg
     assert torch.allclose(demo.act, want, atol=1e-5)
     assert bool((demo.act.abs() == lim["rate"]).any())  # a bang-bang history meets the limit
     assert bool((demo.act.abs() < 0.5 * lim["rate"]).any())
+    # net.action=position_observed: the same observations, the demonstrated positions as labels
+    env = TransformedEnv(base, LastCommandObservation())
+    actor, _ = make_actor_critic({"hidden": [32, 32], "action": "position_observed"}, env)
+    seen = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, command=env.transform)
+    seen.prepare(log=lambda s: None)
+    assert torch.equal(seen.obs, demo.obs)
+    assert torch.allclose(seen.act, act.clamp(seen.low, seen.high))
 
 
 class _Norm:

@@ -1,6 +1,7 @@
-"""Surface-rate actions (``net.action=rate``): the maps against hand-computed values, the
-transform on the real env (its specs, the position it flies, the command it observes), and the
-policy-side adapter flying a position env exactly as the transformed env flies."""
+"""Surface-rate actions (``net.action=rate``) and the observed last command
+(``net.action=position_observed``): the maps against hand-computed values, the transforms on the
+real env (their specs, the position flown, the command observed), and the policy-side adapters
+flying a position env exactly as the transformed env flies."""
 
 from __future__ import annotations
 
@@ -12,10 +13,12 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from harv_torchrl.envs import HarvSpinEnv
-from harv_torchrl.policies.networks import RateCommand
+from harv_torchrl.policies.networks import ObservedCommand, RateCommand, command_policy
 from harv_torchrl.transforms.surface_rate import (
+    LastCommandObservation,
     SurfaceRateAction,
-    find_rate_action,
+    command_transform,
+    find_command_transform,
     limits,
     rate_command,
     rate_label,
@@ -72,7 +75,7 @@ def _env(n=3, seed=0, **kw):
 
 def test_the_transformed_env_commands_rates_and_flies_their_integral():
     env = TransformedEnv(_env(), SurfaceRateAction(0.1))
-    assert find_rate_action(env) is env.transform
+    assert find_command_transform(env) is env.transform
     check_env_specs(env)
     spec = env.action_spec_unbatched
     assert spec.space.high.tolist() == pytest.approx(LIM["rate"].float().tolist())
@@ -97,6 +100,45 @@ def test_the_transformed_env_commands_rates_and_flies_their_integral():
     assert torch.equal(nxt["observation"][..., 8:11], nxt["target"])
 
 
+def test_the_observed_command_transform_keeps_the_position_action():
+    env = TransformedEnv(_env(), LastCommandObservation())
+    assert find_command_transform(env) is env.transform and env.transform.action == (
+        "position_observed"
+    )
+    check_env_specs(env)
+    base = _env()
+    assert env.action_spec_unbatched == base.action_spec_unbatched  # surface positions, rad
+    assert env.observation_spec["observation"].shape[-1] == 14
+    assert env.observation_spec["privileged"].shape[-1] == 16
+    torch.manual_seed(0)
+    r = env.rollout(20)  # random positions
+    applied = r["next", "applied_action"]
+    assert torch.equal(applied, r["action"])  # the action is flown as it is
+    lim = limits(dtype=torch.float32)
+    assert torch.allclose(r["next", "observation"][..., 11:], applied / lim["u_max"])
+    assert torch.allclose(r["observation"][:, 1:, 11:], applied[:, :-1] / lim["u_max"])
+
+
+def test_the_command_transform_and_policy_follow_net_action():
+    assert command_transform("position", 0.1) is None
+    assert type(command_transform("position_observed", 0.1)) is LastCommandObservation
+    rates = command_transform("rate", 0.2, 3.0)
+    assert type(rates) is SurfaceRateAction and (rates.control_period, rates.rate_scale) == (
+        0.2,
+        3.0,
+    )
+    policy = torch.nn.Identity()
+    assert command_policy(policy, "position", None) is policy
+    assert type(command_policy(policy, "position_observed", None)) is ObservedCommand
+    assert type(command_policy(policy, "rate", 0.1)) is RateCommand
+    with pytest.raises(ValueError, match=r"net.action='speed' is not one of"):
+        command_transform("speed", 0.1)
+    with pytest.raises(ValueError, match=r"net.action='speed' is not one of"):
+        command_policy(policy, "speed", 0.1)
+    with pytest.raises(ValueError, match="needs the control period"):
+        command_policy(policy, "rate", None)
+
+
 class _Linear(torch.nn.Module):
     """A fixed linear rate policy of the extended observation (a stand-in network)."""
 
@@ -107,6 +149,19 @@ class _Linear(torch.nn.Module):
 
     def forward(self, td):
         return td.set("action", torch.tanh(td["observation"] @ self.w) * 2.0)
+
+
+class _Clipped(torch.nn.Module):
+    """The stand-in's output as surface positions inside travel."""
+
+    def __init__(self, policy):
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, td):
+        a = self.policy(td)["action"] * 0.2
+        lim = limits(dtype=a.dtype)
+        return td.set("action", torch.maximum(torch.minimum(a, lim["hi"]), lim["lo"]))
 
 
 @pytest.mark.parametrize("scale", [1.0, 3.0])
@@ -121,6 +176,12 @@ def test_the_adapter_flies_a_position_env_as_the_transformed_env_flies(scale):
     assert torch.allclose(inside["next", "applied_action"], outside["next", "applied_action"])
     assert torch.allclose(inside["next", "plant_state"], outside["next", "plant_state"])
     assert torch.allclose(inside["action"], outside["rate"])  # the rate each flew
+    # the same for the observed command: a position policy of the 14 entries
+    observed = _env(seed=5, actuator="ideal").rollout(30, ObservedCommand(_Clipped(policy)))
+    env = TransformedEnv(_env(seed=5, actuator="ideal"), LastCommandObservation())
+    flown = env.rollout(30, _Clipped(policy))
+    assert torch.allclose(observed["next", "applied_action"], flown["next", "applied_action"])
+    assert torch.allclose(observed["next", "plant_state"], flown["next", "plant_state"])
     steps = (outside["next", "applied_action"] - outside["prev_action"]).abs()
     lim = limits(dtype=torch.float32)
     assert bool((steps <= scale * lim["rate"] * 0.1 + 1e-6).all())
@@ -136,3 +197,5 @@ def test_a_bad_period_scale_or_a_throttle_is_refused():
         SurfaceRateAction(0.1, 0)
     with pytest.raises(ValueError, match="env.throttle=true is not available with net.action"):
         TransformedEnv(_env(throttle=True), SurfaceRateAction(0.1)).action_spec  # noqa: B018
+    with pytest.raises(ValueError, match="not available with net.action=position_observed"):
+        TransformedEnv(_env(throttle=True), LastCommandObservation()).action_spec  # noqa: B018

@@ -1,7 +1,9 @@
-"""``net.action=rate`` end to end in a tiny config: the default warm start (its teacher's positions
-turned into rates) and PPO train a rate policy; its files load as a controller that flies any
-position env with rate-bounded commands; it exports with its command inputs and rate outputs; and
-tools that fly position policies refuse it in one line."""
+"""``net.action=rate`` and ``net.action=position_observed`` end to end in a tiny config: the
+default warm start (for rates, its teacher's positions turned into rates) and PPO train such a
+policy; its files load as a controller that flies any position env (a rate policy with
+rate-bounded commands); it exports with its command inputs (and rate outputs); a trained actor
+in its env flies as its file does in a position env; and tools that fly position policies
+refuse it in one line."""
 
 from __future__ import annotations
 
@@ -22,27 +24,46 @@ from harv_torchrl.training.builders import make_base_env, make_env
 from harv_torchrl.training.export import export
 from harv_torchrl.training.finetune import finetune
 from harv_torchrl.training.teacher import teacher_label
-from harv_torchrl.transforms.surface_rate import find_rate_action, limits, rate_label
+from harv_torchrl.transforms.surface_rate import find_command_transform, limits, rate_label
 
 from .conftest import TINY, run_train
 
+MODES = ("rate", "position_observed")
 
-@pytest.fixture(scope="module")
-def rate_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("rate_run")
-    proc = run_train([*TINY, "net.action=rate", f"hydra.run.dir={run_dir}"])
+
+def _train(tmp_path_factory, action):
+    run_dir = tmp_path_factory.mktemp(f"{action}_run")
+    proc = run_train([*TINY, f"net.action={action}", f"hydra.run.dir={run_dir}"])
     assert proc.returncode == 0, proc.stderr[-3000:]
     (run_dir / "stdout.txt").write_text(proc.stdout + proc.stderr)
     return run_dir
 
 
-def test_a_rate_run_trains_and_writes_a_rate_policy(rate_run):
-    log = (rate_run / "stdout.txt").read_text()
-    assert "teacher pare_smc" in log  # the default warm start ran on rate labels
-    saved = torch.load(rate_run / "policy.pt", weights_only=True)
-    assert saved["net_cfg"]["action"] == "rate"
+@pytest.fixture(scope="module")
+def rate_run(tmp_path_factory):
+    return _train(tmp_path_factory, "rate")
+
+
+@pytest.fixture(scope="module")
+def observed_run(tmp_path_factory):
+    return _train(tmp_path_factory, "position_observed")
+
+
+@pytest.fixture(params=MODES)
+def mode_run(request):
+    return request.param, request.getfixturevalue(
+        "rate_run" if request.param == "rate" else "observed_run"
+    )
+
+
+def test_a_run_trains_and_writes_its_policy(mode_run):
+    action, run = mode_run
+    log = (run / "stdout.txt").read_text()
+    assert "teacher pare_smc" in log  # the default warm start ran (on rate labels for rates)
+    saved = torch.load(run / "policy.pt", weights_only=True)
+    assert saved["net_cfg"]["action"] == action
     assert saved["obs_loc"].shape == (14,)  # the eleven entries and the three commands
-    metrics = json.loads((rate_run / "best_metrics.json").read_text())
+    metrics = json.loads((run / "best_metrics.json").read_text())
     assert metrics["frames"] > 0 and "control_total_variation" in metrics
     # the validation split flew it (through the same transform, before the frozen normaliser)
     assert metrics["validation_success_rate"] >= 0 and "validation_score" in metrics
@@ -74,14 +95,39 @@ def test_it_exports_with_its_commands_as_inputs_and_rates_as_outputs(rate_run, t
     assert a.shape == (8, 3) and bool((a.abs() <= limits()["rate"] + 1e-6).all())
 
 
-def test_a_trained_actor_flies_its_env_as_its_file_flies_a_position_env(tmp_path):
+def test_an_observed_command_policy_flies_and_exports_positions(observed_run, tmp_path):
+    ctrl = make_controller(f"rl={observed_run}")
+    assert ctrl.action == "position_observed" and ctrl.n_obs == 11
+    env = seed_env({"control_period": 0.1}, seconds=4.0)
+    rec = simulate(env, ctrl, seconds=4.0)
+    u = rec.surfaces[0, rec.alive[0]]
+    lim = limits(dtype=u.dtype)
+    assert bool(((u >= lim["lo"] - 1e-6) & (u <= lim["hi"] + 1e-6)).all())
+    assert float((u[1:] - u[:-1]).abs().sum()) > 0
+    path = export(observed_run, "torchscript", tmp_path / "p.torchscript.pt")
+    extra = {"metadata.json": ""}
+    module = torch.jit.load(str(path), _extra_files=extra)
+    meta = json.loads(extra["metadata.json"])
+    assert len(meta["observation"]) == 14 and meta["observation"][-1].startswith("dr_cmd")
+    assert meta["action"] == ["de rad", "da rad", "dr rad"] and "rate_limits_rad_s" not in meta
+    x = torch.zeros(8, 14) + torch.linspace(-1, 1, 8)[:, None]
+    with torch.no_grad():
+        a = module(x)
+        x[:, 11:] = -x[:, 11:]
+        b = module(x)
+    assert bool(((a >= lim["lo"] - 1e-6) & (a <= lim["hi"] + 1e-6)).all())
+    assert not torch.allclose(a, b)  # the last command is an input it reads
+
+
+@pytest.mark.parametrize("action", MODES)
+def test_a_trained_actor_flies_its_env_as_its_file_flies_a_position_env(action, tmp_path):
     """The training env (transform, normaliser) with the actor, and a plain position env with
     the controller read back from the actor's policy file: the same commands and states, with
     a delayed actuator and a partial reset's mix of rows."""
     torch.manual_seed(0)
     env_cfg = {"num_envs": 3, "reset_mode": "upset", "control_period": 0.1, "action_delay": 1}
-    env = make_env(env_cfg, {"name": "pbrs"}, gamma=0.99, seed=1, action="rate")
-    net = {"hidden": [16, 16], "action": "rate"}
+    env = make_env(env_cfg, {"name": "pbrs"}, gamma=0.99, seed=1, action=action)
+    net = {"hidden": [16, 16], "action": action}
     actor, _ = make_actor_critic(net, env)
     with torch.no_grad():
         for p in actor.parameters():
@@ -108,7 +154,7 @@ def test_the_teachers_label_is_the_rate_to_its_command():
     cfg = {"num_envs": 8, "reset_mode": "upset", "control_period": 0.1}
     env = make_env(cfg, {"name": "pbrs"}, gamma=0.99,
                    seed=2, action="rate", normalize=False)  # fmt: skip
-    rates = find_rate_action(env)
+    command = find_command_transform(env)
     teacher = make_controller("smc")
     td = env.reset()
     for _ in range(3):
@@ -118,7 +164,7 @@ def test_the_teachers_label_is_the_rate_to_its_command():
     # half the aircraft within a period's reach of the (bang-bang) teacher's command
     near = (cmd - 0.5 * lim["rate"] * 0.1 * cmd.sign()).clamp(lim["lo"], lim["hi"])
     td["prev_action"][:4] = near[:4]
-    raw, label = teacher_label(teacher, td, rates=rates)
+    raw, label = teacher_label(teacher, td, command=command)
     assert raw.shape == (8, 14) and torch.allclose(raw[:, 11:], td["prev_action"] / lim["u_max"])
     assert torch.allclose(label, rate_label(cmd, td["prev_action"], 0.1, lim))
     flown = env.step(td.clone().set("action", label))["next", "applied_action"]
@@ -128,6 +174,22 @@ def test_the_teachers_label_is_the_rate_to_its_command():
     assert bool((flown[~reach] != cmd[~reach]).all())  # the rest moved at the rate limit
 
 
-def test_tools_that_fly_position_policies_refuse_it(rate_run, tmp_path):
-    with pytest.raises(CheckpointError, match=r"harv finetune flies position policies; .* rates"):
-        finetune(str(rate_run), out=tmp_path / "ft", steps=1, aircraft=1, validate=False)
+def test_the_teachers_label_is_its_command_beside_the_last_one():
+    cfg = {"num_envs": 4, "reset_mode": "upset", "control_period": 0.1}
+    env = make_env(cfg, {"name": "pbrs"}, gamma=0.99,
+                   seed=2, action="position_observed", normalize=False)  # fmt: skip
+    teacher = make_controller("smc")
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(env.rand_action(td))["next"]
+    raw, label = teacher_label(teacher, td, command=find_command_transform(env))
+    cmd = teacher(td.clone(False).set("observation", td["observation"][:, :11]))["action"]
+    assert torch.equal(label, cmd)
+    assert raw.shape == (4, 14) and torch.equal(raw, td["observation"])
+
+
+def test_tools_that_fly_position_policies_refuse_it(mode_run, tmp_path):
+    action, run = mode_run
+    want = rf"harv finetune flies net.action=position policies; .* net.action={action}"
+    with pytest.raises(CheckpointError, match=want):
+        finetune(str(run), out=tmp_path / "ft", steps=1, aircraft=1, validate=False)
