@@ -11,7 +11,8 @@ DAPG, Rajeswaran et al., RSS 2018):
 2. :func:`bound_training`: their best-known recoveries (:func:`~harv_torchrl.evaluation.
    bounding.best_known`, warm-started by the given controllers), stored as a demonstration file
    under the cache (``$HARV_CACHE_DIR/demos/<key>.pt``, or another ``store``) keyed by the
-   draw, the optimiser's settings and the plant. Deterministic for a seed: the draw, the
+   optimiser's settings and the plant, and found for a draw within a float32 CPU's rounding of
+   its own (:func:`demo_key`). Deterministic for a seed: the draw, the
    restarts' noise and the optimiser are seeded, so a second run finds the first one's file.
    The default run's file ships with the package (:data:`SHIPPED`), found by the same key.
 3. :func:`demonstrations`: each optimised history re-flown open loop in the evaluation env at
@@ -74,16 +75,62 @@ def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
     return Aircraft("training", td["plant_state"].clone(), td["surfaces"].clone())
 
 
+#: How far a stored draw may be from today's and still be the same draw (relative, and absolute
+#: for entries near zero). The training draw is simulated in float32 (its banks' spins), so
+#: another CPU (another vector unit, another libm) draws it a few ulps apart: 5e-7 at most
+#: between the VM the default's file was computed on and another, while a different draw
+#: (another seed, config or distribution) differs at O(1).
+DRAW_RTOL, DRAW_ATOL = 1e-4, 1e-6
+
+
+def demo_prefix(settings: dict) -> str:
+    """A hash of the optimiser's settings (the draw's size and seed among them) and the plant:
+    the first part of a demonstration file's name, shared by every draw with them."""
+    h = hashlib.sha256(json.dumps(settings, sort_keys=True).encode())
+    h.update(plant_fingerprint().encode())
+    return h.hexdigest()[:12]
+
+
 def demo_key(aircraft: Aircraft, settings: dict) -> str:
-    """A hash of the draw (states and surfaces, float32), the optimiser's settings and the
-    plant: a demonstration file is stale once any of them changes."""
-    h = hashlib.sha256()
-    h.update(aircraft.states.to(torch.float32).contiguous().numpy().tobytes())
+    """A demonstration file's name (without ``.pt``): :func:`demo_prefix` and a hash of the draw
+    (states and surfaces, float32). A file is found by its prefix and a draw within
+    :data:`DRAW_RTOL` of its own (:func:`same_draw`), so the last bits a CPU changes in a
+    simulated draw do not make it stale; a change to the settings, the plant or the draw does."""
+    h = hashlib.sha256(aircraft.states.to(torch.float32).contiguous().numpy().tobytes())
     if aircraft.surfaces is not None:
         h.update(aircraft.surfaces.to(torch.float32).contiguous().numpy().tobytes())
-    h.update(json.dumps(settings, sort_keys=True).encode())
-    h.update(plant_fingerprint().encode())
-    return h.hexdigest()[:20]
+    return f"{demo_prefix(settings)}-{h.hexdigest()[:8]}"
+
+
+def same_draw(record: dict, aircraft: Aircraft) -> bool:
+    """Whether a stored record's states and initial surfaces are ``aircraft``'s, to within
+    :data:`DRAW_RTOL` / :data:`DRAW_ATOL`."""
+
+    def close(a, b):
+        return a.shape == b.shape and torch.allclose(
+            a.to(torch.float64), b.to(torch.float64), rtol=DRAW_RTOL, atol=DRAW_ATOL
+        )
+
+    surfaces, states = aircraft.surfaces, record.get("states")
+    return (
+        states is not None
+        and close(states, aircraft.states)
+        and (surfaces is None or close(record["initial_surfaces"], surfaces))
+    )
+
+
+def _candidates(store: Path | None, name: str, prefix: str) -> list[Path]:
+    """Files that may hold the draw: its own name first, then any of the same prefix, in the
+    store, then in :data:`SHIPPED`."""
+    out: list[Path] = []
+    for root in (store, SHIPPED):
+        if root is None:
+            continue
+        root = Path(root)
+        for found in [root / name, *sorted(root.glob(f"{prefix}-*.pt"))]:
+            if found not in out and found.is_file():
+                out.append(found)
+    return out
 
 
 def resolve_warm(spec: str) -> str:
@@ -136,13 +183,13 @@ def bound_training(
         store = None if root is None else root / "demos"
     name = f"{demo_key(aircraft, settings)}.pt"
     path = None if store is None else Path(store) / name
-    for found in (path, SHIPPED / name):  # the store first, then the package's own
-        if found is not None and found.is_file():
-            record, problem = _read(found, n)
-            if problem is None:
-                log(f"demonstrations: {'shipped' if found.parent == SHIPPED else 'cached'} {found}")
-                return record, found
+    for found in _candidates(store, name, demo_prefix(settings)):  # the store, then the package
+        record, problem = _read(found, n)
+        if problem is not None:
             warn(f"demonstration file {str(found)!r} is not usable ({problem}); skipping it")
+        elif same_draw(record, aircraft):
+            log(f"demonstrations: {'shipped' if found.parent == SHIPPED else 'cached'} {found}")
+            return record, found
     log(f"demonstrations: no stored bound for this draw and settings; computing it ({n} aircraft)")
     result, _ = best_known(
         aircraft,
@@ -239,10 +286,14 @@ def demonstrations(
 __all__ = [
     "DEMO_FORMAT",
     "DEMO_SEED_OFFSET",
+    "DRAW_ATOL",
+    "DRAW_RTOL",
     "bound_training",
-    "demo_settings",
-    "resolve_warm",
     "demo_key",
+    "demo_prefix",
+    "demo_settings",
     "demonstrations",
+    "resolve_warm",
+    "same_draw",
     "training_aircraft",
 ]

@@ -13,9 +13,10 @@ follows it exactly). The policy observes that integrator state, ``u_{k-1} / u_ma
 the critic's ``"privileged"`` input, so the task stays Markov. A smoothness option built into
 the action parametrisation: the surface total variation over a flight is ``T * sum |a_k|``.
 
-The option has two effects, and ``net.action=position_observed`` keeps only the first: a
-position policy (the paper's action) that observes its last command the same way
-(:class:`LastCommandObservation`, the observation part of the transform alone). With it the
+The option does two things: it bounds how fast the command moves, and it shows the policy its
+last command. ``net.action=position_observed`` keeps only the second: a position policy (the
+paper's action) that observes its last command the same way (:class:`LastCommandObservation`,
+the observation part of the transform alone). With it the
 default reward's action-rate term, a function of the last command, becomes a function of what
 the policy sees.
 
@@ -107,12 +108,6 @@ class LastCommandObservation(Transform):
 
     def _extend(self, td: TensorDictBase) -> TensorDictBase:
         prev = td.get("prev_action")
-        if prev.shape[-1] != 3:
-            raise ValueError(
-                f"net.action={self.action} observes the three surfaces' last command, got a "
-                f"last action of {prev.shape[-1]} (env.throttle=true is not available with "
-                f"net.action={self.action})"
-            )
         lim = self.lim(prev)
         for key in self.KEYS:
             if key in td.keys():

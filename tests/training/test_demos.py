@@ -80,6 +80,35 @@ def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
     )
 
 
+@pytest.mark.parametrize("shift", [1e-6, 1e-2])
+def test_a_draw_a_cpus_rounding_away_finds_its_file_and_another_draw_does_not(
+    bound, env_cfg, cache, monkeypatch, shift
+):
+    """The training draw is simulated in float32, so another CPU draws it a few ulps apart
+    (measured: 5e-7 relative): that draw still reads the stored file; a draw 1 % away is
+    another draw, and is computed (stopped here before the optimiser runs)."""
+    import harv_torchrl.training.demos as demos_module
+    from harv_torchrl.evaluation.scenarios import Aircraft
+
+    draw = training_aircraft(env_cfg, SMALL["n"], seed=SMALL["seed"])
+    moved = Aircraft(draw.name, draw.states * (1 + shift), draw.surfaces)
+    monkeypatch.setattr(demos_module, "training_aircraft", lambda *a, **k: moved)
+
+    def computed(*a, **k):
+        raise LookupError("computed")
+
+    monkeypatch.setattr(demos_module, "best_known", computed)
+    lines: list[str] = []
+    if shift < demos_module.DRAW_RTOL:
+        record, path = bound_training(env_cfg, log=lines.append, store=cache, **SMALL_ARGS)
+        assert path == bound[1] and any("cached" in s for s in lines)
+        assert demos_module.demo_key(moved, record["demo_settings"]) != bound[1].stem
+    else:
+        with pytest.raises(LookupError, match="computed"):
+            bound_training(env_cfg, log=lines.append, store=cache, **SMALL_ARGS)
+        assert any("computing it" in s for s in lines)
+
+
 def test_a_shipped_file_is_found_by_its_key_when_the_store_has_none(
     bound, env_cfg, tmp_path, monkeypatch
 ):
@@ -347,9 +376,10 @@ def test_a_relative_policy_warm_start_resolves_from_any_directory(tmp_path, monk
 
 @pytest.mark.slow
 def test_the_default_run_finds_its_shipped_bound(tmp_path):
-    """``python train.py``'s demonstration block keys to the file in harv_torchrl/data/demos,
-    so the default run reads it instead of a 16-minute optimisation (a change to the plant, the
-    draw or the settings makes it stale: recompute it with the block and ship the new file)."""
+    """``python train.py``'s demonstration block finds the file in harv_torchrl/data/demos, on
+    any CPU, so the default run reads it instead of a 16-minute optimisation (a change to the
+    plant, the draw or the settings makes it stale: recompute it with the block and ship the
+    new file)."""
     import harv_torchrl.training.demos as demos_module
 
     block, warm = _default_block()
@@ -358,5 +388,8 @@ def test_the_default_run_finds_its_shipped_bound(tmp_path):
     settings = demos_module.demo_settings(
         block.n, block.seed, warm, block.iterations, DEMO_FRACTIONS, block.seconds
     )
-    name = f"{demos_module.demo_key(aircraft, settings)}.pt"
-    assert (demos_module.SHIPPED / name).is_file(), sorted(demos_module.SHIPPED.glob("*.pt"))
+    # found by its settings' prefix and a draw within a CPU's float32 rounding of its own
+    prefix = demos_module.demo_prefix(settings)
+    shipped = sorted(demos_module.SHIPPED.glob(f"{prefix}-*.pt"))
+    assert len(shipped) == 1, sorted(demos_module.SHIPPED.glob("*.pt"))
+    assert demos_module.same_draw(torch.load(shipped[0], weights_only=True), aircraft)
