@@ -56,17 +56,28 @@ def restore_training(
     hidden: list,
     critic_input,
     action: str = "position",
+    rate_scale: float = 1.0,
 ) -> tuple[int, int, dict]:
     """Load a :func:`training_state` into these objects (in place, generators included); returns
     its ``(frames, iteration, saved)``: ``saved`` its ``config`` (YAML), its ``best`` (None in
     a checkpoint written before it was stored) and the ``dir`` the checkpoint file is in. A
     policy export, networks of another shape (``hidden``, ``critic_input``, ``action``: this
-    run's, named in the error), or a ``config`` or ``best`` of the wrong shape is a
-    :class:`CheckpointError`."""
+    run's, named in the error; ``net.action`` and, for rates, ``net.rate_scale`` are compared with
+    the saved config's too, since ``rate`` and ``position_observed`` networks have one shape),
+    or a ``config`` or ``best`` of the wrong shape is a :class:`CheckpointError`."""
     file = resolve(path)
     obj = load(file)
     if obj.get("kind") != "training":
         raise CheckpointError(f"{str(path)!r} is a policy export, not a training checkpoint")
+    was = _saved_action(obj.get("config"))
+    if was is not None and (was[0] != action or (action == "rate" and was[1] != rate_scale)):
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} was trained with net.action={was[0]}"
+            + (f" net.rate_scale={was[1]}" if was[0] == "rate" else "")
+            + f", this run has net.action={action}"
+            + (f" net.rate_scale={rate_scale}" if action == "rate" else "")
+            + ": resume with the net it was trained with"
+        )
     try:
         actor.load_state_dict(obj["actor"])
         critic.load_state_dict(obj["critic"])
@@ -95,6 +106,20 @@ def restore_training(
         )
     saved = {"config": config, "best": best, "dir": file.parent}
     return int(obj["frames"]), int(obj["iteration"]), saved
+
+
+def _saved_action(config) -> tuple[str, float] | None:
+    """``(net.action, net.rate_scale)`` of a checkpoint's saved YAML config (the defaults where
+    it names none), or None where it holds no readable config."""
+    import yaml
+
+    try:
+        net = (yaml.safe_load(config) or {}).get("net") or {}
+    except (yaml.YAMLError, AttributeError, TypeError):
+        return None
+    if not isinstance(net, dict):
+        return None
+    return str(net.get("action", "position")), float(net.get("rate_scale", 1.0))
 
 
 def _best_ok(best) -> bool:

@@ -4,9 +4,10 @@ term in PPO's loss and, with ``warm_start``, in the DAgger warm start's.
 At PPO iteration k the term is ``weight * decay**k * mean(((a(s) - a_demo) / half)**2)`` over
 a minibatch of ``minibatch_size`` demonstration pairs, a(s) the actor's mean action on the
 pair's observation normalised by the run's current observation normaliser, ``half`` the
-surfaces' half-travel (the warm start's units). A surface-rate policy (``net.action=rate``)
-imitates the rate between consecutive commands, within the rate limits, in units of the limit,
-from the observation with the last command appended. ``decay < 1`` hands the policy back to the
+surfaces' half-travel (the warm start's units). A policy that observes its last command
+(``net.action=position_observed`` or ``rate``) reads the pair's observation with the command
+applied before it appended; a surface-rate one imitates the rate between consecutive commands,
+within the rate limits, in units of the limit. ``decay < 1`` hands the policy back to the
 reward over the run (DAPG's schedule, Rajeswaran et al., RSS 2018). Not during the critic-only
 iterations that follow a warm start. TensorBoard: ``losses/demo`` (the unweighted error) and
 ``losses/demo_weight``; once, ``demos/{aircraft,pairs,altitude_lost_p50_ft,

@@ -146,6 +146,7 @@ class Trainer:
             hidden=self.cfg.net.hidden,
             critic_input=self.algo.get("critic_input"),
             action=self.cfg.net.get("action", "position"),
+            rate_scale=float(self.cfg.net.get("rate_scale", 1.0)),
             **parts,
         )
         changed = config_changes(saved["config"], self.cfg)

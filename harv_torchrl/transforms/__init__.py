@@ -1,6 +1,6 @@
 """TorchRL transforms: the paper's reward, potential-based shaping, action-rate penalty,
-altitude cost, observation normalisation, and surface-rate actions (:mod:`.surface_rate`,
-``net.action=rate``).
+altitude cost, observation normalisation, surface-rate actions and the observed last command
+(:mod:`.surface_rate`, ``net.action=rate`` and ``position_observed``).
 
 ``train.py`` builds its reward from ``conf/reward/*.yaml`` (each entry a ``_target_``,
 :func:`harv_torchrl.training.builders.reward_stack`). :func:`reward_transforms` gives the paper's
@@ -16,7 +16,7 @@ from torchrl.envs.transforms import Compose, Transform
 from .normalization import load_norm_state, norm_state, observation_norm
 from .reward_term import RewardTerm
 from .rewards import ActionRatePenalty, AltitudePenalty, PotentialShaping, TwoPhaseReward
-from .surface_rate import SurfaceRateAction
+from .surface_rate import LastCommandObservation, SurfaceRateAction
 
 RewardName = Literal["pbrs", "two_phase", "pbrs_smooth"]
 REWARDS: tuple[str, ...] = ("pbrs", "two_phase", "pbrs_smooth")
@@ -62,6 +62,7 @@ __all__ = [
     "AltitudePenalty",
     "PotentialShaping",
     "RewardTerm",
+    "LastCommandObservation",
     "SurfaceRateAction",
     "TwoPhaseReward",
     "load_norm_state",

@@ -126,6 +126,7 @@ def test_a_trained_actor_flies_its_env_as_its_file_flies_a_position_env(action, 
     a delayed actuator and a partial reset's mix of rows."""
     torch.manual_seed(0)
     env_cfg = {"num_envs": 3, "reset_mode": "upset", "control_period": 0.1, "action_delay": 1}
+    env_cfg |= {"max_seconds": 0.8, "stagger_start": True}  # first episodes of 1-8 periods
     env = make_env(env_cfg, {"name": "pbrs"}, gamma=0.99, seed=1, action=action)
     net = {"hidden": [16, 16], "action": action}
     actor, _ = make_actor_critic(net, env)
@@ -138,10 +139,16 @@ def test_a_trained_actor_flies_its_env_as_its_file_flies_a_position_env(action, 
     find_obs_norm(env).freeze()
     export_policy(tmp_path, actor, env, "x: 1\n", net, env_cfg, 100)
     ctrl = RLController(path=tmp_path / "policy.pt")
-    env.set_seed(7)
+    # a fresh training env of seed 7 with those statistics, beside a fresh position env
+    stats = find_obs_norm(env).state_dict()
+    env = make_env(env_cfg, {"name": "pbrs"}, gamma=0.99, seed=7, action=action)
+    find_obs_norm(env).load_state_dict(stats)
+    find_obs_norm(env).freeze()
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         inside = env.rollout(15, actor, break_when_any_done=False)
     outside = make_base_env(env_cfg, seed=7).rollout(15, ctrl, break_when_any_done=False)
+    done = inside["next", "done"].squeeze(-1)
+    assert bool((done.any(0) & ~done.all(0)).any())  # a step where some rows reset, not all
     got, want = outside["next", "applied_action"], inside["next", "applied_action"]
     assert torch.allclose(got, want, atol=1e-6)
     assert torch.allclose(outside["next", "plant_state"], inside["next", "plant_state"])
@@ -186,6 +193,28 @@ def test_the_teachers_label_is_its_command_beside_the_last_one():
     cmd = teacher(td.clone(False).set("observation", td["observation"][:, :11]))["action"]
     assert torch.equal(label, cmd)
     assert raw.shape == (4, 14) and torch.equal(raw, td["observation"])
+
+
+def test_resuming_a_rate_run_as_another_action_is_one_line(rate_run, tmp_path, capsys):
+    """``rate`` and ``position_observed`` networks have one shape: the saved config tells."""
+    from hydra import compose, initialize_config_dir
+
+    from harv_torchrl import CONF_DIR
+    from harv_torchrl.training import main_entry
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="config",
+            overrides=[*TINY, "net.action=position_observed", f"resume={rate_run}"],
+        )
+    code, _ = main_entry(cfg, tmp_path / "run")
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0
+    assert err == (
+        f"train.py: error: checkpoint '{rate_run}' was trained with net.action=rate "
+        "net.rate_scale=1.0, this run has net.action=position_observed: resume with the net it "
+        "was trained with"
+    )
 
 
 def test_tools_that_fly_position_policies_refuse_it(mode_run, tmp_path):
