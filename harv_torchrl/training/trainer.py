@@ -209,7 +209,8 @@ class Trainer:
         metrics: dict[str, float] = {}
         with StopFlag() as flag:
             if self.demos.active and remaining > 0:  # computed once, then cached (.demos)
-                logger.scalars(self.demos.prepare(log=tqdm.write), self.frames)
+                with flag.immediate():  # minutes of optimisation the first time: stop at once
+                    logger.scalars(self.demos.prepare(log=tqdm.write), self.frames)
             if (
                 self.teacher is not None
                 and self.frames == 0
