@@ -81,6 +81,19 @@ class DemoLoss:
         self.low, self.high = spec.space.low, spec.space.high
         self.half = (self.high - self.low) / 2
 
+    def inputs_and_labels(self, pairs: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """The actor's raw inputs and labels from :func:`~.demos.demonstrations` pairs: as they
+        are for a position actor; with a command transform (``net.action=position_observed``
+        or ``rate``) each observation gains the command applied before it, and for ``rate``
+        the label is the rate from it to the demonstrated command."""
+        obs, act = pairs["observation"], pairs["action"]
+        if self.command is not None:
+            lim = self.command.lim(obs)
+            obs = with_commands(obs, pairs["prev_action"], lim)
+            if self.command.action == "rate":
+                act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
+        return obs, act
+
     def prepare(self, log=print) -> dict[str, float]:
         """Bound the training draws (or find their cached file) and fly the demonstrations."""
         if not self.active or self.obs is not None:
@@ -106,12 +119,7 @@ class DemoLoss:
                 "more aircraft, a controller that recovers them, or longer flights)"
             ) from None
         device = self.half.device
-        obs, act = pairs["observation"], pairs["action"]
-        if self.command is not None:  # the observation with its last command
-            lim = self.command.lim(obs)
-            obs = with_commands(obs, pairs["prev_action"], lim)
-            if self.command.action == "rate":  # the rate as label
-                act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
+        obs, act = self.inputs_and_labels(pairs)
         self.obs = obs.to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
         self.act = act.to(device).clamp(self.low, self.high)

@@ -239,9 +239,8 @@ def test_a_command_observing_policy_imitates_from_its_last_command(bound, cache,
     env = TransformedEnv(base, LastCommandObservation())
     actor, _ = make_actor_critic({"hidden": [32, 32], "action": "position_observed"}, env)
     seen = DemoLoss(actor, SMALL | {"store": str(cache)}, env_cfg, command=env.transform)
-    seen.prepare(log=lambda s: None)
-    assert torch.equal(seen.obs, demo.obs)
-    assert torch.allclose(seen.act, act.clamp(seen.low, seen.high))
+    obs, labels = seen.inputs_and_labels(pairs)
+    assert torch.equal(obs, demo.obs) and torch.equal(labels, act)
 
 
 class _Norm:

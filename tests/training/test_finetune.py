@@ -1,7 +1,7 @@
 """``harv finetune`` (:mod:`harv_torchrl.training.finetune`) on a shipped policy, small: the
 policy it writes loads as a controller, a step is kept only where the env's latch says every
-recovery held and the median altitude fell, on its handovers and on others, and the same seed
-gives the same weights."""
+recovery held and the median altitude fell, on its handovers and on others, and (opt-in, ``-m
+slow``) the same seed gives the same weights."""
 
 from __future__ import annotations
 
@@ -39,8 +39,14 @@ def _run(out):
     )
 
 
-def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_path):
-    hist = _run(tmp_path / "a")
+@pytest.fixture(scope="module")
+def first(tmp_path_factory):
+    out = tmp_path_factory.mktemp("finetune") / "a"
+    return out, _run(out)
+
+
+def test_a_step_is_kept_only_where_the_latch_improves(first):
+    tmp, hist = first
     (entry,) = hist
     assert entry["recovered"] >= 1 and entry["tried"]  # a finite gradient, three sizes tried
     for share, tried in entry["tried"].items():
@@ -55,7 +61,7 @@ def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_pa
         assert entry["confirm"]["lost"] > 0 or entry["confirm"]["ratio_p50"] >= 1.0
     else:
         assert "confirm" not in entry
-    written = json.loads((tmp_path / "a" / "finetune.json").read_text())
+    written = json.loads((tmp / "finetune.json").read_text())
     assert written["steps"][0]["kept"] == entry["kept"] and written["aircraft"] == 8
     # the source run's validation split scored the start; a step it flew was kept only if
     # it recovered no fewer and scored no lower there
@@ -70,15 +76,20 @@ def test_a_step_is_kept_only_where_the_latch_improves_and_the_run_repeats(tmp_pa
     elif entry["kept"]:
         pytest.fail("a step was kept without the validation split flying it")
     # the file is a policy file of the same net, and a controller flies it
-    new, old = load(tmp_path / "a" / "policy.pt"), load(POLICY / "policy.pt")
+    new, old = load(tmp / "policy.pt"), load(POLICY / "policy.pt")
     assert new["kind"] == "policy" and new["net_cfg"] == old["net_cfg"]
     same = all(torch.equal(new["actor"][k], old["actor"][k]) for k in old["actor"])
     assert same == (entry["kept"] == 0)
-    assert make_controller(f"rl={tmp_path / 'a'}").info["file"].endswith("policy.pt")
-    # deterministic for a seed: the same handovers, gradient and choice
+    assert make_controller(f"rl={tmp}").info["file"].endswith("policy.pt")
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_the_same_step(first, tmp_path):
+    """Deterministic for a seed: the same handovers, gradient, choice and weights."""
+    tmp, (entry,) = first
     again = _run(tmp_path / "b")
     assert again[0]["grad_norm"] == entry["grad_norm"] and again[0]["kept"] == entry["kept"]
-    twin = load(tmp_path / "b" / "policy.pt")
+    new, twin = load(tmp / "policy.pt"), load(tmp_path / "b" / "policy.pt")
     assert all(torch.equal(twin["actor"][k], new["actor"][k]) for k in new["actor"])
 
 
