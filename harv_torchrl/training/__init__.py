@@ -31,8 +31,8 @@ def run(cfg, run_dir: str | Path) -> dict:
 def main_entry(cfg, run_dir: str | Path, prog: str = "train.py") -> tuple[int, dict]:
     """What ``train.py`` does with a composed config: :func:`run`, with every configuration,
     checkpoint or output-directory error printed as one line ``<prog>: error: ...`` on stderr;
-    returns the exit code (0, 2 for bad input, 130 when a signal interrupted it at once: a second
-    Ctrl-C, or the first before training starts) and the metrics."""
+    returns the exit code (0, 2 for bad input, 130 when a signal interrupted it at once, e.g. a
+    second Ctrl-C, or the first while the demonstrations' bound is computed) and the metrics."""
     import sys
 
     from ..outputs import OutputError

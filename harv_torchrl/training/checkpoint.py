@@ -115,11 +115,9 @@ def _saved_action(config) -> tuple[str, float] | None:
 
     try:
         net = (yaml.safe_load(config) or {}).get("net") or {}
-    except (yaml.YAMLError, AttributeError, TypeError):
-        return None
-    if not isinstance(net, dict):
-        return None
-    return str(net.get("action", "position")), float(net.get("rate_scale", 1.0))
+        return str(net.get("action", "position")), float(net.get("rate_scale", 1.0))
+    except (yaml.YAMLError, AttributeError, TypeError, ValueError):
+        return None  # no config, no net block, or a value that is not plain (an interpolation)
 
 
 def _best_ok(best) -> bool:

@@ -11,10 +11,10 @@ DAPG, Rajeswaran et al., RSS 2018):
 2. :func:`bound_training`: their best-known recoveries (:func:`~harv_torchrl.evaluation.
    bounding.best_known`, warm-started by the given controllers), stored as a demonstration file
    under the cache (``$HARV_CACHE_DIR/demos/<key>.pt``, or another ``store``) keyed by the
-   optimiser's settings and the plant, and found for a draw within a float32 CPU's rounding of
-   its own (:func:`demo_key`). Deterministic for a seed: the draw, the
+   optimiser's settings and the plant (:func:`demo_key`), and found for a draw within a float32
+   CPU's rounding of its own (:func:`same_draw`). Deterministic for a seed: the draw, the
    restarts' noise and the optimiser are seeded, so a second run finds the first one's file.
-   The default run's file ships with the package (:data:`SHIPPED`), found by the same key.
+   The default run's file ships with the package (:data:`SHIPPED`), found the same way.
 3. :func:`demonstrations`: each optimised history re-flown open loop in the evaluation env at
    the policy's control period, as labelled pairs ``(raw observation, commanded surfaces)`` for
    every control step up to the recovery and ``tail_s`` after it (the settled flight the policy
@@ -52,8 +52,8 @@ DEMO_FORMAT = 2
 REFLIGHT_MARGIN_S = 10.0
 #: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
 DEMO_SEED_OFFSET = 7_000_000
-#: Demonstration files shipped with the package (the default run's bound, found by its key
-#: like a cached one; read only, never written).
+#: Demonstration files shipped with the package (the default run's bound, found like a cached
+#: one; read only, never written).
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "demos"
 #: The checkout the package lives in (an editable install), for the default's relative paths.
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
@@ -75,11 +75,12 @@ def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
     return Aircraft("training", td["plant_state"].clone(), td["surfaces"].clone())
 
 
-#: How far a stored draw may be from today's and still be the same draw (relative, and absolute
-#: for entries near zero). The training draw is simulated in float32 (its banks' spins), so
-#: another CPU (another vector unit, another libm) draws it a few ulps apart: 5e-7 at most
-#: between the VM the default's file was computed on and another, while a different draw
-#: (another seed, config or distribution) differs at O(1).
+#: How far a stored draw may be from today's and still be the same draw: relative to each state
+#: column's largest magnitude (a small entry computed from large ones carries their ulps), plus
+#: an absolute floor. The training draw is simulated in float32 (its banks' spins), so another
+#: CPU (another vector unit, another libm) draws it a few ulps apart: 5e-7 at most between the
+#: VM the default's file was computed on and another, while a different draw (another seed,
+#: config or distribution) differs at O(1).
 DRAW_RTOL, DRAW_ATOL = 1e-4, 1e-6
 
 
@@ -107,9 +108,11 @@ def same_draw(record: dict, aircraft: Aircraft) -> bool:
     :data:`DRAW_RTOL` / :data:`DRAW_ATOL`."""
 
     def close(a, b):
-        return a.shape == b.shape and torch.allclose(
-            a.to(torch.float64), b.to(torch.float64), rtol=DRAW_RTOL, atol=DRAW_ATOL
-        )
+        if a.shape != b.shape:
+            return False
+        a, b = a.to(torch.float64), b.to(torch.float64)
+        scale = b.abs().amax(0, keepdim=True) if b.ndim > 1 else b.abs().amax()
+        return bool(((a - b).abs() <= DRAW_RTOL * scale + DRAW_ATOL).all())
 
     surfaces, states = aircraft.surfaces, record.get("states")
     return (
@@ -119,15 +122,28 @@ def same_draw(record: dict, aircraft: Aircraft) -> bool:
     )
 
 
-def _candidates(store: Path | None, name: str, prefix: str) -> list[Path]:
-    """Files that may hold the draw: its own name first, then any of the same prefix, in the
+def legacy_key(aircraft: Aircraft, settings: dict) -> str:
+    """The name (without ``.pt``) files had before :func:`demo_key`: one hash of the draw's
+    bytes, the settings and the plant. Still read, so a store computed then is not recomputed
+    on the machine that computed it."""
+    h = hashlib.sha256()
+    h.update(aircraft.states.to(torch.float32).contiguous().numpy().tobytes())
+    if aircraft.surfaces is not None:
+        h.update(aircraft.surfaces.to(torch.float32).contiguous().numpy().tobytes())
+    h.update(json.dumps(settings, sort_keys=True).encode())
+    h.update(plant_fingerprint().encode())
+    return h.hexdigest()[:20]
+
+
+def _candidates(store: Path | None, names: list[str], prefix: str) -> list[Path]:
+    """Files that may hold the draw: its own names first, then any of the same prefix, in the
     store, then in :data:`SHIPPED`."""
     out: list[Path] = []
     for root in (store, SHIPPED):
         if root is None:
             continue
         root = Path(root)
-        for found in [root / name, *sorted(root.glob(f"{prefix}-*.pt"))]:
+        for found in [*(root / n for n in names), *sorted(root.glob(f"{prefix}-*.pt"))]:
             if found not in out and found.is_file():
                 out.append(found)
     return out
@@ -183,7 +199,8 @@ def bound_training(
         store = None if root is None else root / "demos"
     name = f"{demo_key(aircraft, settings)}.pt"
     path = None if store is None else Path(store) / name
-    for found in _candidates(store, name, demo_prefix(settings)):  # the store, then the package
+    names = [name, f"{legacy_key(aircraft, settings)}.pt"]
+    for found in _candidates(store, names, demo_prefix(settings)):  # the store, then the package
         record, problem = _read(found, n)
         if problem is not None:
             warn(f"demonstration file {str(found)!r} is not usable ({problem}); skipping it")
@@ -293,6 +310,7 @@ __all__ = [
     "demo_prefix",
     "demo_settings",
     "demonstrations",
+    "legacy_key",
     "resolve_warm",
     "same_draw",
     "training_aircraft",

@@ -13,7 +13,8 @@ from tqdm import tqdm
 
 class StopFlag:
     """SIGINT/SIGTERM set a flag; the loop checkpoints and exits after the current iteration.
-    A second signal interrupts at once (the last checkpoint is still intact)."""
+    A second signal interrupts at once (the last checkpoint is still intact), and so does the
+    first inside :meth:`immediate`."""
 
     def __init__(self) -> None:
         self.stop = False

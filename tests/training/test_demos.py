@@ -82,7 +82,7 @@ def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
 
 @pytest.mark.parametrize("shift", [1e-6, 1e-2])
 def test_a_draw_a_cpus_rounding_away_finds_its_file_and_another_draw_does_not(
-    bound, env_cfg, cache, monkeypatch, shift
+    bound, env_cfg, cache, monkeypatch, shift, tmp_path
 ):
     """The training draw is simulated in float32, so another CPU draws it a few ulps apart
     (measured: 5e-7 relative): that draw still reads the stored file; a draw 1 % away is
@@ -103,6 +103,13 @@ def test_a_draw_a_cpus_rounding_away_finds_its_file_and_another_draw_does_not(
         record, path = bound_training(env_cfg, log=lines.append, store=cache, **SMALL_ARGS)
         assert path == bound[1] and any("cached" in s for s in lines)
         assert demos_module.demo_key(moved, record["demo_settings"]) != bound[1].stem
+        # a file under its name of before (one hash of draw, settings and plant) is read too
+        legacy = tmp_path / "legacy"
+        legacy.mkdir()
+        name = f"{demos_module.legacy_key(moved, record['demo_settings'])}.pt"
+        (legacy / name).write_bytes(bound[1].read_bytes())
+        _, path = bound_training(env_cfg, log=lines.append, store=legacy, **SMALL_ARGS)
+        assert path == legacy / name
     else:
         with pytest.raises(LookupError, match="computed"):
             bound_training(env_cfg, log=lines.append, store=cache, **SMALL_ARGS)
@@ -362,6 +369,8 @@ def test_the_shipped_bound_has_the_default_runs_settings():
     )
     shipped = sorted(demos_module.SHIPPED.glob("*.pt"))
     assert [load_data(f)["demo_settings"] for f in shipped] == [expected]
+    # and its name is found by today's settings and plant (a physics edit makes it stale)
+    assert shipped[0].name.startswith(demos_module.demo_prefix(expected) + "-")
 
 
 def test_a_relative_policy_warm_start_resolves_from_any_directory(tmp_path, monkeypatch):

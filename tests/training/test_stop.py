@@ -13,18 +13,33 @@ import harv_torchrl.training as training
 from harv_torchrl.training.stop import StopFlag
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_the_first_signal_sets_the_flag_and_a_second_interrupts(sig):
+@pytest.fixture(autouse=True)
+def harmless():
+    """A handler of our own under StopFlag's, so a signal it failed to catch fails the test
+    instead of stopping the test run; the previous ones are put back after."""
+    seen: list[int] = []
+    old = {s: signal.signal(s, lambda signum, frame: seen.append(signum)) for s in SIGNALS}
+    yield seen
+    for s, h in old.items():
+        signal.signal(s, h)
+
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@pytest.mark.parametrize("sig", SIGNALS)
+def test_the_first_signal_sets_the_flag_and_a_second_interrupts(sig, harmless):
+    before = signal.getsignal(sig)
     with StopFlag() as flag:
         os.kill(os.getpid(), sig)
         assert flag.stop
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), sig)
-    assert signal.getsignal(sig) is not flag._handle  # the old handler is back
+    assert signal.getsignal(sig) == before and not harmless  # the old handler is back
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_inside_immediate_the_first_signal_interrupts(sig):
+@pytest.mark.parametrize("sig", SIGNALS)
+def test_inside_immediate_the_first_signal_interrupts(sig, harmless):
     with StopFlag() as flag:
         with pytest.raises(KeyboardInterrupt):
             with flag.immediate():
@@ -35,6 +50,7 @@ def test_inside_immediate_the_first_signal_interrupts(sig):
             pass
         os.kill(os.getpid(), sig)  # after it, a flag again
         assert flag.stop
+    assert not harmless  # StopFlag caught every signal
 
 
 def test_an_interrupted_run_exits_130_with_one_line(monkeypatch, capsys, tmp_path):
