@@ -259,12 +259,15 @@ class Trainer:
                     evaluate = self.iteration % int(self.cfg.eval.every) == 0
                     validate = self.evals.val_n > 0 and self.iteration % self.evals.val_every == 0
                     if evaluate or validate:
+                        kept = self.evals.best_score
                         metrics = self._log_eval(
                             logger,
                             seed_spin=evaluate or not metrics,
                             validation=validate,
                             last=metrics,
                         )
+                        if self.evals.best_score != kept:  # the kept files and their score
+                            self.save()  # together, so a resume after a crash keeps both
                         stats["time/eval_s"] = time.perf_counter() - now
                     t_last = time.perf_counter()
                     stats["time/elapsed_s"] = t_last - t_start
@@ -288,11 +291,13 @@ class Trainer:
                         break
                 bar.close()
                 steps.close()
-        self.save()
-        if self.evals.frames != self.frames:  # the final policy is evaluated once
-            metrics = self._log_eval(logger, validation=self.evals.val_n > 0)
-            self.save()  # with the best score that evaluation may have set
-        self._export()
+            # Still under the flag: a first signal now lets the final evaluation finish with
+            # its checkpoint, so the kept files never get ahead of the saved best score.
+            self.save()
+            if self.evals.frames != self.frames:  # the final policy is evaluated once
+                metrics = self._log_eval(logger, validation=self.evals.val_n > 0)
+                self.save()  # with the best score that evaluation may have set
+            self._export()
         keys = (
             "recovered",
             "altitude_lost_ft",

@@ -42,3 +42,40 @@ def test_a_key_added_later_as_null_does_not_make_an_older_config_differ():
         "algo.lr",
         "algo.teacher.name",
     ]
+
+
+def test_a_new_best_is_checkpointed_with_its_score_before_the_next_interval(tmp_path):
+    """A crash right after an evaluation keeps a policy leaves a checkpoint with that score,
+    though the checkpoint interval is far off: ``best_policy.pt`` never gets ahead of the
+    score a resume reads."""
+    import torch
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="config",
+            overrides=[
+                *TINY,
+                "algo.total_frames=640",
+                "eval.every=1",
+                "checkpoint.every=1000",
+                "logger=none",
+            ],
+        )
+
+    class Crash(Exception):
+        pass
+
+    trainer = Trainer(cfg, tmp_path)
+
+    def crash(stats):
+        if trainer.evals.best_score is not None:  # the first validation keeps its policy
+            raise Crash
+
+    try:
+        trainer.fit(callback=crash)
+    except Crash:
+        pass
+    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert saved["frames"] == 128 and (tmp_path / "best_policy.pt").is_file()
+    assert saved["best"] is not None
+    assert tuple(saved["best"]["score"]) == tuple(trainer.evals.best_score)
