@@ -42,13 +42,11 @@ class RLController(torch.nn.Module):
         self.action = (self.info.get("net_cfg") or {}).get("action", "position")
         n_net = int(policy[0].module.loc.shape[-1])
         self.n_obs = n_net if self.action == "position" else n_net - 3
-        if self.action == "rate" and self.control_period is None:
-            raise CheckpointError(
-                f"policy {self.info['file']!r} commands surface rates but its env_cfg "
-                "gives no control_period to integrate them over"
-            )
         scale = float((self.info.get("net_cfg") or {}).get("rate_scale", 1.0))
-        self.policy = command_policy(Stateful(policy), self.action, self.control_period, scale)
+        try:
+            self.policy = command_policy(Stateful(policy), self.action, self.control_period, scale)
+        except ValueError as err:  # a rate policy whose env_cfg gives no control_period
+            raise CheckpointError(f"policy {self.info['file']!r}: {err}") from None
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         with set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -33,7 +33,6 @@ from ..transforms.surface_rate import (
     MAX_RATE_SCALE,
     LastCommandObservation,
     SurfaceRateAction,
-    rate_command,
     with_commands,
 )
 
@@ -280,15 +279,14 @@ class ObservedCommand(nn.Module):
     training env's :class:`~harv_torchrl.transforms.surface_rate.LastCommandObservation`, on
     the policy's side. ``policy`` reads the raw observation (its normaliser inside it)."""
 
+    #: where the policy's own action is kept beside the position command (None: nowhere)
+    raw_key: str | None = None
+
     def __init__(self, policy, transform=None) -> None:
         super().__init__()
         self.policy = policy
-        # the training env's transform, for its limits (never attached to an env)
+        # the training env's transform, for its limits and its command (never attached)
         self.transform = LastCommandObservation() if transform is None else transform
-
-    def command(self, prev, action, lim):
-        """The position command the env flies for the policy's ``action``."""
-        return action
 
     def forward(self, td):
         if "prev_action" not in td.keys():
@@ -300,9 +298,10 @@ class ObservedCommand(nn.Module):
         obs, prev = td["observation"], td["prev_action"].to(td["observation"].dtype)
         lim = self.transform.lim(obs)
         work = td.clone(False).set("observation", with_commands(obs, prev, lim))
-        action = self.policy(work)["action"]
-        td.set("action", self.command(prev, action.to(obs.dtype), lim))
-        return td
+        action = self.policy(work)["action"].to(obs.dtype)
+        if self.raw_key is not None:
+            td.set(self.raw_key, action)
+        return td.set("action", self.transform.command(prev, action, lim))
 
 
 class RateCommand(ObservedCommand):
@@ -313,16 +312,10 @@ class RateCommand(ObservedCommand):
     :class:`~harv_torchrl.transforms.surface_rate.SurfaceRateAction`, on the policy's side.
     ``rate_scale`` is its ``net.rate_scale``."""
 
+    raw_key = "rate"
+
     def __init__(self, policy, control_period: float, rate_scale: float = 1.0) -> None:
         super().__init__(policy, SurfaceRateAction(control_period, rate_scale))
-
-    def command(self, prev, action, lim):
-        self._rate = action
-        return rate_command(prev, action, self.transform.control_period, lim)
-
-    def forward(self, td):
-        td = super().forward(td)
-        return td.set("rate", self._rate)
 
 
 def command_policy(policy, action: str, control_period: float | None, rate_scale: float = 1.0):

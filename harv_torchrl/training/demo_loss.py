@@ -25,7 +25,6 @@ from ..checks import ConfigError
 from ..evaluation.bounding import check_warm_starts
 from ..outputs import OutputError, check_output_dir
 from ..policies.checkpoint import CheckpointError
-from ..transforms.surface_rate import rate_label, with_commands
 from .demos import bound_training, demonstrations, resolve_warm
 from .schema import KNOT_PERIOD, check_demos_fit, validate_demos
 from .teacher import mean_action, normalize_obs
@@ -87,12 +86,9 @@ class DemoLoss:
         or ``rate``) each observation gains the command applied before it, and for ``rate``
         the label is the rate from it to the demonstrated command."""
         obs, act = pairs["observation"], pairs["action"]
-        if self.command is not None:
-            lim = self.command.lim(obs)
-            obs = with_commands(obs, pairs["prev_action"], lim)
-            if self.command.action == "rate":
-                act = rate_label(act, pairs["prev_action"], KNOT_PERIOD, lim)
-        return obs, act
+        if self.command is None:
+            return obs, act
+        return self.command.student(obs, pairs["prev_action"], act)
 
     def prepare(self, log=print) -> dict[str, float]:
         """Bound the training draws (or find their cached file) and fly the demonstrations."""

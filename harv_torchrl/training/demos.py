@@ -97,10 +97,15 @@ def demo_key(aircraft: Aircraft, settings: dict) -> str:
     (states and surfaces, float32). A file is found by its prefix and a draw within
     :data:`DRAW_RTOL` of its own (:func:`same_draw`), so the last bits a CPU changes in a
     simulated draw do not make it stale; a change to the settings, the plant or the draw does."""
+    return f"{demo_prefix(settings)}-{_draw_hash(aircraft).hexdigest()[:8]}"
+
+
+def _draw_hash(aircraft: Aircraft):
+    """sha256 of the draw's bytes (states and surfaces, float32)."""
     h = hashlib.sha256(aircraft.states.to(torch.float32).contiguous().numpy().tobytes())
     if aircraft.surfaces is not None:
         h.update(aircraft.surfaces.to(torch.float32).contiguous().numpy().tobytes())
-    return f"{demo_prefix(settings)}-{h.hexdigest()[:8]}"
+    return h
 
 
 def same_draw(record: dict, aircraft: Aircraft) -> bool:
@@ -126,10 +131,7 @@ def legacy_key(aircraft: Aircraft, settings: dict) -> str:
     """The name (without ``.pt``) files had before :func:`demo_key`: one hash of the draw's
     bytes, the settings and the plant. Still read, so a store computed then is not recomputed
     on the machine that computed it."""
-    h = hashlib.sha256()
-    h.update(aircraft.states.to(torch.float32).contiguous().numpy().tobytes())
-    if aircraft.surfaces is not None:
-        h.update(aircraft.surfaces.to(torch.float32).contiguous().numpy().tobytes())
+    h = _draw_hash(aircraft)
     h.update(json.dumps(settings, sort_keys=True).encode())
     h.update(plant_fingerprint().encode())
     return h.hexdigest()[:20]

@@ -92,22 +92,21 @@ def metadata(info: dict, run: str | Path) -> dict:
     kind = net.get("action", "position")
     if kind != "position":  # net.action=position_observed or rate: the last command observed
         observation += [f"{k} {COMMAND_UNIT}" for k in COMMAND_NAMES]
-    if kind == "position_observed":
+        lim = limits(rate_scale=net.get("rate_scale", 1.0))
         command = {
             "command": "the action is the surface command; the observation's *_cmd entries are "
             "the last command over its largest deflection (the surfaces at handover on the "
             "first call)",
-            "surface_limits_rad": [limits()["lo"].tolist(), limits()["hi"].tolist()],
+            "surface_limits_rad": [lim["lo"].tolist(), lim["hi"].tolist()],
         }
     if kind == "rate":
         action = ["de_rate rad/s", "da_rate rad/s", "dr_rate rad/s"]
-        command = {
-            "command": "u_k = clip(u_(k-1) + clip(action, -rate, rate) * control_period_s, "
-            "lo, hi), u_(k-1) the last command (the observation's *_cmd entries times its "
-            "largest deflection; the surfaces at handover on the first call)",
-            "rate_limits_rad_s": limits(rate_scale=net.get("rate_scale", 1.0))["rate"].tolist(),
-            "surface_limits_rad": [limits()["lo"].tolist(), limits()["hi"].tolist()],
-        }
+        command["command"] = (
+            "u_k = clip(u_(k-1) + clip(action, -rate, rate) * control_period_s, lo, hi), "
+            "u_(k-1) the last command (the observation's *_cmd entries times its largest "
+            "deflection; the surfaces at handover on the first call)"
+        )
+        command["rate_limits_rad_s"] = lim["rate"].tolist()
     return {
         "format": "harv_torchrl policy",
         "control_period_s": env.get("control_period"),

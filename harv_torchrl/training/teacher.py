@@ -33,7 +33,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..checks import ConfigError
 from ..controllers import make_controller
 from ..dynamics.state import OBSERVED
-from ..transforms.surface_rate import find_command_transform, rate_label, with_commands
+from ..transforms.surface_rate import find_command_transform
 
 
 def _policy_net(actor):
@@ -88,10 +88,7 @@ def teacher_label(teacher, td, *, throttle: bool = False, command=None):
     a_t = teacher(td.clone(False).set("observation", raw))["action"]
     if command is None:
         return raw, a_t
-    lim, prev = command.lim(raw), td["prev_action"].to(raw.dtype)
-    if command.action == "rate":
-        a_t = rate_label(a_t.to(raw.dtype), prev, command.control_period, lim)
-    return with_commands(raw, prev, lim), a_t
+    return command.student(raw, td["prev_action"].to(raw.dtype), a_t.to(raw.dtype))
 
 
 def normalize_obs(obs_norm_module, obs: torch.Tensor) -> torch.Tensor:

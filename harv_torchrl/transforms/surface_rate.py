@@ -106,6 +106,23 @@ class LastCommandObservation(Transform):
             self._lim = limits(dtype=ref.dtype, device=ref.device, rate_scale=self.rate_scale)
         return self._lim
 
+    def command(self, prev, action, lim: dict) -> torch.Tensor:
+        """The position command the env flies for the policy's ``action`` after the last
+        command ``prev``: the action itself (a position)."""
+        return action
+
+    def label(self, target, prev, lim: dict) -> torch.Tensor:
+        """The action that flies toward the position command ``target`` from ``prev`` (a
+        teacher's or the optimiser's command as this policy's label): the target itself."""
+        return target
+
+    def student(self, obs, prev, target) -> tuple[torch.Tensor, torch.Tensor]:
+        """A position controller's command ``target`` at raw observation ``obs`` as this
+        policy's ``(input, label)``: the observation with the last command ``prev`` appended
+        (:func:`with_commands`) and :meth:`label`."""
+        lim = self.lim(obs)
+        return with_commands(obs, prev, lim), self.label(target, prev, lim)
+
     def _extend(self, td: TensorDictBase) -> TensorDictBase:
         prev = td.get("prev_action")
         lim = self.lim(prev)
@@ -164,12 +181,20 @@ class SurfaceRateAction(LastCommandObservation):
             raise ValueError(f"rate_scale={rate_scale!r} must be in (0, {MAX_RATE_SCALE}]")
         self.control_period, self.rate_scale = float(control_period), float(rate_scale)
 
+    def command(self, prev, action, lim: dict) -> torch.Tensor:
+        """The rate ``action`` integrated over a control period from ``prev``
+        (:func:`rate_command`)."""
+        return rate_command(prev, action, self.control_period, lim)
+
+    def label(self, target, prev, lim: dict) -> torch.Tensor:
+        """The rate that reaches ``target`` from ``prev`` in a control period, cut at the
+        limit (:func:`rate_label`)."""
+        return rate_label(target, prev, self.control_period, lim)
+
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         rate = tensordict.get("action")
-        cmd = rate_command(
-            tensordict.get("prev_action").to(rate.dtype), rate, self.control_period, self.lim(rate)
-        )
-        return tensordict.set("action", cmd)
+        prev = tensordict.get("prev_action").to(rate.dtype)
+        return tensordict.set("action", self.command(prev, rate, self.lim(rate)))
 
     def transform_action_spec(self, action_spec):
         action_spec = super().transform_action_spec(action_spec)

@@ -48,7 +48,7 @@ def test_a_new_best_is_checkpointed_with_its_score_before_the_next_interval(tmp_
     """A crash right after an evaluation keeps a policy leaves a checkpoint with that score,
     though the checkpoint interval is far off: ``best_policy.pt`` never gets ahead of the
     score a resume reads."""
-    import torch
+    from harv_torchrl.policies.checkpoint import load
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(
@@ -75,7 +75,7 @@ def test_a_new_best_is_checkpointed_with_its_score_before_the_next_interval(tmp_
         trainer.fit(callback=crash)
     except Crash:
         pass
-    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    saved = load(tmp_path / "checkpoint.pt")
     assert saved["frames"] == 128 and (tmp_path / "best_policy.pt").is_file()
     assert saved["best"] is not None
     assert tuple(saved["best"]["score"]) == tuple(trainer.evals.best_score)
