@@ -87,8 +87,11 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
     }
 
 
-def measure(controllers: list[str], scenario: str, n: int, seed: int, seconds: float) -> dict:
-    """Every controller's row, then the best known's where a bound of the batch is stored."""
+def measure(
+    controllers: list[str], scenario: str, n: int, seed: int, seconds: float
+) -> tuple[dict, dict]:
+    """Every controller's row, then the best known's where a bound of the batch is stored; and
+    each one's ``(record, period, aircraft indices)`` for :func:`plot_aircraft`."""
     from ..controllers import controller_names, make_controller
     from ..evaluation.bounds import load_bound
     from ..evaluation.open_loop import OpenLoop
@@ -96,21 +99,57 @@ def measure(controllers: list[str], scenario: str, n: int, seed: int, seconds: f
     from ..evaluation.simulate import simulate
 
     aircraft = scenario_aircraft(scenario, n, seed=seed)
-    rows = {}
+    rows, flights = {}, {}
     for spec, name in controller_names(controllers).items():
         ctrl = make_controller(spec)
         period = control_period_of(ctrl)
-        rows[name] = summarize(simulate(aircraft.env(seconds=seconds, period=period), ctrl), period)
+        rec = simulate(aircraft.env(seconds=seconds, period=period), ctrl)
+        rows[name], flights[name] = summarize(rec, period), (rec, period, list(range(n)))
     bound = load_bound(aircraft.states)
     if bound is not None:
         own = torch.tensor([s.startswith("optimiser") for s in bound["source"]])
         idx = own.nonzero().flatten()
         period = float(bound["settings"]["config"]["period"])
         env = aircraft.env(idx, seconds=seconds, period=period)
-        rows["best known"] = summarize(
-            simulate(env, OpenLoop(bound["commands"][idx], period)), period
-        )
-    return {"scenario": scenario, "n": n, "seed": seed, "seconds": seconds, "rows": rows}
+        rec = simulate(env, OpenLoop(bound["commands"][idx], period))
+        rows["best known"] = summarize(rec, period)
+        flights["best known"] = (rec, period, idx.tolist())
+    table = {"scenario": scenario, "n": n, "seed": seed, "seconds": seconds, "rows": rows}
+    return table, flights
+
+
+def plot_aircraft(flights: dict, i: int, path: Path, *, seconds: float = 12.0) -> Path:
+    """One aircraft's bank, body rate, aileron and rudder under every controller that flew it
+    (the first ``seconds`` after handover), with the recovered condition's bank and rate
+    tolerances, to ``path`` (PNG)."""
+    from ..dynamics.state import OUTPUTS
+    from ..plotting import plt, save_figure
+
+    if not any(i in rows for _rec, _period, rows in flights.values()):
+        raise ValueError(f"no controller flew aircraft {i}")
+    crit = RecoveryCriteria()
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    for name, (rec, _period, rows) in flights.items():
+        if i not in rows:
+            continue
+        j = rows.index(i)
+        keep = (rec.t <= seconds) & rec.alive[j]
+        t, y, u = rec.t[keep], rec.outputs[j, keep], rec.surfaces[j, keep]
+        rate = y[:, [OUTPUTS.index(c) for c in "pqr"]].norm(dim=-1)
+        axes[0].plot(t, torch.rad2deg(y[:, OUTPUTS.index("mu")]), label=name)
+        axes[1].plot(t, rate, label=name)
+        axes[2].plot(t, torch.rad2deg(u[:, 1]), label=name)
+        axes[3].plot(t, torch.rad2deg(u[:, 2]), label=name)
+    for v in (-1, 1):
+        axes[0].axhline(v * torch.rad2deg(torch.tensor(crit.mu)), color="grey", lw=0.6, ls="--")
+    axes[1].axhline(crit.rate, color="grey", lw=0.6, ls="--")
+    labels = ("bank mu (deg)", "|omega| (rad/s)", "aileron (deg)", "rudder (deg)")
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time after handover (s)")
+    return save_figure(fig, path, title=f"aircraft {i}: dashed, the recovered condition's bounds")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -121,14 +160,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=2)
     p.add_argument("--seconds", type=float, default=40.0)
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--figure", type=Path, default=None, help="PNG of one aircraft's flights")
+    p.add_argument("--aircraft", type=int, default=0, help="the aircraft --figure draws")
     p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
     if a.n < 1 or not a.seconds > 0:
         p.error(f"-n must be >= 1 and --seconds > 0, got {a.n} and {a.seconds}")
+    if not 0 <= a.aircraft < a.n:
+        p.error(f"--aircraft must be in [0, {a.n - 1}] (-n {a.n}), got {a.aircraft}")
     from ..controllers import parse_controllers
 
     torch.set_num_threads(a.threads)
-    out = measure(parse_controllers(a.controllers), a.scenario, a.n, a.seed, a.seconds)
+    out, flights = measure(parse_controllers(a.controllers), a.scenario, a.n, a.seed, a.seconds)
     print(f"{a.scenario}, {a.n} aircraft, --seed {a.seed}, {a.seconds:g} s")
     print(
         f"{'controller':<34} {'recovered':>9} {'ft p50':>7} {'s p50':>6}  "
@@ -148,6 +191,8 @@ def main(argv: list[str] | None = None) -> None:
         )
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))
+    if a.figure:
+        print(f"figure: {plot_aircraft(flights, a.aircraft, a.figure)}")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """The recovered condition's part met last, on hand-made error histories."""
 
+import pytest
 import torch
 
 from harv_torchrl.bench.recovery_order import PARTS, bank_capture, entries, summarize
@@ -48,11 +49,12 @@ def test_bank_capture_is_slow_and_banked_before_the_recovery():
     assert not w[1].any()
 
 
-def test_summarize_reads_a_record(tmp_path):
+def _record(T: int = 40, period: float = 0.1):
+    """One aircraft: rolling (0.5 rad/s) until sample 5, banked 20 deg until 12, 100 ft lost a
+    sample, on target otherwise."""
     from harv_torchrl.dynamics.state import OUTPUTS
     from harv_torchrl.evaluation.simulate import Record
 
-    T, period = 40, 0.1
     out = torch.zeros(1, T, 13)
     deg = torch.pi / 180
     out[..., OUTPUTS.index("alpha")] = 0.3
@@ -60,7 +62,7 @@ def test_summarize_reads_a_record(tmp_path):
     out[0, :, OUTPUTS.index("h")] = 10_000.0 - 100.0 * torch.arange(T)
     out[0, :5, OUTPUTS.index("p")] = 0.5  # rolling until 5
     out[0, :12, OUTPUTS.index("mu")] = 20 * deg  # banked until 12
-    rec = Record(
+    return Record(
         t=torch.arange(T) * period,
         outputs=out,
         surfaces=torch.zeros(1, T, 3),
@@ -73,7 +75,11 @@ def test_summarize_reads_a_record(tmp_path):
         env_altitude_lost=torch.tensor([-1.0]),
         end_reason=torch.zeros(1, dtype=torch.int64),
     )
-    row = summarize(rec, period)
+
+
+def test_summarize_reads_a_record():
+    period = 0.1
+    row = summarize(_record(period=period), period)
     assert row["recovered"] == 1
     assert abs(row["time_to_recover_p50_s"] - 1.2) < 1e-6
     assert row["altitude_lost_p50_ft"] == 1200.0
@@ -82,3 +88,18 @@ def test_summarize_reads_a_record(tmp_path):
     # samples 5..11: slow, still banked
     assert abs(row["bank_capture_s_per_aircraft"] - 0.7) < 1e-6
     assert row["bank_capture_rate_p50_rad_s"] == 0.0
+
+
+def test_plot_aircraft_writes_a_png_of_an_aircraft_flown(tmp_path):
+    from harv_torchrl.bench.recovery_order import plot_aircraft
+
+    rec = _record()
+    flights = {"a": (rec, 0.1, [3]), "b": (rec, 0.1, [5])}
+    png = plot_aircraft(flights, 3, tmp_path / "one.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.pyplot as plt
+
+    assert not plt.get_fignums()  # closed after writing
+    with pytest.raises(ValueError, match="no controller flew aircraft 4"):
+        plot_aircraft(flights, 4, tmp_path / "none.png")
+    assert not (tmp_path / "none.png").exists()
