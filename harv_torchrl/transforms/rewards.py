@@ -34,6 +34,9 @@ Choices where the paper is ambiguous (each configurable):
 - *Bonuses and action penalty* apply in phase 2 only, as the paper's section IV-A reads
   (``bonus_in_phase1=False``). The action term uses surface deflections normalised by each
   surface's largest deflection (so neutral costs nothing and each axis costs at most 1).
+  Beyond the paper, ``bonus_after_recovery=True`` pays the three bonuses only once the
+  benchmark's recovered latch is set: before it the reward no longer pays for holding alpha_d,
+  beta_d or mu_d to 1 deg while the aircraft is still on its way to the recovered condition.
 - *Terminal potential*: sigma(s') is taken as 0 when s' is terminal (``terminal_potential="zero"``),
   which keeps the optimal policy of the episodic task unchanged; at truncation sigma(s') is kept,
   since the flight would go on. ``"last"`` uses sigma(s') everywhere.
@@ -68,6 +71,7 @@ class TwoPhaseReward(RewardTerm):
         bonus_mu: float = 3.0,
         w_action: float = 1.0,
         bonus_in_phase1: bool = False,
+        bonus_after_recovery: bool = False,
         w_alpha: float = 1.0,
         w_beta: float = 0.0,
         w_mu: float = 0.0,
@@ -91,13 +95,15 @@ class TwoPhaseReward(RewardTerm):
         self.threshold, self.indicator, self.bonus_tol = threshold, indicator, bonus_tol
         self.bonus_alpha, self.bonus_beta, self.bonus_mu = bonus_alpha, bonus_beta, bonus_mu
         self.w_action, self.bonus_in_phase1 = w_action, bonus_in_phase1
+        self.bonus_after_recovery = bonus_after_recovery
         for name, w in (("w_alpha", w_alpha), ("w_beta", w_beta), ("w_mu", w_mu)):
             if w < 0:
                 raise ValueError(f"{name} must be >= 0, got {w}")
         self.w_alpha, self.w_beta, self.w_mu = w_alpha, w_beta, w_mu
 
-    def _phases(self, t):
-        """``(r1, r2, extra)`` from the reward terms ``t`` of s'."""
+    def _phases(self, t, xp):
+        """``(r1, r2, extra)`` from the reward terms ``t`` of s' (with ``bonus_after_recovery``,
+        ``t["recovered"]`` gates the bonuses, through the namespace ``xp``)."""
         e_a, e_b, e_mu = t["alpha_err"], t["beta_err"], t["mu_err"]
         r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
         r2 = (
@@ -108,16 +114,17 @@ class TwoPhaseReward(RewardTerm):
             - self.w_mu * e_mu**2
         )
         tol = self.bonus_tol
-        extra = (
+        bonus = (
             self.bonus_alpha * (abs(e_a) < tol)
             + self.bonus_beta * (abs(e_b) < tol)
             + self.bonus_mu * (abs(e_mu) < tol)
-            - self.w_action * t["action_energy"]
         )
-        return r1, r2, extra
+        if self.bonus_after_recovery:
+            bonus = xp.where(t["recovered"], bonus, xp.zeros_like(bonus))
+        return r1, r2, bonus - self.w_action * t["action_energy"]
 
     def reward(self, xp, before, after):
-        r1, r2, extra = self._phases(after)
+        r1, r2, extra = self._phases(after, xp)
         phase2 = after[self.indicator] < self.threshold
         if self.bonus_in_phase1:
             return xp.where(phase2, r2, r1) + extra

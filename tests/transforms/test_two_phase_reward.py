@@ -75,6 +75,20 @@ def test_phase1_pays_no_bonus_or_action_penalty_unless_asked():
     assert two_phase(tight, both)["reward"].item() == pytest.approx(10.22)
 
 
+def test_bonus_after_recovery_pays_the_bonuses_only_once_latched():
+    on_target = CALM | dict(
+        alpha_err=0.0, alpha_err_q=0.0, beta_err=0.0, mu_err=0.0, action_energy=0.5
+    )
+    # r2 = -0.05 * (0.01 + 0.002) = -0.0006; bonuses 11; action -0.5
+    assert two_phase(on_target)["reward"].item() == pytest.approx(10.4994)
+    gated = TwoPhaseReward(bonus_after_recovery=True)
+    for latched, expected in ((False, -0.5006), (True, 10.4994)):
+        td = transition(on_target, batch=1)
+        td["next"].set("recovered", torch.tensor([[latched]]))
+        gated(td)
+        assert td["next", "reward"].item() == pytest.approx(expected)
+
+
 def test_phase2_penalises_tracking_error_rate_and_coupling():
     assert two_phase(CALM)["reward"].item() == pytest.approx(CALM_R2)
 
