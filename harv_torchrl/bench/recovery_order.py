@@ -15,7 +15,8 @@ that set the time of recovery and so the altitude lost.
 The *bank capture* is the time an aircraft spends after its body rate first falls below the
 condition's rate (the reward's phase-2 threshold, 0.17 rad/s, by default) with the bank still
 outside its tolerance, before it recovers; the table gives its total per recovered aircraft and
-the median body rate flown in it (docs/experiments.md, "Where the altitude goes").
+the median body rate and angle of attack flown in it (docs/experiments.md, "Where the altitude
+goes").
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
     k = recovery_index(cond, round(criteria.hold_s / period))
     ok = k >= 0
     rate = rec.outputs[..., [OUTPUTS.index(c) for c in "pqr"]].norm(dim=-1)
+    alpha = rec.outputs[..., OUTPUTS.index("alpha")]
     e = entries(errors, k)
     last = e.argmax(-1)
     window = bank_capture(errors, k, rate) & ok.unsqueeze(-1)
@@ -84,6 +86,7 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
         "entry_p50_s": {p: med(e[ok, i] * period) for i, p in enumerate(PARTS)},
         "bank_capture_s_per_aircraft": float(window.sum()) * period / max(n_ok, 1),
         "bank_capture_rate_p50_rad_s": med(rate[window]),
+        "bank_capture_alpha_p50_deg": med(torch.rad2deg(alpha[window])),
     }
 
 
@@ -176,18 +179,18 @@ def main(argv: list[str] | None = None) -> None:
     print(
         f"{'controller':<34} {'recovered':>9} {'ft p50':>7} {'s p50':>6}  "
         + " ".join(f"{'last ' + q:>10}" for q in PARTS)
-        + "  entry p50 s (rate/alpha/beta/bank)  bank capture s, rad/s p50"
+        + "  entry p50 s (rate/alpha/beta/bank)  bank capture: s, rad/s p50, alpha deg p50"
     )
     for name, r in out["rows"].items():
         entry = "/".join("-" if v is None else f"{v:.1f}" for v in r["entry_p50_s"].values())
-        rate = r["bank_capture_rate_p50_rad_s"]
+        rate, alpha = r["bank_capture_rate_p50_rad_s"], r["bank_capture_alpha_p50_deg"]
         print(
             f"{name:<34} {r['recovered']:>4}/{r['aircraft']:<4} "
             f"{r['altitude_lost_p50_ft'] or float('nan'):>7.0f} "
             f"{r['time_to_recover_p50_s'] or float('nan'):>6.2f}  "
             + " ".join(f"{r['met_last'][q]:>10}" for q in PARTS)
             + f"  {entry:>34}  {r['bank_capture_s_per_aircraft']:.2f}, "
-            + ("-" if rate is None else f"{rate:.2f}")
+            + ("-, -" if rate is None else f"{rate:.2f}, {alpha:.1f}")
         )
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))

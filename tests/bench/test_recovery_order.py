@@ -88,6 +88,7 @@ def test_summarize_reads_a_record():
     # samples 5..11: slow, still banked
     assert abs(row["bank_capture_s_per_aircraft"] - 0.7) < 1e-6
     assert row["bank_capture_rate_p50_rad_s"] == 0.0
+    assert abs(row["bank_capture_alpha_p50_deg"] - 0.3 * 180 / torch.pi) < 1e-4
 
 
 def test_plot_aircraft_writes_a_png_of_an_aircraft_flown(tmp_path):
