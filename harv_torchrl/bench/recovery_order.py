@@ -1,33 +1,35 @@
-"""Which part of the recovered condition a controller meets last, and how fast it rolls there.
+"""Which part of the recovered condition a controller meets last, and how long the bank takes.
 
 ``python -m harv_torchrl.bench.recovery_order [--controllers smc,rl=DIR] [--scenario departures]
 [-n 100] [--seed 2]``.
 
 Each controller flies a held-out batch (``harv evaluate``'s aircraft, nominal plant), and so does
-the batch's best-known recovery where ``harv optimal`` stored one: its open-loop histories, on
-the aircraft whose best is the optimiser's own (the others' best is a warm start, whose history
-is not kept). An aircraft recovers at the first sample from which the recovered condition holds
-for ``hold_s`` (:class:`~harv_torchrl.envs.terms.RecoveryCriteria`). For each of its four parts
-(body rate, alpha, beta, bank) the *entry* is the sample from which that part alone holds
-without a break up to the recovery; the part with the latest entry is the one met last, the one
-that set the time of recovery and so the altitude lost.
+the batch's best-known recovery where ``harv optimal`` stored one: its open-loop histories,
+replayed. Only the aircraft whose best is the optimiser's own are flown then, by every
+controller: for the others the best is a warm start's closed-loop flight, whose stored history
+(its surfaces averaged over each knot) does not replay to the recovery that was measured. An
+aircraft recovers at the first sample from which the recovered condition holds for ``hold_s``
+(:class:`~harv_torchrl.envs.terms.RecoveryCriteria`). For each of its four parts (body rate,
+alpha, beta, bank) the *entry* is the sample from which that part alone holds without a break
+up to the recovery; the part with the latest entry is the one met last, the one that set the
+time of recovery and so the altitude lost (every part tied at the latest entry is counted).
 
-The *bank capture* is the time an aircraft spends after its body rate first falls below the
-condition's rate (the reward's phase-2 threshold, 0.17 rad/s, by default) with the bank still
-outside its tolerance, before it recovers; the table gives its total per recovered aircraft and
-the median body rate and angle of attack flown in it (docs/experiments.md, "Where the altitude
-goes").
+The *bank capture* is the time from the body rate's entry to the recovery during which the bank
+is still outside its tolerance: the rotation is already stopped and the wings are not yet
+level. The table gives its total per recovered aircraft and the median body rate and angle of
+attack flown in it (docs/experiments.md, "Where the altitude goes").
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import torch
 
-from ..envs.terms import RecoveryCriteria
+from ..envs.terms import RecoveryCriteria, recovery_errors
 
 #: The recovered condition's parts, in :func:`~harv_torchrl.envs.terms.recovery_margins` order.
 PARTS: tuple[str, ...] = ("rate", "alpha", "beta", "bank")
@@ -46,32 +48,37 @@ def entries(errors: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
     return torch.where((k >= 0).view(n, 1), last + 1, torch.full_like(last, -1))
 
 
-def bank_capture(errors: torch.Tensor, k: torch.Tensor, rate: torch.Tensor) -> torch.Tensor:
-    """``(N, T)`` bool: the samples of each aircraft's bank capture (module docstring), from
-    ``errors`` ``(N, T, 4)``, ``k`` ``(N,)`` and the body rate ``rate`` ``(N, T)``."""
+def met_last(e: torch.Tensor) -> torch.Tensor:
+    """``(N, 4)`` bool: the parts with the latest :func:`entries` ``e`` of each aircraft (ties
+    all count; rows of aircraft that never recovered are all False)."""
+    return (e == e.amax(-1, keepdim=True)) & (e >= 0)
+
+
+def bank_capture(errors: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """``(N, T)`` bool: the samples of each aircraft's bank capture (module docstring): from the
+    body rate's entry (:func:`entries`) up to the recovery ``k``, with the bank outside its
+    tolerance (``errors`` ``(N, T, 4)``; empty where ``k`` is -1)."""
     n, T, _ = errors.shape
     t = torch.arange(T, device=errors.device).view(1, T)
-    slow = errors[..., 0] < 1.0
-    first = torch.where(slow.any(1), slow.to(torch.int64).argmax(1), torch.full_like(k, T))
-    return (t >= first.view(n, 1)) & (t < k.view(n, 1)) & (errors[..., 3] >= 1.0)
+    rate_in = entries(errors, k)[:, :1]
+    return (t >= rate_in) & (t < k.view(n, 1)) & (errors[..., 3] >= 1.0)
 
 
 def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria()) -> dict:
-    """The table's row of one flown batch (a :class:`~harv_torchrl.evaluation.simulate.Record`)."""
+    """The table's row of one flown batch (a :class:`~harv_torchrl.evaluation.simulate.Record`
+    sampled every ``period`` s); recovered, altitude and time are :meth:`Record.metrics`'."""
     from ..dynamics.state import OUTPUTS
-    from ..evaluation.metrics import recovery_errors, recovery_index
+    from ..evaluation.metrics import recovery_index
 
     errors = recovery_errors(rec.outputs, rec.target, criteria)
-    cond = (errors < 1.0).all(-1) & rec.alive
-    k = recovery_index(cond, round(criteria.hold_s / period))
-    ok = k >= 0
-    rate = rec.outputs[..., [OUTPUTS.index(c) for c in "pqr"]].norm(dim=-1)
-    alpha = rec.outputs[..., OUTPUTS.index("alpha")]
+    k = recovery_index((errors < 1.0).all(-1) & rec.alive, round(criteria.hold_s / period))
+    m = rec.metrics()
+    ok = m["recovered"]
     e = entries(errors, k)
-    last = e.argmax(-1)
-    window = bank_capture(errors, k, rate) & ok.unsqueeze(-1)
-    h = rec.outputs[..., OUTPUTS.index("h")]
-    lost = (h[:, 0] - h.gather(1, k.clamp_min(0).unsqueeze(1)).squeeze(1)).double()
+    last = met_last(e)
+    window = bank_capture(errors, k)
+    rate = rec.outputs[..., [OUTPUTS.index(c) for c in "pqr"]].norm(dim=-1)
+    alpha = torch.rad2deg(rec.outputs[..., OUTPUTS.index("alpha")])
     n_ok = int(ok.sum())
 
     def med(x: torch.Tensor) -> float | None:  # interpolated, as harv evaluate's tables
@@ -80,21 +87,23 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
     return {
         "aircraft": int(k.numel()),
         "recovered": n_ok,
-        "altitude_lost_p50_ft": med(lost[ok]),
-        "time_to_recover_p50_s": med(k[ok] * period),
-        "met_last": {p: int((ok & (last == i)).sum()) for i, p in enumerate(PARTS)},
+        "altitude_lost_p50_ft": med(m["altitude_lost_ft"][ok]),
+        "time_to_recover_p50_s": med(m["time_to_recover_s"][ok]),
+        "met_last": {p: int(last[:, i].sum()) for i, p in enumerate(PARTS)},
+        "ties": int((last.sum(-1) > 1).sum()),
         "entry_p50_s": {p: med(e[ok, i] * period) for i, p in enumerate(PARTS)},
-        "bank_capture_s_per_aircraft": float(window.sum()) * period / max(n_ok, 1),
+        "bank_capture_s_per_aircraft": float(window.sum()) * period / n_ok if n_ok else None,
         "bank_capture_rate_p50_rad_s": med(rate[window]),
-        "bank_capture_alpha_p50_deg": med(torch.rad2deg(alpha[window])),
+        "bank_capture_alpha_p50_deg": med(alpha[window]),
     }
 
 
 def measure(
     controllers: list[str], scenario: str, n: int, seed: int, seconds: float
 ) -> tuple[dict, dict]:
-    """Every controller's row, then the best known's where a bound of the batch is stored; and
-    each one's ``(record, period, aircraft indices)`` for :func:`plot_aircraft`."""
+    """Every controller's row, then the best known's where a bound of the batch is stored (all
+    on the bound's own aircraft then, module docstring); and each one's ``(record, period,
+    aircraft indices)`` for :func:`plot_aircraft`."""
     from ..controllers import controller_names, make_controller
     from ..evaluation.bounds import load_bound
     from ..evaluation.open_loop import OpenLoop
@@ -102,22 +111,35 @@ def measure(
     from ..evaluation.simulate import simulate
 
     aircraft = scenario_aircraft(scenario, n, seed=seed)
+    n = aircraft.states.shape[0]
+    bound = load_bound(aircraft.states)
+    idx = torch.arange(n)
+    if bound is not None:
+        own = torch.tensor([s.startswith("optimiser") for s in bound["source"]])
+        idx = own.nonzero().flatten() if bool(own.any()) else idx
+        bound = bound if bool(own.any()) else None
     rows, flights = {}, {}
     for spec, name in controller_names(controllers).items():
         ctrl = make_controller(spec)
         period = control_period_of(ctrl)
-        rec = simulate(aircraft.env(seconds=seconds, period=period), ctrl)
-        rows[name], flights[name] = summarize(rec, period), (rec, period, list(range(n)))
-    bound = load_bound(aircraft.states)
+        rec = simulate(aircraft.env(idx, seconds=seconds, period=period), ctrl)
+        rows[name], flights[name] = summarize(rec, period), (rec, period, idx.tolist())
     if bound is not None:
-        own = torch.tensor([s.startswith("optimiser") for s in bound["source"]])
-        idx = own.nonzero().flatten()
         period = float(bound["settings"]["config"]["period"])
         env = aircraft.env(idx, seconds=seconds, period=period)
         rec = simulate(env, OpenLoop(bound["commands"][idx], period))
-        rows["best known"] = summarize(rec, period)
-        flights["best known"] = (rec, period, idx.tolist())
-    table = {"scenario": scenario, "n": n, "seed": seed, "seconds": seconds, "rows": rows}
+        rows["best known"], flights["best known"] = (
+            summarize(rec, period),
+            (rec, period, idx.tolist()),
+        )
+    table = {
+        "scenario": scenario,
+        "n": n,
+        "seed": seed,
+        "seconds": seconds,
+        "aircraft_flown": idx.tolist(),
+        "rows": rows,
+    }
     return table, flights
 
 
@@ -156,9 +178,11 @@ def plot_aircraft(flights: dict, i: int, path: Path, *, seconds: float = 12.0) -
 
 
 def main(argv: list[str] | None = None) -> None:
+    from ..controllers import parse_controllers
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--controllers", default="smc,rl=docs/policies/smooth/seed0")
-    p.add_argument("--scenario", default="departures", choices=("departures", "spins"))
+    p.add_argument("--scenario", default="departures", choices=("seed", "departures", "spins"))
     p.add_argument("-n", type=int, default=100)
     p.add_argument("--seed", type=int, default=2)
     p.add_argument("--seconds", type=float, default=40.0)
@@ -167,35 +191,56 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--aircraft", type=int, default=0, help="the aircraft --figure draws")
     p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
-    if a.n < 1 or not a.seconds > 0:
-        p.error(f"-n must be >= 1 and --seconds > 0, got {a.n} and {a.seconds}")
+    if a.n < 1 or not (a.seconds > 0 and math.isfinite(a.seconds)) or a.threads < 1:
+        p.error(
+            f"-n and --threads must be >= 1 and --seconds finite and > 0, got {a.n}, "
+            f"{a.threads} and {a.seconds}"
+        )
     if not 0 <= a.aircraft < a.n:
         p.error(f"--aircraft must be in [0, {a.n - 1}] (-n {a.n}), got {a.aircraft}")
-    from ..controllers import parse_controllers
-
+    try:
+        specs = parse_controllers(a.controllers)
+    except ValueError as err:
+        p.error(str(err))
     torch.set_num_threads(a.threads)
-    out, flights = measure(parse_controllers(a.controllers), a.scenario, a.n, a.seed, a.seconds)
-    print(f"{a.scenario}, {a.n} aircraft, --seed {a.seed}, {a.seconds:g} s")
+    try:
+        out, flights = measure(specs, a.scenario, a.n, a.seed, a.seconds)
+    except ValueError as err:  # an unknown controller name, a policy file that is not one
+        p.error(str(err))
+    flown = len(out["aircraft_flown"])
+    print(
+        f"{a.scenario}, --seed {a.seed}, {a.seconds:g} s: {flown} of {out['n']} aircraft"
+        + (" (the best known's own)" if "best known" in out["rows"] else "")
+    )
+
+    def cell(v, width: int, fmt: str) -> str:
+        return f"{'-' if v is None else format(v, fmt):>{width}}"
+
     print(
         f"{'controller':<34} {'recovered':>9} {'ft p50':>7} {'s p50':>6}  "
         + " ".join(f"{'last ' + q:>10}" for q in PARTS)
-        + "  entry p50 s (rate/alpha/beta/bank)  bank capture: s, rad/s p50, alpha deg p50"
+        + f" {'ties':>5}  entry p50 s (rate/alpha/beta/bank)"
+        + "  bank capture: s, rad/s p50, alpha deg p50"
     )
     for name, r in out["rows"].items():
-        entry = "/".join("-" if v is None else f"{v:.1f}" for v in r["entry_p50_s"].values())
-        rate, alpha = r["bank_capture_rate_p50_rad_s"], r["bank_capture_alpha_p50_deg"]
+        entry = "/".join(cell(v, 0, ".1f") for v in r["entry_p50_s"].values())
         print(
             f"{name:<34} {r['recovered']:>4}/{r['aircraft']:<4} "
-            f"{r['altitude_lost_p50_ft'] or float('nan'):>7.0f} "
-            f"{r['time_to_recover_p50_s'] or float('nan'):>6.2f}  "
+            f"{cell(r['altitude_lost_p50_ft'], 7, '.0f')} "
+            f"{cell(r['time_to_recover_p50_s'], 6, '.2f')}  "
             + " ".join(f"{r['met_last'][q]:>10}" for q in PARTS)
-            + f"  {entry:>34}  {r['bank_capture_s_per_aircraft']:.2f}, "
-            + ("-, -" if rate is None else f"{rate:.2f}, {alpha:.1f}")
+            + f" {r['ties']:>5}  {entry:>34}  "
+            + f"{cell(r['bank_capture_s_per_aircraft'], 0, '.2f')}, "
+            + f"{cell(r['bank_capture_rate_p50_rad_s'], 0, '.2f')}, "
+            + cell(r["bank_capture_alpha_p50_deg"], 0, ".1f")
         )
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))
     if a.figure:
-        print(f"figure: {plot_aircraft(flights, a.aircraft, a.figure)}")
+        try:
+            print(f"figure: {plot_aircraft(flights, a.aircraft, a.figure)}")
+        except ValueError as err:  # an aircraft outside the best known's own
+            p.error(f"--aircraft {a.aircraft}: {err}; flown: {out['aircraft_flown']}")
 
 
 if __name__ == "__main__":

@@ -35,8 +35,9 @@ Choices where the paper is ambiguous (each configurable):
   (``bonus_in_phase1=False``). The action term uses surface deflections normalised by each
   surface's largest deflection (so neutral costs nothing and each axis costs at most 1).
   Beyond the paper, ``bonus_after_recovery=True`` pays the three bonuses only once the
-  benchmark's recovered latch is set: before it the reward no longer pays for holding alpha_d,
-  beta_d or mu_d to 1 deg while the aircraft is still on its way to the recovered condition.
+  benchmark's recovered latch is set, at the end of the condition's 2-s hold: before it
+  (the hold included) the reward no longer pays for holding alpha_d, beta_d or mu_d to 1 deg
+  while the aircraft is still on its way to the recovered condition.
 - *Terminal potential*: sigma(s') is taken as 0 when s' is terminal (``terminal_potential="zero"``),
   which keeps the optimal policy of the episodic task unchanged; at truncation sigma(s') is kept,
   since the flight would go on. ``"last"`` uses sigma(s') everywhere.

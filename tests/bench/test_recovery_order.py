@@ -3,7 +3,15 @@
 import pytest
 import torch
 
-from harv_torchrl.bench.recovery_order import PARTS, bank_capture, entries, summarize
+from harv_torchrl.bench.recovery_order import (
+    PARTS,
+    bank_capture,
+    entries,
+    measure,
+    met_last,
+    plot_aircraft,
+    summarize,
+)
 from harv_torchrl.evaluation.metrics import recovery_index
 
 
@@ -38,15 +46,25 @@ def test_a_break_after_the_recovery_does_not_count():
     assert entries(e, k)[0].tolist() == [2, 3, 1, 6]
 
 
-def test_bank_capture_is_slow_and_banked_before_the_recovery():
+def test_ties_count_for_every_part_tied_last():
+    e = torch.tensor([[2, 3, 1, 6], [4, 4, 1, 4], [-1, -1, -1, -1]])
+    assert met_last(e).tolist() == [
+        [False, False, False, True],
+        [True, True, False, True],
+        [False, False, False, False],
+    ]
+
+
+def test_bank_capture_runs_from_the_rates_own_entry_to_the_recovery():
     e = _errors()
     k = torch.tensor([6, -1])
-    rate = torch.linspace(0.0, 1.0, 12).expand(2, 12)
-    w = bank_capture(e, k, rate)
-    # aircraft 0: rate below tolerance from sample 2, bank outside at 2 and 4, 5; recovery at 6
-    assert w[0].nonzero().flatten().tolist() == [2, 4, 5]
-    # aircraft 1 never recovers: its window runs to k = -1, so it is empty
-    assert not w[1].any()
+    # aircraft 0: rate holds from 2; bank outside at 2, 4 and 5; recovery at 6
+    assert bank_capture(e, k)[0].nonzero().flatten().tolist() == [2, 4, 5]
+    e[0, 4, 0] = 1.5  # the rotation picks up again at 4: the rate's entry moves to 5
+    assert entries(e, k)[0, 0] == 5
+    assert bank_capture(e, k)[0].nonzero().flatten().tolist() == [5]
+    # aircraft 1 never recovers: no window
+    assert not bank_capture(e, k)[1].any()
 
 
 def _record(T: int = 40, period: float = 0.1):
@@ -92,8 +110,6 @@ def test_summarize_reads_a_record():
 
 
 def test_plot_aircraft_writes_a_png_of_an_aircraft_flown(tmp_path):
-    from harv_torchrl.bench.recovery_order import plot_aircraft
-
     rec = _record()
     flights = {"a": (rec, 0.1, [3]), "b": (rec, 0.1, [5])}
     png = plot_aircraft(flights, 3, tmp_path / "one.png")
@@ -104,3 +120,15 @@ def test_plot_aircraft_writes_a_png_of_an_aircraft_flown(tmp_path):
     with pytest.raises(ValueError, match="no controller flew aircraft 4"):
         plot_aircraft(flights, 4, tmp_path / "none.png")
     assert not (tmp_path / "none.png").exists()
+
+
+def test_measure_flies_every_controller_on_the_best_knowns_own_aircraft():
+    table, flights = measure(["smc"], "seed", 1, 2, 3.0)
+    assert list(table["rows"]) == ["smc", "best known"]
+    assert table["aircraft_flown"] == [0]  # the shipped seed-spin bound is the optimiser's own
+    for row in table["rows"].values():
+        assert row["aircraft"] == 1
+        assert row["recovered"] == 0  # 3 s into the spin
+        assert row["bank_capture_s_per_aircraft"] is None
+    rec, period, rows = flights["smc"]
+    assert rows == [0] and rec.t.numel() == round(3.0 / period) + 1

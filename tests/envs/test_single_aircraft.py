@@ -35,9 +35,10 @@ REWARD = dict(
 )
 
 
-def _pair(**env_kwargs):
-    """The fast twin and the batched env (the same transforms), float64, the same seed."""
-    opts = dict(REWARD)
+def _pair(reward: dict = REWARD, **env_kwargs):
+    """The fast twin and the batched env (the same ``reward`` transforms), float64, the same
+    seed."""
+    opts = dict(reward)
     name, gamma = opts.pop("name"), opts.pop("gamma")
     kw = dict(dtype=torch.float64, seed=3, **env_kwargs)
     twin = HarvSpinGymEnv(reward=name, gamma=gamma, reward_options=opts, fast=True, **kw)
@@ -125,13 +126,23 @@ def _pare():
     return act
 
 
-@pytest.mark.parametrize("seconds", [30, pytest.param(60, marks=pytest.mark.slow)])
-def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, seconds):
+@pytest.mark.parametrize(
+    ("seconds", "two_phase"),
+    [
+        # the bonuses gated by the latch (beyond the paper): the first latched step must pay
+        # the same on both paths; the other tests here pay them ungated
+        (30, {"bonus_after_recovery": True}),
+        pytest.param(60, {}, marks=pytest.mark.slow),
+    ],
+    ids=["30s-bonus_after_recovery", "60s"],
+)
+def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, seconds, two_phase):
     # the seed spin's handover (the suite's small bank), the training task's period; the
     # default suite flies 30 s (the recovery and 15 s after it), the opt-in one the task's 60
     handover = spin_env_factory(1, seed=0).reset()
     x0 = handover["plant_state"].double()
     twin, ref = _pair(
+        REWARD | {"two_phase": two_phase},
         reset_mode="states",
         initial_states=x0,
         initial_surfaces=handover["surfaces"].double(),
