@@ -38,6 +38,10 @@ Choices where the paper is ambiguous (each configurable):
   benchmark's recovered latch is set, at the end of the condition's 2-s hold: before it
   (the hold included) the reward no longer pays for holding alpha_d, beta_d or mu_d to 1 deg
   while the aircraft is still on its way to the recovered condition.
+  ``tracking_after_recovery=True`` gates the bonuses and phase 2's tracking terms (``w_alpha``,
+  ``w_p21``, ``w_beta``, ``w_mu``) alike: before the latch the reward is the rates' alone (and
+  the altitude cost and the shaping potential beside it), so nothing pays for flying alpha_d on
+  the way, e.g. for not unloading to roll the wings level.
 - *Terminal potential*: sigma(s') is taken as 0 when s' is terminal (``terminal_potential="zero"``),
   which keeps the optimal policy of the episodic task unchanged; at truncation sigma(s') is kept,
   since the flight would go on. ``"last"`` uses sigma(s') everywhere.
@@ -73,6 +77,7 @@ class TwoPhaseReward(RewardTerm):
         w_action: float = 1.0,
         bonus_in_phase1: bool = False,
         bonus_after_recovery: bool = False,
+        tracking_after_recovery: bool = False,
         w_alpha: float = 1.0,
         w_beta: float = 0.0,
         w_mu: float = 0.0,
@@ -97,22 +102,23 @@ class TwoPhaseReward(RewardTerm):
         self.bonus_alpha, self.bonus_beta, self.bonus_mu = bonus_alpha, bonus_beta, bonus_mu
         self.w_action, self.bonus_in_phase1 = w_action, bonus_in_phase1
         self.bonus_after_recovery = bonus_after_recovery
+        self.tracking_after_recovery = tracking_after_recovery
         for name, w in (("w_alpha", w_alpha), ("w_beta", w_beta), ("w_mu", w_mu)):
             if w < 0:
                 raise ValueError(f"{name} must be >= 0, got {w}")
         self.w_alpha, self.w_beta, self.w_mu = w_alpha, w_beta, w_mu
 
     def _phases(self, t, xp):
-        """``(r1, r2, extra)`` from the reward terms ``t`` of s' (with ``bonus_after_recovery``,
-        ``t["recovered"]`` gates the bonuses, through the namespace ``xp``)."""
+        """``(r1, r2, extra)`` from the reward terms ``t`` of s'; ``t["recovered"]`` gates the
+        bonuses (``bonus_after_recovery``) and the tracking terms too
+        (``tracking_after_recovery``), through the namespace ``xp``."""
         e_a, e_b, e_mu = t["alpha_err"], t["beta_err"], t["mu_err"]
         r1 = -t["rate_sq"] - self.w_p1 * t["coupling"]
-        r2 = (
-            -self.w_alpha * e_a**2
-            - self.w_p21 * t["alpha_err_q"]
-            - self.w_p22 * (t["rate_sq"] + t["coupling"])
-            - self.w_beta * e_b**2
-            - self.w_mu * e_mu**2
+        tracking = (
+            self.w_alpha * e_a**2
+            + self.w_p21 * t["alpha_err_q"]
+            + self.w_beta * e_b**2
+            + self.w_mu * e_mu**2
         )
         tol = self.bonus_tol
         bonus = (
@@ -120,8 +126,11 @@ class TwoPhaseReward(RewardTerm):
             + self.bonus_beta * (abs(e_b) < tol)
             + self.bonus_mu * (abs(e_mu) < tol)
         )
-        if self.bonus_after_recovery:
+        if self.tracking_after_recovery:
+            tracking = xp.where(t["recovered"], tracking, xp.zeros_like(tracking))
+        if self.bonus_after_recovery or self.tracking_after_recovery:
             bonus = xp.where(t["recovered"], bonus, xp.zeros_like(bonus))
+        r2 = -tracking - self.w_p22 * (t["rate_sq"] + t["coupling"])
         return r1, r2, bonus - self.w_action * t["action_energy"]
 
     def reward(self, xp, before, after):

@@ -89,6 +89,22 @@ def test_bonus_after_recovery_pays_the_bonuses_only_once_latched():
         assert td["next", "reward"].item() == pytest.approx(expected)
 
 
+def test_tracking_after_recovery_gates_the_tracking_terms_and_the_bonuses():
+    # CALM's tracking part: -0.05^2 - 0.3 * 0.001 (w_alpha 1, w_beta = w_mu = 0); rates -0.0006
+    gated = TwoPhaseReward(tracking_after_recovery=True)
+    on_target = CALM | dict(alpha_err=0.0, alpha_err_q=0.0, beta_err=0.0, mu_err=0.0)
+    for terms, latched, expected in (
+        (CALM, False, -0.0006),
+        (CALM, True, CALM_R2),
+        (on_target, False, -0.0006),
+        (on_target, True, 10.9994),
+    ):
+        td = transition(terms, batch=1)
+        td["next"].set("recovered", torch.tensor([[latched]]))
+        gated(td)
+        assert td["next", "reward"].item() == pytest.approx(expected), (terms, latched)
+
+
 def test_phase2_penalises_tracking_error_rate_and_coupling():
     assert two_phase(CALM)["reward"].item() == pytest.approx(CALM_R2)
 
