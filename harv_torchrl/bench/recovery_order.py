@@ -144,31 +144,43 @@ def measure(
 
 
 def plot_aircraft(flights: dict, i: int, path: Path, *, seconds: float = 12.0) -> Path:
-    """One aircraft's bank, body rate, aileron and rudder under every controller that flew it
-    (the first ``seconds`` after handover), with the recovered condition's bank and rate
-    tolerances, to ``path`` (PNG)."""
+    """One aircraft's bank, body rate, angle of attack and surfaces under every controller that
+    flew it (the first ``seconds`` after handover), with the recovered condition's bank, rate and
+    alpha tolerances, to ``path`` (PNG)."""
     from ..dynamics.state import OUTPUTS
     from ..plotting import plt, save_figure
 
     if not any(i in rows for _rec, _period, rows in flights.values()):
         raise ValueError(f"no controller flew aircraft {i}")
     crit = RecoveryCriteria()
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig, axes = plt.subplots(6, 1, figsize=(8, 12.5), sharex=True)
+    alpha_d = None
     for name, (rec, _period, rows) in flights.items():
         if i not in rows:
             continue
         j = rows.index(i)
+        alpha_d = float(torch.rad2deg(rec.target[j, 0]))
         keep = (rec.t <= seconds) & rec.alive[j]
         t, y, u = rec.t[keep], rec.outputs[j, keep], rec.surfaces[j, keep]
         rate = y[:, [OUTPUTS.index(c) for c in "pqr"]].norm(dim=-1)
-        axes[0].plot(t, torch.rad2deg(y[:, OUTPUTS.index("mu")]), label=name)
-        axes[1].plot(t, rate, label=name)
-        axes[2].plot(t, torch.rad2deg(u[:, 1]), label=name)
-        axes[3].plot(t, torch.rad2deg(u[:, 2]), label=name)
-    for v in (-1, 1):
-        axes[0].axhline(v * torch.rad2deg(torch.tensor(crit.mu)), color="grey", lw=0.6, ls="--")
+        deg = torch.rad2deg
+        series = (deg(y[:, OUTPUTS.index("mu")]), rate, deg(y[:, OUTPUTS.index("alpha")]))
+        for ax, v in zip(axes, (*series, deg(u[:, 0]), deg(u[:, 1]), deg(u[:, 2])), strict=True):
+            ax.plot(t, v, label=name)
+    mu_tol, alpha_tol = (float(torch.rad2deg(torch.tensor(v))) for v in (crit.mu, crit.alpha))
+    for v in (-mu_tol, mu_tol):
+        axes[0].axhline(v, color="grey", lw=0.6, ls="--")
     axes[1].axhline(crit.rate, color="grey", lw=0.6, ls="--")
-    labels = ("bank mu (deg)", "|omega| (rad/s)", "aileron (deg)", "rudder (deg)")
+    for v in (alpha_d - alpha_tol, alpha_d + alpha_tol):
+        axes[2].axhline(v, color="grey", lw=0.6, ls="--")
+    labels = (
+        "bank mu (deg)",
+        "|omega| (rad/s)",
+        "alpha (deg)",
+        "stabilator (deg)",
+        "aileron (deg)",
+        "rudder (deg)",
+    )
     for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
