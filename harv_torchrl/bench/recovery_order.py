@@ -80,6 +80,8 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
     rate = rec.outputs[..., [OUTPUTS.index(c) for c in "pqr"]].norm(dim=-1)
     alpha = torch.rad2deg(rec.outputs[..., OUTPUTS.index("alpha")])
     n_ok = int(ok.sum())
+    # the samples up to each recovery (none where there is none)
+    before = torch.arange(alpha.shape[-1]).view(1, -1) <= k.view(-1, 1)
 
     def med(x: torch.Tensor) -> float | None:  # interpolated, as harv evaluate's tables
         return float(x.double().quantile(0.5)) if x.numel() else None
@@ -95,6 +97,7 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
         "bank_capture_s_per_aircraft": float(window.sum()) * period / n_ok if n_ok else None,
         "bank_capture_rate_p50_rad_s": med(rate[window]),
         "bank_capture_alpha_p50_deg": med(alpha[window]),
+        "alpha_min_p50_deg": med(alpha.masked_fill(~before, math.inf).amin(-1)[ok]),
     }
 
 
@@ -232,7 +235,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{'controller':<34} {'recovered':>9} {'ft p50':>7} {'s p50':>6}  "
         + " ".join(f"{'last ' + q:>10}" for q in PARTS)
         + f" {'ties':>5}  entry p50 s (rate/alpha/beta/bank)"
-        + "  bank capture: s, rad/s p50, alpha deg p50"
+        + "  bank capture: s, rad/s p50, alpha deg p50  min alpha p50"
     )
     for name, r in out["rows"].items():
         entry = "/".join(cell(v, 0, ".1f") for v in r["entry_p50_s"].values())
@@ -245,6 +248,7 @@ def main(argv: list[str] | None = None) -> None:
             + f"{cell(r['bank_capture_s_per_aircraft'], 0, '.2f')}, "
             + f"{cell(r['bank_capture_rate_p50_rad_s'], 0, '.2f')}, "
             + cell(r["bank_capture_alpha_p50_deg"], 0, ".1f")
+            + f"  {cell(r['alpha_min_p50_deg'], 0, '.1f')}"
         )
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))

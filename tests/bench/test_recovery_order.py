@@ -80,6 +80,7 @@ def _record(T: int = 40, period: float = 0.1):
     out[0, :, OUTPUTS.index("h")] = 10_000.0 - 100.0 * torch.arange(T)
     out[0, :5, OUTPUTS.index("p")] = 0.5  # rolling until 5
     out[0, :12, OUTPUTS.index("mu")] = 20 * deg  # banked until 12
+    out[0, 38, OUTPUTS.index("alpha")] = 0.0  # after the recovery and its hold: not counted
     return Record(
         t=torch.arange(T) * period,
         outputs=out,
@@ -107,6 +108,7 @@ def test_summarize_reads_a_record():
     assert abs(row["bank_capture_s_per_aircraft"] - 0.7) < 1e-6
     assert row["bank_capture_rate_p50_rad_s"] == 0.0
     assert abs(row["bank_capture_alpha_p50_deg"] - 0.3 * 180 / torch.pi) < 1e-4
+    assert abs(row["alpha_min_p50_deg"] - 0.3 * 180 / torch.pi) < 1e-4
 
 
 def test_plot_aircraft_writes_a_png_of_an_aircraft_flown(tmp_path):
