@@ -68,12 +68,12 @@ def summarize(rec, period: float, criteria: RecoveryCriteria = RecoveryCriteria(
     """The table's row of one flown batch (a :class:`~harv_torchrl.evaluation.simulate.Record`
     sampled every ``period`` s); recovered, altitude and time are :meth:`Record.metrics`'."""
     from ..dynamics.state import OUTPUTS
-    from ..evaluation.metrics import recovery_index
 
-    errors = recovery_errors(rec.outputs, rec.target, criteria)
-    k = recovery_index((errors < 1.0).all(-1) & rec.alive, round(criteria.hold_s / period))
     m = rec.metrics()
     ok = m["recovered"]
+    # the recovery's sample, from the metrics' own time to recover (-1 where none)
+    k = torch.where(ok, torch.round(m["time_to_recover_s"].nan_to_num(0) / period), -1).long()
+    errors = recovery_errors(rec.outputs, rec.target, criteria)
     e = entries(errors, k)
     last = met_last(e)
     window = bank_capture(errors, k)
@@ -116,11 +116,10 @@ def measure(
     aircraft = scenario_aircraft(scenario, n, seed=seed)
     n = aircraft.states.shape[0]
     bound = load_bound(aircraft.states)
-    idx = torch.arange(n)
-    if bound is not None:
-        own = torch.tensor([s.startswith("optimiser") for s in bound["source"]])
-        idx = own.nonzero().flatten() if bool(own.any()) else idx
-        bound = bound if bool(own.any()) else None
+    own = None if bound is None else [s.startswith("optimiser") for s in bound["source"]]
+    if not any(own or ()):
+        bound = None  # no stored history replays: fly every aircraft, no best-known row
+    idx = torch.arange(n) if bound is None else torch.tensor(own).nonzero().flatten()
     rows, flights = {}, {}
     for spec, name in controller_names(controllers).items():
         ctrl = make_controller(spec)
