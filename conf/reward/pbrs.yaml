@@ -31,8 +31,11 @@ action_rate: {_target_: harv_torchrl.transforms.ActionRatePenalty, weight: 0.01}
 # a 600-ft departure as in a 4,000-ft spin. scale_ft: null gives the linear cost,
 # -weight * max(sink rate ft/s, 0) per step (the previous default, weight 0.02). docs/experiments.md, "What
 # mattered" has both.
+# measured_to: where the relative cost stops measuring, latch (the recovered latch, 2 s into the
+# held condition, so the hold's altitude is charged too) | entry (where the held condition began:
+# the benchmark's altitude lost).
 altitude: {_target_: harv_torchrl.transforms.AltitudePenalty, weight: 300.0, until_recovered: true,
-           scale_ft: 300.0}
+           scale_ft: 300.0, measured_to: latch}
 # altitude_relative: a second, relative AltitudePenalty beside the first, e.g.
 # {_target_: harv_torchrl.transforms.AltitudePenalty, name: altitude_relative, weight: 300,
 #  scale_ft: 300}; null turns it off

@@ -21,6 +21,7 @@ SCALAR_KEYS: tuple[str, ...] = (
     "cond_start_t",
     "cond_start_h",
     "altitude_loss",
+    "altitude_loss_entry",
     "time_to_recover",
     "altitude_lost",
     "time_limit",

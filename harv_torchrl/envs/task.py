@@ -71,7 +71,9 @@ def observe_state(
     """What a state shows, from its body state ``x``, its outputs ``y`` and ``flight`` (``y``
     by :data:`~harv_torchrl.dynamics.state.OUTPUTS` name): the reward terms, the latch after
     the sample at time ``t`` (from ``latch``, its entries before), the clean observation and
-    the critic's ``privileged`` input, and the altitude loss."""
+    the critic's ``privileged`` input, and the altitude loss: ``"altitude_loss"`` to now, and
+    ``"altitude_loss_entry"`` to where the recovered condition that holds now began (to now
+    outside it), the altitude lost that the latch records if the condition holds on."""
     terms = T.reward_terms(
         x[..., RATES],
         flight["alpha"],
@@ -97,6 +99,7 @@ def observe_state(
         hold_periods=opts.periods(opts.recovery.hold_s),
         xp=xp,
     )
+    h_entry = xp.where(new_latch["cond_time"] >= 0, new_latch["cond_start_h"], h)
     extra = (throttle,) if opts.throttle else ()
     clean = xp.concat((y[..., : len(OBSERVED)], target, *extra))
     return {
@@ -106,6 +109,7 @@ def observe_state(
         "reward_terms": terms,
         "latch": new_latch,
         "altitude_loss": h0 - h,
+        "altitude_loss_entry": h0 - h_entry,
     }
 
 
@@ -187,6 +191,7 @@ def observed(computed: dict, obs, action, reason) -> dict:
         "applied_action": action,
         **computed["latch"],
         "altitude_loss": computed["altitude_loss"],
+        "altitude_loss_entry": computed["altitude_loss_entry"],
         "termination_reason": reason,
     }
 

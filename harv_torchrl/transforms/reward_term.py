@@ -21,8 +21,11 @@ from torchrl.envs.transforms import Transform
 from ..xp import TORCH
 
 #: The entries of a state a term may read besides its reward terms (``"recovered"`` and
-#: ``"terminated"`` of s' only).
-STATE_ENTRIES: frozenset[str] = frozenset(("altitude_loss", "recovered", "terminated"))
+#: ``"terminated"`` of s' only): the altitude lost since handover to now, and to where the
+#: recovered condition that holds now began (the latch's measure; to now outside it).
+STATE_ENTRIES: frozenset[str] = frozenset(
+    ("altitude_loss", "altitude_loss_entry", "recovered", "terminated")
+)
 
 
 def _term(name: str) -> tuple[str, str]:
@@ -70,7 +73,8 @@ class RewardTerm(Transform):
     def reward(self, xp, before: Mapping | None, after: Mapping):
         """The term of the transition s -> s', written once over the namespace ``xp``
         (:mod:`harv_torchrl.xp`): ``before`` and ``after`` map each reward-term name and
-        ``"altitude_loss"`` of s and s' (``after`` also ``"recovered"`` and ``"terminated"``)
+        ``"altitude_loss"`` and ``"altitude_loss_entry"`` of s and s' (``after`` also
+        ``"recovered"`` and ``"terminated"``)
         to ``(N, 1)`` tensors with ``xp=TORCH``, to one aircraft's floats and bools with
         ``xp=SCALAR``; ``before`` is ``None`` offline (a replay buffer's ``next`` alone)."""
         raise NotImplementedError

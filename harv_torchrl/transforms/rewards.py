@@ -228,7 +228,15 @@ class AltitudePenalty(RewardTerm):
     sums over a recovery to ``weight * log(1 + L_recovered / c)``. Losing 10 % more then costs
     about as much in a 600-ft departure as in a 4,000-ft spin (1.4 times as much in the spin at
     c = 300 ft; the benchmark compares medians per scenario), where the linear cost charges the
-    spin 6.7 times more and lets the long spins dominate every batch."""
+    spin 6.7 times more and lets the long spins dominate every batch.
+
+    ``measured_to`` (relative cost only) says where L stops: ``"latch"``, at the recovered
+    latch, which is set only once the condition has held for its 2 s, so L_recovered includes
+    the hold (on the bounded held-out departures a median 0.55x the altitude lost again);
+    ``"entry"``, where the held condition began (the env's ``"altitude_loss_entry"``), so the
+    sum is ``weight * log(1 + altitude lost / c)`` with the benchmark's altitude lost. While the
+    condition holds L stays at its entry; a break before the latch charges the altitude lost
+    since then at once."""
 
     part_name = "altitude"
 
@@ -238,6 +246,7 @@ class AltitudePenalty(RewardTerm):
         weight: float = 0.005,
         until_recovered: bool = True,
         scale_ft: float | None = None,
+        measured_to: Literal["latch", "entry"] = "latch",
         name: str = "altitude",
     ) -> None:
         if not weight >= 0:
@@ -246,8 +255,18 @@ class AltitudePenalty(RewardTerm):
             raise ValueError(
                 f"altitude scale_ft must be > 0 (or null for the linear cost), got {scale_ft}"
             )
+        if measured_to not in ("latch", "entry"):
+            raise ValueError(
+                f"altitude measured_to={measured_to!r} is not one of ('latch', 'entry')"
+            )
+        if measured_to == "entry" and scale_ft is None:
+            raise ValueError(
+                "altitude measured_to='entry' needs scale_ft (the relative cost); the linear "
+                "cost charges the sink rate of every step before the latch"
+            )
         super().__init__([_term("sink_rate")])
         self.weight, self.until_recovered, self.scale_ft = weight, until_recovered, scale_ft
+        self.measured_to = measured_to
         self.part_name = name  # ("reward_parts", name): two of them (linear + relative) can stack
 
     def reward(self, xp, before, after):
@@ -260,8 +279,9 @@ class AltitudePenalty(RewardTerm):
                     "s: call it inside an env"
                 )
             c = self.scale_ft
-            lost = xp.clamp_min(after["altitude_loss"], 0.0)
-            prev = xp.clamp_min(before["altitude_loss"], 0.0)
+            key = "altitude_loss_entry" if self.measured_to == "entry" else "altitude_loss"
+            lost = xp.clamp_min(after[key], 0.0)
+            prev = xp.clamp_min(before[key], 0.0)
             cost = xp.log1p(lost / c) - xp.log1p(prev / c)
         if self.until_recovered:
             cost = xp.where(after["recovered"], xp.zeros_like(cost), cost)

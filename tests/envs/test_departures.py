@@ -139,3 +139,53 @@ def test_states_mode_flies_row_i_as_aircraft_i_and_checks_the_shape(bank):
     assert torch.equal(env.reset()["plant_state"], x)  # every reset: the same rows
     with pytest.raises(ValueError, match=r"initial_states of shape \(4, 13\)"):
         HarvSpinEnv(num_envs=4, reset_mode="states", initial_states=x)
+
+
+def test_the_altitude_penalty_to_the_entry_sums_to_the_latchs_altitude_lost(bank):
+    """Flown by the SMC from four departures: ``measured_to="entry"`` sums, per recovery, to
+    ``-w log(1 + altitude lost / c)`` with the latch's (the benchmark's) altitude lost; the
+    default ``"latch"`` to the same of the altitude lost up to the latch, 2 s later."""
+    from torchrl.envs import TransformedEnv
+
+    from harv_torchrl.controllers import make_controller
+    from harv_torchrl.transforms import reward_transforms
+
+    x, u = bank
+    w, c = 300.0, 300.0
+    base = HarvSpinEnv(
+        num_envs=4,
+        reset_mode="states",
+        initial_states=x[:4],
+        initial_surfaces=u[:4, :3],
+        control_period=0.1,
+        max_seconds=20.0,
+        dtype=torch.float64,
+        seed=0,
+    )
+    stack = reward_transforms(
+        "pbrs",
+        altitude={"weight": w, "scale_ft": c, "measured_to": "entry"},
+        altitude_relative={"weight": w, "scale_ft": c},
+    )
+    td = TransformedEnv(base, stack).rollout(
+        120, policy=make_controller("smc"), break_when_any_done=False
+    )
+    nxt = td["next"]
+    assert not nxt["done"].any()  # one flight each, no reset
+    recovered = nxt["recovered"][:, -1, 0]
+    assert recovered.sum() >= 3
+    parts = nxt["reward_parts"]
+    entry = parts["altitude"].sum((1, 2))
+    latch = parts["altitude_relative"].sum((1, 2))
+    last = nxt["recovered"][..., 0].float().argmax(1) - 1  # the step before the latch
+    cost = lambda ft: -w * torch.log1p(ft.clamp_min(0) / c).item()  # noqa: E731 (a climb is 0)
+    sinking = 0
+    for i in recovered.nonzero().flatten().tolist():
+        lost = nxt["altitude_lost"][i, -1, 0]
+        at_latch = nxt["altitude_loss"][i, last[i], 0]  # the latched step itself is free
+        assert entry[i] == pytest.approx(cost(lost), rel=1e-9, abs=1e-9)
+        assert latch[i] == pytest.approx(cost(at_latch), rel=1e-9, abs=1e-9)
+        if lost > 0:
+            sinking += 1
+            assert at_latch > lost + 50  # the 2-s hold loses altitude too
+    assert sinking >= 2

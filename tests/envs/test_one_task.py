@@ -150,6 +150,7 @@ def test_every_reward_term_on_floats_is_its_part_on_tensors():
         gamma=0.99,
         action_rate={"weight": 0.01},
         altitude={"weight": 300.0, "scale_ft": 300.0},
+        altitude_relative={"weight": 300.0, "scale_ft": 300.0, "measured_to": "entry"},
     )
 
     def state(extra):
@@ -157,7 +158,9 @@ def test_every_reward_term_on_floats_is_its_part_on_tensors():
         terms["rate_norm"] = terms["rate_norm"].abs()  # about half below the phase threshold
         terms["alpha_err"] = terms["alpha_err"] * 0.1  # some inside the bonus tolerance
         loss = 2_000 * torch.randn(N, 1, generator=gen, dtype=torch.float64)
-        return TensorDict({"reward_terms": terms, "altitude_loss": loss, **extra}, [N])
+        entry = loss - 300 * torch.rand(N, 1, generator=gen, dtype=torch.float64)
+        losses = {"altitude_loss": loss, "altitude_loss_entry": entry}
+        return TensorDict({"reward_terms": terms, **losses, **extra}, [N])
 
     flags = lambda p: torch.rand(N, 1, generator=gen) < p  # noqa: E731
     td = state({})

@@ -106,3 +106,20 @@ def test_a_relative_cost_stacks_beside_the_linear_one():
     assert parts["altitude_relative"].item() == pytest.approx(expected)
     with pytest.raises(ValueError, match="altitude_relative needs scale_ft"):
         reward_transforms("pbrs", altitude_relative={"weight": 1.0})
+
+
+def test_measured_to_the_entry_reads_the_entry_loss_and_refuses_what_it_cannot_do():
+    td = _loss_step([100.0], [400.0])
+    td.set("altitude_loss_entry", torch.tensor([[100.0]]))
+    td["next"].set("altitude_loss_entry", torch.tensor([[100.0]]))  # inside the condition
+    AltitudePenalty(weight=300.0, scale_ft=300.0, measured_to="entry")(td)
+    assert td["next", "reward"].item() == 0.0  # the loss since the entry is not charged
+    td = _loss_step([100.0], [400.0])
+    AltitudePenalty(weight=300.0, scale_ft=300.0)(td)  # "latch": to now
+    assert td["next", "reward"].item() == pytest.approx(-300.0 * math.log(700 / 400))
+    with pytest.raises(
+        ValueError, match=r"measured_to='ground' is not one of \('latch', 'entry'\)"
+    ):
+        AltitudePenalty(scale_ft=300.0, measured_to="ground")
+    with pytest.raises(ValueError, match="measured_to='entry' needs scale_ft"):
+        AltitudePenalty(measured_to="entry")
