@@ -48,8 +48,24 @@ def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subproce
 
 
 @pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory) -> Path:
-    run_dir = tmp_path_factory.mktemp("tiny_run")
-    proc = run_train([*TINY, f"hydra.run.dir={run_dir}"])
-    assert proc.returncode == 0, proc.stderr[-3000:]
+def tiny_run(tmp_path_factory, worker_id) -> Path:
+    """One tiny training run for the whole session, read-only to its tests. Under pytest-xdist
+    the workers share it: the first to ask trains it into the session's common temporary folder
+    under a file lock, the others wait and read it (every test that resumes it writes
+    elsewhere)."""
+    if worker_id == "master":  # no xdist (-n 0)
+        return _train_once(tmp_path_factory.mktemp("tiny_run"))
+    from filelock import FileLock  # a dependency of torch
+
+    shared = tmp_path_factory.getbasetemp().parent
+    with FileLock(str(shared / "tiny_run.lock")):
+        return _train_once(shared / "tiny_run")
+
+
+def _train_once(run_dir: Path) -> Path:
+    done = run_dir / ".trained"
+    if not done.exists():
+        proc = run_train([*TINY, f"hydra.run.dir={run_dir}"])
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        done.touch()
     return run_dir
