@@ -3,7 +3,7 @@
 defaults:
   - pbrs
   - _self_
-two_phase: {w_alpha: 1.0, w_beta: 0.0, w_mu: 0.0}
+two_phase: {w_alpha: 1.0, w_beta: 0.0, w_mu: 0.0, tracking_after_recovery: false}
 shaping: {scale: 1.0, w_beta: 0.0, w_mu: 0.0}
 altitude: null
 action_rate: null

@@ -10,11 +10,12 @@ name: pbrs
 two_phase: {_target_: harv_torchrl.transforms.TwoPhaseReward, w_p1: 0.3, w_p21: 0.3, w_p22: 0.05,
             threshold: 0.17, indicator: rate_norm, bonus_tol: 0.017, bonus_alpha: 5.0, bonus_beta: 3.0, bonus_mu: 3.0, w_action: 1.0,
             w_alpha: 30.0, w_beta: 10.0, w_mu: 3.0, bonus_in_phase1: false, bonus_after_recovery: false,
-            tracking_after_recovery: false}
+            tracking_after_recovery: true}
 # bonus_in_phase1: bonuses and action penalty in phase 1 too; bonus_after_recovery: the bonuses
 # only once the recovered latch is set; tracking_after_recovery: the bonuses and phase 2's
-# tracking terms only once it is set (all beyond the paper; docs/experiments.md, "Where the
-# altitude goes").
+# tracking terms only once it is set, so before the latch phase 2 pays only for the rates and
+# the altitude (all beyond the paper; the default since it flew the held-out sets at least as
+# well in three seeds, with less spread: docs/experiments.md, "The latch-gated default").
 # w_alpha, w_beta, w_mu: phase-2 quadratic tracking weights (paper: 1, 0, 0). At the paper's
 # weights the policy ignored alpha_d (it flew alpha 0.12-0.16 rad for every alpha_d in 0-0.6);
 # at w_alpha 10 it followed alpha_d but biased toward mid-range; 30 settles it (docs/experiments.md).

@@ -129,12 +129,13 @@ def _pare():
 @pytest.mark.parametrize(
     ("seconds", "two_phase"),
     [
-        # the bonuses gated by the latch (beyond the paper): the first latched step must pay
-        # the same on both paths; the other tests here pay them ungated
-        (30, {"bonus_after_recovery": True}),
+        # the default run's reward: the tracking terms and bonuses gated by the latch (beyond
+        # the paper), so the first latched step must pay the same on both paths; the other
+        # tests here pay them ungated
+        (30, {"tracking_after_recovery": True}),
         pytest.param(60, {}, marks=pytest.mark.slow),
     ],
-    ids=["30s-bonus_after_recovery", "60s"],
+    ids=["30s-tracking_after_recovery", "60s"],
 )
 def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, seconds, two_phase):
     # the seed spin's handover (the suite's small bank), the training task's period; the

@@ -47,6 +47,8 @@ def test_defaults_are_the_papers_choices():
     )
     assert (printed.shaping.scale, printed.shaping.w_beta, printed.shaping.w_mu) == (1.0, 0, 0)
     assert printed.altitude is None  # the paper's reward never sees altitude
+    assert not printed.two_phase.tracking_after_recovery  # it tracks from phase 2 on
+    assert cfg.reward.two_phase.tracking_after_recovery  # the default: only after the latch
     assert printed.action_rate is None
     assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
 

@@ -1,6 +1,7 @@
-"""The default run's policies shipped in ``docs/policies/smooth/seed0|1|2`` load by path,
-recover the paper's seed spin without the previous default's chatter, and carry the default
-run's configuration (the demonstrations and the priced selection); the surface-rate policies
+"""The default run's policies shipped in ``docs/policies/latch_tracking/seed0|1|2`` (and the
+previous default's, ``docs/policies/smooth``) load by path, recover the paper's seed spin
+without the generalist's chatter, and carry the default run's configuration (the
+demonstrations, the priced selection, the latch-gated tracking); the surface-rate policies
 (``docs/policies/rate/seed0|1``) recover it near the best-known bound within the rate limits."""
 
 from __future__ import annotations
@@ -26,9 +27,14 @@ def _seed_spin(path):
     return {k: float(v[0]) for k, v in simulate(env, policy).metrics().items()}
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_a_shipped_default_run_flies_the_seed_spin_as_smoothly_as_the_smc(seed):
-    path = POLICIES / "smooth" / f"seed{seed}"
+@pytest.mark.parametrize(
+    ("name", "seed"),
+    [("latch_tracking", 0), ("latch_tracking", 1), ("latch_tracking", 2), ("smooth", 0)],
+)
+def test_a_shipped_default_run_flies_the_seed_spin_as_smoothly_as_the_smc(name, seed):
+    """The default run's seeds (``latch_tracking``) and the previous default's (``smooth``,
+    the same run with the tracking terms paid from phase 2 on)."""
+    path = POLICIES / name / f"seed{seed}"
     m = _seed_spin(path)
     assert m["recovered"] and m["altitude_lost_ft"] < 4_000  # the paper's ~4,000 ft
     assert m["control_total_variation"] <= 1.2 * SMC_SEED_SPIN_TV, m
@@ -37,9 +43,11 @@ def test_a_shipped_default_run_flies_the_seed_spin_as_smoothly_as_the_smc(seed):
     cfg = yaml.safe_load((path / "config.yaml").read_text())
     assert cfg["seed"] == seed and cfg["algo"]["demos"]["n"] == 128
     assert cfg["eval"]["validation"]["smoothness"] == 0.25
+    gated = cfg["reward"]["two_phase"].get("tracking_after_recovery", False)
+    assert gated == (name == "latch_tracking")
 
 
-def test_the_previous_default_chatters_there():
+def test_the_generalist_chatters_there():
     """The same measure tells the two apart: the generalist's aileron and rudder alternate at
     the control rate after the pull-out (64 rad)."""
     m = _seed_spin(POLICIES / "generalist")
