@@ -14,8 +14,9 @@ two_phase: {_target_: harv_torchrl.transforms.TwoPhaseReward, w_p1: 0.3, w_p21: 
 # bonus_in_phase1: bonuses and action penalty in phase 1 too; bonus_after_recovery: the bonuses
 # only once the recovered latch is set; tracking_after_recovery: the bonuses and phase 2's
 # tracking terms only once it is set, so before the latch phase 2 pays only for the rates and
-# the altitude (all beyond the paper; the default since it flew the held-out sets at least as
-# well in three seeds, with less spread: docs/experiments.md, "The latch-gated default").
+# the altitude (all beyond the paper; the default since, over three seeds, it flew the held-out
+# sets on average as well or slightly better, with less spread on departures and robust spins:
+# docs/experiments.md, "The latch-gated default").
 # w_alpha, w_beta, w_mu: phase-2 quadratic tracking weights (paper: 1, 0, 0). At the paper's
 # weights the policy ignored alpha_d (it flew alpha 0.12-0.16 rad for every alpha_d in 0-0.6);
 # at w_alpha 10 it followed alpha_d but biased toward mid-range; 30 settles it (docs/experiments.md).
