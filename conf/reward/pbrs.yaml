@@ -13,8 +13,8 @@ two_phase: {_target_: harv_torchrl.transforms.TwoPhaseReward, w_p1: 0.3, w_p21: 
             tracking_after_recovery: true}
 # bonus_in_phase1: bonuses and action penalty in phase 1 too; bonus_after_recovery: the bonuses
 # only once the recovered latch is set; tracking_after_recovery: the bonuses and phase 2's
-# tracking terms only once it is set, so before the latch phase 2 pays only for the rates and
-# the altitude (all beyond the paper; the default since, over three seeds, it flew the held-out
+# tracking terms only once it is set, so before the latch phase 2 pays only for the rates, the
+# action penalty (w_action) and, beside it, the altitude and the shaping (all beyond the paper; the default since, over three seeds, it flew the held-out
 # sets on average as well or slightly better, with less spread on departures and robust spins:
 # docs/experiments.md, "The latch-gated default").
 # w_alpha, w_beta, w_mu: phase-2 quadratic tracking weights (paper: 1, 0, 0). At the paper's
@@ -33,11 +33,11 @@ action_rate: {_target_: harv_torchrl.transforms.ActionRatePenalty, weight: 0.01}
 # a 600-ft departure as in a 4,000-ft spin. scale_ft: null gives the linear cost,
 # -weight * max(sink rate ft/s, 0) per step (the previous default, weight 0.02). docs/experiments.md, "What
 # mattered" has both.
-# measured_to: where the relative cost stops measuring, latch (the recovered latch, 2 s into the
-# held condition, so the hold's altitude is charged too) | entry (where the held condition began:
-# the benchmark's altitude lost).
+# measured_to: where the relative cost stops measuring, null or latch (the recovered latch, 2 s
+# into the held condition, so the hold's altitude is charged too) | entry (where the held
+# condition began: the benchmark's altitude lost).
 altitude: {_target_: harv_torchrl.transforms.AltitudePenalty, weight: 300.0, until_recovered: true,
-           scale_ft: 300.0, measured_to: latch}
+           scale_ft: 300.0, measured_to: null}
 # altitude_relative: a second, relative AltitudePenalty beside the first, e.g.
 # {_target_: harv_torchrl.transforms.AltitudePenalty, name: altitude_relative, weight: 300,
 #  scale_ft: 300}; null turns it off

@@ -4,7 +4,8 @@
 
 For windows of H control steps, the gradient of the mean H-step return (no critic tail) with
 respect to the actor's parameters, from the same spin handovers with the same untrained policy
-(``env=spin``, the default reward, eager plant, one thread). Each aircraft's return is
+(``env=spin``, the default reward as it was when the table was made, phase 2's tracking
+from the phase switch on; eager plant, one thread). Each aircraft's return is
 differentiated on its own too: the median and the 90th percentile of those per-aircraft norms
 show how the spread between aircraft grows. Prints a table, and ``--out`` draws it (log
 scale). This is what sets ``algo.apg.horizon`` (docs/training.md, "Analytic policy gradients").
@@ -28,7 +29,13 @@ def measure(horizons: list[int], n: int = 32, per_aircraft: int = 8, seed: int =
     from .ppo import compose
 
     cfg = compose(
-        ["env=spin", f"env.num_envs={n}", "env.compile_plant=false", "env.stagger_start=false"]
+        [
+            "env=spin",
+            f"env.num_envs={n}",
+            "env.compile_plant=false",
+            "env.stagger_start=false",
+            "reward.two_phase.tracking_after_recovery=false",
+        ]
     )
     torch.manual_seed(seed)
     env = make_env(

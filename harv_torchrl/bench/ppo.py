@@ -33,7 +33,8 @@ def conf_dir() -> Path:
 #: The benchmark's task, whatever train.py's default: pure PPO on the seed spin (the task of the
 #: performance tables, docs/performance.md; the generalist's default adds a teacher warm start
 #: and a validation that would blur the frames-per-second figures; its reward is the one of the
-#: tables' time: the linear altitude cost, no action-rate term). ``overrides`` come after it.
+#: tables' time: the linear altitude cost, no action-rate term, phase 2's tracking from the
+#: phase switch on). ``overrides`` come after it.
 BENCH_TASK: tuple[str, ...] = (
     "env=spin",
     "algo=ppo",
@@ -41,6 +42,7 @@ BENCH_TASK: tuple[str, ...] = (
     "reward.altitude.scale_ft=null",
     "reward.altitude.weight=0.02",
     "reward.action_rate=null",
+    "reward.two_phase.tracking_after_recovery=false",
 )
 
 

@@ -36,7 +36,10 @@ def reward_transforms(
     (no shaping), ``pbrs_smooth`` (+ action-rate penalty). Keyword dicts override weights;
     ``altitude`` and ``action_rate`` (dicts, default none) append :class:`AltitudePenalty` and
     :class:`ActionRatePenalty` to any of them; ``altitude_relative`` (a dict with ``scale_ft``)
-    a second, relative :class:`AltitudePenalty` beside the linear one."""
+    a second, relative :class:`AltitudePenalty` beside the linear one. The weights default to
+    the paper's, so ``reward_transforms("pbrs")`` is not ``train.py``'s ``reward=pbrs``
+    (``conf/reward/pbrs.yaml``: tuned weights, the altitude and action-rate costs, the tracking
+    gated by the latch); pass that file's entries as keywords for the default run's reward."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}; choose one of {REWARDS}")
     parts: list[Transform] = [TwoPhaseReward(**(two_phase or {}))]

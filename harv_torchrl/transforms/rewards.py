@@ -39,9 +39,10 @@ Choices where the paper is ambiguous (each configurable):
   (the hold included) the reward no longer pays for holding alpha_d, beta_d or mu_d to 1 deg
   while the aircraft is still on its way to the recovered condition.
   ``tracking_after_recovery=True`` gates the bonuses and phase 2's tracking terms (``w_alpha``,
-  ``w_p21``, ``w_beta``, ``w_mu``) alike: before the latch the reward is the rates' alone (and
-  the altitude cost and the shaping potential beside it), so nothing pays for flying alpha_d on
-  the way, e.g. for not unloading to roll the wings level.
+  ``w_p21``, ``w_beta``, ``w_mu``) alike: before the latch phase 2 pays for the rates and the
+  action energy (``w_action``) alone (with the altitude cost and the shaping potential beside
+  it), so nothing pays for flying alpha_d on the way, e.g. for not unloading to roll the wings
+  level.
 - *Terminal potential*: sigma(s') is taken as 0 when s' is terminal (``terminal_potential="zero"``),
   which keeps the optimal policy of the episodic task unchanged; at truncation sigma(s') is kept,
   since the flight would go on. ``"last"`` uses sigma(s') everywhere.
@@ -230,9 +231,10 @@ class AltitudePenalty(RewardTerm):
     c = 300 ft; the benchmark compares medians per scenario), where the linear cost charges the
     spin 6.7 times more and lets the long spins dominate every batch.
 
-    ``measured_to`` (relative cost only) says where L stops: ``"latch"``, at the recovered
-    latch, which is set only once the condition has held for its 2 s, so L_recovered includes
-    the hold (on the bounded held-out departures a median 0.55x the altitude lost again);
+    ``measured_to`` (relative cost only) says where L stops: ``"latch"`` (or ``None``), at the
+    recovered latch (with ``until_recovered=False``: never), which is set only once the
+    condition has held for its 2 s, so L_recovered includes the hold (on the bounded held-out
+    departures a median 0.55x the altitude lost again);
     ``"entry"``, where the held condition began (the env's ``"altitude_loss_entry"``), so the
     sum is ``weight * log(1 + altitude lost / c)`` with the benchmark's altitude lost. While the
     condition holds L stays at its entry; a break before the latch charges the altitude lost
@@ -246,7 +248,7 @@ class AltitudePenalty(RewardTerm):
         weight: float = 0.005,
         until_recovered: bool = True,
         scale_ft: float | None = None,
-        measured_to: Literal["latch", "entry"] = "latch",
+        measured_to: Literal["latch", "entry"] | None = "latch",
         name: str = "altitude",
     ) -> None:
         if not weight >= 0:
@@ -255,6 +257,7 @@ class AltitudePenalty(RewardTerm):
             raise ValueError(
                 f"altitude scale_ft must be > 0 (or null for the linear cost), got {scale_ft}"
             )
+        measured_to = "latch" if measured_to is None else measured_to  # a config's null
         if measured_to not in ("latch", "entry"):
             raise ValueError(
                 f"altitude measured_to={measured_to!r} is not one of ('latch', 'entry')"

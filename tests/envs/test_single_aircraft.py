@@ -132,7 +132,7 @@ def _pare():
         # the default run's reward: the tracking terms and bonuses gated by the latch (beyond
         # the paper), so the first latched step must pay the same on both paths; the other
         # tests here pay them ungated
-        (30, {"tracking_after_recovery": True}),
+        (30, {"tracking_after_recovery": True}),  # with an entry-measured altitude cost too
         pytest.param(60, {}, marks=pytest.mark.slow),
     ],
     ids=["30s-tracking_after_recovery", "60s"],
@@ -142,8 +142,9 @@ def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, se
     # default suite flies 30 s (the recovery and 15 s after it), the opt-in one the task's 60
     handover = spin_env_factory(1, seed=0).reset()
     x0 = handover["plant_state"].double()
+    entry = {"weight": 300.0, "scale_ft": 300.0, "measured_to": "entry"} if two_phase else None
     twin, ref = _pair(
-        REWARD | {"two_phase": two_phase},
+        REWARD | {"two_phase": two_phase, "altitude_relative": entry},
         reset_mode="states",
         initial_states=x0,
         initial_surfaces=handover["surfaces"].double(),

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -63,9 +64,17 @@ def tiny_run(tmp_path_factory, worker_id) -> Path:
 
 
 def _train_once(run_dir: Path) -> Path:
-    done = run_dir / ".trained"
+    """Train into ``run_dir`` unless a previous call did; a failed training is recorded there
+    (``.failed``, its stderr) and fails every later call at once instead of training again."""
+    done, failed = run_dir / ".trained", run_dir / ".failed"
+    if failed.exists():
+        pytest.fail(f"the tiny run failed in another worker:\n{failed.read_text()}")
     if not done.exists():
+        shutil.rmtree(run_dir, ignore_errors=True)
         proc = run_train([*TINY, f"hydra.run.dir={run_dir}"])
+        if proc.returncode != 0:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            failed.write_text(proc.stderr[-3000:])
         assert proc.returncode == 0, proc.stderr[-3000:]
         done.touch()
     return run_dir

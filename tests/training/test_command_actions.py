@@ -28,9 +28,6 @@ from harv_torchrl.transforms.surface_rate import find_command_transform, limits,
 
 from .conftest import TINY, run_train
 
-#: its module fixtures train or bound: one worker builds them once (pyproject, loadgroup)
-pytestmark = pytest.mark.xdist_group("command_actions")
-
 MODES = ("rate", "position_observed")
 
 

@@ -49,6 +49,9 @@ def test_defaults_are_the_papers_choices():
     assert printed.altitude is None  # the paper's reward never sees altitude
     assert not printed.two_phase.tracking_after_recovery  # it tracks from phase 2 on
     assert cfg.reward.two_phase.tracking_after_recovery  # the default: only after the latch
+    assert _compose(["reward=pbrs_smooth"]).reward.two_phase.tracking_after_recovery
+    assert not _compose(["reward=two_phase"]).reward.two_phase.tracking_after_recovery  # no shaping
+    assert cfg.reward.altitude.measured_to is None  # null: to the latch, as configs before it
     assert printed.action_rate is None
     assert cfg.logger.backend == "tensorboard" and cfg.threads == 1
 

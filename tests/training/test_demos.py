@@ -26,9 +26,6 @@ from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
 
-#: its module fixtures train or bound: one worker builds them once (pyproject, loadgroup)
-pytestmark = pytest.mark.xdist_group("demos")
-
 #: A bound that takes seconds: one training aircraft (a draw PARE recovers in 9 s), its 14-s
 #: flight, two iterations.
 SMALL = {"n": 1, "seed": 3, "warm": "pare", "iterations": 2, "seconds": 14.0, "compile": False}

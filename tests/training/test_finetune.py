@@ -19,9 +19,6 @@ from harv_torchrl.training.finetune import finetune
 
 from .conftest import ROOT
 
-#: its module fixtures train or bound: one worker builds them once (pyproject, loadgroup)
-pytestmark = pytest.mark.xdist_group("finetune")
-
 POLICY = ROOT / "docs" / "policies" / "smooth" / "seed0"
 #: departures (they recover within seconds) from the suite's small banks
 SMALL = {"bank_size": 2, "departure_bank_size": 16, "reset_mode": "departure"}

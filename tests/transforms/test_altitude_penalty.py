@@ -123,3 +123,4 @@ def test_measured_to_the_entry_reads_the_entry_loss_and_refuses_what_it_cannot_d
         AltitudePenalty(scale_ft=300.0, measured_to="ground")
     with pytest.raises(ValueError, match="measured_to='entry' needs scale_ft"):
         AltitudePenalty(measured_to="entry")
+    assert AltitudePenalty(scale_ft=300.0, measured_to=None).measured_to == "latch"  # yaml null
