@@ -7,10 +7,43 @@ only adds synchronisation, and on the shared two-core test machine more threads 
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import pytest
 import torch
 
 torch.set_num_threads(1)
+
+
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_configure(config):
+    """The pytest-xdist controller starts tests/training's tiny run in the background at once
+    (``training.conftest.tiny_run``), when the run selects those tests: the workers then read
+    it instead of one training it while the other waits."""
+    if os.environ.get("PYTEST_XDIST_WORKER") or not getattr(config.option, "numprocesses", None):
+        return
+    if not any(_holds_training(arg) for arg in config.args or ["."]):
+        return
+    from training.conftest import start_tiny_run
+
+    config._tiny_run = start_tiny_run(config._tmp_path_factory.getbasetemp())
+
+
+def _holds_training(arg: str) -> bool:
+    path = Path(arg.split("::")[0]).resolve()
+    training = TESTS / "training"
+    return path in (training, *training.parents) or training in path.parents
+
+
+def pytest_unconfigure(config):
+    proc = getattr(config, "_tiny_run", None)
+    if proc is not None and proc.poll() is None:  # no test waited for it
+        proc.kill()
+        proc.wait()
 
 
 @pytest.fixture(autouse=True, scope="session")

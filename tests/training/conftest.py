@@ -4,6 +4,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -48,19 +49,69 @@ def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subproce
     )
 
 
+#: Where the tiny run goes under the xdist controller's base temporary folder (the workers'
+#: folders sit in it), and the file that says the controller started it there.
+TINY_RUN_DIR, TINY_RUN_STARTED = "tiny_run", "tiny_run.started"
+
+#: Runs a command and then marks ``sys.argv[1]``: ``.trained`` if it succeeded, else ``.failed``
+#: holding the end of its stderr.
+_MARK = (
+    "import pathlib, subprocess, sys\n"
+    "d = pathlib.Path(sys.argv[1])\n"
+    "p = subprocess.run(sys.argv[2:], capture_output=True, text=True, timeout=600)\n"
+    "d.mkdir(parents=True, exist_ok=True)\n"
+    "if p.returncode == 0:\n"
+    "    (d / '.trained').touch()\n"
+    "else:\n"
+    "    (d / '.failed').write_text(p.stderr[-3000:])\n"
+)
+
+
+def start_tiny_run(base: Path) -> subprocess.Popen:
+    """Start the tiny run into ``base / TINY_RUN_DIR`` in the background (the xdist controller
+    does, before the workers start: tests/conftest.py) and mark ``base / TINY_RUN_STARTED``."""
+    run_dir = base / TINY_RUN_DIR
+    cmd = [sys.executable, str(ROOT / "train.py"), *TINY, f"hydra.run.dir={run_dir}"]
+    env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _MARK, str(run_dir), *cmd],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    (base / TINY_RUN_STARTED).touch()
+    return proc
+
+
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory, worker_id) -> Path:
-    """One tiny training run for the whole session, read-only to its tests. Under pytest-xdist
-    the workers share it: the first to ask trains it into the session's common temporary folder
-    under a file lock, the others wait and read it (every test that resumes it writes
-    elsewhere)."""
+    """One tiny training run for the whole session, read-only to its tests (every test that
+    resumes it writes elsewhere). Under pytest-xdist the controller starts it in the background
+    before the workers start, so no worker waits idle while the other trains; the workers wait
+    for its mark. Without the controller's start (a worker of another plugin's run), the first
+    worker to ask trains it under a file lock."""
     if worker_id == "master":  # no xdist (-n 0)
         return _train_once(tmp_path_factory.mktemp("tiny_run"))
+    shared = tmp_path_factory.getbasetemp().parent
+    if (shared / TINY_RUN_STARTED).exists():
+        return _wait_for(shared / TINY_RUN_DIR)
     from filelock import FileLock  # a dependency of torch
 
-    shared = tmp_path_factory.getbasetemp().parent
     with FileLock(str(shared / "tiny_run.lock")):
-        return _train_once(shared / "tiny_run")
+        return _train_once(shared / TINY_RUN_DIR)
+
+
+def _wait_for(run_dir: Path, timeout: float = 600.0) -> Path:
+    done, failed = run_dir / ".trained", run_dir / ".failed"
+    deadline = time.monotonic() + timeout
+    while not done.exists():
+        if failed.exists():
+            pytest.fail(f"the tiny run failed:\n{failed.read_text()}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"the tiny run did not finish within {timeout:.0f} s: {run_dir}")
+        time.sleep(0.2)
+    return run_dir
 
 
 def _train_once(run_dir: Path) -> Path:
