@@ -7,7 +7,6 @@ only adds synchronisation, and on the shared two-core test machine more threads 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -19,17 +18,17 @@ torch.set_num_threads(1)
 TESTS = Path(__file__).resolve().parent
 
 
-@pytest.hookimpl(trylast=True)
-def pytest_configure(config):
-    """The pytest-xdist controller starts tests/training's tiny run in the background at once
-    (``training.conftest.tiny_run``), when the run selects those tests: the workers then read
-    it instead of one training it while the other waits."""
-    if os.environ.get("PYTEST_XDIST_WORKER") or not getattr(config.option, "numprocesses", None):
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_setupnodes(config, specs):
+    """As pytest-xdist starts its workers, the controller starts tests/training's tiny run in
+    the background (``training.conftest.tiny_run``) when the run's paths hold those tests: the
+    workers then read it instead of one training it while the other waits."""
+    if not any(_holds_training(arg) for arg in config.args):
         return
-    if not any(_holds_training(arg) for arg in config.args or ["."]):
+    try:
+        from training.conftest import start_tiny_run
+    except ImportError:  # an import mode that does not put tests/ on sys.path: the lock path
         return
-    from training.conftest import start_tiny_run
-
     config._tiny_run = start_tiny_run(config._tmp_path_factory.getbasetemp())
 
 
@@ -41,9 +40,10 @@ def _holds_training(arg: str) -> bool:
 
 def pytest_unconfigure(config):
     proc = getattr(config, "_tiny_run", None)
-    if proc is not None and proc.poll() is None:  # no test waited for it
-        proc.kill()
-        proc.wait()
+    if proc is not None:
+        from training.conftest import stop_tiny_run
+
+        stop_tiny_run(proc)
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -54,22 +55,29 @@ def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subproce
 TINY_RUN_DIR, TINY_RUN_STARTED = "tiny_run", "tiny_run.started"
 
 #: Runs a command and then marks ``sys.argv[1]``: ``.trained`` if it succeeded, else ``.failed``
-#: holding the end of its stderr.
+#: holding the end of its stderr or the wrapper's own error (a timeout), written atomically.
 _MARK = (
     "import pathlib, subprocess, sys\n"
     "d = pathlib.Path(sys.argv[1])\n"
-    "p = subprocess.run(sys.argv[2:], capture_output=True, text=True, timeout=600)\n"
+    "try:\n"
+    "    p = subprocess.run(sys.argv[2:], capture_output=True, text=True, timeout=300)\n"
+    "    ok, err = p.returncode == 0, p.stderr[-3000:]\n"
+    "except Exception as e:\n"
+    "    ok, err = False, repr(e)\n"
     "d.mkdir(parents=True, exist_ok=True)\n"
-    "if p.returncode == 0:\n"
+    "if ok:\n"
     "    (d / '.trained').touch()\n"
     "else:\n"
-    "    (d / '.failed').write_text(p.stderr[-3000:])\n"
+    "    t = d / '.failed.tmp'\n"
+    "    t.write_text(err)\n"
+    "    t.replace(d / '.failed')\n"
 )
 
 
 def start_tiny_run(base: Path) -> subprocess.Popen:
     """Start the tiny run into ``base / TINY_RUN_DIR`` in the background (the xdist controller
-    does, before the workers start: tests/conftest.py) and mark ``base / TINY_RUN_STARTED``."""
+    does, as it starts the workers: tests/conftest.py) and mark ``base / TINY_RUN_STARTED``. The
+    run is a process group of its own, so :func:`stop_tiny_run` ends the training too."""
     run_dir = base / TINY_RUN_DIR
     cmd = [sys.executable, str(ROOT / "train.py"), *TINY, f"hydra.run.dir={run_dir}"]
     env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
@@ -77,11 +85,20 @@ def start_tiny_run(base: Path) -> subprocess.Popen:
         [sys.executable, "-c", _MARK, str(run_dir), *cmd],
         cwd=ROOT,
         env=env,
+        stdin=subprocess.DEVNULL,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )
     (base / TINY_RUN_STARTED).touch()
     return proc
+
+
+def stop_tiny_run(proc: subprocess.Popen) -> None:
+    """Kill the background run's whole process group if it is still going (no test waited)."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
 
 
 @pytest.fixture(scope="session")
