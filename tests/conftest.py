@@ -27,8 +27,8 @@ def pytest_xdist_setupnodes(config, specs):
         return
     try:
         from training.conftest import start_tiny_run
-    except ImportError:  # an import mode that does not put tests/ on sys.path: the lock path
-        return
+    except ImportError:  # an import mode that does not put tests/ on sys.path: each worker
+        return  # trains its own
     config._tiny_run = start_tiny_run(config._tmp_path_factory.getbasetemp())
 
 

@@ -130,10 +130,8 @@ def measure(
         period = float(bound["settings"]["config"]["period"])
         env = aircraft.env(idx, seconds=seconds, period=period)
         rec = simulate(env, OpenLoop(bound["commands"][idx], period))
-        rows["best known"], flights["best known"] = (
-            summarize(rec, period),
-            (rec, period, idx.tolist()),
-        )
+        rows["best known"] = summarize(rec, period)
+        flights["best known"] = (rec, period, idx.tolist())
     table = {
         "scenario": scenario,
         "n": n,

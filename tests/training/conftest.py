@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -38,16 +37,15 @@ TINY = [
 ]
 
 
-def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subprocess.CompletedProcess:
+def _train_command(args: list[str]) -> tuple[list[str], dict]:
+    """``train.py`` with ``args`` in this interpreter, and its environment."""
     env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
-    return subprocess.run(
-        [sys.executable, str(ROOT / "train.py"), *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    return [sys.executable, str(ROOT / "train.py"), *args], env
+
+
+def run_train(args: list[str], cwd: Path = ROOT, timeout: int = 300) -> subprocess.CompletedProcess:
+    cmd, env = _train_command(args)
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 #: Where the tiny run goes under the xdist controller's base temporary folder (the workers'
@@ -79,8 +77,7 @@ def start_tiny_run(base: Path) -> subprocess.Popen:
     does, as it starts the workers: tests/conftest.py) and mark ``base / TINY_RUN_STARTED``. The
     run is a process group of its own, so :func:`stop_tiny_run` ends the training too."""
     run_dir = base / TINY_RUN_DIR
-    cmd = [sys.executable, str(ROOT / "train.py"), *TINY, f"hydra.run.dir={run_dir}"]
-    env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
+    cmd, env = _train_command([*TINY, f"hydra.run.dir={run_dir}"])
     proc = subprocess.Popen(
         [sys.executable, "-c", _MARK, str(run_dir), *cmd],
         cwd=ROOT,
@@ -102,21 +99,18 @@ def stop_tiny_run(proc: subprocess.Popen) -> None:
 
 
 @pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory, worker_id) -> Path:
+def tiny_run(tmp_path_factory) -> Path:
     """One tiny training run for the whole session, read-only to its tests (every test that
     resumes it writes elsewhere). Under pytest-xdist the controller starts it in the background
-    before the workers start, so no worker waits idle while the other trains; the workers wait
-    for its mark. Without the controller's start (a worker of another plugin's run), the first
-    worker to ask trains it under a file lock."""
-    if worker_id == "master":  # no xdist (-n 0)
-        return _train_once(tmp_path_factory.mktemp("tiny_run"))
+    as it starts the workers, and each worker waits for its mark; otherwise (``-n 0``) it is
+    trained here."""
     shared = tmp_path_factory.getbasetemp().parent
     if (shared / TINY_RUN_STARTED).exists():
         return _wait_for(shared / TINY_RUN_DIR)
-    from filelock import FileLock  # a dependency of torch
-
-    with FileLock(str(shared / "tiny_run.lock")):
-        return _train_once(shared / TINY_RUN_DIR)
+    run_dir = tmp_path_factory.mktemp("tiny_run")
+    proc = run_train([*TINY, f"hydra.run.dir={run_dir}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return run_dir
 
 
 def _wait_for(run_dir: Path, timeout: float = 600.0) -> Path:
@@ -128,21 +122,4 @@ def _wait_for(run_dir: Path, timeout: float = 600.0) -> Path:
         if time.monotonic() > deadline:
             pytest.fail(f"the tiny run did not finish within {timeout:.0f} s: {run_dir}")
         time.sleep(0.2)
-    return run_dir
-
-
-def _train_once(run_dir: Path) -> Path:
-    """Train into ``run_dir`` unless a previous call did; a failed training is recorded there
-    (``.failed``, its stderr) and fails every later call at once instead of training again."""
-    done, failed = run_dir / ".trained", run_dir / ".failed"
-    if failed.exists():
-        pytest.fail(f"the tiny run failed in another worker:\n{failed.read_text()}")
-    if not done.exists():
-        shutil.rmtree(run_dir, ignore_errors=True)
-        proc = run_train([*TINY, f"hydra.run.dir={run_dir}"])
-        if proc.returncode != 0:
-            run_dir.mkdir(parents=True, exist_ok=True)
-            failed.write_text(proc.stderr[-3000:])
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        done.touch()
     return run_dir
