@@ -2,8 +2,9 @@
 
 Ours: the :class:`~harv_torchrl.training.Trainer` on the composed default configuration
 (``conf/``: N = 1024 aircraft, 32,768 frames per batch, 5 epochs of 8 minibatches, 256x128 Tanh),
-with logging off. SB3: ``PPO("MlpPolicy")`` on one ``harv_torchrl/HarvSpin-v0`` env with the same
-network, control period, reward, discount, GAE lambda, clip, learning rate, entropy and critic
+with logging off. SB3: ``PPO("MlpPolicy")`` on one ``harv_torchrl/HarvSpin-v0`` env
+(:func:`sb3_twin`: the composed ``cfg.reward``'s transforms) with the same network, control
+period, reward, discount, GAE lambda, clip, learning rate, entropy and critic
 coefficients, epochs and minibatches per batch (2,048 steps per rollout in 8 minibatches of 256),
 and ``VecNormalize`` observations (ours normalise with ``VecNormV2``).
 
@@ -106,6 +107,30 @@ def ours_cell(spec: dict) -> None:
     emit(result)
 
 
+def sb3_twin(cfg, *, threads: int = 1):
+    """The Gymnasium twin the SB3 cells train on: the benchmark's task (:data:`.envs.TASK`, the
+    seed spin of ``env=spin``) with the reward of the composed ``cfg`` (``cfg.reward``, built
+    by :func:`~harv_torchrl.training.builders.reward_stack`, as ``train.py`` builds it), so
+    both pipelines train on one reward."""
+    import gymnasium as gym
+
+    import harv_torchrl  # noqa: F401  (registers the env id)
+
+    from ..envs.gym_env import ENV_ID
+    from ..training.builders import reward_stack
+    from .envs import TASK
+
+    gamma = float(cfg.algo.gamma)
+    transforms = list(reward_stack(cfg.reward, gamma=gamma))
+    return gym.make(
+        ENV_ID,
+        control_period=float(cfg.env.control_period),
+        transforms=transforms,
+        threads=threads,
+        **TASK,
+    )
+
+
 def _sb3_eval(model, venv, control_period: float, seconds: float) -> bool:
     """The trainer's deterministic seed-spin evaluation, flown by the SB3 policy."""
     import numpy as np
@@ -124,16 +149,10 @@ def _sb3_eval(model, venv, control_period: float, seconds: float) -> bool:
 
 
 def sb3_cell(spec: dict) -> None:
-    import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    import harv_torchrl  # noqa: F401  (registers the env id)
-
-    from ..envs.gym_env import ENV_ID
-    from .envs import TASK
 
     t_start = time.perf_counter()
     torch.set_num_threads(spec["threads"])
@@ -151,9 +170,7 @@ def sb3_cell(spec: dict) -> None:
     else:
 
         def make():
-            return gym.make(
-                ENV_ID, control_period=cp, gamma=float(a.gamma), threads=spec["threads"], **TASK
-            )
+            return sb3_twin(cfg, threads=spec["threads"])
 
     venv = VecNormalize(DummyVecEnv([make]), norm_obs=True, norm_reward=False, gamma=float(a.gamma))
     model = PPO(

@@ -204,6 +204,8 @@ def bound_training(
     names = [name, f"{legacy_key(aircraft, settings)}.pt"]
     for found in _candidates(store, names, demo_prefix(settings)):  # the store, then the package
         record, problem = _read(found, n)
+        if problem is None:
+            problem = settings_problem(record.get("demo_settings"), settings)
         if problem is not None:
             warn(f"demonstration file {str(found)!r} is not usable ({problem}); skipping it")
         elif same_draw(record, aircraft):
@@ -228,6 +230,17 @@ def bound_training(
         write_atomic(path, lambda fh: torch.save(result, fh))
         log(f"demonstrations: stored {path}")
     return result, path
+
+
+def settings_problem(stored: dict | None, settings: dict) -> str | None:
+    """None if a record's ``demo_settings`` are ``settings`` (or it has none, as files written
+    before they were stored), else which entries differ: a renamed or copied file, or a name
+    that collides, is never read as the bound of other settings."""
+    if stored is None or stored == settings:
+        return None
+    keys = sorted(k for k in {*stored, *settings} if stored.get(k) != settings.get(k))
+    shown = ", ".join(f"{k}={stored.get(k)!r} (asked {settings.get(k)!r})" for k in keys)
+    return f"computed with other settings: {shown}"
 
 
 def _read(path: Path, n: int) -> tuple[dict | None, str | None]:
@@ -276,6 +289,7 @@ def demonstrations(
         None if surfaces is None else surfaces[idx].float(),
         seconds=seconds,
         control_period=control_period,
+        compile_plant=True,  # hundreds of steps: the one-off compile pays for itself
     )
     ctrl = OpenLoop(cmds_all[idx].float(), control_period)
     obs, act, prev, times, live = [], [], [], [], []

@@ -196,3 +196,37 @@ def test_ppo_report_adds_the_numpy_baseline_row_and_its_ratio():
     text = "\n".join(report.render_ppo(dict(ours=ours, sb3=sb3, sb3_numpy=base), markdown=True))
     assert "| train.py (TorchRL) | 1,024 | 9,000 | 600x | 18x |" in text
     assert "| SB3 PPO + NumPy env | 1 | 500 | 33x | 1.00x |" in text
+
+
+def test_the_sb3_twin_trains_on_the_reward_of_the_composed_configuration():
+    """Both PPO pipelines train on one reward: the SB3 twin's per-step rewards over a flight
+    equal those of the TorchRL env with ``reward_stack(cfg.reward)`` on the same seeded task
+    (the paper's weights, which ``reward_transforms("pbrs")`` keeps, would differ)."""
+    import torch
+    from torchrl.envs import TransformedEnv
+
+    from harv_torchrl.bench.envs import TASK
+    from harv_torchrl.bench.ppo import compose, sb3_twin
+    from harv_torchrl.envs import HarvSpinEnv
+    from harv_torchrl.training.builders import reward_stack
+
+    cfg = compose([])
+    twin = sb3_twin(cfg)
+    ref = TransformedEnv(
+        HarvSpinEnv(num_envs=1, device="cpu", seed=0, control_period=0.1, **TASK),
+        reward_stack(cfg.reward, gamma=float(cfg.algo.gamma)),
+    )
+    ref.set_seed(3)
+    td = ref.reset()
+    twin.reset(seed=3)
+    action = torch.tensor([[-0.2, 0.3, -0.4]])  # stabilator, aileron, rudder (rad)
+    mine, theirs = [], []
+    for _ in range(15):
+        _, r, term, trunc, _ = twin.step(action[0].numpy())
+        out, td = ref.step_and_maybe_reset(td.set("action", action))
+        mine.append(float(out["next", "reward"]))
+        theirs.append(float(r))
+        assert not (term or trunc)
+    assert theirs == pytest.approx(mine, rel=1e-4)  # float64 fast path, float32 env
+    # the composed reward is not the paper's: its altitude cost alone is far past the tolerance
+    assert float(out["next", "reward_parts", "altitude"].abs().sum()) > 0.1

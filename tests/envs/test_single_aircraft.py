@@ -132,14 +132,15 @@ def _pare():
         # the default run's reward: the tracking terms and bonuses gated by the latch (beyond
         # the paper), so the first latched step must pay the same on both paths; the other
         # tests here pay them ungated
-        (30, {"tracking_after_recovery": True}),  # with an entry-measured altitude cost too
+        (24, {"tracking_after_recovery": True}),  # with an entry-measured altitude cost too
         pytest.param(60, {}, marks=pytest.mark.slow),
     ],
-    ids=["30s-tracking_after_recovery", "60s"],
+    ids=["24s-tracking_after_recovery", "60s"],
 )
 def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, seconds, two_phase):
     # the seed spin's handover (the suite's small bank), the training task's period; the
-    # default suite flies 30 s (the recovery and 15 s after it), the opt-in one the task's 60
+    # default suite flies 24 s (PARE enters the condition at 16.8 s, latches 2 s later, and
+    # flies 5 s latched), the opt-in one the task's 60
     handover = spin_env_factory(1, seed=0).reset()
     x0 = handover["plant_state"].double()
     entry = {"weight": 300.0, "scale_ft": 300.0, "measured_to": "entry"} if two_phase else None
@@ -155,7 +156,7 @@ def test_a_closed_loop_flight_equals_the_batched_env_to_1e6(spin_env_factory, se
     )
     info, steps, worst = _fly(twin, ref, _pare(), 10 * seconds)
     assert steps == 10 * seconds  # the whole flight, truncated at its end
-    assert info["recovered"] and 5 < info["time_to_recover"] < seconds - 10
+    assert info["recovered"] and 5 < info["time_to_recover"] < seconds - 6  # latched 4 s+
     assert info["altitude_lost"] > 1_000  # a spin recovery, not a benign flight
     assert worst < 1e-6
 

@@ -116,6 +116,34 @@ def test_a_draw_a_cpus_rounding_away_finds_its_file_and_another_draw_does_not(
         assert any("computing it" in s for s in lines)
 
 
+def test_a_file_under_another_settings_name_is_skipped_and_computed_again(
+    bound, env_cfg, tmp_path, monkeypatch, capsys
+):
+    """A bound copied under the name another setting looks for (its iterations differ) is not
+    read as that setting's: the loader compares the settings the file records, warns naming
+    the entry that differs, and computes (stopped here before the optimiser runs)."""
+    import harv_torchrl.training.demos as demos_module
+
+    other = SMALL_ARGS | {"iterations": 3}
+    settings = demos_module.demo_settings(
+        other["n"], other["seed"], other["warm"], 3, (0.5, 0.7, 0.85), other["seconds"]
+    )
+    draw = training_aircraft(env_cfg, SMALL["n"], seed=SMALL["seed"])
+    store = tmp_path / "renamed"
+    store.mkdir()
+    (store / f"{demos_module.demo_key(draw, settings)}.pt").write_bytes(bound[1].read_bytes())
+
+    def computed(*a, **k):
+        raise LookupError("computed")
+
+    monkeypatch.setattr(demos_module, "best_known", computed)
+    monkeypatch.setattr(demos_module, "SHIPPED", tmp_path / "none")
+    with pytest.raises(LookupError, match="computed"):
+        bound_training(env_cfg, log=lambda s: None, store=store, **other)
+    assert "computed with other settings: optimal=" in capsys.readouterr().err
+    assert demos_module.settings_problem(None, settings) is None  # files from before: read
+
+
 def test_a_shipped_file_is_found_by_its_key_when_the_store_has_none(
     bound, env_cfg, tmp_path, monkeypatch
 ):
