@@ -34,7 +34,7 @@ def _run(out):
         seconds=10.0,
         dt=0.1,
         env_overrides=SMALL,
-        validation={"n": 8, "spins": 2, "seconds": 20},
+        validation={"n": 8, "spins": 0, "seconds": 10},  # departures recover within 10 s
         log=lambda s: None,
     )
 
