@@ -143,17 +143,23 @@ def test_a_checkpoint_with_a_bad_best_record_is_a_clear_error(tiny_run, tmp_path
         Trainer(_compose([*TINY, f"resume={tmp_path}"]), tmp_path / "run")
 
 
-def test_resume_from_a_missing_checkpoint_is_a_clear_error(tmp_path):
-    proc = run_train([*TINY, f"resume={tmp_path / 'nope'}", f"hydra.run.dir={tmp_path / 'r'}"])
-    assert proc.returncode == 2
-    assert "does not exist" in proc.stderr and proc.stderr.strip().count("\n") == 0
+def test_resume_from_a_missing_checkpoint_is_a_clear_error(tmp_path, capsys):
+    # train.py's own entry in-process (its exit code 2 on the command line is test_bad_input's)
+    from harv_torchrl.training import main_entry
+
+    code, _ = main_entry(_compose([*TINY, f"resume={tmp_path / 'nope'}"]), tmp_path / "r")
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "does not exist" in err and err.strip().count("\n") == 0
 
 
-def test_resume_from_a_corrupt_checkpoint_overwrites_nothing(tmp_path):
+def test_resume_from_a_corrupt_checkpoint_overwrites_nothing(tmp_path, capsys):
+    from harv_torchrl.training import main_entry
+
     bad = tmp_path / "checkpoint.pt"
     bad.write_bytes(b"not a checkpoint")
-    proc = run_train([*TINY, f"resume={bad}", f"hydra.run.dir={tmp_path}"])
-    assert proc.returncode == 2 and "corrupt" in proc.stderr
+    code, _ = main_entry(_compose([*TINY, f"resume={bad}"]), tmp_path)
+    assert code == 2 and "corrupt" in capsys.readouterr().err
     assert bad.read_bytes() == b"not a checkpoint"
 
 
