@@ -3,7 +3,7 @@
 Ours: the :class:`~harv_torchrl.training.Trainer` on the composed default configuration
 (``conf/``: N = 1024 aircraft, 32,768 frames per batch, 5 epochs of 8 minibatches, 256x128 Tanh),
 with logging off. SB3: ``PPO("MlpPolicy")`` on one ``harv_torchrl/HarvSpin-v0`` env
-(:func:`sb3_twin`: the composed ``cfg.reward``'s transforms) with the same network, control
+(:func:`sb3_twin`: the composed ``cfg.env`` and ``cfg.reward``) with the same network, control
 period, reward, discount, GAE lambda, clip, learning rate, entropy and critic
 coefficients, epochs and minibatches per batch (2,048 steps per rollout in 8 minibatches of 256),
 and ``VecNormalize`` observations (ours normalise with ``VecNormV2``).
@@ -108,27 +108,32 @@ def ours_cell(spec: dict) -> None:
 
 
 def sb3_twin(cfg, *, threads: int = 1):
-    """The Gymnasium twin the SB3 cells train on: the benchmark's task (:data:`.envs.TASK`, the
-    seed spin of ``env=spin``) with the reward of the composed ``cfg`` (``cfg.reward``, built
-    by :func:`~harv_torchrl.training.builders.reward_stack`, as ``train.py`` builds it), so
-    both pipelines train on one reward."""
+    """The Gymnasium twin the SB3 cells train on: one aircraft of the composed ``cfg``'s task,
+    its env options (``cfg.env``, the seed spin of ``env=spin``: the ground, the failure
+    penalty, the episode length, the handover draw) and its reward (``cfg.reward``, built by
+    :func:`~harv_torchrl.training.builders.reward_stack`, as ``train.py`` builds it), so both
+    pipelines train on one task. Refuses a reward the single-aircraft fast path cannot run
+    (the SB3 figures would be of the slow path)."""
+    import dataclasses
+
     import gymnasium as gym
 
     import harv_torchrl  # noqa: F401  (registers the env id)
 
+    from ..envs.config import options_from_config
     from ..envs.gym_env import ENV_ID
     from ..training.builders import reward_stack
-    from .envs import TASK
 
+    opts = options_from_config(cfg.env, num_envs=1, compile_plant=False, stagger_start=False)
+    env_kwargs = {
+        f.name: getattr(opts, f.name)
+        for f in dataclasses.fields(opts)
+        if f.init and f.name != "num_envs"
+    }
     gamma = float(cfg.algo.gamma)
-    transforms = list(reward_stack(cfg.reward, gamma=gamma))
-    return gym.make(
-        ENV_ID,
-        control_period=float(cfg.env.control_period),
-        transforms=transforms,
-        threads=threads,
-        **TASK,
-    )
+    # clones: the stack's own transforms would keep a link to a container that is gone
+    transforms = [t.clone() for t in reward_stack(cfg.reward, gamma=gamma)]
+    return gym.make(ENV_ID, transforms=transforms, threads=threads, fast=True, **env_kwargs)
 
 
 def _sb3_eval(model, venv, control_period: float, seconds: float) -> bool:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
@@ -232,15 +233,29 @@ def bound_training(
     return result, path
 
 
-def settings_problem(stored: dict | None, settings: dict) -> str | None:
+def settings_problem(stored, settings: dict) -> str | None:
     """None if a record's ``demo_settings`` are ``settings`` (or it has none, as files written
-    before they were stored), else which entries differ: a renamed or copied file, or a name
-    that collides, is never read as the bound of other settings."""
+    before they were stored), else which entries differ (the leaves of nested settings, e.g.
+    ``optimal.iterations=2 (asked 3)``): a renamed or copied file, or a name that collides, is
+    never read as the bound of other settings."""
     if stored is None or stored == settings:
         return None
-    keys = sorted(k for k in {*stored, *settings} if stored.get(k) != settings.get(k))
-    shown = ", ".join(f"{k}={stored.get(k)!r} (asked {settings.get(k)!r})" for k in keys)
-    return f"computed with other settings: {shown}"
+    if not isinstance(stored, Mapping):
+        return f"demo_settings is a {type(stored).__name__}, not a mapping of settings"
+    return f"computed with other settings: {', '.join(_differences(stored, settings))}"
+
+
+def _differences(stored: Mapping, asked: Mapping, prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted({*stored, *asked}, key=str):
+        mine, theirs = stored.get(key), asked.get(key)
+        if mine == theirs:
+            continue
+        if isinstance(mine, Mapping) and isinstance(theirs, Mapping):
+            out += _differences(mine, theirs, f"{prefix}{key}.")
+        else:
+            out.append(f"{prefix}{key}={mine!r} (asked {theirs!r})")
+    return out
 
 
 def _read(path: Path, n: int) -> tuple[dict | None, str | None]:
@@ -260,7 +275,7 @@ def _read(path: Path, n: int) -> tuple[dict | None, str | None]:
 
 
 def demonstrations(
-    record: dict, *, control_period: float = 0.1, tail_s: float = 5.0
+    record: dict, *, control_period: float = 0.1, tail_s: float = 5.0, compile_plant: bool = True
 ) -> dict[str, torch.Tensor]:
     """Labelled pairs from a bound record's best histories (module docstring, step 3):
     ``observation`` ``(M, 11)`` raw (the eight flight outputs and the target, as the policy's
@@ -268,7 +283,9 @@ def demonstrations(
     rad (the command applied before it: a surface-rate policy's integrator state), and
     ``aircraft`` ``(M,)`` the row each pair came from, in flight order. Only aircraft with a
     stored history (every recovered one of a current bound) whose re-flight here recovers too.
-    ``control_period`` is the policy's, and must be the histories' knot period (one pair a knot)."""
+    ``control_period`` is the policy's, and must be the histories' knot period (one pair a knot).
+    ``compile_plant``: replay on the ``torch.compile``-d plant (hundreds of steps: the one-off
+    compile pays for itself; it falls back to eager where compiling fails)."""
     knot = float(record.get("settings", {}).get("config", {}).get("period", control_period))
     if abs(knot - control_period) > 1e-9:
         raise ValueError(
@@ -289,7 +306,7 @@ def demonstrations(
         None if surfaces is None else surfaces[idx].float(),
         seconds=seconds,
         control_period=control_period,
-        compile_plant=True,  # hundreds of steps: the one-off compile pays for itself
+        compile_plant=compile_plant,
     )
     ctrl = OpenLoop(cmds_all[idx].float(), control_period)
     obs, act, prev, times, live = [], [], [], [], []

@@ -198,24 +198,35 @@ def test_ppo_report_adds_the_numpy_baseline_row_and_its_ratio():
     assert "| SB3 PPO + NumPy env | 1 | 500 | 33x | 1.00x |" in text
 
 
-def test_the_sb3_twin_trains_on_the_reward_of_the_composed_configuration():
-    """Both PPO pipelines train on one reward: the SB3 twin's per-step rewards over a flight
-    equal those of the TorchRL env with ``reward_stack(cfg.reward)`` on the same seeded task
-    (the paper's weights, which ``reward_transforms("pbrs")`` keeps, would differ)."""
-    import torch
-    from torchrl.envs import TransformedEnv
+def test_the_sb3_twin_trains_on_the_task_of_the_composed_configuration():
+    """Both PPO pipelines train on one task: the SB3 twin has the env options of the composed
+    ``cfg.env`` (``env=spin``'s ground rule, failure penalty, episode length, handover draw),
+    flies the fast path, and its per-step rewards over a flight equal those of ``train.py``'s
+    env (``make_env``) on the same seeded task (the paper's weights, which
+    ``reward_transforms("pbrs")`` keeps, would differ)."""
+    import dataclasses
 
-    from harv_torchrl.bench.envs import TASK
+    import torch
+
     from harv_torchrl.bench.ppo import compose, sb3_twin
-    from harv_torchrl.envs import HarvSpinEnv
-    from harv_torchrl.training.builders import reward_stack
+    from harv_torchrl.training.builders import make_env
 
     cfg = compose([])
     twin = sb3_twin(cfg)
-    ref = TransformedEnv(
-        HarvSpinEnv(num_envs=1, device="cpu", seed=0, control_period=0.1, **TASK),
-        reward_stack(cfg.reward, gamma=float(cfg.algo.gamma)),
+    assert twin.unwrapped.fast
+    ref = make_env(
+        cfg.env,
+        cfg.reward,
+        gamma=float(cfg.algo.gamma),
+        num_envs=1,
+        compile_plant=False,
+        stagger_start=False,
+        normalize=False,
     )
+    mine_opts = dataclasses.asdict(ref.base_env.options)
+    twin_opts = dataclasses.asdict(twin.unwrapped._env.base_env.options)
+    assert twin_opts == mine_opts
+    assert twin_opts["ground"] == "truncate_recovered"  # env=spin's, not the env's default
     ref.set_seed(3)
     td = ref.reset()
     twin.reset(seed=3)

@@ -1,7 +1,7 @@
 """The Gymnasium twin's single-aircraft fast path (:mod:`harv_torchrl.envs.single`) is the
 batched env: flown side by side from the same handover, each in its own closed loop, every
 observation, reward part, flag and recovery figure agrees with ``HarvSpinEnv(num_envs=1)`` in
-float64 to 1e-6, over a 30 s flight (PARE recovers from the seed spin and flies on; 60 s in
+float64 to 1e-6, over a 24 s flight (PARE recovers from the seed spin and flies on; 60 s in
 the opt-in ``-m slow`` run), through a failure, and with every env option that changes the step.
 
 The loop is closed on each side's own observations, so the check is the one a user relies on:

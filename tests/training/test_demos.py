@@ -140,8 +140,22 @@ def test_a_file_under_another_settings_name_is_skipped_and_computed_again(
     monkeypatch.setattr(demos_module, "SHIPPED", tmp_path / "none")
     with pytest.raises(LookupError, match="computed"):
         bound_training(env_cfg, log=lambda s: None, store=store, **other)
-    assert "computed with other settings: optimal=" in capsys.readouterr().err
-    assert demos_module.settings_problem(None, settings) is None  # files from before: read
+    # the leaf that differs, not the whole nested settings
+    assert "computed with other settings: optimal.iterations=2 (asked 3)" in capsys.readouterr().err
+    # a record whose demo_settings are not a mapping is computed again too
+    record = torch.load(bound[1], weights_only=True)
+    target = store / f"{demos_module.demo_key(draw, settings)}.pt"
+    torch.save(record | {"demo_settings": ["not", "a", "mapping"]}, target)
+    with pytest.raises(LookupError, match="computed"):
+        bound_training(env_cfg, log=lambda s: None, store=store, **other)
+    assert "demo_settings is a list" in capsys.readouterr().err
+    # files written before the settings were recorded are read, nothing computed
+    del record["demo_settings"]
+    torch.save(record, target)
+    read, _ = bound_training(env_cfg, log=lambda s: None, store=store, **other)
+    torch.testing.assert_close(
+        read["altitude_lost_ft"], bound[0]["altitude_lost_ft"], equal_nan=True, rtol=0, atol=0
+    )
 
 
 def test_a_shipped_file_is_found_by_its_key_when_the_store_has_none(
