@@ -27,12 +27,13 @@ def test_a_spec_is_a_name_and_its_json_keywords():
         screen.parse_spec("smc:[1]")
 
 
-def test_the_draws_are_the_seeds_own():
-    x, u = screen.draws(3, 0, seed=screen.SEED)
-    again, _ = screen.draws(3, 0, seed=screen.SEED)
-    other, _ = screen.draws(3, 0, seed=screen.SEED + 1)
-    assert x.shape == (3, 13) and u.shape == (3, 3)
-    assert torch.equal(x, again) and not torch.equal(x, other)
+def test_the_draws_are_the_departure_bank_of_the_seed():
+    from harv_torchrl.envs.departures import DepartureDistribution, departure_bank
+
+    x, u = screen.draws(2, 0, seed=screen.SEED)
+    assert x.shape == (2, 13) and u.shape == (2, 3)
+    mine, held = departure_bank(2, DepartureDistribution(), seed=screen.SEED, dtype=torch.float32)
+    assert torch.equal(x, mine) and torch.equal(u, held[:, :3])  # (the bank, cached)
 
 
 def test_a_bad_controller_option_names_the_spec(capsys):
@@ -43,10 +44,11 @@ def test_a_bad_controller_option_names_the_spec(capsys):
 def test_a_short_screen_writes_each_group_per_controller(tmp_path):
     out = tmp_path / "screen.json"
     short = ["--seconds", "2", "--out", str(out)]
-    assert screen.main(["pare", "smc", "--departures", "2", "--spins", "0", *short]) == 0
+    pare = ["pare", 'pare:{"k_ail": 1.0}']
+    assert screen.main([*pare, "--departures", "2", "--spins", "0", *short]) == 0  # bank above
     data = json.loads(out.read_text())
     assert data["settings"]["seed"] == screen.SEED and data["settings"]["seconds"] == 2.0
-    assert [r["controller"] for r in data["rows"]] == ["pare", "smc"]
+    assert [r["controller"] for r in data["rows"]] == pare
     for row in data["rows"]:
         assert set(row) & {"departures", "spins"} == {"departures"}
         assert 0.0 <= row["departures"]["recovered"] <= 1.0
