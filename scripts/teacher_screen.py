@@ -5,7 +5,7 @@
 Each SPEC is a controller name with optional constructor keywords as JSON, e.g. ``smc``,
 ``'smc:{"spin_rate": 1.6}'``, ``'pare_smc:{"smc": {"spin_rate": 1.6}}'`` (the ``options`` of
 ``algo.teacher``). The aircraft are drawn as the validation split draws them
-(:meth:`~harv_torchrl.training.periodic_eval.PeriodicEval.validation`: departures of the
+(:func:`~harv_torchrl.training.periodic_eval.validation_draws`: departures of the
 default configuration's training distribution, and spin handovers, rows 1.. of a spin bank
 held pro-spin), but with a seed of their own: ``--seed`` defaults to 500,016, neither the
 training banks' 0, the validation split's 500,009 nor the benchmark's draws. Flown 60 s at
@@ -42,27 +42,16 @@ def parse_spec(text: str) -> tuple[str, dict]:
 
 
 def draws(n_dep: int, n_spin: int, seed: int):
-    """The states and surfaces at handover, departures first, as the validation split's."""
+    """The states and surfaces at handover, departures first, drawn as the validation split
+    of the default configuration's training distribution is, with ``seed``."""
     from hydra import compose, initialize_config_dir
 
     from harv_torchrl import CONF_DIR
-    from harv_torchrl.envs.departures import DepartureDistribution, departure_bank
-    from harv_torchrl.envs.initial_conditions import spin_bank
-    from harv_torchrl.envs.seed import PRO_SPIN_SURFACES
+    from harv_torchrl.training.periodic_eval import validation_draws
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config")
-    xs, us = [], []
-    if n_dep:
-        dist = DepartureDistribution.from_config(cfg.env.get("departures") or {})
-        x, u = departure_bank(n_dep, dist, seed=seed, dtype=torch.float32)
-        xs.append(x)
-        us.append(u[:, :3])
-    if n_spin:
-        hold = float(cfg.env.get("hold_seconds", 30.0))
-        xs.append(spin_bank(n_spin + 1, seed=seed, hold=hold)[1:].float())
-        us.append(torch.tensor(PRO_SPIN_SURFACES, dtype=torch.float32).expand(n_spin, 3))
-    return torch.cat(xs), torch.cat(us)
+    return validation_draws(cfg.env, n_dep, n_spin, seed=seed)
 
 
 def main(argv: list[str] | None = None) -> int:

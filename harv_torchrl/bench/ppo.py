@@ -114,8 +114,6 @@ def sb3_twin(cfg, *, threads: int = 1):
     :func:`~harv_torchrl.training.builders.reward_stack`, as ``train.py`` builds it), so both
     pipelines train on one task. Refuses a reward the single-aircraft fast path cannot run
     (the SB3 figures would be of the slow path)."""
-    import dataclasses
-
     import gymnasium as gym
 
     import harv_torchrl  # noqa: F401  (registers the env id)
@@ -124,16 +122,11 @@ def sb3_twin(cfg, *, threads: int = 1):
     from ..envs.gym_env import ENV_ID
     from ..training.builders import reward_stack
 
-    opts = options_from_config(cfg.env, num_envs=1, compile_plant=False, stagger_start=False)
-    env_kwargs = {
-        f.name: getattr(opts, f.name)
-        for f in dataclasses.fields(opts)
-        if f.init and f.name != "num_envs"
-    }
+    opts = options_from_config(cfg.env, compile_plant=False, stagger_start=False)
     gamma = float(cfg.algo.gamma)
     # clones: the stack's own transforms would keep a link to a container that is gone
     transforms = [t.clone() for t in reward_stack(cfg.reward, gamma=gamma)]
-    return gym.make(ENV_ID, transforms=transforms, threads=threads, fast=True, **env_kwargs)
+    return gym.make(ENV_ID, transforms=transforms, threads=threads, fast=True, options=opts)
 
 
 def _sb3_eval(model, venv, control_period: float, seconds: float) -> bool:

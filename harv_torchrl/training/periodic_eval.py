@@ -30,6 +30,30 @@ from .logging import RunLogger
 VALIDATION_SEED: int = 500_009
 
 
+def validation_draws(
+    env_cfg, n_departures: int, n_spins: int, *, seed: int = VALIDATION_SEED
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The handover states ``(n, 13)`` and surfaces ``(n, 3)`` of a validation split of the
+    training distribution ``env_cfg`` (``cfg.env``): ``n_departures`` departures of its
+    departure distribution, then ``n_spins`` spin handovers (rows 1.. of a spin bank of
+    ``seed``, held pro-spin for its ``hold_seconds``: never the exact seed spin), float32."""
+    from ..envs.departures import DepartureDistribution, departure_bank
+    from ..envs.initial_conditions import spin_bank
+    from ..envs.seed import PRO_SPIN_SURFACES
+
+    xs, us = [], []
+    if n_departures:
+        dist = DepartureDistribution.from_config(env_cfg.get("departures") or {})
+        x, u = departure_bank(n_departures, dist, seed=seed, dtype=torch.float32)
+        xs.append(x)
+        us.append(u[:, :3])
+    if n_spins:
+        hold = float(env_cfg.get("hold_seconds", 30.0))
+        xs.append(spin_bank(n_spins + 1, seed=seed, hold=hold)[1:])
+        us.append(torch.tensor(PRO_SPIN_SURFACES).expand(n_spins, 3))
+    return torch.cat(xs), torch.cat(us)
+
+
 class PeriodicEval:
     """The evaluations of one run of ``actor`` (its observations normalised by a frozen copy of
     ``obs_norm``); their envs are built once, at the first flight."""
@@ -98,26 +122,12 @@ class PeriodicEval:
         flight lasts the whole ``seconds``, so chatter after the recovery counts)."""
         from torchrl.envs import Compose, TransformedEnv
 
-        from ..envs.departures import DepartureDistribution, departure_bank
-        from ..envs.initial_conditions import spin_bank
         from ..evaluation.tables import summarize_batch
 
         val = self.cfg.eval.validation
         n_dep, n_spin = int(val.n), int(val.get("spins", 0) or 0)
         if self._val_base is None:
-            dist = DepartureDistribution.from_config(self.cfg.env.get("departures") or {})
-            x, u = departure_bank(n_dep, dist, seed=VALIDATION_SEED, dtype=torch.float32)
-            u = u[:, :3]
-            if n_spin:
-                from ..envs.seed import PRO_SPIN_SURFACES
-
-                spins = spin_bank(
-                    n_spin + 1,
-                    seed=VALIDATION_SEED,
-                    hold=float(self.cfg.env.get("hold_seconds", 30.0)),
-                )[1:]
-                x = torch.cat((x, spins))
-                u = torch.cat((u, torch.tensor(PRO_SPIN_SURFACES).expand(n_spin, 3)))
+            x, u = validation_draws(self.cfg.env, n_dep, n_spin)
             self._val_base = states_env(
                 x,
                 u,
