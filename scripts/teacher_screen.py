@@ -73,7 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     from harv_torchrl.evaluation.scenarios import states_env
     from harv_torchrl.evaluation.simulate import simulate
     from harv_torchrl.evaluation.tables import summarize_batch
+    from harv_torchrl.outputs import OutputError, check_output_file, write_atomic
 
+    if args.out is not None:  # before any flight: a bad path loses no work
+        try:
+            check_output_file(args.out)
+        except OutputError as err:
+            raise SystemExit(str(err)) from None
     controllers = {}
     for text in args.specs:  # every spec checked before any flight
         name, kwargs = parse_spec(text)
@@ -103,8 +109,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{text}{' (robust)' if args.robust else ''}: {cells} ({row['seconds']:.0f} s)")
         sys.stdout.flush()
     if args.out is not None:
-        from harv_torchrl.outputs import write_atomic
-
         meta = {k: v for k, v in vars(args).items() if k not in ("out", "specs")}
         write_atomic(args.out, json.dumps({"settings": meta, "rows": rows}, indent=2))
     return 0

@@ -41,6 +41,14 @@ def test_a_bad_controller_option_names_the_spec(capsys):
         screen.main(['smc:{"no_such_gain": 1}', "--departures", "1", "--spins", "0"])
 
 
+def test_an_output_path_that_is_a_link_is_refused_before_any_flight(tmp_path):
+    (tmp_path / "elsewhere.json").write_text("keep")
+    (tmp_path / "out.json").symlink_to(tmp_path / "elsewhere.json")
+    with pytest.raises(SystemExit, match="link"):
+        screen.main(["smc", "--out", str(tmp_path / "out.json")])
+    assert (tmp_path / "elsewhere.json").read_text() == "keep"
+
+
 def test_a_short_screen_writes_each_group_per_controller(tmp_path):
     out = tmp_path / "screen.json"
     short = ["--seconds", "2", "--out", str(out)]
