@@ -58,4 +58,6 @@ demos:
   warm_start: true            # in the DAgger warm start too
   compile: true               # torch.compile the optimiser's plant step
   store: null                 # folder of demonstration files (null: $HARV_CACHE_DIR/demos)
+  visited: null               # DAgger: also bound the states this controller visits from the
+                              # same draws (e.g. rl=docs/policies/latch_tracking/seed0; null: off)
 critic_warmup_iters: 5        # PPO iterations that fit only the critic after a warm start

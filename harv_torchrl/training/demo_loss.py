@@ -11,7 +11,10 @@ within the rate limits, in units of the limit. ``decay < 1`` hands the policy ba
 reward over the run (DAPG's schedule, Rajeswaran et al., RSS 2018). Not during the critic-only
 iterations that follow a warm start. TensorBoard: ``losses/demo`` (the unweighted error) and
 ``losses/demo_weight``; once, ``demos/{aircraft,pairs,altitude_lost_p50_ft,
-warm_altitude_lost_p50_ft}``.
+warm_altitude_lost_p50_ft}`` (and ``demos/visited_pairs``). With ``visited`` (a controller),
+the states it visits from the same draws (:func:`.demos.visited_aircraft`) are bounded too,
+with it among the warm starts, and their pairs added: DAgger's relabelling with the optimiser as
+the expert.
 """
 
 from __future__ import annotations
@@ -71,6 +74,18 @@ class DemoLoss:
             check_warm_starts([resolve_warm(w) for w in self.warm], DEMO_FRACTIONS, 1)
         except (ValueError, OSError, CheckpointError) as err:
             raise ConfigError(f"algo.demos.warm={self.cfg['warm']!r}: {err}") from None
+        self.visited = self.cfg["visited"]
+        if self.visited is not None:
+            self.visited = self.visited.strip()
+            if not self.visited or "," in self.visited:
+                raise ConfigError(
+                    f"algo.demos.visited={self.cfg['visited']!r}: one controller (a name or "
+                    "rl=PATH), or null"
+                )
+            try:  # it builds, as a warm start must
+                check_warm_starts([resolve_warm(self.visited)], DEMO_FRACTIONS, 1)
+            except (ValueError, OSError, CheckpointError) as err:
+                raise ConfigError(f"algo.demos.visited={self.cfg['visited']!r}: {err}") from None
         if self.cfg["store"] is not None:  # before the bound is computed, not after
             try:
                 check_output_dir(self.cfg["store"], "algo.demos.store")
@@ -95,46 +110,63 @@ class DemoLoss:
         if not self.active or self.obs is not None:
             return self.stats
         c, t0 = self.cfg, time.perf_counter()
-        record, _ = bound_training(
-            self.env_cfg,
-            n=c["n"],
-            seed=c["seed"],
-            warm=tuple(self.warm),
-            iterations=c["iterations"],
-            fractions=DEMO_FRACTIONS,
-            seconds=c["seconds"],
-            store=c["store"],
-            compile=c["compile"],
-            log=log,
-        )
-        try:
-            pairs = demonstrations(record, control_period=KNOT_PERIOD, tail_s=c["tail_s"])
-        except ValueError as err:
-            raise ConfigError(
-                f"algo.demos: {err} (n={c['n']}, warm={c['warm']!r}, seconds={c['seconds']}: "
-                "more aircraft, a controller that recovers them, or longer flights)"
-            ) from None
+        sources = [(None, tuple(self.warm))]  # the handovers, then the student's states
+        if self.visited is not None:  # the student is a warm start of its own states
+            sources.append((self.visited, tuple(dict.fromkeys([*self.warm, self.visited]))))
+        obs, act, lost, warm_lost = [], [], [], []
+        for visited, warm in sources:
+            record, _ = bound_training(
+                self.env_cfg,
+                n=c["n"],
+                seed=c["seed"],
+                warm=warm,
+                iterations=c["iterations"],
+                fractions=DEMO_FRACTIONS,
+                seconds=c["seconds"],
+                store=c["store"],
+                compile=c["compile"],
+                visited=visited,
+                log=log,
+            )
+            try:
+                pairs = demonstrations(record, control_period=KNOT_PERIOD, tail_s=c["tail_s"])
+            except ValueError as err:
+                raise ConfigError(
+                    f"algo.demos: {err} (n={c['n']}, warm={','.join(warm)!r}, "
+                    f"visited={visited!r}, seconds={c['seconds']}: more aircraft, a controller "
+                    "that recovers them, or longer flights)"
+                ) from None
+            o, a = self.inputs_and_labels(pairs)
+            obs.append(o), act.append(a)
+            # The demonstrated aircraft's best known against their best warm start's own flight.
+            shown = pairs["aircraft"].unique()
+            lost.append(record["altitude_lost_ft"].double()[shown])
+            warm_lost.append(
+                torch.stack(
+                    [m["altitude_lost_ft"].double()[shown] for m in record["warm_starts"].values()]
+                )
+                .nan_to_num(float("inf"))
+                .min(0)
+                .values
+            )
         device = self.half.device
-        obs, act = self.inputs_and_labels(pairs)
-        self.obs = obs.to(device)
+        self.obs = torch.cat(obs).to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
-        self.act = act.to(device).clamp(self.low, self.high)
-        # The demonstrated aircraft's best known against their best warm start's own flight.
-        shown = pairs["aircraft"].unique()
-        warm_lost = torch.stack(
-            [m["altitude_lost_ft"].double()[shown] for m in record["warm_starts"].values()]
-        ).nan_to_num(float("inf"))
+        self.act = torch.cat(act).to(device).clamp(self.low, self.high)
         self.stats = {
-            "demos/aircraft": float(shown.numel()),
+            "demos/aircraft": float(sum(x.numel() for x in lost)),
             "demos/pairs": float(self.obs.shape[0]),
-            "demos/altitude_lost_p50_ft": float(record["altitude_lost_ft"][shown].median()),
-            "demos/warm_altitude_lost_p50_ft": float(warm_lost.min(0).values.median()),
+            "demos/altitude_lost_p50_ft": float(torch.cat(lost).median()),
+            "demos/warm_altitude_lost_p50_ft": float(torch.cat(warm_lost).median()),
         }
+        if self.visited is not None:
+            self.stats["demos/visited_pairs"] = float(obs[1].shape[0])
         st = self.stats
         log(
             f"demonstrations: {st['demos/pairs']:,.0f} pairs from {st['demos/aircraft']:.0f} "
-            f"training aircraft (best known p50 {st['demos/altitude_lost_p50_ft']:,.0f} ft, "
-            f"warm starts {st['demos/warm_altitude_lost_p50_ft']:,.0f} ft), "
+            f"training aircraft{' and visited states' if self.visited else ''} (best known p50 "
+            f"{st['demos/altitude_lost_p50_ft']:,.0f} ft, warm starts "
+            f"{st['demos/warm_altitude_lost_p50_ft']:,.0f} ft), "
             f"{time.perf_counter() - t0:.0f} s"
         )
         return self.stats

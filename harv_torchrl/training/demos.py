@@ -20,6 +20,12 @@ DAPG, Rajeswaran et al., RSS 2018):
    every control step up to the recovery and ``tail_s`` after it (the settled flight the policy
    should also imitate).
 
+With ``visited`` (a controller, the *student*), step 1 is followed by DAgger's relabelling
+(Ross, Gordon & Bagnell, AISTATS 2011) with the optimiser as the expert: :func:`visited_aircraft`
+flies the student from each handover and keeps its state at one knot drawn before its recovery,
+and steps 2-3 bound and demonstrate those states, where the student's own flight goes, instead
+of the handovers.
+
 The PPO side (``algo.demos``, :class:`DemoLoss`) adds ``weight * decay**iteration`` times the
 mean squared error of the actor's mean action on a minibatch of these pairs (surface travel in
 units of half-travel, as the DAgger warm start) to every PPO minibatch's loss, and, with
@@ -35,15 +41,18 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..analysis.optimal import OptimalConfig
+from ..controllers import make_controller
 from ..envs.cache import load_data, tensor_problem
 from ..envs.config import env_from_config
+from ..envs.flight import fly
 from ..envs.initial_conditions import cache_dir, plant_fingerprint
 from ..evaluation.bounding import best_known
 from ..evaluation.bounds import bound_problem
 from ..evaluation.open_loop import OpenLoop
-from ..evaluation.scenarios import Aircraft, states_env
+from ..evaluation.scenarios import Aircraft, control_period_of, states_env
 from ..outputs import warn, write_atomic
 from .teacher import raw_observation
 
@@ -53,6 +62,8 @@ DEMO_FORMAT = 2
 REFLIGHT_MARGIN_S = 10.0
 #: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
 DEMO_SEED_OFFSET = 7_000_000
+#: Seed offset of the visited states' knots (:func:`visited_aircraft`), apart from the draw's.
+VISITED_SEED_OFFSET = 31_337
 #: Demonstration files shipped with the package (the default run's bound, found like a cached
 #: one; read only, never written).
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "demos"
@@ -74,6 +85,47 @@ def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
     )
     td = env.reset()
     return Aircraft("training", td["plant_state"].clone(), td["surfaces"].clone())
+
+
+def visited_aircraft(
+    aircraft: Aircraft, student: str, *, seed: int = 0, seconds: float = 90.0
+) -> Aircraft:
+    """The states ``student`` visits from ``aircraft``'s handovers: each one flown by it in the
+    nominal evaluation env at its own control period (as :func:`~harv_torchrl.evaluation.
+    bounding.best_known` flies its warm starts) for ``seconds``, and its body state and
+    surfaces at one sample ``k`` drawn uniformly from ``1 .. K - 1``, ``K`` the sample where its
+    recovered condition began (every sample of the flight where it does not recover; the
+    handover itself where it recovers within one sample). A row whose aircraft ended (the
+    ground, a limit) before its sample keeps its handover. Deterministic for ``seed``: the
+    samples are drawn by a generator of their own, the flight is deterministic."""
+    ctrl = make_controller(resolve_warm(student))
+    period = control_period_of(ctrl)
+    n = aircraft.states.shape[0]
+    steps = round(seconds / period)
+    env = aircraft.env(seconds=seconds, period=period)
+    states, surfaces = [], []
+    alive = torch.ones(n, dtype=torch.bool)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for k, td in fly(env, ctrl, steps, fast=False):
+            if k:  # ended by a limit or the ground (the last sample's truncation is not)
+                alive &= ~td["terminated"].squeeze(-1)
+            states.append(torch.where(alive[:, None], td["plant_state"], float("nan")))
+            surfaces.append(td["surfaces"].clone())
+    recovered = td["recovered"].squeeze(-1) & alive
+    t_rec = td["time_to_recover"].squeeze(-1).double()
+    last = torch.where(
+        recovered, (t_rec / period).round().clamp(min=1), torch.full_like(t_rec, steps + 1)
+    ).long()
+    gen = torch.Generator().manual_seed(VISITED_SEED_OFFSET + seed)
+    u = torch.rand(n, generator=gen, dtype=torch.float64)
+    k = (1 + (u * (last - 1).double()).floor().long()).clamp(max=steps)
+    k = torch.where(last > 1, k, torch.zeros_like(k))
+    rows = torch.arange(n)
+    x, s = torch.stack(states, 1)[rows, k], torch.stack(surfaces, 1)[rows, k]
+    ended = ~torch.isfinite(x).all(-1)  # ended before its sample: its handover
+    x = torch.where(ended[:, None], aircraft.states, x)
+    s = torch.where(ended[:, None], aircraft.surfaces, s)
+    return Aircraft("visited", x.float().contiguous(), s.float().contiguous())
 
 
 #: How far a stored draw may be from today's and still be the same draw: relative to each state
@@ -164,9 +216,12 @@ def resolve_warm(spec: str) -> str:
     return f"rl={here}" if here.exists() else spec
 
 
-def demo_settings(n: int, seed: int, warm, iterations: int, fractions, seconds: float) -> dict:
-    """What a demonstration file's key records beside the draw and the plant."""
-    return {
+def demo_settings(
+    n: int, seed: int, warm, iterations: int, fractions, seconds: float, visited=None
+) -> dict:
+    """What a demonstration file's key records beside the draw and the plant (``visited`` only
+    where set, so the handovers' files keep their names)."""
+    settings = {
         "format": DEMO_FORMAT,
         "n": n,
         "seed": seed,
@@ -175,6 +230,9 @@ def demo_settings(n: int, seed: int, warm, iterations: int, fractions, seconds: 
         "seconds": seconds,
         "optimal": dataclasses.asdict(OptimalConfig(iterations=iterations)),
     }
+    if visited is not None:
+        settings["visited"] = visited
+    return settings
 
 
 def bound_training(
@@ -188,15 +246,21 @@ def bound_training(
     seconds: float = 90.0,
     store: str | Path | None = None,
     compile: bool = True,
+    visited: str | None = None,
     log=print,
 ) -> tuple[dict, Path | None]:
     """The best-known recoveries of ``n`` training draws (module docstring, steps 1-2): the
     bound record of :func:`best_known` plus ``initial_surfaces`` and ``demo_settings``, read
     from ``store`` (default ``$HARV_CACHE_DIR/demos``; None with the cache off) when it is
-    there, written to it otherwise. Returns the record and its path (None with no store)."""
+    there, written to it otherwise. Returns the record and its path (None with no store).
+    ``visited``: bound the states this controller visits from the draws
+    (:func:`visited_aircraft`) instead of the draws themselves."""
     aircraft = training_aircraft(env_cfg, n, seed=seed)
+    if visited is not None:
+        log(f"demonstrations: the states {visited} visits from {n} training draws")
+        aircraft = visited_aircraft(aircraft, visited, seed=seed, seconds=seconds)
     cfg = OptimalConfig(iterations=iterations)
-    settings = demo_settings(n, seed, warm, iterations, fractions, seconds)
+    settings = demo_settings(n, seed, warm, iterations, fractions, seconds, visited)
     if store is None:
         root = cache_dir()
         store = None if root is None else root / "demos"
@@ -336,6 +400,7 @@ def demonstrations(
 __all__ = [
     "DEMO_FORMAT",
     "DEMO_SEED_OFFSET",
+    "VISITED_SEED_OFFSET",
     "DRAW_ATOL",
     "DRAW_RTOL",
     "bound_training",
@@ -347,4 +412,5 @@ __all__ = [
     "resolve_warm",
     "same_draw",
     "training_aircraft",
+    "visited_aircraft",
 ]

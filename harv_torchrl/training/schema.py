@@ -85,6 +85,7 @@ DEMOS: Schema = {
     "warm_start": Field("bool", default=True),
     "compile": Field("bool", default=True),
     "store": Field("str", null=True, default=None),
+    "visited": Field("str", null=True, default=None),
 }
 ALGO: Schema = {
     "name": Field("str", null=True, default=None),

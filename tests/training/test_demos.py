@@ -15,11 +15,18 @@ from omegaconf import OmegaConf
 from harv_torchrl import CONF_DIR
 from harv_torchrl.analysis.optimal import OptimalConfig
 from harv_torchrl.checks import ConfigError
+from harv_torchrl.controllers import make_controller
 from harv_torchrl.envs import HarvSpinEnv
+from harv_torchrl.envs.flight import fly
 from harv_torchrl.evaluation.scenarios import states_env
 from harv_torchrl.policies.networks import make_actor_critic
 from harv_torchrl.training.demo_loss import DEMO_FRACTIONS, DemoLoss
-from harv_torchrl.training.demos import bound_training, demonstrations, training_aircraft
+from harv_torchrl.training.demos import (
+    bound_training,
+    demonstrations,
+    training_aircraft,
+    visited_aircraft,
+)
 from harv_torchrl.training.schema import KNOT_PERIOD, validate_config, validate_demos
 from harv_torchrl.training.teacher import raw_observation
 from harv_torchrl.training.trainer import Trainer
@@ -65,6 +72,38 @@ def test_draws_are_seeded_training_handovers(env_cfg):
     assert not torch.equal(a.states, c.states)
     with pytest.raises(ValueError, match=r"demos.n must be in \[1, 4096\] aircraft, got 0"):
         training_aircraft(env_cfg, 0)
+
+
+def test_the_visited_states_are_the_students_own_before_its_recovery(env_cfg):
+    """DAgger's states: each aircraft's state and surfaces at a sample of the student's own
+    flight from its handover, after the handover and before its recovered condition began
+    (anywhere in the flight for one that does not recover within it); the same for a seed,
+    another sample for another seed."""
+    draw = training_aircraft(env_cfg, 2, seed=SMALL["seed"])
+    env = draw.env(seconds=10.0, period=0.05)  # PARE's period
+    ctrl = make_controller("pare")
+    flight = []
+    with torch.no_grad():
+        for _, td in fly(env, ctrl, 200):
+            flight.append((td["plant_state"].clone(), td["surfaces"].clone()))
+    began = td["time_to_recover"].squeeze(-1)
+    # PARE leaves the first aircraft unrecovered at 10 s and recovers the second after 1 s
+    assert td["recovered"].squeeze(-1).tolist() == [False, True] and float(began[1]) > 1.0
+    last = [201, round(float(began[1]) / 0.05)]  # the samples a state may be drawn below
+    states = torch.stack([x for x, _ in flight], 1)
+    surfaces = torch.stack([u for _, u in flight], 1)
+    a = visited_aircraft(draw, "pare", seed=0, seconds=10.0)
+    again = visited_aircraft(draw, "pare", seed=0, seconds=10.0)
+    other = visited_aircraft(draw, "pare", seed=1, seconds=10.0)
+    assert a.name == "visited" and a.states.shape == (2, 13) and a.surfaces.shape == (2, 3)
+    assert torch.equal(a.states, again.states) and torch.equal(a.surfaces, again.surfaces)
+    assert not torch.equal(a.states, other.states)
+    for v in (a, other):
+        for i in range(2):
+            k = int((states[i] - v.states[i]).abs().amax(-1).argmin())
+            assert torch.equal(states[i, k], v.states[i])  # a sample of the flight, exactly
+            assert torch.equal(surfaces[i, k], v.surfaces[i])
+            assert 1 <= k < last[i]
 
 
 def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
@@ -330,6 +369,10 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
         DemoLoss(actor, {"n": 2, "warm": "rl=/nonexistent/run"}, env_cfg)
     with pytest.raises(ConfigError, match="env.control_period=0.05 must be 0.1"):
         DemoLoss(actor, {"n": 2}, env_cfg | {"control_period": 0.05})
+    with pytest.raises(ConfigError, match="algo.demos.visited='smc,pare': one controller"):
+        DemoLoss(actor, {"n": 2, "visited": "smc,pare"}, env_cfg)
+    with pytest.raises(ConfigError, match="algo.demos.visited='rl=/nonexistent/run'"):
+        DemoLoss(actor, {"n": 2, "visited": "rl=/nonexistent/run"}, env_cfg)
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     with pytest.raises(ConfigError, match=r"algo.demos.store '.*a_file/demos' cannot be created"):
@@ -375,16 +418,32 @@ def test_a_bound_that_recovers_nothing_is_a_config_error(env_cfg, tmp_path):
         demo.prepare(log=lambda s: None)
 
 
-def test_a_tiny_run_imitates_the_demonstrations(bound, cache, tmp_path):
-    """The default warm start and PPO with the demonstration term (the stored small bound):
-    every policy iteration logs a finite error at weight * decay**iteration, the critic-only one
-    none."""
+def test_a_tiny_run_imitates_the_demonstrations(bound, cache, env_cfg, tmp_path):
+    """The default warm start and PPO with the demonstration term (the stored small bound),
+    and the states the student (``visited``, here PARE) visits bounded too: their file stored
+    under settings of its own, its pairs added to the handovers'; every policy iteration logs
+    a finite error at weight * decay**iteration, the critic-only one none."""
     on = [f"algo.demos.{k}={str(v).lower()}" for k, v in SMALL.items()]
     on.append(f"algo.demos.store={cache}")
     on += ["algo.demos.decay=0.5", "algo.demos.weight=2.0", "eval.every=100"]
+    on.append("algo.demos.visited=pare")
     trainer = Trainer(_cfg([*on, "eval.validation.n=0"]), tmp_path / "on")
     trainer.fit()
-    assert trainer.demos.stats["demos/pairs"] > 0
+    stats = trainer.demos.stats
+    handover_pairs = demonstrations(bound[0])["observation"].shape[0]
+    assert stats["demos/visited_pairs"] > 0
+    assert stats["demos/pairs"] == handover_pairs + stats["demos/visited_pairs"]
+    (visited_file,) = [p for p in cache.glob("*.pt") if p != bound[1]]
+    record = torch.load(visited_file, weights_only=True)
+    assert record["demo_settings"] == bound[0]["demo_settings"] | {"visited": "pare"}
+    assert record["source"][0] != "-" and bool(record["recovered"][0])
+    start = visited_aircraft(
+        training_aircraft(env_cfg, SMALL["n"], seed=SMALL["seed"]),
+        "pare",
+        seed=SMALL["seed"],
+        seconds=SMALL["seconds"],
+    )
+    assert torch.equal(record["states"].float(), start.states)  # the student's state, bounded
     first, *policy_iters = trainer.history
     assert "losses/demo" not in first  # critic_warmup_iters=1: critic only
     assert len(policy_iters) == 2
