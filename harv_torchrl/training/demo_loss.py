@@ -11,7 +11,8 @@ within the rate limits, in units of the limit. ``decay < 1`` hands the policy ba
 reward over the run (DAPG's schedule, Rajeswaran et al., RSS 2018). Not during the critic-only
 iterations that follow a warm start. TensorBoard: ``losses/demo`` (the unweighted error) and
 ``losses/demo_weight``; once, ``demos/{aircraft,pairs,altitude_lost_p50_ft,
-warm_altitude_lost_p50_ft}`` (and ``demos/visited_pairs``). With ``visited`` (a controller),
+warm_altitude_lost_p50_ft}`` (the handovers'; ``demos/visited_*`` the same of the visited
+states). With ``visited`` (a controller),
 the states it visits from the same draws (:func:`.demos.visited_aircraft`) are bounded too,
 with it among the warm starts, and their pairs added: DAgger's relabelling with the optimiser as
 the expert.
@@ -63,6 +64,11 @@ class DemoLoss:
         self.stats: dict[str, float] = {}
         self.gen = torch.Generator().manual_seed(seed + 4242)
         if not self.active:
+            if self.cfg["visited"] is not None:
+                raise ConfigError(
+                    f"algo.demos.visited={self.cfg['visited']!r} needs algo.demos.n > 0 (the "
+                    "draws it flies); got algo.demos.n=0"
+                )
             return
         check_demos_fit(
             recurrent,
@@ -110,10 +116,13 @@ class DemoLoss:
         if not self.active or self.obs is not None:
             return self.stats
         c, t0 = self.cfg, time.perf_counter()
-        sources = [(None, tuple(self.warm))]  # the handovers, then the student's states
-        if self.visited is not None:  # the student is a warm start of its own states
-            sources.append((self.visited, tuple(dict.fromkeys([*self.warm, self.visited]))))
-        obs, act, lost, warm_lost = [], [], [], []
+        # the handovers, then the student's states (the student a warm start of its own)
+        sources = [(None, tuple(self.warm))]
+        if self.visited is not None:
+            known = {resolve_warm(w) for w in self.warm}
+            extra = [] if resolve_warm(self.visited) in known else [self.visited]
+            sources.append((self.visited, (*self.warm, *extra)))
+        obs, act = [], []
         for visited, warm in sources:
             record, _ = bound_training(
                 self.env_cfg,
@@ -131,44 +140,44 @@ class DemoLoss:
             try:
                 pairs = demonstrations(record, control_period=KNOT_PERIOD, tail_s=c["tail_s"])
             except ValueError as err:
+                which = "" if visited is None else f", the states visited by {visited!r}"
                 raise ConfigError(
-                    f"algo.demos: {err} (n={c['n']}, warm={','.join(warm)!r}, "
-                    f"visited={visited!r}, seconds={c['seconds']}: more aircraft, a controller "
-                    "that recovers them, or longer flights)"
+                    f"algo.demos: {err} (n={c['n']}, warm={','.join(warm)!r}{which}, "
+                    f"seconds={c['seconds']}: more aircraft, a controller that recovers them, or "
+                    "longer flights)"
                 ) from None
             o, a = self.inputs_and_labels(pairs)
             obs.append(o), act.append(a)
             # The demonstrated aircraft's best known against their best warm start's own flight.
             shown = pairs["aircraft"].unique()
-            lost.append(record["altitude_lost_ft"].double()[shown])
-            warm_lost.append(
-                torch.stack(
-                    [m["altitude_lost_ft"].double()[shown] for m in record["warm_starts"].values()]
-                )
-                .nan_to_num(float("inf"))
-                .min(0)
-                .values
-            )
+            warm_lost = torch.stack(
+                [m["altitude_lost_ft"].double()[shown] for m in record["warm_starts"].values()]
+            ).nan_to_num(float("inf"))
+            tag = "demos/" if visited is None else "demos/visited_"
+            self.stats |= {
+                f"{tag}aircraft": float(shown.numel()),
+                f"{tag}pairs": float(o.shape[0]),
+                f"{tag}altitude_lost_p50_ft": float(record["altitude_lost_ft"][shown].median()),
+                f"{tag}warm_altitude_lost_p50_ft": float(warm_lost.min(0).values.median()),
+            }
         device = self.half.device
         self.obs = torch.cat(obs).to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
         self.act = torch.cat(act).to(device).clamp(self.low, self.high)
-        self.stats = {
-            "demos/aircraft": float(sum(x.numel() for x in lost)),
-            "demos/pairs": float(self.obs.shape[0]),
-            "demos/altitude_lost_p50_ft": float(torch.cat(lost).median()),
-            "demos/warm_altitude_lost_p50_ft": float(torch.cat(warm_lost).median()),
-        }
-        if self.visited is not None:
-            self.stats["demos/visited_pairs"] = float(obs[1].shape[0])
         st = self.stats
-        log(
+        line = (
             f"demonstrations: {st['demos/pairs']:,.0f} pairs from {st['demos/aircraft']:.0f} "
-            f"training aircraft{' and visited states' if self.visited else ''} (best known p50 "
-            f"{st['demos/altitude_lost_p50_ft']:,.0f} ft, warm starts "
-            f"{st['demos/warm_altitude_lost_p50_ft']:,.0f} ft), "
-            f"{time.perf_counter() - t0:.0f} s"
+            f"training aircraft (best known p50 {st['demos/altitude_lost_p50_ft']:,.0f} ft, "
+            f"warm starts {st['demos/warm_altitude_lost_p50_ft']:,.0f} ft)"
         )
+        if self.visited is not None:
+            line += (
+                f" and {st['demos/visited_pairs']:,.0f} from {st['demos/visited_aircraft']:.0f} "
+                f"states {self.visited} visits (best known p50 "
+                f"{st['demos/visited_altitude_lost_p50_ft']:,.0f} ft, warm starts "
+                f"{st['demos/visited_warm_altitude_lost_p50_ft']:,.0f} ft)"
+            )
+        log(f"{line}, {time.perf_counter() - t0:.0f} s")
         return self.stats
 
     def weight_at(self, iteration: int) -> float:

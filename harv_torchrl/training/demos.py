@@ -22,9 +22,9 @@ DAPG, Rajeswaran et al., RSS 2018):
 
 With ``visited`` (a controller, the *student*), step 1 is followed by DAgger's relabelling
 (Ross, Gordon & Bagnell, AISTATS 2011) with the optimiser as the expert: :func:`visited_aircraft`
-flies the student from each handover and keeps its state at one knot drawn before its recovery,
-and steps 2-3 bound and demonstrate those states, where the student's own flight goes, instead
-of the handovers.
+flies the student from each handover and keeps its state at one sample drawn before its
+recovery, and steps 2-3 bound and demonstrate those states, where the student's own flight goes,
+in a file of their own; :class:`DemoLoss` imitates them beside the handovers'.
 
 The PPO side (``algo.demos``, :class:`DemoLoss`) adds ``weight * decay**iteration`` times the
 mean squared error of the actor's mean action on a minibatch of these pairs (surface travel in
@@ -87,45 +87,56 @@ def training_aircraft(env_cfg: dict, n: int, *, seed: int = 0) -> Aircraft:
     return Aircraft("training", td["plant_state"].clone(), td["surfaces"].clone())
 
 
+def visited_samples(began: torch.Tensor, ended: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """The sample of each row's flight that :func:`visited_aircraft` keeps: ``1 + floor(u (L -
+    1))``, uniform over ``1 .. L - 1``, with ``L`` the sample where the recovered condition
+    began (``began``; -1 for a row that never recovered while flying), else the sample on which
+    the row ended (``ended``: its impact or limit, or one past the flight's last sample); 0 (the
+    handover) where ``L <= 1``. ``u`` in [0, 1)."""
+    last = torch.where(began >= 0, began, ended)
+    k = 1 + (u * (last - 1).clamp(min=0).double()).floor().long()
+    return torch.where(last > 1, k, torch.zeros_like(k))
+
+
 def visited_aircraft(
     aircraft: Aircraft, student: str, *, seed: int = 0, seconds: float = 90.0
 ) -> Aircraft:
     """The states ``student`` visits from ``aircraft``'s handovers: each one flown by it in the
     nominal evaluation env at its own control period (as :func:`~harv_torchrl.evaluation.
     bounding.best_known` flies its warm starts) for ``seconds``, and its body state and
-    surfaces at one sample ``k`` drawn uniformly from ``1 .. K - 1``, ``K`` the sample where its
-    recovered condition began (every sample of the flight where it does not recover; the
-    handover itself where it recovers within one sample). A row whose aircraft ended (the
-    ground, a limit) before its sample keeps its handover. Deterministic for ``seed``: the
-    samples are drawn by a generator of their own, the flight is deterministic."""
+    surfaces at one sample drawn uniformly between the handover and the sample where its
+    recovered condition began (:func:`visited_samples`): for an aircraft that does not recover
+    while flying, between the handover and the sample on which it ended (the ground, a limit)
+    or the flight's end. An aircraft that recovers and later reaches the ground (the
+    evaluation env's ground is a failure) counts as recovered. Deterministic for ``seed``: the
+    samples are drawn by a generator of their own, the flight is deterministic. On another CPU
+    the chaotic closed-loop flight can pick another sample, so a stored file of visited states
+    is found again only on the machine that computed it, or one that flies it the same."""
     ctrl = make_controller(resolve_warm(student))
     period = control_period_of(ctrl)
     n = aircraft.states.shape[0]
     steps = round(seconds / period)
     env = aircraft.env(seconds=seconds, period=period)
-    states, surfaces = [], []
+    states = torch.empty(n, steps + 1, aircraft.states.shape[1])
+    surfaces = torch.empty(n, steps + 1, 3)
     alive = torch.ones(n, dtype=torch.bool)
+    ended = torch.full((n,), steps + 1)
+    began = torch.full((n,), -1)  # the sample where the latched condition began
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         for k, td in fly(env, ctrl, steps, fast=False):
             if k:  # ended by a limit or the ground (the last sample's truncation is not)
-                alive &= ~td["terminated"].squeeze(-1)
-            states.append(torch.where(alive[:, None], td["plant_state"], float("nan")))
-            surfaces.append(td["surfaces"].clone())
-    recovered = td["recovered"].squeeze(-1) & alive
-    t_rec = td["time_to_recover"].squeeze(-1).double()
-    last = torch.where(
-        recovered, (t_rec / period).round().clamp(min=1), torch.full_like(t_rec, steps + 1)
-    ).long()
+                hit = alive & td["terminated"].squeeze(-1).cpu()
+                ended = torch.where(hit, k, ended)
+                alive &= ~hit
+            new = alive & td["recovered"].squeeze(-1).cpu() & (began < 0)
+            t_rec = td["time_to_recover"].squeeze(-1).double().cpu()
+            began = torch.where(new, (t_rec / period).round().long().clamp(min=0), began)
+            states[:, k] = td["plant_state"].cpu()
+            surfaces[:, k] = td["surfaces"].cpu()
     gen = torch.Generator().manual_seed(VISITED_SEED_OFFSET + seed)
-    u = torch.rand(n, generator=gen, dtype=torch.float64)
-    k = (1 + (u * (last - 1).double()).floor().long()).clamp(max=steps)
-    k = torch.where(last > 1, k, torch.zeros_like(k))
+    k = visited_samples(began, ended, torch.rand(n, generator=gen, dtype=torch.float64))
     rows = torch.arange(n)
-    x, s = torch.stack(states, 1)[rows, k], torch.stack(surfaces, 1)[rows, k]
-    ended = ~torch.isfinite(x).all(-1)  # ended before its sample: its handover
-    x = torch.where(ended[:, None], aircraft.states, x)
-    s = torch.where(ended[:, None], aircraft.surfaces, s)
-    return Aircraft("visited", x.float().contiguous(), s.float().contiguous())
+    return Aircraft("visited", states[rows, k].contiguous(), surfaces[rows, k].contiguous())
 
 
 #: How far a stored draw may be from today's and still be the same draw: relative to each state
@@ -254,7 +265,7 @@ def bound_training(
     from ``store`` (default ``$HARV_CACHE_DIR/demos``; None with the cache off) when it is
     there, written to it otherwise. Returns the record and its path (None with no store).
     ``visited``: bound the states this controller visits from the draws
-    (:func:`visited_aircraft`) instead of the draws themselves."""
+    (:func:`visited_aircraft`) instead of the draws themselves (a file of its own)."""
     aircraft = training_aircraft(env_cfg, n, seed=seed)
     if visited is not None:
         log(f"demonstrations: the states {visited} visits from {n} training draws")
@@ -413,4 +424,5 @@ __all__ = [
     "same_draw",
     "training_aircraft",
     "visited_aircraft",
+    "visited_samples",
 ]

@@ -26,6 +26,7 @@ from harv_torchrl.training.demos import (
     demonstrations,
     training_aircraft,
     visited_aircraft,
+    visited_samples,
 )
 from harv_torchrl.training.schema import KNOT_PERIOD, validate_config, validate_demos
 from harv_torchrl.training.teacher import raw_observation
@@ -104,6 +105,21 @@ def test_the_visited_states_are_the_students_own_before_its_recovery(env_cfg):
             assert torch.equal(states[i, k], v.states[i])  # a sample of the flight, exactly
             assert torch.equal(surfaces[i, k], v.surfaces[i])
             assert 1 <= k < last[i]
+
+
+def test_the_visited_sample_lies_before_the_recovery_or_the_end():
+    """Hand-computed: k = 1 + floor(u (L - 1)), L the sample where the recovered condition
+    began, else the one the aircraft ended on (or one past the flight); the handover (0)
+    where L <= 1. A recovery counts even when the aircraft reaches the ground later."""
+    began = torch.tensor([40, -1, 40, 1, -1, -1, 0])
+    ended = torch.tensor([201, 30, 100, 201, 1, 201, 201])
+    u = torch.tensor([0.5, 0.999, 0.0, 0.7, 0.3, 0.25, 0.9], dtype=torch.float64)
+    k = visited_samples(began, ended, u)
+    # 1 + floor(0.5 * 39) = 20; 1 + floor(0.999 * 29) = 29; 1 + 0 = 1; L = 1: 0; ended on the
+    # first step: 0; 1 + floor(0.25 * 200) = 51; the condition held from the handover: 0
+    assert k.tolist() == [20, 29, 1, 0, 0, 51, 0]
+    big = visited_samples(began[:3], ended[:3], torch.full((3,), 1 - 1e-12, dtype=torch.float64))
+    assert big.tolist() == [39, 29, 39]  # never the sample the condition began or it ended on
 
 
 def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
@@ -373,6 +389,8 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
         DemoLoss(actor, {"n": 2, "visited": "smc,pare"}, env_cfg)
     with pytest.raises(ConfigError, match="algo.demos.visited='rl=/nonexistent/run'"):
         DemoLoss(actor, {"n": 2, "visited": "rl=/nonexistent/run"}, env_cfg)
+    with pytest.raises(ConfigError, match="algo.demos.visited='smc' needs algo.demos.n > 0"):
+        DemoLoss(actor, {"n": 0, "visited": "smc"}, env_cfg)
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     with pytest.raises(ConfigError, match=r"algo.demos.store '.*a_file/demos' cannot be created"):
@@ -431,8 +449,9 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, env_cfg, tmp_path)
     trainer.fit()
     stats = trainer.demos.stats
     handover_pairs = demonstrations(bound[0])["observation"].shape[0]
-    assert stats["demos/visited_pairs"] > 0
-    assert stats["demos/pairs"] == handover_pairs + stats["demos/visited_pairs"]
+    assert stats["demos/pairs"] == handover_pairs and stats["demos/visited_pairs"] > 0
+    assert stats["demos/visited_aircraft"] == 1
+    assert trainer.demos.obs.shape[0] == handover_pairs + stats["demos/visited_pairs"]
     (visited_file,) = [p for p in cache.glob("*.pt") if p != bound[1]]
     record = torch.load(visited_file, weights_only=True)
     assert record["demo_settings"] == bound[0]["demo_settings"] | {"visited": "pare"}
