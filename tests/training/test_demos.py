@@ -78,8 +78,8 @@ def test_draws_are_seeded_training_handovers(env_cfg):
 def test_the_visited_states_are_the_students_own_before_its_recovery(env_cfg):
     """DAgger's states: each aircraft's state and surfaces at a sample of the student's own
     flight from its handover, after the handover and before its recovered condition began
-    (anywhere in the flight for one that does not recover within it); the same for a seed,
-    another sample for another seed."""
+    (anywhere in the flight for one that does not recover within it); another sample for
+    another seed (the same for the same seed: the tiny run's file against a recomputation)."""
     draw = training_aircraft(env_cfg, 2, seed=SMALL["seed"])
     env = draw.env(seconds=10.0, period=0.05)  # PARE's period
     ctrl = make_controller("pare")
@@ -94,10 +94,8 @@ def test_the_visited_states_are_the_students_own_before_its_recovery(env_cfg):
     states = torch.stack([x for x, _ in flight], 1)
     surfaces = torch.stack([u for _, u in flight], 1)
     a = visited_aircraft(draw, "pare", seed=0, seconds=10.0)
-    again = visited_aircraft(draw, "pare", seed=0, seconds=10.0)
     other = visited_aircraft(draw, "pare", seed=1, seconds=10.0)
     assert a.name == "visited" and a.states.shape == (2, 13) and a.surfaces.shape == (2, 3)
-    assert torch.equal(a.states, again.states) and torch.equal(a.surfaces, again.surfaces)
     assert not torch.equal(a.states, other.states)
     for v in (a, other):
         for i in range(2):
