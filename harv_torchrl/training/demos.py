@@ -62,7 +62,7 @@ DEMO_FORMAT = 2
 REFLIGHT_MARGIN_S = 10.0
 #: Generator-seed offset of the demonstration draw: apart from the run's own env seeds.
 DEMO_SEED_OFFSET = 7_000_000
-#: Seed offset of the visited states' knots (:func:`visited_aircraft`), apart from the draw's.
+#: Seed offset of the visited states' samples (:func:`visited_aircraft`), apart from the draw's.
 VISITED_SEED_OFFSET = 31_337
 #: Demonstration files shipped with the package (the default run's bound, found like a cached
 #: one; read only, never written).
@@ -117,8 +117,8 @@ def visited_aircraft(
     n = aircraft.states.shape[0]
     steps = round(seconds / period)
     env = aircraft.env(seconds=seconds, period=period)
-    states = torch.empty(n, steps + 1, aircraft.states.shape[1])
-    surfaces = torch.empty(n, steps + 1, 3)
+    states = torch.empty(n, steps + 1, aircraft.states.shape[1], dtype=torch.float32)
+    surfaces = torch.empty(n, steps + 1, 3, dtype=torch.float32)
     alive = torch.ones(n, dtype=torch.bool)
     ended = torch.full((n,), steps + 1)
     began = torch.full((n,), -1)  # the sample where the latched condition began

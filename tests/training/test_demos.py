@@ -11,6 +11,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
+from tensordict import TensorDict
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.analysis.optimal import OptimalConfig
@@ -88,8 +89,8 @@ def test_the_visited_states_are_the_students_own_before_its_recovery(env_cfg):
         for _, td in fly(env, ctrl, 200):
             flight.append((td["plant_state"].clone(), td["surfaces"].clone()))
     began = td["time_to_recover"].squeeze(-1)
-    # PARE leaves the first aircraft unrecovered at 10 s and recovers the second after 1 s
-    assert td["recovered"].squeeze(-1).tolist() == [False, True] and float(began[1]) > 1.0
+    # PARE leaves the first aircraft unrecovered at 10 s; the second's condition begins at 6.65 s
+    assert td["recovered"].squeeze(-1).tolist() == [False, True] and float(began[1]) > 5.0
     last = [201, round(float(began[1]) / 0.05)]  # the samples a state may be drawn below
     states = torch.stack([x for x, _ in flight], 1)
     surfaces = torch.stack([u for _, u in flight], 1)
@@ -118,6 +119,53 @@ def test_the_visited_sample_lies_before_the_recovery_or_the_end():
     assert k.tolist() == [20, 29, 1, 0, 0, 51, 0]
     big = visited_samples(began[:3], ended[:3], torch.full((3,), 1 - 1e-12, dtype=torch.float64))
     assert big.tolist() == [39, 29, 39]  # never the sample the condition began or it ended on
+
+
+def test_a_recovery_counts_though_the_aircraft_reaches_the_ground_later(monkeypatch):
+    """The flight's bookkeeping, on a scripted flight (state = the sample's index): row 0
+    recovers from sample 3 (latched at 5) and hits the ground at 8, row 1 ends at 6 and its
+    latch flips on only after that, row 2 never recovers nor ends, row 3 is recovered from
+    the handover. No state at or after a row's end is ever kept."""
+    import harv_torchrl.training.demos as demos_module
+
+    steps, n = 10, 4
+
+    def scripted(env, ctrl, k_max, fast=None):
+        assert k_max == steps
+        for k in range(steps + 1):
+            rec = torch.tensor([k >= 5, k >= 8, False, k >= 2])
+            began = torch.tensor([0.3, 0.7, -1.0, 0.0])
+            term = torch.tensor([k == 8, k == 6, False, False])
+            yield (
+                k,
+                TensorDict(
+                    {
+                        "plant_state": torch.full((n, 13), float(k)),
+                        "surfaces": torch.full((n, 3), float(k)),
+                        "recovered": rec[:, None],
+                        "time_to_recover": torch.where(rec, began, -1.0)[:, None],
+                        "terminated": term[:, None],
+                    },
+                    [n],
+                ),
+            )
+
+    class Scripted(demos_module.Aircraft):
+        def env(self, rows=None, *, seconds, period):
+            return None
+
+    monkeypatch.setattr(demos_module, "fly", scripted)
+    monkeypatch.setattr(demos_module, "make_controller", lambda spec: None)
+    monkeypatch.setattr(demos_module, "control_period_of", lambda ctrl: 0.1)
+    draw = Scripted("scripted", torch.zeros(n, 13), torch.zeros(n, 3))
+    k = torch.stack(
+        [visited_aircraft(draw, "x", seed=s, seconds=1.0).states[:, 0] for s in range(200)]
+    )
+    assert k[:, 0].unique().tolist() == [1.0, 2.0]  # before the condition began (sample 3)
+    assert k[:, 1].unique().tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]  # before its end (sample 6)
+    assert k[:, 2].min() == 1 and k[:, 2].max() <= steps  # anywhere after the handover
+    assert (k[:, 3] == 0).all()  # recovered from the handover: the handover itself
+    assert visited_aircraft(draw, "x", seconds=1.0).states.dtype == torch.float32
 
 
 def test_the_bound_is_stored_then_found_in_the_cache(bound, env_cfg, cache):
