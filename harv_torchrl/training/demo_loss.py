@@ -76,10 +76,7 @@ class DemoLoss:
             float(self.env_cfg.get("control_period", KNOT_PERIOD)),
         )
         self.warm = [w.strip() for w in self.cfg["warm"].split(",") if w.strip()]
-        try:  # harv optimal's own check: one at least, each name or path builds
-            check_warm_starts([resolve_warm(w) for w in self.warm], DEMO_FRACTIONS, 1)
-        except (ValueError, OSError, CheckpointError) as err:
-            raise ConfigError(f"algo.demos.warm={self.cfg['warm']!r}: {err}") from None
+        self._check_builds("warm", self.warm)
         self.visited = self.cfg["visited"]
         if self.visited is not None:
             self.visited = self.visited.strip()
@@ -88,10 +85,7 @@ class DemoLoss:
                     f"algo.demos.visited={self.cfg['visited']!r}: one controller (a name or "
                     "rl=PATH), or null"
                 )
-            try:  # it builds, as a warm start must
-                check_warm_starts([resolve_warm(self.visited)], DEMO_FRACTIONS, 1)
-            except (ValueError, OSError, CheckpointError) as err:
-                raise ConfigError(f"algo.demos.visited={self.cfg['visited']!r}: {err}") from None
+            self._check_builds("visited", [self.visited])
         if self.cfg["store"] is not None:  # before the bound is computed, not after
             try:
                 check_output_dir(self.cfg["store"], "algo.demos.store")
@@ -100,6 +94,14 @@ class DemoLoss:
         spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec
         self.low, self.high = spec.space.low, spec.space.high
         self.half = (self.high - self.low) / 2
+
+    def _check_builds(self, key: str, specs: list[str]) -> None:
+        """harv optimal's own check of ``algo.demos.<key>``'s controllers: one at least, each
+        name or path builds; else a :class:`ConfigError` naming the key and its value."""
+        try:
+            check_warm_starts([resolve_warm(w) for w in specs], DEMO_FRACTIONS, 1)
+        except (ValueError, OSError, CheckpointError) as err:
+            raise ConfigError(f"algo.demos.{key}={self.cfg[key]!r}: {err}") from None
 
     def inputs_and_labels(self, pairs: dict) -> tuple[torch.Tensor, torch.Tensor]:
         """The actor's raw inputs and labels from :func:`~.demos.demonstrations` pairs: as they

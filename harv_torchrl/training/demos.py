@@ -94,7 +94,7 @@ def visited_samples(began: torch.Tensor, ended: torch.Tensor, u: torch.Tensor) -
     the row ended (``ended``: its impact or limit, or one past the flight's last sample); 0 (the
     handover) where ``L <= 1``. ``u`` in [0, 1)."""
     last = torch.where(began >= 0, began, ended)
-    k = 1 + (u * (last - 1).clamp(min=0).double()).floor().long()
+    k = 1 + (u * (last - 1).double()).floor().long()
     return torch.where(last > 1, k, torch.zeros_like(k))
 
 
