@@ -60,4 +60,6 @@ demos:
   store: null                 # folder of demonstration files (null: $HARV_CACHE_DIR/demos)
   visited: null               # DAgger: also bound the states this controller visits from the
                               # same draws (e.g. rl=docs/policies/latch_tracking/seed0; null: off)
+  resets: 0.0                 # share of PPO's episodes started from a state of a demonstrated
+                              # recovery, before its recovery (reference state initialisation; 0: off)
 critic_warmup_iters: 5        # PPO iterations that fit only the critic after a warm start

@@ -44,6 +44,8 @@ class ResetSampler:
         self._noise_std = torch.tensor(S0_NOISE_STD, dtype=dtype, device=device)
         self._stagger_pending = opts.stagger_start
         self._bank = self._dep_bank = self._dep_surfaces = self._given = None
+        self._reference: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
+        self._reference_share = 0.0
         if mode in ("spin", "mixed"):
             noise = tuple(v * opts.bank_noise for v in S0_NOISE_STD)
             self._bank = spin_bank(
@@ -93,6 +95,60 @@ class ResetSampler:
         x = torch.where(pick[0], x_s, torch.where(pick[1], x_d[0], x_u))
         u = torch.where(pick[0], self._pro_spin.expand(n, 3), torch.where(pick[1], x_d[1], zeros))
         return x, u
+
+    def set_reference(
+        self,
+        states: torch.Tensor,
+        surfaces: torch.Tensor,
+        targets: torch.Tensor,
+        share: float,
+    ) -> None:
+        """Start a ``share`` of the episodes (each reset independently) from one of the given
+        ``(M, 13)`` body states, with its ``(M, 3)`` surfaces and ``(M, 3)`` target, drawn
+        uniformly (reference state initialisation: states along demonstrated recoveries,
+        Peng et al., DeepMimic, SIGGRAPH 2018; Nair et al., ICRA 2018). The airframe and the
+        episode length are drawn as for any reset. ``share`` 0 turns it off."""
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"the reference states' share must be in [0, 1], got {share}")
+        m = states.shape[0]
+        shapes = (tuple(states.shape), tuple(surfaces.shape), tuple(targets.shape))
+        if shapes != ((m, 13), (m, 3), (m, 3)) or (m == 0 and share > 0):
+            raise ValueError(
+                "reference states must be (M, 13) body states with (M, 3) surfaces and (M, 3) "
+                f"targets, M > 0; got {shapes}"
+            )
+        kw = {"dtype": self.dtype, "device": self.device}
+        self._reference = (states.to(**kw), surfaces.to(**kw), targets.to(**kw))
+        self._reference_share = float(share)
+
+    @property
+    def reference_states(self) -> torch.Tensor | None:
+        """The ``(M, 13)`` reference body states (:meth:`set_reference`), or None."""
+        return None if self._reference is None else self._reference[0]
+
+    @property
+    def reference_share(self) -> float:
+        """The share of the resets that start from a reference state (0: none)."""
+        return self._reference_share
+
+    def reference(
+        self, x: torch.Tensor, surfaces: torch.Tensor, target: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The drawn ``x``, ``surfaces`` and ``target`` with each row replaced, with
+        probability ``share``, by a reference state (:meth:`set_reference`); unchanged, and no
+        draw made, without one."""
+        if self._reference is None or self._reference_share <= 0:
+            return x, surfaces, target
+        n = x.shape[0]
+        take = torch.rand(n, generator=self.rng, device=self.device) < self._reference_share
+        ref_x, ref_u, ref_t = self._reference
+        idx = torch.randint(ref_x.shape[0], (n,), generator=self.rng, device=self.device)
+        t = take[:, None]
+        return (
+            torch.where(t, ref_x[idx], x),
+            torch.where(t, ref_u[idx], surfaces),
+            torch.where(t, ref_t[idx], target),
+        )
 
     def target(self, n: int) -> torch.Tensor:
         """``(n, 3)`` [alpha_d, beta_d, mu_d]: alpha_d fixed or uniform in its range, 0, 0."""

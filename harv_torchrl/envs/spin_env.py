@@ -164,6 +164,18 @@ class HarvSpinEnv(EnvBase):
         h = state["plant_state"][:, H : H + 1]
         return throttle_thrust(h, idle, state["throttle"], self.max_thrust)
 
+    def set_reference_states(
+        self,
+        states: torch.Tensor,
+        surfaces: torch.Tensor,
+        targets: torch.Tensor,
+        share: float,
+    ) -> None:
+        """Start a ``share`` of the episodes from the given body states, surfaces and targets
+        (:meth:`.resets.ResetSampler.set_reference`), from the next reset on."""
+        self.resets.set_reference(states, surfaces, targets, share)
+        self._pool = None  # the pool of fresh starts was drawn without them
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         N = self.num_envs
         mask = None
@@ -186,6 +198,7 @@ class HarvSpinEnv(EnvBase):
         """``n`` aircraft at the start of an episode, observed."""
         dev = self.device
         x, surfaces = self.resets.state(n)
+        x, surfaces, target = self.resets.reference(x, surfaces, self.resets.target(n))
         zero = torch.zeros(n, 1, dtype=self.dtype, device=dev)
         # a copy, not a view of x: the compiled step tail is specialised on strides, and a
         # partial reset's merge writes contiguous rows
@@ -198,7 +211,7 @@ class HarvSpinEnv(EnvBase):
                 "pending_action": surfaces.clone(),
                 "throttle": zero.clone(),
                 "pending_throttle": zero.clone(),
-                "target": self.resets.target(n),
+                "target": target,
                 "time": zero,
                 "h_handover": h0,
                 **initial_latch(h0),

@@ -15,7 +15,11 @@ warm_altitude_lost_p50_ft}`` (the handovers'; ``demos/visited_*`` the same of th
 states). With ``visited`` (a controller),
 the states it visits from the same draws (:func:`.demos.visited_aircraft`) are bounded too,
 with it among the warm starts, and their pairs added: DAgger's relabelling with the optimiser as
-the expert.
+the expert. With ``resets`` (a share), that share of the training episodes starts from a state
+of a demonstrated recovery before its recovery, uniform over the samples of all of them
+(reference state initialisation: DeepMimic, Peng et al., SIGGRAPH 2018; Nair et al., ICRA
+2018), from the first PPO iteration on (the warm start flies the env's own resets); TensorBoard
+``demos/reset_states``.
 """
 
 from __future__ import annotations
@@ -63,11 +67,18 @@ class DemoLoss:
         self.obs = self.act = None
         self.stats: dict[str, float] = {}
         self.gen = torch.Generator().manual_seed(seed + 4242)
+        self.resets = float(self.cfg["resets"])
+        self.reset_states: dict[str, torch.Tensor] | None = None
         if not self.active:
             if self.cfg["visited"] is not None:
                 raise ConfigError(
                     f"algo.demos.visited={self.cfg['visited']!r} needs algo.demos.n > 0 (the "
                     "draws it flies); got algo.demos.n=0"
+                )
+            if self.resets > 0:
+                raise ConfigError(
+                    f"algo.demos.resets={self.resets} needs algo.demos.n > 0 (the recoveries "
+                    "whose states it starts from); got algo.demos.n=0"
                 )
             return
         check_demos_fit(
@@ -124,7 +135,7 @@ class DemoLoss:
             known = {resolve_warm(w) for w in self.warm}
             extra = [] if resolve_warm(self.visited) in known else [self.visited]
             sources.append((self.visited, (*self.warm, *extra)))
-        obs, act = [], []
+        obs, act, starts = [], [], []
         for visited, warm in sources:
             record, _ = bound_training(
                 self.env_cfg,
@@ -150,6 +161,8 @@ class DemoLoss:
                 ) from None
             o, a = self.inputs_and_labels(pairs)
             obs.append(o), act.append(a)
+            before = pairs["before_recovery"]
+            starts.append({k: pairs[k][before] for k in ("plant_state", "surfaces", "target")})
             # The demonstrated aircraft's best known against their best warm start's own flight.
             shown = pairs["aircraft"].unique()
             warm_lost = torch.stack(
@@ -163,6 +176,9 @@ class DemoLoss:
                 f"{tag}warm_altitude_lost_p50_ft": float(warm_lost.min(0).values.median()),
             }
         device = self.half.device
+        if self.resets > 0:
+            self.reset_states = {k: torch.cat([s[k] for s in starts]) for k in starts[0]}
+            self.stats["demos/reset_states"] = float(self.reset_states["plant_state"].shape[0])
         self.obs = torch.cat(obs).to(device)
         # The optimiser's commands are within travel; the clamp only guards float rounding.
         self.act = torch.cat(act).to(device).clamp(self.low, self.high)
@@ -181,6 +197,17 @@ class DemoLoss:
             )
         log(f"{line}, {time.perf_counter() - t0:.0f} s")
         return self.stats
+
+    def start_from_demonstrations(self, env) -> None:
+        """With ``resets`` > 0, have ``env`` (the training env, or its base) start that share
+        of its episodes from the states of the demonstrated recoveries before their recovery
+        (:meth:`~harv_torchrl.envs.spin_env.HarvSpinEnv.set_reference_states`). After
+        :meth:`prepare`; nothing otherwise."""
+        if self.reset_states is None:
+            return
+        base = getattr(env, "base_env", env)
+        r = self.reset_states
+        base.set_reference_states(r["plant_state"], r["surfaces"], r["target"], self.resets)
 
     def weight_at(self, iteration: int) -> float:
         return float(self.cfg["weight"]) * float(self.cfg["decay"]) ** iteration

@@ -355,8 +355,12 @@ def demonstrations(
     """Labelled pairs from a bound record's best histories (module docstring, step 3):
     ``observation`` ``(M, 11)`` raw (the eight flight outputs and the target, as the policy's
     observation before its normaliser), ``action`` ``(M, 3)`` rad, ``prev_action`` ``(M, 3)``
-    rad (the command applied before it: a surface-rate policy's integrator state), and
-    ``aircraft`` ``(M,)`` the row each pair came from, in flight order. Only aircraft with a
+    rad (the command applied before it: a surface-rate policy's integrator state),
+    ``aircraft`` ``(M,)`` the row each pair came from, in flight order, and the flight at each
+    pair: ``plant_state`` ``(M, 13)`` (the body state), ``surfaces`` ``(M, 3)`` rad (as they
+    stand before the pair's command), ``target`` ``(M, 3)`` and ``before_recovery`` ``(M,)``
+    (the sample lies before the re-flight's recovery: where a training episode may start,
+    ``algo.demos.resets``). Only aircraft with a
     stored history (every recovered one of a current bound) whose re-flight here recovers too.
     ``control_period`` is the policy's, and must be the histories' knot period (one pair a knot).
     ``compile_plant``: replay on the ``torch.compile``-d plant (hundreds of steps: the one-off
@@ -384,13 +388,16 @@ def demonstrations(
         compile_plant=compile_plant,
     )
     ctrl = OpenLoop(cmds_all[idx].float(), control_period)
-    obs, act, prev, times, live = [], [], [], [], []
+    obs, act, prev, times, live, body, surf, target = [], [], [], [], [], [], [], []
     td = env.reset()
     done = torch.zeros(idx.numel(), dtype=torch.bool)
     for _ in range(round(seconds / control_period)):
         times.append(td["time"].squeeze(-1).clone())
         obs.append(raw_observation(td))
         prev.append(td["prev_action"].clone())
+        body.append(td["plant_state"].clone())
+        surf.append(td["surfaces"].clone())
+        target.append(td["target"].clone())
         td = ctrl(td)
         act.append(td["action"].clone())
         live.append(~done)
@@ -398,13 +405,18 @@ def demonstrations(
         done = done | td["done"].squeeze(-1)
     recovered = td["recovered"].squeeze(-1)  # the latch of the re-flight, and when it began
     t_rec = td["time_to_recover"].squeeze(-1)
-    mask = torch.stack(live, 1) & (torch.stack(times, 1) <= (t_rec + tail_s)[:, None])
+    time = torch.stack(times, 1)
+    mask = torch.stack(live, 1) & (time <= (t_rec + tail_s)[:, None])
     mask &= recovered[:, None]  # (aircraft, steps)
     return {
         "observation": torch.stack(obs, 1)[mask],
         "action": torch.stack(act, 1)[mask],
         "prev_action": torch.stack(prev, 1)[mask],
         "aircraft": idx[:, None].expand(mask.shape)[mask],
+        "plant_state": torch.stack(body, 1)[mask],
+        "surfaces": torch.stack(surf, 1)[mask],
+        "target": torch.stack(target, 1)[mask],
+        "before_recovery": (time < t_rec[:, None])[mask],
     }
 
 

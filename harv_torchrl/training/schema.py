@@ -86,6 +86,7 @@ DEMOS: Schema = {
     "compile": Field("bool", default=True),
     "store": Field("str", null=True, default=None),
     "visited": Field("str", null=True, default=None),
+    "resets": _num(0, 1, default=0.0),
 }
 ALGO: Schema = {
     "name": Field("str", null=True, default=None),

@@ -235,6 +235,7 @@ class Trainer:
                     f"{self.teacher_stats['teacher/imitation_loss']:.4f}, "
                     f"{time.perf_counter() - t0:.0f} s"
                 )
+            self.demos.start_from_demonstrations(self.env)  # after the warm start (resets)
             if remaining > 0 and not flag.stop:
                 steps = (
                     self._apg_steps(remaining, lambda: flag.stop)

@@ -145,3 +145,40 @@ def test_collector_resets_only_the_envs_whose_episode_ended():
             batch["plant_state"][going, t + 1], batch["next", "plant_state"][going, t]
         )
         torch.testing.assert_close(batch["time"][going, t + 1], batch["next", "time"][going, t])
+
+
+def test_a_share_of_the_fresh_starts_begins_at_the_reference_states():
+    """``set_reference_states`` (``algo.demos.resets``): each reset starts from a reference
+    state with the share's probability, with that state's surfaces and target; the others are
+    the draws the same seed makes without them; a share of 0 draws nothing at all."""
+    n, share = 4000, 0.3
+    refs = HarvSpinEnv(num_envs=3, reset_mode="upset", seed=9).reset()["plant_state"]
+    surfaces = torch.tensor([[0.1, 0.2, 0.3], [-0.1, 0.0, 0.05], [0.0, -0.2, 0.1]])
+    targets = torch.tensor([[0.3, 0.0, 0.0], [0.1, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    spread = {"param_spread": {"coef": 0.2, "mass": 0.2, "inertia": 0.2}}
+    plain = HarvSpinEnv(num_envs=n, reset_mode="upset", seed=0, **spread).reset()
+    env = HarvSpinEnv(num_envs=n, reset_mode="upset", seed=0, **spread)
+    env.set_reference_states(refs, surfaces, targets, share)
+    td = env.reset()
+    same = (td["plant_state"][:, None, :] == refs[None]).all(-1)  # (n, 3)
+    hit = same.any(-1)
+    assert abs(float(hit.float().mean()) - share) < 0.03  # 4 binomial standard deviations
+    which = same.float().argmax(-1)[hit]
+    assert set(which.tolist()) == {0, 1, 2}
+    assert torch.equal(td["surfaces"][hit], surfaces[which])
+    assert torch.equal(td["prev_action"][hit], surfaces[which])
+    assert torch.equal(td["target"][hit], targets[which])
+    assert torch.equal(td["h_handover"][hit, 0], refs[which, -1])  # altitude lost from there
+    assert torch.equal(td["plant_state"][~hit], plain["plant_state"][~hit])
+    assert torch.equal(td["target"][~hit], plain["target"][~hit])
+    off = HarvSpinEnv(num_envs=n, reset_mode="upset", seed=0, **spread)
+    off.set_reference_states(refs, surfaces, targets, 0.0)
+    td_off = off.reset()
+    for key in ("plant_state", "target", "time_limit"):
+        assert torch.equal(td_off[key], plain[key])
+    assert torch.equal(td_off["params", "coef_scale"], plain["params", "coef_scale"])
+    assert not torch.equal(td["params", "coef_scale"], plain["params", "coef_scale"])
+    with pytest.raises(ValueError, match=r"share must be in \[0, 1\], got 1.5"):
+        env.set_reference_states(refs, surfaces, targets, 1.5)
+    with pytest.raises(ValueError, match=r"\(M, 13\) body states .* got \(\(3, 13\), \(2, 3\)"):
+        env.set_reference_states(refs, surfaces[:2], targets, share)

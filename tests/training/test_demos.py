@@ -328,6 +328,19 @@ def test_demonstrations_replay_the_stored_histories(bound):
         assert torch.allclose(seen[0], first) and torch.allclose(seen[1], second)
         assert not torch.allclose(seen[0], seen[1])
         assert seen[0, 8:].tolist() == pytest.approx([0.3, 0.0, 0.0])  # alpha_d
+        # the flight at each pair (where algo.demos.resets starts episodes): the handover's
+        # body state and surfaces first, the target, and "before the recovery" up to it only
+        body, surf = pairs["plant_state"][who == i], pairs["surfaces"][who == i]
+        assert torch.equal(body[0], record["states"][i].float())
+        assert torch.equal(surf[0], record["initial_surfaces"][i].float())
+        assert torch.allclose(body[1], td["plant_state"][0])  # one knot on
+        assert torch.equal(surf[1], mine[0])  # ideal surfaces: the last command
+        assert torch.equal(pairs["target"][who == i], seen[:, 8:])
+        before = pairs["before_recovery"][who == i]
+        k = int(before.sum())
+        assert before[:k].all() and not before[k:].any()  # a prefix of the flight
+        assert k == pytest.approx(float(record["time_to_recover_s"][i]) / 0.1, abs=10)
+        assert 0 < k < steps  # the tail (1 s after the recovery) lies outside it
     with pytest.raises(ValueError, match="0.1 s knots; a policy at 0.05 s"):
         demonstrations(record, control_period=0.05)
 
@@ -409,6 +422,7 @@ class _Norm:
         ({"decay": 1.5}, "algo.demos.decay must be in [0, 1], got 1.5"),
         ({"wieght": 1.0}, "algo.demos.wieght is not an option of algo.demos"),
         ({"warm_start": "yes"}, "algo.demos.warm_start must be true or false"),
+        ({"resets": 1.5}, "algo.demos.resets must be in [0, 1], got 1.5"),
     ],
 )
 def test_bad_blocks_name_the_key(block, message):
@@ -437,6 +451,8 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
         DemoLoss(actor, {"n": 2, "visited": "rl=/nonexistent/run"}, env_cfg)
     with pytest.raises(ConfigError, match="algo.demos.visited='smc' needs algo.demos.n > 0"):
         DemoLoss(actor, {"n": 0, "visited": "smc"}, env_cfg)
+    with pytest.raises(ConfigError, match=r"algo.demos.resets=0.5 needs algo.demos.n > 0"):
+        DemoLoss(actor, {"n": 0, "resets": 0.5}, env_cfg)
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     with pytest.raises(ConfigError, match=r"algo.demos.store '.*a_file/demos' cannot be created"):
@@ -490,7 +506,7 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, env_cfg, tmp_path)
     on = [f"algo.demos.{k}={str(v).lower()}" for k, v in SMALL.items()]
     on.append(f"algo.demos.store={cache}")
     on += ["algo.demos.decay=0.5", "algo.demos.weight=2.0", "eval.every=100"]
-    on.append("algo.demos.visited=pare")
+    on += ["algo.demos.visited=pare", "algo.demos.resets=0.5"]
     trainer = Trainer(_cfg([*on, "eval.validation.n=0"]), tmp_path / "on")
     trainer.fit()
     stats = trainer.demos.stats
@@ -509,6 +525,15 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, env_cfg, tmp_path)
         seconds=SMALL["seconds"],
     )
     assert torch.equal(record["states"].float(), start.states)  # the student's state, bounded
+    # resets=0.5: PPO's env starts half its episodes from the recoveries' states before their
+    # recovery, the handovers' and the visited states' (the warm start flew its own resets)
+    visited_pairs = demonstrations(record)
+    starts = [demonstrations(bound[0])["before_recovery"], visited_pairs["before_recovery"]]
+    assert stats["demos/reset_states"] == sum(int(b.sum()) for b in starts) > 0
+    resets = trainer.env.base_env.resets
+    assert resets.reference_share == 0.5
+    assert resets.reference_states.shape == (stats["demos/reset_states"], 13)
+    assert torch.equal(resets.reference_states[0], bound[0]["states"][0].float())  # a handover
     first, *policy_iters = trainer.history
     assert "losses/demo" not in first  # critic_warmup_iters=1: critic only
     assert len(policy_iters) == 2
