@@ -1,0 +1,269 @@
+"""How much of the best-known recovery survives a small change of the aircraft or its commands.
+
+``python -m harv_torchrl.bench.bound_fragility [--controllers smc,rl=DIR] [--scenario departures]
+[-n 100] [--seed 2] [--spreads 0.02,0.05,0.2] [--noise 0.05,0.1,0.2] [--seconds 40]``.
+
+The bound of a held-out batch (``harv optimal``'s stored histories) is an open-loop history per
+aircraft, optimised on the nominal airframe with ideal surfaces. A learned policy is trained on
+airframes spread by +/-20 % with rate-limited surfaces and is judged against that bound. This
+bench flies the bound's own aircraft (as :mod:`.recovery_order`: those whose best is the
+optimiser's, so that their history replays) under the conditions a policy meets and the bound
+never did, and asks how much of its lead is left:
+
+- ``nominal``: the benchmark's plant (the history replays its own altitude);
+- ``spread s``: airframes drawn with +/- s on every derivative column, mass and inertia
+  (``env.param_spread``'s draw, seeded by ``--draw-seed``, the same airframes for every
+  controller), ideal surfaces;
+- ``rate-limited``: the training env's surfaces (40/100/82 deg/s), nominal airframe;
+- ``delay``: every command one control period late (``env.action_delay=1``);
+- ``noise s``: Gaussian noise of s half-travel on every command, one draw a control period
+  (seeded), clipped to travel: what an imitation that far off its teacher's commands flies.
+
+The best known flies its history open loop (``best known``), and open loop up to its own
+nominal recovery time, then the SMC (``best known, then SMC``: an open-loop history cannot
+hold a trim it was not computed for, so on another airframe it may stop the rotation and never
+meet the held condition). Each cell is the share recovered, the median over the recovered
+aircraft of the altitude lost over the *nominal* best known (and over all of them, an
+unrecovered one counted as the worst), and the median surface total variation over the whole
+flight: where the open-loop lead lies, and what each controller gives back under the same
+change (docs/experiments.md, "The bound
+under the training conditions").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import torch
+
+#: Control periods of delay in the ``delay`` condition.
+DELAY: int = 1
+
+
+class NoisyCommands(torch.nn.Module):
+    """``inner``'s commands plus Gaussian noise of ``sigma`` half-travel per surface, a fresh
+    draw at every call (one a control period, from a generator seeded by ``seed``), clipped to
+    the surfaces' travel."""
+
+    def __init__(self, inner, sigma: float, seed: int) -> None:
+        super().__init__()
+        from ..dynamics import surface_bounds
+
+        self.inner, self.sigma = inner, float(sigma)
+        self.control_period = getattr(inner, "control_period", None)
+        self.gen = torch.Generator().manual_seed(seed)
+        self.lo, self.hi = surface_bounds(dtype=torch.float64)
+
+    def forward(self, td):
+        td = self.inner(td)
+        a = td["action"]
+        lo, hi = self.lo.to(a), self.hi.to(a)
+        eps = torch.randn(a.shape, generator=self.gen, dtype=torch.float64).to(a)
+        td["action"] = (a + self.sigma * (hi - lo) / 2 * eps).clamp(lo, hi)
+        return td
+
+
+class OpenLoopThen(torch.nn.Module):
+    """The open-loop ``commands`` ``(N, T, 3)`` (knots of ``period``) up to each aircraft's
+    ``switch_s`` ``(N,)``, then ``after`` (a controller, called at every step so that its own
+    state, if any, follows the flight)."""
+
+    def __init__(self, commands: torch.Tensor, period: float, switch_s, after) -> None:
+        super().__init__()
+        from ..evaluation.open_loop import OpenLoop
+
+        self.open, self.after, self.control_period = OpenLoop(commands, period), after, period
+        self.switch = torch.as_tensor(switch_s, dtype=torch.float64)
+
+    def forward(self, td):
+        t = td["time"].squeeze(-1).double()
+        a = self.open(td.clone(False))["action"]
+        b = self.after(td.clone(False))["action"]
+        td["action"] = torch.where((t < self.switch.to(t.device))[:, None], a, b)
+        return td
+
+
+def conditions(spreads: list[float], noise: list[float]) -> dict[str, dict]:
+    """Each condition's name and what it changes: ``env`` keywords, ``noise`` (half-travel)."""
+    out: dict[str, dict] = {"nominal": {"env": {}, "noise": 0.0}}
+    for s in spreads:
+        spread = {"coef": s, "mass": s, "inertia": s}
+        out[f"spread {s:g}"] = {"env": {"param_spread": spread}, "noise": 0.0}
+    out["rate-limited"] = {"env": {"actuator": "rate_limited"}, "noise": 0.0}
+    out["delay"] = {"env": {"action_delay": DELAY}, "noise": 0.0}
+    for s in noise:
+        out[f"noise {s:g}"] = {"env": {}, "noise": s}
+    return out
+
+
+def cell(
+    lost: torch.Tensor,
+    recovered: torch.Tensor,
+    best: torch.Tensor,
+    total_variation: torch.Tensor | None = None,
+) -> dict:
+    """Share recovered and the median ratio of ``lost`` to ``best`` over the recovered (and
+    over all, an unrecovered aircraft counted as the worst), and the median surface total
+    variation (rad, every aircraft's whole flight) where given."""
+    ratio = lost.double() / best.double()
+    r = ratio[recovered]
+    worst = torch.where(recovered, ratio, torch.full_like(ratio, math.inf))
+    return {
+        "recovered": int(recovered.sum()),
+        "aircraft": int(recovered.numel()),
+        "x_best_known_p50": float(r.median()) if r.numel() else None,
+        # an unrecovered aircraft counted as the worst (inf once half fail): no survivor bias
+        "x_best_known_p50_all": float(worst.sort().values[(worst.numel() - 1) // 2]),
+        "altitude_lost_p50_ft": float(lost.double()[recovered].median()) if r.numel() else None,
+        "total_variation_p50_rad": (
+            None if total_variation is None else float(total_variation.double().median())
+        ),
+    }
+
+
+def measure(
+    controllers: list[str],
+    scenario: str,
+    n: int,
+    seed: int,
+    seconds: float,
+    spreads: list[float],
+    noise: list[float],
+    draw_seed: int = 0,
+    log=print,
+) -> dict:
+    """Every condition's row of cells (module docstring) and the aircraft flown."""
+    from ..controllers import controller_names, make_controller
+    from ..envs import HarvSpinEnv
+    from ..evaluation.bounds import load_bound
+    from ..evaluation.open_loop import OpenLoop
+    from ..evaluation.scenarios import EVAL_TARGET_ALPHA, control_period_of, scenario_aircraft
+    from ..evaluation.simulate import simulate
+
+    aircraft = scenario_aircraft(scenario, n, seed=seed)
+    bound = load_bound(aircraft.states)
+    if bound is None:
+        raise ValueError(
+            f"no stored bound for {scenario} -n {n} --seed {seed} (harv optimal computes one)"
+        )
+    own = torch.tensor([s.startswith("optimiser") for s in bound["source"]])
+    idx = own.nonzero().flatten()
+    if idx.numel() == 0:
+        raise ValueError(f"the bound of {scenario} -n {n} holds no optimised history to replay")
+    best = bound["altitude_lost_ft"][idx]
+    period = float(bound["settings"]["config"]["period"])
+    commands = bound["commands"][idx].float()
+    switch = bound["time_to_recover_s"][idx]
+    surfaces = None if aircraft.surfaces is None else aircraft.surfaces[idx]
+
+    def fly(ctrl, env_kw: dict, sigma: float, salt: int):
+        env = HarvSpinEnv(
+            num_envs=idx.numel(),
+            reset_mode="states",
+            initial_states=aircraft.states[idx],
+            initial_surfaces=surfaces,
+            target_alpha=EVAL_TARGET_ALPHA,
+            max_seconds=seconds,
+            seed=draw_seed,
+            control_period=control_period_of(ctrl),
+            **env_kw,
+        )
+        if sigma > 0:
+            ctrl = NoisyCommands(ctrl, sigma, seed=draw_seed * 1000 + salt)
+        m = simulate(env, ctrl).metrics()
+        return m["altitude_lost_ft"], m["recovered"], m["control_total_variation"]
+
+    makers = {
+        "best known": lambda: OpenLoop(commands, period),
+        "best known, then SMC": lambda: OpenLoopThen(
+            commands, period, switch, make_controller("smc")
+        ),
+    }
+    for spec, name in controller_names(controllers).items():
+        makers[name] = lambda spec=spec: make_controller(spec)
+    rows: dict[str, dict] = {}
+    for cname, cond in conditions(spreads, noise).items():
+        rows[cname] = {}
+        for salt, (name, make) in enumerate(makers.items()):
+            lost, rec, tv = fly(make(), cond["env"], cond["noise"], salt)
+            rows[cname][name] = cell(lost, rec, best, tv)
+        log(f"{cname}: " + ", ".join(f"{k} {_fmt(v)}" for k, v in rows[cname].items()))
+    return {
+        "scenario": scenario,
+        "n": n,
+        "seed": seed,
+        "seconds": seconds,
+        "draw_seed": draw_seed,
+        "aircraft_flown": idx.tolist(),
+        "best_known_p50_ft": float(best.double().median()),
+        "rows": rows,
+    }
+
+
+def _fmt(c: dict) -> str:
+    x, y, tv = c["x_best_known_p50"], c["x_best_known_p50_all"], c["total_variation_p50_rad"]
+    return (
+        f"{c['recovered']}/{c['aircraft']} {'-' if x is None else format(x, '.2f')} "
+        f"({y:.2f}){'' if tv is None else f', {tv:.1f} rad'}"
+    )
+
+
+def _floats(text: str) -> list[float]:
+    vals = [float(v) for v in text.split(",") if v.strip()] if text.strip() else []
+    if any(not (0 <= v < 1 and math.isfinite(v)) for v in vals):
+        raise ValueError(f"{text!r}: each value must be in [0, 1)")
+    return vals
+
+
+def main(argv: list[str] | None = None) -> None:
+    from ..controllers import parse_controllers
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--controllers", default="smc,rl=docs/policies/latch_tracking/seed0")
+    p.add_argument("--scenario", default="departures", choices=("seed", "departures", "spins"))
+    p.add_argument("-n", type=int, default=100)
+    p.add_argument("--seed", type=int, default=2)
+    p.add_argument("--seconds", type=float, default=40.0)
+    p.add_argument("--spreads", default="0.02,0.05,0.2", help="airframe spreads, comma-separated")
+    p.add_argument("--noise", default="0.05,0.1,0.2", help="command noise, half-travel")
+    p.add_argument("--draw-seed", type=int, default=0, help="the airframes' and noise's seed")
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--threads", type=int, default=1)
+    a = p.parse_args(argv)
+    if a.n < 1 or not (a.seconds > 0 and math.isfinite(a.seconds)) or a.threads < 1:
+        p.error(
+            f"-n and --threads must be >= 1 and --seconds finite and > 0, got {a.n}, "
+            f"{a.threads} and {a.seconds}"
+        )
+    try:
+        specs = parse_controllers(a.controllers)
+        spreads, noise = _floats(a.spreads), _floats(a.noise)
+    except ValueError as err:
+        p.error(str(err))
+    torch.set_num_threads(a.threads)
+    try:
+        out = measure(
+            specs, a.scenario, a.n, a.seed, a.seconds, spreads, noise, draw_seed=a.draw_seed
+        )
+    except ValueError as err:  # no bound, an unknown controller, a file that is not a policy
+        p.error(str(err))
+    names = list(next(iter(out["rows"].values())))
+    print(
+        f"{a.scenario}, --seed {a.seed}, {a.seconds:g} s: {len(out['aircraft_flown'])} of "
+        f"{out['n']} aircraft (the best known's own; its nominal p50 "
+        f"{out['best_known_p50_ft']:,.0f} ft). Recovered, x nominal best known p50 over "
+        "them (and over all, an unrecovered aircraft the worst), surface total variation p50:"
+    )
+    width = max(24, *(len(n) for n in names))
+    print(f"{'condition':<14} " + " ".join(f"{n:>{width}}" for n in names))
+    for cname, row in out["rows"].items():
+        print(f"{cname:<14} " + " ".join(f"{_fmt(row[n]):>{width}}" for n in names))
+    if a.json:
+        a.json.write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
