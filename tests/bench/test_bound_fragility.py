@@ -92,8 +92,8 @@ def test_the_conditions_change_one_thing_each():
 
 
 def test_the_seed_spins_bound_replays_and_an_airframe_change_moves_it():
-    """The shipped seed-spin bound, 14 s (it recovers at 10.2 s nominally, the latch 2 s later): its own altitude
-    on the nominal plant, and another on an airframe 20 % off."""
+    """The shipped seed-spin bound, 14 s (it recovers at 10.2 s nominally, the latch 2 s
+    later): its own altitude on the nominal plant, and another on an airframe 20 % off."""
     out = measure(["smc"], "seed", 1, 2, 14.0, [0.2], [], draw_seed=0, log=lambda s: None)
     assert out["aircraft_flown"] == [0]
     assert list(out["rows"]) == ["nominal", "spread 0.2", "rate-limited", "delay"]
