@@ -19,15 +19,17 @@ never did, and asks how much of its lead is left:
 - ``noise s``: Gaussian noise of s half-travel on every command, one draw a control period
   (seeded), clipped to travel: what an imitation that far off its teacher's commands flies.
 
-The best known flies its history open loop (``best known``), and open loop up to its own
-nominal recovery time, then the SMC (``best known, then SMC``: an open-loop history cannot
+The best known flies its history open loop (``best known``), and open loop up to the time its
+nominal recovered condition began (the bound's ``time_to_recover_s``, 2 s before its latch),
+then the SMC at the SMC's own control period (``best known, then SMC``: an open-loop history cannot
 hold a trim it was not computed for, so on another airframe it may stop the rotation and never
 meet the held condition). Each cell is the share recovered, the median over the recovered
 aircraft of the altitude lost over the *nominal* best known (and over all of them, an
 unrecovered one counted as the worst), and the median surface total variation over the whole
 flight: where the open-loop lead lies, and what each controller gives back under the same
 change (docs/experiments.md, "The bound
-under the training conditions").
+under the training conditions"). It also prints how fast the histories move each surface
+before their recovery, against the rate limits (:func:`rate_excess`).
 """
 
 from __future__ import annotations
@@ -43,25 +45,37 @@ import torch
 DELAY: int = 1
 
 
-class NoisyCommands(torch.nn.Module):
-    """``inner``'s commands plus Gaussian noise of ``sigma`` half-travel per surface, a fresh
-    draw at every call (one a control period, from a generator seeded by ``seed``), clipped to
-    the surfaces' travel."""
+#: The noise's grid (s): one draw per aircraft and surface for every interval of it.
+NOISE_GRID: float = 0.1
 
-    def __init__(self, inner, sigma: float, seed: int) -> None:
+
+class NoisyCommands(torch.nn.Module):
+    """``inner``'s commands plus Gaussian noise of ``sigma`` half-travel per surface, clipped
+    to the surfaces' travel. The noise is a function of flight time: one draw per aircraft and
+    surface for each :data:`NOISE_GRID` interval, from a table drawn once by a generator seeded
+    by ``seed`` (``seconds`` of it; later times reuse its last draw). So two controllers with
+    the same ``seed`` meet the same noise at the same time, whatever their control periods."""
+
+    def __init__(self, inner, sigma: float, seed: int, seconds: float = 90.0) -> None:
         super().__init__()
         from ..dynamics import surface_bounds
 
-        self.inner, self.sigma = inner, float(sigma)
+        self.inner, self.sigma, self.seed = inner, float(sigma), int(seed)
         self.control_period = getattr(inner, "control_period", None)
-        self.gen = torch.Generator().manual_seed(seed)
+        self.knots = round(seconds / NOISE_GRID) + 1
         self.lo, self.hi = surface_bounds(dtype=torch.float64)
+        self.table: torch.Tensor | None = None
 
     def forward(self, td):
         td = self.inner(td)
         a = td["action"]
+        if self.table is None or self.table.shape[0] != a.shape[0]:
+            gen = torch.Generator().manual_seed(self.seed)
+            self.table = torch.randn(a.shape[0], self.knots, 3, generator=gen, dtype=torch.float64)
+        t = td["time"].reshape(-1).double()
+        k = torch.floor(t / NOISE_GRID + 1e-6).long().clamp(0, self.knots - 1)
+        eps = self.table[torch.arange(a.shape[0]), k].to(a)
         lo, hi = self.lo.to(a), self.hi.to(a)
-        eps = torch.randn(a.shape, generator=self.gen, dtype=torch.float64).to(a)
         td["action"] = (a + self.sigma * (hi - lo) / 2 * eps).clamp(lo, hi)
         return td
 
@@ -69,13 +83,25 @@ class NoisyCommands(torch.nn.Module):
 class OpenLoopThen(torch.nn.Module):
     """The open-loop ``commands`` ``(N, T, 3)`` (knots of ``period``) up to each aircraft's
     ``switch_s`` ``(N,)``, then ``after`` (a controller, called at every step so that its own
-    state, if any, follows the flight)."""
+    state, if any, follows the flight). It acts at ``after``'s own control period (which must
+    divide ``period``), each knot held over its sub-steps."""
 
     def __init__(self, commands: torch.Tensor, period: float, switch_s, after) -> None:
         super().__init__()
         from ..evaluation.open_loop import OpenLoop
+        from ..evaluation.scenarios import control_period_of
 
-        self.open, self.after, self.control_period = OpenLoop(commands, period), after, period
+        own = control_period_of(after)
+        r = round(period / own)
+        if r < 1 or abs(r * own - period) > 1e-9:
+            raise ValueError(
+                f"OpenLoopThen: the controller's period {own} s does not divide the knots' "
+                f"{period} s"
+            )
+        # knot k of the history over sub-steps r*k .. r*k + r - 1 (exact indices: no rounding
+        # of t / period at the half knots)
+        self.open = OpenLoop(commands.repeat_interleave(r, 1), own)
+        self.after, self.control_period = after, own
         self.switch = torch.as_tensor(switch_s, dtype=torch.float64)
 
     def forward(self, td):
@@ -84,6 +110,35 @@ class OpenLoopThen(torch.nn.Module):
         b = self.after(td.clone(False))["action"]
         td["action"] = torch.where((t < self.switch.to(t.device))[:, None], a, b)
         return td
+
+
+def rate_excess(
+    commands: torch.Tensor,
+    surfaces: torch.Tensor,
+    period: float,
+    recovery_s: torch.Tensor,
+    limits: torch.Tensor,
+) -> dict:
+    """How fast the histories ``(N, T, 3)`` move each surface before their recovery: from the
+    initial ``surfaces`` ``(N, 3)`` through knot after knot of ``period`` s, the share of the
+    steps that start before ``recovery_s`` ``(N,)`` and ask more than ``limits`` ``(3,)``
+    rad/s, the share of aircraft with one such step, and the median aircraft's fastest step
+    (rad/s); per surface."""
+    full = torch.cat((surfaces[:, None].double(), commands.double()), 1)
+    rate = full.diff(dim=1).abs() / period  # step k: from knot k-1 (or the start) to knot k
+    start = torch.arange(rate.shape[1], dtype=torch.float64) * period
+    before = (start[None, :] < recovery_s.double()[:, None])[..., None].expand_as(rate)
+    over = (rate > limits.double()) & before
+    fastest = torch.where(before, rate, torch.zeros_like(rate)).amax(1)
+    return {
+        "steps_over_limit": (over.sum((0, 1)) / before.sum((0, 1))).tolist(),
+        "aircraft_over_limit": over.any(1).double().mean(0).tolist(),
+        "fastest_p50_rad_s": fastest.median(0).values.tolist(),
+    }
+
+
+def _finite(v: float) -> float | None:
+    return v if math.isfinite(v) else None  # strict JSON has no Infinity
 
 
 def conditions(spreads: list[float], noise: list[float]) -> dict[str, dict]:
@@ -106,8 +161,9 @@ def cell(
     total_variation: torch.Tensor | None = None,
 ) -> dict:
     """Share recovered and the median ratio of ``lost`` to ``best`` over the recovered (and
-    over all, an unrecovered aircraft counted as the worst), and the median surface total
-    variation (rad, every aircraft's whole flight) where given."""
+    over all, an unrecovered aircraft counted as the worst: None once half are), and the median
+    surface total variation (rad, of every aircraft's flight as flown: one lost early flies
+    less of it) where given. Medians of an even count are the lower middle value."""
     ratio = lost.double() / best.double()
     r = ratio[recovered]
     worst = torch.where(recovered, ratio, torch.full_like(ratio, math.inf))
@@ -116,7 +172,7 @@ def cell(
         "aircraft": int(recovered.numel()),
         "x_best_known_p50": float(r.median()) if r.numel() else None,
         # an unrecovered aircraft counted as the worst (inf once half fail): no survivor bias
-        "x_best_known_p50_all": float(worst.sort().values[(worst.numel() - 1) // 2]),
+        "x_best_known_p50_all": _finite(float(worst.sort().values[(worst.numel() - 1) // 2])),
         "altitude_lost_p50_ft": float(lost.double()[recovered].median()) if r.numel() else None,
         "total_variation_p50_rad": (
             None if total_variation is None else float(total_variation.double().median())
@@ -137,6 +193,7 @@ def measure(
 ) -> dict:
     """Every condition's row of cells (module docstring) and the aircraft flown."""
     from ..controllers import controller_names, make_controller
+    from ..dynamics import rate_bounds
     from ..envs import HarvSpinEnv
     from ..evaluation.bounds import load_bound
     from ..evaluation.open_loop import OpenLoop
@@ -158,8 +215,10 @@ def measure(
     commands = bound["commands"][idx].float()
     switch = bound["time_to_recover_s"][idx]
     surfaces = None if aircraft.surfaces is None else aircraft.surfaces[idx]
+    start = torch.zeros(idx.numel(), 3) if surfaces is None else surfaces
+    rates = rate_excess(commands, start, period, switch, rate_bounds(dtype=torch.float64))
 
-    def fly(ctrl, env_kw: dict, sigma: float, salt: int):
+    def fly(ctrl, env_kw: dict, sigma: float):
         env = HarvSpinEnv(
             num_envs=idx.numel(),
             reset_mode="states",
@@ -171,8 +230,8 @@ def measure(
             control_period=control_period_of(ctrl),
             **env_kw,
         )
-        if sigma > 0:
-            ctrl = NoisyCommands(ctrl, sigma, seed=draw_seed * 1000 + salt)
+        if sigma > 0:  # one noise table for every controller (a function of flight time)
+            ctrl = NoisyCommands(ctrl, sigma, seed=draw_seed, seconds=seconds)
         m = simulate(env, ctrl).metrics()
         return m["altitude_lost_ft"], m["recovered"], m["control_total_variation"]
 
@@ -187,8 +246,8 @@ def measure(
     rows: dict[str, dict] = {}
     for cname, cond in conditions(spreads, noise).items():
         rows[cname] = {}
-        for salt, (name, make) in enumerate(makers.items()):
-            lost, rec, tv = fly(make(), cond["env"], cond["noise"], salt)
+        for name, make in makers.items():
+            lost, rec, tv = fly(make(), cond["env"], cond["noise"])
             rows[cname][name] = cell(lost, rec, best, tv)
         log(f"{cname}: " + ", ".join(f"{k} {_fmt(v)}" for k, v in rows[cname].items()))
     return {
@@ -199,6 +258,7 @@ def measure(
         "draw_seed": draw_seed,
         "aircraft_flown": idx.tolist(),
         "best_known_p50_ft": float(best.double().median()),
+        "history_rates": rates,
         "rows": rows,
     }
 
@@ -207,14 +267,20 @@ def _fmt(c: dict) -> str:
     x, y, tv = c["x_best_known_p50"], c["x_best_known_p50_all"], c["total_variation_p50_rad"]
     return (
         f"{c['recovered']}/{c['aircraft']} {'-' if x is None else format(x, '.2f')} "
-        f"({y:.2f}){'' if tv is None else f', {tv:.1f} rad'}"
+        f"({'inf' if y is None else format(y, '.2f')}){'' if tv is None else f', {tv:.1f} rad'}"
     )
 
 
-def _floats(text: str) -> list[float]:
-    vals = [float(v) for v in text.split(",") if v.strip()] if text.strip() else []
-    if any(not (0 <= v < 1 and math.isfinite(v)) for v in vals):
-        raise ValueError(f"{text!r}: each value must be in [0, 1)")
+def _floats(flag: str, text: str, below: float) -> list[float]:
+    """The comma-separated values of ``flag``: each a number in [0, ``below``), no repeats."""
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: comma-separated numbers, e.g. 0.02,0.05") from None
+    if any(not (0 <= v < below and math.isfinite(v)) for v in vals):
+        raise ValueError(f"{flag} {text!r}: each value must be in [0, {below:g})")
+    if len(set(vals)) < len(vals):
+        raise ValueError(f"{flag} {text!r}: a value is repeated")
     return vals
 
 
@@ -240,7 +306,8 @@ def main(argv: list[str] | None = None) -> None:
         )
     try:
         specs = parse_controllers(a.controllers)
-        spreads, noise = _floats(a.spreads), _floats(a.noise)
+        spreads = _floats("--spreads", a.spreads, 1.0)  # a factor 1 - s must stay positive
+        noise = _floats("--noise", a.noise, math.inf)
     except ValueError as err:
         p.error(str(err))
     torch.set_num_threads(a.threads)
@@ -261,6 +328,17 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'condition':<14} " + " ".join(f"{n:>{width}}" for n in names))
     for cname, row in out["rows"].items():
         print(f"{cname:<14} " + " ".join(f"{_fmt(row[n]):>{width}}" for n in names))
+    r = out["history_rates"]
+    print(
+        "the histories before their recovery (stabilator, aileron, rudder): steps faster than "
+        "the rate limit "
+        + " / ".join(f"{v:.0%}" for v in r["steps_over_limit"])
+        + ", aircraft with one "
+        + " / ".join(f"{v:.0%}" for v in r["aircraft_over_limit"])
+        + ", the median aircraft's fastest "
+        + " / ".join(f"{math.degrees(v):.0f}" for v in r["fastest_p50_rad_s"])
+        + " deg/s"
+    )
     if a.json:
         a.json.write_text(json.dumps(out, indent=2))
 

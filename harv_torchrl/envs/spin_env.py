@@ -173,8 +173,10 @@ class HarvSpinEnv(EnvBase):
     ) -> None:
         """Start a ``share`` of the episodes from the given body states, surfaces and targets
         (:meth:`.resets.ResetSampler.set_reference`), from the next reset on."""
+        was = self.resets.reference_share
         self.resets.set_reference(states, surfaces, targets, share)
-        self._pool = None  # the pool of fresh starts was drawn without them
+        if share > 0 or was > 0:  # the pool of fresh starts was drawn without them (or with)
+            self._pool = None
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         N = self.num_envs

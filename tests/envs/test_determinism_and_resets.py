@@ -178,6 +178,17 @@ def test_a_share_of_the_fresh_starts_begins_at_the_reference_states():
         assert torch.equal(td_off[key], plain[key])
     assert torch.equal(td_off["params", "coef_scale"], plain["params", "coef_scale"])
     assert not torch.equal(td["params", "coef_scale"], plain["params", "coef_scale"])
+    # a partial reset after the references are set draws from them (the pool of fresh
+    # starts drawn before is dropped); the rows not reset keep their flight
+    few = HarvSpinEnv(num_envs=6, reset_mode="upset", seed=1)
+    first = few.reset()
+    mask = torch.tensor([True, True, False, False, False, False])
+    few.reset(first.clone().set("_reset", mask[:, None]))  # the pool is drawn here
+    few.set_reference_states(refs, surfaces, targets, 1.0)
+    again = few.reset(first.clone().set("_reset", mask[:, None]))
+    on_ref = (again["plant_state"][:, None, :] == refs[None]).all(-1).any(-1)
+    assert on_ref.tolist() == mask.tolist()
+    assert torch.equal(again["plant_state"][~mask], first["plant_state"][~mask])
     with pytest.raises(ValueError, match=r"share must be in \[0, 1\], got 1.5"):
         env.set_reference_states(refs, surfaces, targets, 1.5)
     with pytest.raises(ValueError, match=r"\(M, 13\) body states .* got \(\(3, 13\), \(2, 3\)"):

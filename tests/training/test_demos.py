@@ -19,6 +19,7 @@ from harv_torchrl.checks import ConfigError
 from harv_torchrl.controllers import make_controller
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.envs.flight import fly
+from harv_torchrl.evaluation.open_loop import OpenLoop
 from harv_torchrl.evaluation.scenarios import states_env
 from harv_torchrl.policies.networks import make_actor_critic
 from harv_torchrl.training.demo_loss import DEMO_FRACTIONS, DemoLoss
@@ -339,8 +340,19 @@ def test_demonstrations_replay_the_stored_histories(bound):
         before = pairs["before_recovery"][who == i]
         k = int(before.sum())
         assert before[:k].all() and not before[k:].any()  # a prefix of the flight
-        assert k == pytest.approx(float(record["time_to_recover_s"][i]) / 0.1, abs=10)
         assert 0 < k < steps  # the tail (1 s after the recovery) lies outside it
+        # exactly the samples before the one where the re-flight's held condition began
+        fly_env = states_env(
+            record["states"][[i]].float(),
+            record["initial_surfaces"][[i]].float(),
+            seconds=steps * 0.1 + 3.0,  # the latch comes 2 s after the condition's entry
+            control_period=0.1,
+        )
+        ctrl, td = OpenLoop(record["commands"][[i]].float(), 0.1), fly_env.reset()
+        for _ in range(steps + 25):
+            td = fly_env.step(ctrl(td))["next"]
+        assert bool(td["recovered"][0])
+        assert k == round(float(td["time_to_recover"][0]) / 0.1)
     with pytest.raises(ValueError, match="0.1 s knots; a policy at 0.05 s"):
         demonstrations(record, control_period=0.05)
 
@@ -506,7 +518,7 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, env_cfg, tmp_path)
     on = [f"algo.demos.{k}={str(v).lower()}" for k, v in SMALL.items()]
     on.append(f"algo.demos.store={cache}")
     on += ["algo.demos.decay=0.5", "algo.demos.weight=2.0", "eval.every=100"]
-    on += ["algo.demos.visited=pare", "algo.demos.resets=0.5"]
+    on += ["algo.demos.visited=pare", "algo.demos.resets=1.0"]
     trainer = Trainer(_cfg([*on, "eval.validation.n=0"]), tmp_path / "on")
     trainer.fit()
     stats = trainer.demos.stats
@@ -525,15 +537,17 @@ def test_a_tiny_run_imitates_the_demonstrations(bound, cache, env_cfg, tmp_path)
         seconds=SMALL["seconds"],
     )
     assert torch.equal(record["states"].float(), start.states)  # the student's state, bounded
-    # resets=0.5: PPO's env starts half its episodes from the recoveries' states before their
+    # resets=1: PPO's env starts its episodes from the recoveries' states before their
     # recovery, the handovers' and the visited states' (the warm start flew its own resets)
     visited_pairs = demonstrations(record)
     starts = [demonstrations(bound[0])["before_recovery"], visited_pairs["before_recovery"]]
     assert stats["demos/reset_states"] == sum(int(b.sum()) for b in starts) > 0
     resets = trainer.env.base_env.resets
-    assert resets.reference_share == 0.5
+    assert resets.reference_share == 1.0
     assert resets.reference_states.shape == (stats["demos/reset_states"], 13)
     assert torch.equal(resets.reference_states[0], bound[0]["states"][0].float())  # a handover
+    fresh = trainer.env.base_env.reset()["plant_state"]
+    assert bool((fresh[:, None, :] == resets.reference_states[None]).all(-1).any(-1).all())
     first, *policy_iters = trainer.history
     assert "losses/demo" not in first  # critic_warmup_iters=1: critic only
     assert len(policy_iters) == 2
