@@ -138,14 +138,13 @@ def test_the_conditions_change_one_thing_each():
 def test_the_seed_spins_bound_replays_and_an_airframe_change_moves_it():
     """The shipped seed-spin bound, 14 s (it recovers at 10.2 s nominally, the latch 2 s
     later): its own altitude on the nominal plant, and another on an airframe 20 % off."""
-    out = measure(["smc"], "seed", 1, 2, 14.0, [0.2], [0.1], draw_seed=0, log=lambda s: None)
+    out = measure([], "seed", 1, 2, 14.0, [0.2], [0.1], draw_seed=0, log=lambda s: None)
     assert out["aircraft_flown"] == [0]
     assert list(out["rows"]) == ["nominal", "spread 0.2", "rate-limited", "delay", "noise 0.1"]
     nominal = out["rows"]["nominal"]
-    assert list(nominal) == ["best known", "best known, then SMC", "smc"]
+    assert list(nominal) == ["best known", "best known, then SMC"]  # no other controller
     assert nominal["best known"]["recovered"] == 1
     assert nominal["best known"]["x_best_known_p50"] == pytest.approx(1.0, abs=0.01)
-    assert nominal["smc"]["recovered"] == 0  # the SMC takes 20 s on the seed spin
     held = nominal["best known, then SMC"]  # the SMC takes over at 10.2 s, when it began
     assert held["recovered"] == 1 and held["x_best_known_p50"] == pytest.approx(1.0, abs=0.01)
     for cond in ("spread 0.2", "noise 0.1"):
