@@ -15,9 +15,11 @@ never did, and asks how much of its lead is left:
   (``env.param_spread``'s draw, seeded by ``--draw-seed``, the same airframes for every
   controller), ideal surfaces;
 - ``rate-limited``: the training env's surfaces (40/100/82 deg/s), nominal airframe;
-- ``delay``: every command one control period late (``env.action_delay=1``);
-- ``noise s``: Gaussian noise of s half-travel on every command, one draw a control period
-  (seeded), clipped to travel: what an imitation that far off its teacher's commands flies.
+- ``delay``: every command one control period late (``env.action_delay=1``: the controller's
+  own period, 0.1 s for the histories and the policies, 0.05 s for the SMC and the held
+  history);
+- ``noise s``: Gaussian noise of s half-travel on every command, a fresh draw each 0.1 s of
+  flight shared by every controller (seeded), clipped to travel.
 
 The best known flies its history open loop (``best known``), and open loop up to the time its
 nominal recovered condition began (the bound's ``time_to_recover_s``, 2 s before its latch),
@@ -73,7 +75,9 @@ class NoisyCommands(torch.nn.Module):
             gen = torch.Generator().manual_seed(self.seed)
             self.table = torch.randn(a.shape[0], self.knots, 3, generator=gen, dtype=torch.float64)
         t = td["time"].reshape(-1).double()
-        k = torch.floor(t / NOISE_GRID + 1e-6).long().clamp(0, self.knots - 1)
+        # float32 flight times sit up to a few 1e-6 s below their grid instant: the margin
+        # (a hundredth of the grid) keeps each on its own interval
+        k = torch.floor(t / NOISE_GRID + 1e-2).long().clamp(0, self.knots - 1)
         eps = self.table[torch.arange(a.shape[0]), k].to(a)
         lo, hi = self.lo.to(a), self.hi.to(a)
         td["action"] = (a + self.sigma * (hi - lo) / 2 * eps).clamp(lo, hi)
@@ -126,8 +130,9 @@ def rate_excess(
     (rad/s); per surface."""
     full = torch.cat((surfaces[:, None].double(), commands.double()), 1)
     rate = full.diff(dim=1).abs() / period  # step k: from knot k-1 (or the start) to knot k
-    start = torch.arange(rate.shape[1], dtype=torch.float64) * period
-    before = (start[None, :] < recovery_s.double()[:, None])[..., None].expand_as(rate)
+    # the step's start on the env's float32 clock, as the recovery time was measured
+    start = torch.arange(rate.shape[1], dtype=torch.float32) * torch.tensor(period).float()
+    before = (start[None, :] < recovery_s.float()[:, None])[..., None].expand_as(rate)
     over = (rate > limits.double()) & before
     fastest = torch.where(before, rate, torch.zeros_like(rate)).amax(1)
     return {
@@ -141,14 +146,16 @@ def _finite(v: float) -> float | None:
     return v if math.isfinite(v) else None  # strict JSON has no Infinity
 
 
-def conditions(spreads: list[float], noise: list[float]) -> dict[str, dict]:
-    """Each condition's name and what it changes: ``env`` keywords, ``noise`` (half-travel)."""
+def conditions(spreads: list[float], noise: list[float], fixed: bool = True) -> dict[str, dict]:
+    """Each condition's name and what it changes: ``env`` keywords, ``noise`` (half-travel);
+    ``fixed``: the rate-limited and the delay conditions too."""
     out: dict[str, dict] = {"nominal": {"env": {}, "noise": 0.0}}
     for s in spreads:
         spread = {"coef": s, "mass": s, "inertia": s}
         out[f"spread {s:g}"] = {"env": {"param_spread": spread}, "noise": 0.0}
-    out["rate-limited"] = {"env": {"actuator": "rate_limited"}, "noise": 0.0}
-    out["delay"] = {"env": {"action_delay": DELAY}, "noise": 0.0}
+    if fixed:
+        out["rate-limited"] = {"env": {"actuator": "rate_limited"}, "noise": 0.0}
+        out["delay"] = {"env": {"action_delay": DELAY}, "noise": 0.0}
     for s in noise:
         out[f"noise {s:g}"] = {"env": {}, "noise": s}
     return out
@@ -189,9 +196,11 @@ def measure(
     spreads: list[float],
     noise: list[float],
     draw_seed: int = 0,
+    fixed: bool = True,
     log=print,
 ) -> dict:
-    """Every condition's row of cells (module docstring) and the aircraft flown."""
+    """Every condition's row of cells (module docstring; ``fixed``: with the rate-limited and
+    delay conditions) and the aircraft flown."""
     from ..controllers import controller_names, make_controller
     from ..dynamics import rate_bounds
     from ..envs import HarvSpinEnv
@@ -244,7 +253,7 @@ def measure(
     for spec, name in controller_names(controllers).items():
         makers[name] = lambda spec=spec: make_controller(spec)
     rows: dict[str, dict] = {}
-    for cname, cond in conditions(spreads, noise).items():
+    for cname, cond in conditions(spreads, noise, fixed).items():
         rows[cname] = {}
         for name, make in makers.items():
             lost, rec, tv = fly(make(), cond["env"], cond["noise"])
@@ -296,6 +305,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--spreads", default="0.02,0.05,0.2", help="airframe spreads, comma-separated")
     p.add_argument("--noise", default="0.05,0.1,0.2", help="command noise, half-travel")
     p.add_argument("--draw-seed", type=int, default=0, help="the airframes' and noise's seed")
+    p.add_argument(
+        "--fixed",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the rate-limited and delay conditions (--no-fixed: without them)",
+    )
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
@@ -313,7 +328,15 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(a.threads)
     try:
         out = measure(
-            specs, a.scenario, a.n, a.seed, a.seconds, spreads, noise, draw_seed=a.draw_seed
+            specs,
+            a.scenario,
+            a.n,
+            a.seed,
+            a.seconds,
+            spreads,
+            noise,
+            draw_seed=a.draw_seed,
+            fixed=a.fixed,
         )
     except ValueError as err:  # no bound, an unknown controller, a file that is not a policy
         p.error(str(err))

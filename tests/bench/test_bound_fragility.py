@@ -73,11 +73,18 @@ def test_the_noise_is_a_function_of_flight_time_shared_by_every_controller():
         return ctrl(td)["action"] - mid
 
     fast, slow = NoisyCommands(_Fixed(mid), 0.1, seed=5), NoisyCommands(_Fixed(mid), 0.1, seed=5)
-    assert torch.equal(noise(fast, 0.0), noise(slow, 0.0))
-    assert torch.equal(noise(fast, 0.05), noise(slow, 0.0))  # the same interval
-    assert torch.equal(noise(fast, 0.1), noise(slow, 0.1))
-    assert not torch.equal(noise(fast, 0.1), noise(fast, 0.0))
-    assert not torch.equal(noise(fast, 0.0)[0], noise(fast, 0.0)[1])  # each aircraft its own
+    f = [noise(fast, t) for t in (0.0, 0.05, 0.1, 0.15)]  # twice as many calls as the slow one
+    s = [noise(slow, t) for t in (0.0, 0.1)]
+    assert torch.equal(f[0], s[0]) and torch.equal(f[1], s[0])  # the same interval
+    assert torch.equal(f[2], s[1]) and torch.equal(f[3], s[1])
+    assert not torch.equal(f[2], f[0])
+    assert not torch.equal(f[0][0], f[0][1])  # each aircraft its own
+    # late in a flight the float32 clock sits just below the grid: still its own interval
+    for k in (82, 399, 900):
+        t = float(torch.tensor(k * 0.1, dtype=torch.float32))
+        assert t < k * 0.1 or k != 82  # 8.2 s: the float32 clock just below its instant
+        want = fast.table[:, k] * 0.1 * (hi - lo).double() / 2
+        assert torch.allclose(noise(fast, t).double(), want, atol=1e-6)
 
 
 def test_the_history_flies_until_each_aircrafts_switch_then_the_other_controller():
@@ -121,11 +128,16 @@ def test_the_histories_rates_are_counted_from_the_start_up_to_the_recovery():
     assert r["steps_over_limit"] == pytest.approx([0.5, 0, 0])  # 1 rad/s of the two counted
     assert r["aircraft_over_limit"] == [1.0, 0.0, 0.0]
     assert r["fastest_p50_rad_s"] == pytest.approx([1.0, 0, 0])  # the 4 rad/s step is after
+    # a recovery on the knot itself (the env's float32 clock): the step starting there is after
+    on_knot = torch.tensor([0.2], dtype=torch.float32)
+    r = rate_excess(commands, torch.zeros(1, 3), 0.1, on_knot, torch.tensor([0.5, 1, 1]))
+    assert r["fastest_p50_rad_s"] == pytest.approx([1.0, 0, 0])
 
 
 def test_the_conditions_change_one_thing_each():
     c = conditions([0.05], [0.1])
     assert list(c) == ["nominal", "spread 0.05", "rate-limited", "delay", "noise 0.1"]
+    assert list(conditions([], [0.1], fixed=False)) == ["nominal", "noise 0.1"]
     assert c["nominal"] == {"env": {}, "noise": 0.0}
     assert c["spread 0.05"]["env"] == {
         "param_spread": {"coef": 0.05, "mass": 0.05, "inertia": 0.05}
@@ -138,9 +150,11 @@ def test_the_conditions_change_one_thing_each():
 def test_the_seed_spins_bound_replays_and_an_airframe_change_moves_it():
     """The shipped seed-spin bound, 14 s (it recovers at 10.2 s nominally, the latch 2 s
     later): its own altitude on the nominal plant, and another on an airframe 20 % off."""
-    out = measure([], "seed", 1, 2, 14.0, [0.2], [0.1], draw_seed=0, log=lambda s: None)
+    out = measure(
+        [], "seed", 1, 2, 14.0, [0.2], [0.1], draw_seed=0, fixed=False, log=lambda s: None
+    )
     assert out["aircraft_flown"] == [0]
-    assert list(out["rows"]) == ["nominal", "spread 0.2", "rate-limited", "delay", "noise 0.1"]
+    assert list(out["rows"]) == ["nominal", "spread 0.2", "noise 0.1"]
     nominal = out["rows"]["nominal"]
     assert list(nominal) == ["best known", "best known, then SMC"]  # no other controller
     assert nominal["best known"]["recovered"] == 1

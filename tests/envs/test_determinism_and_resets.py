@@ -189,6 +189,18 @@ def test_a_share_of_the_fresh_starts_begins_at_the_reference_states():
     on_ref = (again["plant_state"][:, None, :] == refs[None]).all(-1).any(-1)
     assert on_ref.tolist() == mask.tolist()
     assert torch.equal(again["plant_state"][~mask], first["plant_state"][~mask])
+    # share 0 set after the pool was drawn keeps it: the next partial reset is the twin's
+    twins = [HarvSpinEnv(num_envs=6, reset_mode="upset", seed=1) for _ in range(2)]
+    starts = [env.reset() for env in twins]
+    for env, td in zip(twins, starts, strict=True):
+        env.reset(td.clone().set("_reset", mask[:, None]))  # the pool is drawn here
+    twins[0].set_reference_states(refs, surfaces, targets, 0.0)
+    other = ~mask
+    nxt = [
+        env.reset(td.clone().set("_reset", other[:, None]))["plant_state"]
+        for env, td in zip(twins, starts, strict=True)
+    ]
+    assert torch.equal(nxt[0], nxt[1])
     with pytest.raises(ValueError, match=r"share must be in \[0, 1\], got 1.5"):
         env.set_reference_states(refs, surfaces, targets, 1.5)
     with pytest.raises(ValueError, match=r"\(M, 13\) body states .* got \(\(3, 13\), \(2, 3\)"):
