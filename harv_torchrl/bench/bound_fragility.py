@@ -43,6 +43,8 @@ from pathlib import Path
 
 import torch
 
+from .common import batch_parser, check_batch
+
 #: Control periods of delay in the ``delay`` condition.
 DELAY: int = 1
 
@@ -296,12 +298,7 @@ def _floats(flag: str, text: str, below: float) -> list[float]:
 def main(argv: list[str] | None = None) -> None:
     from ..controllers import parse_controllers
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--controllers", default="smc,rl=docs/policies/latch_tracking/seed0")
-    p.add_argument("--scenario", default="departures", choices=("seed", "departures", "spins"))
-    p.add_argument("-n", type=int, default=100)
-    p.add_argument("--seed", type=int, default=2)
-    p.add_argument("--seconds", type=float, default=40.0)
+    p = batch_parser(__doc__.splitlines()[0], "smc,rl=docs/policies/latch_tracking/seed0")
     p.add_argument("--spreads", default="0.02,0.05,0.2", help="airframe spreads, comma-separated")
     p.add_argument("--noise", default="0.05,0.1,0.2", help="command noise, half-travel")
     p.add_argument("--draw-seed", type=int, default=0, help="the airframes' and noise's seed")
@@ -312,13 +309,8 @@ def main(argv: list[str] | None = None) -> None:
         help="the rate-limited and delay conditions (--no-fixed: without them)",
     )
     p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
-    if a.n < 1 or not (a.seconds > 0 and math.isfinite(a.seconds)) or a.threads < 1:
-        p.error(
-            f"-n and --threads must be >= 1 and --seconds finite and > 0, got {a.n}, "
-            f"{a.threads} and {a.seconds}"
-        )
+    check_batch(p, a)
     try:
         specs = parse_controllers(a.controllers)
         spreads = _floats("--spreads", a.spreads, 1.0)  # a factor 1 - s must stay positive

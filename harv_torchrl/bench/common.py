@@ -3,7 +3,9 @@ and the fresh-process runner every measured cell goes through."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import os
 import platform
 import resource
@@ -56,6 +58,30 @@ def sizes_arg(text: str) -> list[int]:
     if not values or min(values) < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: sizes must be integers >= 1")
     return values
+
+
+def batch_parser(description: str, controllers: str) -> argparse.ArgumentParser:
+    """The arguments of a bench that flies controllers on a held-out batch (as ``harv
+    evaluate`` names it): ``--controllers`` (default ``controllers``), ``--scenario``, ``-n``,
+    ``--seed``, ``--seconds`` and ``--threads``; checked by :func:`check_batch`."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--controllers", default=controllers)
+    p.add_argument("--scenario", default="departures", choices=("seed", "departures", "spins"))
+    p.add_argument("-n", type=int, default=100)
+    p.add_argument("--seed", type=int, default=2)
+    p.add_argument("--seconds", type=float, default=40.0)
+    p.add_argument("--threads", type=int, default=1)
+    return p
+
+
+def check_batch(p: argparse.ArgumentParser, a: argparse.Namespace) -> None:
+    """``p.error`` (exit 2, the values named) unless :func:`batch_parser`'s ``-n`` and
+    ``--threads`` are at least 1 and ``--seconds`` is finite and positive."""
+    if a.n < 1 or not (a.seconds > 0 and math.isfinite(a.seconds)) or a.threads < 1:
+        p.error(
+            f"-n and --threads must be >= 1 and --seconds finite and > 0, got {a.n}, "
+            f"{a.threads} and {a.seconds}"
+        )
 
 
 def rate(

@@ -22,7 +22,6 @@ attack flown in it (docs/experiments.md, "Where the altitude goes").
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -30,6 +29,7 @@ from pathlib import Path
 import torch
 
 from ..envs.terms import RecoveryCriteria, recovery_errors
+from .common import batch_parser, check_batch
 
 #: The recovered condition's parts, in :func:`~harv_torchrl.envs.terms.recovery_margins` order.
 PARTS: tuple[str, ...] = ("rate", "alpha", "beta", "bank")
@@ -192,22 +192,12 @@ def plot_aircraft(flights: dict, i: int, path: Path, *, seconds: float = 12.0) -
 def main(argv: list[str] | None = None) -> None:
     from ..controllers import parse_controllers
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--controllers", default="smc,rl=docs/policies/smooth/seed0")
-    p.add_argument("--scenario", default="departures", choices=("seed", "departures", "spins"))
-    p.add_argument("-n", type=int, default=100)
-    p.add_argument("--seed", type=int, default=2)
-    p.add_argument("--seconds", type=float, default=40.0)
+    p = batch_parser(__doc__.splitlines()[0], "smc,rl=docs/policies/smooth/seed0")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--figure", type=Path, default=None, help="PNG of one aircraft's flights")
     p.add_argument("--aircraft", type=int, default=0, help="the aircraft --figure draws")
-    p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
-    if a.n < 1 or not (a.seconds > 0 and math.isfinite(a.seconds)) or a.threads < 1:
-        p.error(
-            f"-n and --threads must be >= 1 and --seconds finite and > 0, got {a.n}, "
-            f"{a.threads} and {a.seconds}"
-        )
+    check_batch(p, a)
     if not 0 <= a.aircraft < a.n:
         p.error(f"--aircraft must be in [0, {a.n - 1}] (-n {a.n}), got {a.aircraft}")
     try:

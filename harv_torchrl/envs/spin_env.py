@@ -164,15 +164,10 @@ class HarvSpinEnv(EnvBase):
         h = state["plant_state"][:, H : H + 1]
         return throttle_thrust(h, idle, state["throttle"], self.max_thrust)
 
-    def set_reference_states(
-        self,
-        states: torch.Tensor,
-        surfaces: torch.Tensor,
-        targets: torch.Tensor,
-        share: float,
-    ) -> None:
-        """Start a ``share`` of the episodes from the given body states, surfaces and targets
-        (:meth:`.resets.ResetSampler.set_reference`), from the next reset on."""
+    def set_reference_states(self, states, surfaces, targets, share: float) -> None:
+        """Start a ``share`` of the episodes from the given ``(M, 13)`` body states, ``(M, 3)``
+        surfaces and ``(M, 3)`` targets (:meth:`.resets.ResetSampler.set_reference`), from
+        the next reset on."""
         was = self.resets.reference_share
         self.resets.set_reference(states, surfaces, targets, share)
         if share > 0 or was > 0:  # the pool of fresh starts was drawn without them (or with)
