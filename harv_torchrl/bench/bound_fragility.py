@@ -47,8 +47,6 @@ from .common import batch_parser, check_batch
 
 #: Control periods of delay in the ``delay`` condition.
 DELAY: int = 1
-
-
 #: The noise's grid (s): one draw per aircraft and surface for every interval of it.
 NOISE_GRID: float = 0.1
 
@@ -205,10 +203,9 @@ def measure(
     delay conditions) and the aircraft flown."""
     from ..controllers import controller_names, make_controller
     from ..dynamics import rate_bounds
-    from ..envs import HarvSpinEnv
-    from ..evaluation.bounds import load_bound
+    from ..evaluation.bounds import load_bound, optimised_rows
     from ..evaluation.open_loop import OpenLoop
-    from ..evaluation.scenarios import EVAL_TARGET_ALPHA, control_period_of, scenario_aircraft
+    from ..evaluation.scenarios import control_period_of, scenario_aircraft, states_env
     from ..evaluation.simulate import simulate
 
     aircraft = scenario_aircraft(scenario, n, seed=seed)
@@ -217,8 +214,7 @@ def measure(
         raise ValueError(
             f"no stored bound for {scenario} -n {n} --seed {seed} (harv optimal computes one)"
         )
-    own = torch.tensor([s.startswith("optimiser") for s in bound["source"]])
-    idx = own.nonzero().flatten()
+    idx = optimised_rows(bound)
     if idx.numel() == 0:
         raise ValueError(f"the bound of {scenario} -n {n} holds no optimised history to replay")
     best = bound["altitude_lost_ft"][idx]
@@ -230,13 +226,10 @@ def measure(
     rates = rate_excess(commands, start, period, switch, rate_bounds(dtype=torch.float64))
 
     def fly(ctrl, env_kw: dict, sigma: float):
-        env = HarvSpinEnv(
-            num_envs=idx.numel(),
-            reset_mode="states",
-            initial_states=aircraft.states[idx],
-            initial_surfaces=surfaces,
-            target_alpha=EVAL_TARGET_ALPHA,
-            max_seconds=seconds,
+        env = states_env(
+            aircraft.states[idx],
+            surfaces,
+            seconds=seconds,
             seed=draw_seed,
             control_period=control_period_of(ctrl),
             **env_kw,

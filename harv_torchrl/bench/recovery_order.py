@@ -108,7 +108,7 @@ def measure(
     on the bound's own aircraft then, module docstring); and each one's ``(record, period,
     aircraft indices)`` for :func:`plot_aircraft`."""
     from ..controllers import controller_names, make_controller
-    from ..evaluation.bounds import load_bound
+    from ..evaluation.bounds import load_bound, optimised_rows
     from ..evaluation.open_loop import OpenLoop
     from ..evaluation.scenarios import control_period_of, scenario_aircraft
     from ..evaluation.simulate import simulate
@@ -116,10 +116,10 @@ def measure(
     aircraft = scenario_aircraft(scenario, n, seed=seed)
     n = aircraft.states.shape[0]
     bound = load_bound(aircraft.states)
-    own = None if bound is None else [s.startswith("optimiser") for s in bound["source"]]
-    if not any(own or ()):
+    own = None if bound is None else optimised_rows(bound)
+    if own is None or own.numel() == 0:
         bound = None  # no stored history replays: fly every aircraft, no best-known row
-    idx = torch.arange(n) if bound is None else torch.tensor(own).nonzero().flatten()
+    idx = torch.arange(n) if bound is None else own
     rows, flights = {}, {}
     for spec, name in controller_names(controllers).items():
         ctrl = make_controller(spec)

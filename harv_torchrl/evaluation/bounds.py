@@ -88,6 +88,14 @@ def load_bound(states: torch.Tensor, path: str | Path | None = None) -> dict | N
     return data
 
 
+def optimised_rows(bound: dict) -> torch.Tensor:
+    """Indices of the rows whose best known is the optimiser's own history (``source``
+    "optimiser (...)"), the only ones whose stored history replays to the recovery measured;
+    for the others the best is a warm start's closed-loop flight."""
+    own = [s.startswith("optimiser") for s in bound["source"]]
+    return torch.tensor(own, dtype=torch.bool).nonzero().flatten()
+
+
 def ratio(lost: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
     """Altitude lost over the best known, per aircraft (NaN where either is undefined)."""
     return torch.where(
@@ -95,4 +103,12 @@ def ratio(lost: torch.Tensor, bound: torch.Tensor) -> torch.Tensor:
     )
 
 
-__all__ = ["SHIPPED", "bound_key", "bound_path", "bound_problem", "load_bound", "ratio"]
+__all__ = [
+    "SHIPPED",
+    "bound_key",
+    "bound_path",
+    "bound_problem",
+    "load_bound",
+    "optimised_rows",
+    "ratio",
+]

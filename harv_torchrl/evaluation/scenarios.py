@@ -168,10 +168,17 @@ def states_env(
     seed: int = 0,
     compile_plant: bool | str = False,
     throttle: bool = False,
+    **options,
 ) -> HarvSpinEnv:
     """One aircraft per row of ``states`` (body, ``(n, 13)``), alpha_d = 0.3 rad, the ground
     a failure; ``robust`` adds :data:`ROBUST_SPREAD` and rate-limited surfaces (and engine
-    spool-up with ``throttle``)."""
+    spool-up with ``throttle``). ``options``: other env options, or these replaced (e.g.
+    ``param_spread``, ``actuator``, ``action_delay``)."""
+    kw = {
+        "param_spread": ROBUST_SPREAD if robust else None,
+        "actuator": "rate_limited" if robust else "ideal",
+        **options,
+    }
     return HarvSpinEnv(
         num_envs=states.shape[0],
         reset_mode="states",
@@ -179,12 +186,11 @@ def states_env(
         initial_surfaces=surfaces,
         target_alpha=EVAL_TARGET_ALPHA,
         max_seconds=seconds,
-        param_spread=ROBUST_SPREAD if robust else None,
-        actuator="rate_limited" if robust else "ideal",
         seed=seed,
         control_period=control_period,
         compile_plant=compile_plant,
         throttle=throttle,
+        **kw,
     )
 
 
