@@ -62,4 +62,10 @@ demos:
                               # same draws (e.g. rl=docs/policies/latch_tracking/seed0; null: off)
   resets: 0.0                 # share of PPO's episodes started from a state of a demonstrated
                               # recovery, before its recovery (reference state initialisation; 0: off)
+# Temporally correlated exploration (harv_torchrl.training.colored_noise): PPO's samples drawn
+# from Gaussian sequences with a 1/f**color spectrum, per aircraft and surface, instead of
+# independently each control period (Hollenstein et al., AAAI 2024: 0.5 best for PPO on average).
+exploration:
+  color: 0.0                  # 0: white noise (TorchRL's own sampling); 1: pink; 2: red
+  horizon: 1024               # control periods per drawn sequence (the lowest frequency)
 critic_warmup_iters: 5        # PPO iterations that fit only the critic after a warm start

@@ -88,6 +88,13 @@ DEMOS: Schema = {
     "visited": Field("str", null=True, default=None),
     "resets": _num(0, 1, default=0.0),
 }
+#: ``algo.exploration``: colored noise for PPO's collection (:mod:`.colored_noise`); the
+#: color is the spectrum's exponent (0 white, TorchRL's own sampling; 1 pink), the horizon the
+#: block of control periods each sequence is drawn for.
+EXPLORATION: Schema = {
+    "color": _num(0, 4, default=0.0),
+    "horizon": _int(2, 100_000, default=1024),
+}
 ALGO: Schema = {
     "name": Field("str", null=True, default=None),
     "lr": _num(0, 1, True),
@@ -108,6 +115,7 @@ ALGO: Schema = {
     "critic_input": Field("str", choices=CRITIC_INPUTS, default="observation"),
     "teacher": TEACHER,
     "demos": DEMOS,
+    "exploration": EXPLORATION,
     "critic_warmup_iters": _int(0, 1_000_000, default=0),
     "apg": APG,
 }
@@ -219,6 +227,11 @@ def validate_smoothness(block: Mapping | None) -> dict:
     return check_block("algo.smoothness.", plain(block), SMOOTHNESS, error=ConfigError)
 
 
+def validate_exploration(block: Mapping | None) -> dict:
+    """``algo.exploration`` checked against :data:`EXPLORATION` and completed."""
+    return check_block("algo.exploration.", plain(block), EXPLORATION, error=ConfigError)
+
+
 def validate_demos(block: Mapping | None) -> dict:
     """``algo.demos`` checked against :data:`DEMOS` and completed."""
     return check_block("algo.demos.", plain(block), DEMOS, error=ConfigError)
@@ -325,6 +338,11 @@ def validate_config(cfg) -> Checked:
             "algo.demos applies to PPO and the warm start, not algo=apg; set algo.demos.n=0",
         )
         require(
+            algo["exploration"]["color"] == 0,
+            "algo.exploration is PPO's collection noise, not algo=apg's; set "
+            "algo.exploration.color=0",
+        )
+        require(
             not smooth,
             "algo.smoothness applies to PPO and the warm start, not algo=apg; set its "
             "temporal and spatial to 0",
@@ -353,6 +371,7 @@ __all__ = [
     "BEHAVIOUR_LOG_PROB",
     "DEMOS",
     "EVAL",
+    "EXPLORATION",
     "SMOOTHNESS",
     "TEACHER",
     "TEACHERS",
@@ -366,6 +385,7 @@ __all__ = [
     "validate_apg",
     "validate_config",
     "validate_demos",
+    "validate_exploration",
     "validate_logger",
     "validate_smoothness",
     "validate_teacher",

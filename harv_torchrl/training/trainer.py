@@ -41,6 +41,7 @@ from ..policies.policy_io import export_policy, find_obs_norm
 from ..transforms.surface_rate import find_command_transform
 from . import checkpoint as ckpt
 from .builders import make_env, make_logger, make_loss, make_optimizer
+from .colored_noise import exploration_policy
 from .demo_loss import DemoLoss
 from .logging import RunLogger, flat_config, objective
 from .periodic_eval import BEST_FILES, PeriodicEval, selection_settings
@@ -88,6 +89,15 @@ class Trainer:
         self.recurrent = recurrent_module(self.actor) is not None
         for t in recurrent_transforms(self.actor):
             self.env.append_transform(t)
+        # What the collector flies: the actor, or the actor with colored noise (.colored_noise).
+        self.explorer = exploration_policy(
+            self.actor,
+            self.algo["exploration"],
+            n_envs=self.env.batch_size.numel(),
+            seed=int(cfg.seed),
+            recurrent=self.recurrent,
+            device=self.device,
+        )
         self.loss, self.gae = make_loss(self.algo, self.actor, self.critic)
         self.optim = make_optimizer(self.loss, self.algo)
         self.smoothness = Smoothness(self.actor, self.algo["smoothness"], recurrent=self.recurrent)
@@ -333,7 +343,9 @@ class Trainer:
 
     def _ppo_steps(self, remaining: int):
         """:func:`.ppo_update.ppo_iterations` of :meth:`_update` (lazy, like any generator)."""
-        return ppo_iterations(self.env, self.actor, self.algo, remaining, self.device, self._update)
+        return ppo_iterations(
+            self.env, self.explorer, self.algo, remaining, self.device, self._update
+        )
 
     def _apg_steps(self, remaining: int, stop: Callable[[], bool]):
         """APG windows: ``(frames, stats)`` per differentiated window (:mod:`.apg`)."""
