@@ -301,7 +301,7 @@ def main(argv: list[str] | None = None) -> None:
         default=True,
         help="the rate-limited and delay conditions (--no-fixed: without them)",
     )
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--json", type=Path, default=None, help="also write the rows as strict JSON")
     a = p.parse_args(argv)
     check_batch(p, a)
     try:

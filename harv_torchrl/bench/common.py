@@ -65,12 +65,23 @@ def batch_parser(description: str, controllers: str) -> argparse.ArgumentParser:
     evaluate`` names it): ``--controllers`` (default ``controllers``), ``--scenario``, ``-n``,
     ``--seed``, ``--seconds`` and ``--threads``; checked by :func:`check_batch`."""
     p = argparse.ArgumentParser(description=description)
-    p.add_argument("--controllers", default=controllers)
-    p.add_argument("--scenario", default="departures", choices=("seed", "departures", "spins"))
-    p.add_argument("-n", type=int, default=100)
-    p.add_argument("--seed", type=int, default=2)
-    p.add_argument("--seconds", type=float, default=40.0)
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument(
+        "--controllers",
+        default=controllers,
+        help=f"comma list, as harv evaluate's (smc, pare, rl=RUN_DIR, ...; default {controllers})",
+    )
+    p.add_argument(
+        "--scenario",
+        default="departures",
+        choices=("seed", "departures", "spins"),
+        help="the held-out batch (default departures)",
+    )
+    p.add_argument("-n", type=int, default=100, help="aircraft of the batch (default 100)")
+    p.add_argument("--seed", type=int, default=2, help="the batch's draw (default 2)")
+    p.add_argument(
+        "--seconds", type=float, default=40.0, help="flight after handover, s (default 40)"
+    )
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     return p
 
 

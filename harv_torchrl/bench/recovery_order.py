@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> None:
     from ..controllers import parse_controllers
 
     p = batch_parser(__doc__.splitlines()[0], "smc,rl=docs/policies/smooth/seed0")
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     p.add_argument("--figure", type=Path, default=None, help="PNG of one aircraft's flights")
     p.add_argument("--aircraft", type=int, default=0, help="the aircraft --figure draws")
     a = p.parse_args(argv)
