@@ -22,13 +22,15 @@ def training_state(
     env,
     config: str,
     best: dict | None = None,
+    generators: dict | None = None,
 ) -> dict:
     """A training checkpoint (``kind: training``): the networks, the optimiser (PPO's Adam or
     the APG state), the observation normaliser, the torch and env generators, the config
     (YAML) and ``best`` (``{"score": [...], "selection": {...}}``: the score ``best_policy.pt``
     was kept with and the settings it was scored under,
-    :func:`~.periodic_eval.selection_settings`; None until an evaluation keeps a policy), so a
-    resumed run continues where this one stopped."""
+    :func:`~.periodic_eval.selection_settings`; None until an evaluation keeps a policy) and
+    the states of any other ``generators`` (``{name: torch.Generator}``, e.g. the colored
+    exploration's), so a resumed run continues where this one stopped."""
     return {
         "format": FORMAT,
         "kind": "training",
@@ -42,6 +44,7 @@ def training_state(
         "env_rng": env.base_env.rng.get_state(),
         "config": config,
         "best": best,
+        "generators": {k: g.get_state() for k, g in (generators or {}).items()},
     }
 
 
@@ -57,6 +60,7 @@ def restore_training(
     critic_input,
     action: str = "position",
     rate_scale: float = 1.0,
+    generators: dict | None = None,
 ) -> tuple[int, int, dict]:
     """Load a :func:`training_state` into these objects (in place, generators included); returns
     its ``(frames, iteration, saved)``: ``saved`` its ``config`` (YAML), its ``best`` (None in
@@ -64,7 +68,9 @@ def restore_training(
     policy export, networks of another shape (``hidden``, ``critic_input``, ``action``: this
     run's, named in the error; ``net.action`` and, for rates, ``net.rate_scale`` are compared with
     the saved config's too, since ``rate`` and ``position_observed`` networks have one shape),
-    or a ``config`` or ``best`` of the wrong shape is a :class:`CheckpointError`."""
+    or a ``config`` or ``best`` of the wrong shape is a :class:`CheckpointError`. Each of
+    ``generators`` that the checkpoint holds a state for gets it; the others (a checkpoint
+    written before the generator existed, or without it) keep their own seeding."""
     file = resolve(path)
     obj = load(file)
     if obj.get("kind") != "training":
@@ -97,6 +103,10 @@ def restore_training(
         obs_norm.load_state_dict(obj["obs_norm"])
     torch.set_rng_state(obj["torch_rng"])
     env.base_env.rng.set_state(obj["env_rng"])
+    saved_generators = obj.get("generators") or {}
+    for name, generator in (generators or {}).items():
+        if name in saved_generators:
+            generator.set_state(saved_generators[name])
     config, best = obj.get("config"), obj.get("best")
     if config is not None and not isinstance(config, str):
         raise CheckpointError(f"checkpoint {str(file)!r}: config is not YAML text")

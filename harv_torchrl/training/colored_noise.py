@@ -31,13 +31,32 @@ from collections.abc import Mapping
 import torch
 from tensordict.nn import TensorDictModuleBase
 from torch.distributions.utils import _sum_rightmost
+from torchrl.envs.utils import ExplorationType, exploration_type
 
 from ..checks import ConfigError
 from .schema import validate_exploration
 
-#: Offset of the noise generator's seed from the run's (its own stream: the env and the
-#: actor's draws stay the same with it on).
+#: Offset of the noise generator's seed from the run's: a stream of its own, so the env's
+#: draws stay the same with it on (the global torch stream does not: the collector no longer
+#: draws the actions from it, so what draws from it later, such as the minibatch order, shifts).
 SEED_OFFSET: int = 7_919
+
+
+def spectrum(steps: int, color: float) -> tuple[torch.Tensor, torch.Tensor, list[int]]:
+    """The real FFT's amplitudes of :func:`colored_noise` ``(steps // 2 + 1,)`` (float64):
+    ``s_k = max(f_k, 1/steps) ** (-color / 2)``; each term's weight in the samples' variance
+    (4, and 2 for the real terms); and the real terms' indices (zero, and Nyquist for even
+    ``steps``). A sample's variance before normalising is ``(weight * s**2).sum() / steps**2``."""
+    if steps < 2:
+        raise ValueError(f"colored noise needs at least 2 steps, got {steps}")
+    if not 0.0 <= color <= 4.0:
+        raise ValueError(f"color={color} is not within [0, 4]")
+    f = torch.fft.rfftfreq(steps, dtype=torch.float64)
+    s = f.clamp(min=1.0 / steps).pow(-color / 2.0)
+    real_terms = [0] + ([s.numel() - 1] if steps % 2 == 0 else [])
+    weight = torch.full_like(s, 4.0)
+    weight[real_terms] = 2.0
+    return s, weight, real_terms
 
 
 def colored_noise(
@@ -49,27 +68,18 @@ def colored_noise(
     exactly N(0, 1) (normalised by the spectrum's theoretical, not the draw's empirical,
     variance).
 
-    Each frequency ``k`` of the real FFT gets an amplitude ``s_k = max(f_k, 1/steps) **
-    (-color / 2)`` times a standard complex Gaussian; the zero and (even ``steps``) Nyquist
-    terms are real, with a real part of variance 2 so that they carry their share. The
-    inverse FFT's sample variance is then ``(2 s_0^2 + 4 sum_{0<k<K} s_k^2 + 2 s_K^2) /
-    steps^2`` (``K = steps / 2``), the same at every ``t``."""
-    if steps < 2:
-        raise ValueError(f"colored noise needs at least 2 steps, got {steps}")
-    if not 0.0 <= color <= 4.0:
-        raise ValueError(f"color={color} is not within [0, 4]")
-    f = torch.fft.rfftfreq(steps, dtype=torch.float64)
-    s = f.clamp(min=1.0 / steps).pow(-color / 2.0)
-    n_freq = s.numel()
-    re = torch.randn(*shape, n_freq, generator=generator, dtype=torch.float64)
-    im = torch.randn(*shape, n_freq, generator=generator, dtype=torch.float64)
-    real_terms = [0] + ([n_freq - 1] if steps % 2 == 0 else [])
+    Each frequency ``k`` of the real FFT gets its :func:`spectrum` amplitude ``s_k`` times a
+    standard complex Gaussian; the zero and (even ``steps``) Nyquist terms are real, with a
+    real part of variance 2 so that they carry their share. The inverse FFT's sample variance
+    is then ``(2 s_0^2 + 4 sum_{0<k<K} s_k^2 + 2 s_K^2) / steps^2`` (``K = steps / 2``), the
+    same at every ``t``. Float32."""
+    s, weight, real_terms = spectrum(steps, color)
+    re = torch.randn(*shape, s.numel(), generator=generator, dtype=torch.float64)
+    im = torch.randn(*shape, s.numel(), generator=generator, dtype=torch.float64)
     for k in real_terms:  # the zero and Nyquist terms of a real signal are real
         re[..., k] *= 2**0.5
         im[..., k] = 0.0
     x = torch.fft.irfft(torch.complex(re * s, im * s), n=steps)
-    weight = torch.full_like(s, 4.0)
-    weight[real_terms] = 2.0
     sigma = (weight * s.square()).sum().sqrt() / steps
     return (x / sigma).float()
 
@@ -78,8 +88,9 @@ class ColoredExploration(TensorDictModuleBase):
     """The collection policy of ``actor`` (a TanhNormal ``ProbabilisticActor``) with colored
     noise: it writes ``"action"`` and the actor's log-probability key as the actor does, the
     pre-tanh sample drawn from ``n_envs`` aircraft's sequences at their ``step_count``. The
-    actor's parameters are shared, so PPO's updates act on the next collection at once.
-    Deterministic evaluation uses ``actor`` itself."""
+    actor's parameters are shared, so PPO's updates act on the next collection at once. Under
+    any exploration type but TorchRL's ``RANDOM`` (the collector's) it is the actor itself,
+    so a deterministic evaluation of it adds no noise."""
 
     def __init__(
         self,
@@ -131,6 +142,8 @@ class ColoredExploration(TensorDictModuleBase):
                 "colored exploration reads each aircraft's \"step_count\" (TorchRL's "
                 "StepCounter, which training.builders.make_env appends)"
             )
+        if exploration_type() not in (None, ExplorationType.RANDOM):
+            return self.actor(td)
         dist = self.actor.get_dist(td)  # writes loc and scale
         base = dist.root_dist
         eps = self.noise(td["step_count"]).reshape(base.loc.shape).to(base.loc)
@@ -162,4 +175,4 @@ def exploration_policy(
     )
 
 
-__all__ = ["SEED_OFFSET", "ColoredExploration", "colored_noise", "exploration_policy"]
+__all__ = ["SEED_OFFSET", "ColoredExploration", "colored_noise", "exploration_policy", "spectrum"]

@@ -93,7 +93,7 @@ DEMOS: Schema = {
 #: block of control periods each sequence is drawn for.
 EXPLORATION: Schema = {
     "color": _num(0, 4, default=0.0),
-    "horizon": _int(2, 100_000, default=1024),
+    "horizon": _int(2, 10_000, default=1024),  # training episodes are 600 periods by default
 }
 ALGO: Schema = {
     "name": Field("str", null=True, default=None),
@@ -357,6 +357,10 @@ def validate_config(cfg) -> Checked:
         f"net.action={net['action']} observes or commands the three surfaces only; "
         "env.throttle=true adds a throttle action it does not cover (set net.action=position "
         "or env.throttle=false)",
+    )
+    require(
+        algo["exploration"]["color"] == 0 or net["recurrent"] is None,
+        "algo.exploration.color > 0 supports MLP policies only (net.recurrent must be null)",
     )
     if algo["demos"]["n"] > 0:  # before any env, bank or bound is built
         check_demos_fit(net["recurrent"], env.throttle, env.control_period)

@@ -41,7 +41,7 @@ from ..policies.policy_io import export_policy, find_obs_norm
 from ..transforms.surface_rate import find_command_transform
 from . import checkpoint as ckpt
 from .builders import make_env, make_logger, make_loss, make_optimizer
-from .colored_noise import exploration_policy
+from .colored_noise import ColoredExploration, exploration_policy
 from .demo_loss import DemoLoss
 from .logging import RunLogger, flat_config, objective
 from .periodic_eval import BEST_FILES, PeriodicEval, selection_settings
@@ -206,6 +206,11 @@ class Trainer:
             optimizer=self.apg if self.apg is not None else self.optim,
             obs_norm=self.obs_norm,
             env=self.env,
+            generators=(
+                {"exploration": self.explorer.generator}
+                if isinstance(self.explorer, ColoredExploration)
+                else None
+            ),
         )
 
     # ---------------------------------------------------------------- loop

@@ -19,6 +19,7 @@ from harv_torchrl.training.colored_noise import (
     ColoredExploration,
     colored_noise,
     exploration_policy,
+    spectrum,
 )
 from harv_torchrl.training.schema import validate_exploration
 from harv_torchrl.training.trainer import Trainer
@@ -61,6 +62,34 @@ def test_correlation_in_time_grows_with_the_color():
         lag1.append(float((x[:, 1:] * x[:, :-1]).mean()))
     assert abs(lag1[0]) < 0.02
     assert lag1[1] > 0.2 and lag1[2] > lag1[1] + 0.2 and lag1[3] > 0.9
+
+
+@pytest.mark.parametrize("steps", [2, 3, 4, 5, 7, 8, 17, 256])
+@pytest.mark.parametrize("color", [0.0, 0.5, 1.0, 2.0, 4.0])
+def test_the_normalisation_is_exact_at_every_sample(steps, color):
+    """Each FFT term pushed through the inverse FFT alone, its variance share summed: with the
+    real parts of variance 2 on the real terms (zero; Nyquist for even lengths) and 1 elsewhere,
+    the imaginary parts 1 elsewhere and 0 there, every sample's variance over the closed-form
+    normaliser is 1 to rounding, odd and even lengths alike."""
+    s, weight, real_terms = spectrum(steps, color)
+    var = torch.zeros(steps, dtype=torch.float64)
+    for k in range(s.numel()):
+        unit = torch.zeros(s.numel(), dtype=torch.complex128)
+        unit[k] = s[k]
+        var += (2.0 if k in real_terms else 1.0) * torch.fft.irfft(unit, n=steps).square()
+        if k not in real_terms:
+            unit[k] = 1j * s[k]
+            var += torch.fft.irfft(unit, n=steps).square()
+    sigma2 = float((weight * s.square()).sum()) / steps**2
+    assert torch.allclose(var / sigma2, torch.ones(steps, dtype=torch.float64), atol=1e-10)
+
+
+@pytest.mark.parametrize("steps", [7, 8])
+def test_short_red_sequences_are_standard_normal_too(steps):
+    """Where the zero and Nyquist terms carry most of the variance (color 2, 7 and 8 samples),
+    20,000 draws still have variance 1 at every sample: their real parts' factor is applied."""
+    x = colored_noise((20_000,), steps, 2.0, generator=torch.Generator().manual_seed(1)).double()
+    assert torch.allclose(x.var(0), torch.ones(steps, dtype=torch.float64), atol=0.04)
 
 
 def test_bad_arguments_are_refused():
@@ -108,17 +137,37 @@ def test_the_draws_are_the_sequences_at_each_step_count(actor):
         assert torch.equal(explorer.eps, first)  # the same sequences along an episode
         dist = actor.get_dist(_td(n, t))
         pre = dist.root_dist.loc + dist.root_dist.scale * first[:, :, t]
-        assert torch.allclose(td["action"], dist.transforms[0](pre), atol=1e-6)
-        assert torch.allclose(td["action_log_prob"], dist.log_prob(td["action"]), atol=1e-3)
+        # TorchRL's own sample-and-score of that pre-tanh value (no tanh inverted)
+        dist.base_dist.sample = lambda shape=(), pre=pre: pre
+        action, log_prob = dist.sample_and_log_prob()
+        assert torch.equal(td["action"], action)
+        assert torch.allclose(td["action_log_prob"], log_prob, atol=1e-6)
     dist = actor.get_dist(_td(n, 0))
     pre = dist.root_dist.loc + dist.root_dist.scale * first[:, :, 0]
     assert torch.allclose(out0["action"], dist.transforms[0](pre), atol=1e-6)
     explorer(_td(n, 0))  # every aircraft starts an episode: fresh sequences
     assert not torch.equal(explorer.eps, first)
+    before = explorer.eps.clone()
     explorer(_td(n, horizon))  # a block's end within an episode: fresh too
+    assert not torch.equal(explorer.eps, before)
     again = explorer.eps.clone()
-    explorer(_td(n, horizon + 1))
+    td = explorer(_td(n, horizon + 1))  # ... read from its second sample on
     assert torch.equal(explorer.eps, again)
+    dist = actor.get_dist(_td(n, horizon + 1))
+    pre = dist.root_dist.loc + dist.root_dist.scale * again[:, :, 1]
+    assert torch.allclose(td["action"], dist.transforms[0](pre), atol=1e-6)
+
+
+def test_a_deterministic_evaluation_of_it_adds_no_noise(actor):
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    explorer = ColoredExploration(actor, n_envs=2, color=1.0, horizon=8, seed=0)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a = explorer(_td(2, 3))["action"]
+        b = actor(_td(2, 3))["action"]
+    assert torch.equal(a, b)
+    with set_exploration_type(ExplorationType.RANDOM):
+        assert not torch.equal(explorer(_td(2, 3))["action"], b)
 
 
 def test_only_the_aircraft_at_a_new_block_redraw(actor):
@@ -187,27 +236,42 @@ def test_a_tiny_run_collects_with_colored_noise(tmp_path):
     """The default warm start, then PPO collecting with pink noise: the collector flies the
     explorer, every iteration's collected log-probabilities are the loss's own (no frame more
     than a nat apart), and the policy iterations step."""
-    cfg = _cfg(
-        [
-            "algo.exploration.color=1.0",
-            "algo.exploration.horizon=16",
-            "eval.every=100",
-            "eval.validation.n=0",
-        ]
-    )
+    extra = [
+        "algo.exploration.color=1.0",
+        "algo.exploration.horizon=16",
+        "eval.every=100",
+        "eval.validation.n=0",
+    ]
+    cfg = _cfg(extra)
     trainer = Trainer(cfg, tmp_path / "run")
     assert isinstance(trainer.explorer, ColoredExploration)
     assert trainer.explorer.actor is trainer.actor
+    built = trainer.explorer.generator.get_state()
+    calls = []
+    noise = trainer.explorer.noise
+    trainer.explorer.noise = lambda steps: calls.append(steps.clone()) or noise(steps)
     trainer.fit()
+    # the collector flew it: once per control period of every collected step (and a dry run)
+    assert len(calls) >= 3 * 64 // 4
+    assert not torch.equal(trainer.explorer.generator.get_state(), built)
     assert len(trainer.history) == 3
     for stats in trainer.history:
         assert stats["losses/unscorable_fraction"] == 0.0
     assert all(math.isfinite(s["losses/policy"]) for s in trainer.history[1:])
     assert trainer.history[-1]["losses/approx_kl"] > 0
+    # the checkpoint keeps the noise's stream, and a resumed run continues it
+    saved = trainer.explorer.generator.get_state()
+    resumed = Trainer(_cfg([*extra, f"resume={tmp_path / 'run'}"]), tmp_path / "resumed")
+    assert torch.equal(resumed.explorer.generator.get_state(), saved)
+
+
+def test_a_recurrent_net_is_refused_before_any_work(tmp_path):
+    with pytest.raises(ConfigError, match="algo.exploration.color > 0 supports MLP policies"):
+        Trainer(_cfg(["net=gru", "algo.exploration.color=0.5"]), tmp_path)
 
 
 def test_apg_refuses_it(tmp_path):
-    with pytest.raises(ConfigError, match="not algo=apg"):
+    with pytest.raises(ConfigError, match="algo.exploration is PPO's collection noise"):
         cfg = _cfg(
             ["algo=apg", "env=spin", "algo.exploration.color=1.0"],
             base=[o for o in TINY if not o.startswith(("env.departure", "algo.teacher"))],
