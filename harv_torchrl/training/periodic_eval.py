@@ -159,10 +159,10 @@ class PeriodicEval:
             ]
             out[f"{prefix}altitude_lost_p50_ft"] = p50 if p50 is not None else float("nan")
             out[f"{prefix}time_to_recover_p50_s"] = s["time_to_recover_s"]["p50"] or float("nan")
-            logs.append(math.log(p50) if p50 else math.inf)
+            logs.append(p50)
         tv = m["control_total_variation"].double()
         out["total_variation_p90_rad"] = float(torch.nanquantile(tv, 0.9)) if len(tv) else 0.0
-        out["altitude_score"] = -sum(logs) / len(logs)
+        out["altitude_score"] = altitude_score(logs)
         out["smoothness_penalty"] = smoothness_penalty(
             out["total_variation_p90_rad"], weight, float(val.get("tv_allowance", 10.0))
         )
@@ -253,6 +253,20 @@ def eval_score(m: dict) -> tuple:
     if m["recovered"]:
         return (1, -m["altitude_lost_ft"])
     return (0, m["min_altitude_ft"])
+
+
+#: The smallest median altitude lost a validation score counts (ft): a median at or below it
+#: (an aircraft that recovers without losing height, or climbs) scores as this.
+ALTITUDE_FLOOR_FT: float = 1.0
+
+
+def altitude_score(medians: list) -> float:
+    """Minus the mean of ln(median altitude lost, ft) over the validation's groups, each median
+    floored at :data:`ALTITUDE_FLOOR_FT` (a median climb scores as the floor, where its log
+    is undefined); ``-inf`` when any group has no median (none of it recovered)."""
+    if any(m is None or math.isnan(m) for m in medians):
+        return -math.inf
+    return -sum(math.log(max(float(m), ALTITUDE_FLOOR_FT)) for m in medians) / len(medians)
 
 
 def smoothness_penalty(total_variation: float, weight: float, allowance: float) -> float:

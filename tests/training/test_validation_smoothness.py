@@ -10,7 +10,7 @@ from hydra import compose, initialize_config_dir
 
 from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
-from harv_torchrl.training.periodic_eval import eval_score, smoothness_penalty
+from harv_torchrl.training.periodic_eval import altitude_score, eval_score, smoothness_penalty
 from harv_torchrl.training.trainer import Trainer
 
 from .conftest import TINY
@@ -27,6 +27,18 @@ def test_penalty_against_hand_computed_values():
     assert smoothness_penalty(9.99, 1.0, 10.0) == 0.0  # within the allowance: free
     assert smoothness_penalty(500.0, 0.0, 10.0) == 0.0  # off
     assert smoothness_penalty(float("nan"), 0.25, 10.0) == math.inf  # never kept over a number
+
+
+def test_the_altitude_score_against_hand_computed_values():
+    """Minus the mean ln median of the groups; a median climb (or no loss at all) scores as the
+    1-ft floor, where ln is undefined (a validation whose group median climbed once crashed a
+    run with a math domain error); a group with no recovery scores -inf."""
+    assert altitude_score([500.0, 3000.0]) == pytest.approx(-(math.log(500) + math.log(3000)) / 2)
+    assert altitude_score([-20.0, 100.0]) == pytest.approx(-math.log(100) / 2)
+    assert altitude_score([0.0, 100.0]) == altitude_score([0.5, 100.0])
+    assert altitude_score([-20.0, 100.0]) > altitude_score([50.0, 100.0])
+    assert altitude_score([None, 100.0]) == -math.inf
+    assert altitude_score([float("nan")]) == -math.inf
 
 
 def test_a_smoother_policy_is_kept_over_a_jerkier_one_that_loses_a_little_less():
