@@ -37,6 +37,20 @@ TINY = [
 ]
 
 
+def tiny_config(extra=(), base=TINY):
+    """The composed training config of ``base`` (default :data:`TINY`), no logger, 192 frames,
+    then ``extra``: a real Hydra composition, for tests that build a ``Trainer`` in-process."""
+    from hydra import compose, initialize_config_dir
+
+    from harv_torchrl import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(
+            config_name="config",
+            overrides=[*base, "logger=none", "algo.total_frames=192", *extra],
+        )
+
+
 def _train_command(args: list[str]) -> tuple[list[str], dict]:
     """``train.py`` with ``args`` in this interpreter, and its environment."""
     env = os.environ | {"PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}

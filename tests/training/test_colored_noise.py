@@ -8,10 +8,8 @@ import math
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 
-from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.policies.networks import make_actor_critic
@@ -24,7 +22,7 @@ from harv_torchrl.training.colored_noise import (
 from harv_torchrl.training.schema import validate_exploration
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY
+from .conftest import TINY, tiny_config
 
 
 def _noise(color, n=4000, steps=256, seed=0):
@@ -224,12 +222,7 @@ def test_off_by_default_the_collector_flies_the_actor_itself(actor):
         exploration_policy(gru, {"color": 1.0}, n_envs=1, seed=0, recurrent=True)
 
 
-def _cfg(extra=(), base=TINY):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(
-            config_name="config",
-            overrides=[*base, "logger=none", "algo.total_frames=192", *extra],
-        )
+_cfg = tiny_config
 
 
 def test_a_tiny_run_collects_with_colored_noise(tmp_path):

@@ -9,11 +9,9 @@ import math
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 
-from harv_torchrl import CONF_DIR
 from harv_torchrl.analysis.optimal import OptimalConfig
 from harv_torchrl.checks import ConfigError
 from harv_torchrl.controllers import make_controller
@@ -34,7 +32,7 @@ from harv_torchrl.training.schema import KNOT_PERIOD, validate_config, validate_
 from harv_torchrl.training.teacher import raw_observation
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY
+from .conftest import TINY, tiny_config
 
 #: A bound that takes seconds: one training aircraft (a draw PARE recovers in 9 s), its 14-s
 #: flight, two iterations.
@@ -42,12 +40,7 @@ SMALL = {"n": 1, "seed": 3, "warm": "pare", "iterations": 2, "seconds": 14.0, "c
 SMALL_ARGS = SMALL | {"warm": ("pare",)}
 
 
-def _cfg(extra=(), base=TINY):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(
-            config_name="config",
-            overrides=[*base, "logger=none", "algo.total_frames=192", *extra],
-        )
+_cfg = tiny_config
 
 
 @pytest.fixture(scope="module")

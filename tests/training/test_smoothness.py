@@ -7,9 +7,7 @@ import math
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
-from harv_torchrl import CONF_DIR
 from harv_torchrl.checks import ConfigError
 from harv_torchrl.envs import HarvSpinEnv
 from harv_torchrl.policies.networks import make_actor_critic
@@ -17,7 +15,7 @@ from harv_torchrl.training.schema import validate_smoothness
 from harv_torchrl.training.smoothness import Smoothness
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY
+from .conftest import TINY, tiny_config
 
 
 @pytest.fixture(scope="module")
@@ -121,12 +119,7 @@ def test_defaults_are_off_and_complete():
         Smoothness(gru, {"temporal": 0.1}, recurrent=True)
 
 
-def _cfg(extra=(), base=TINY):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(
-            config_name="config",
-            overrides=[*base, "logger=none", "algo.total_frames=192", *extra],
-        )
+_cfg = tiny_config
 
 
 def test_a_tiny_run_with_both_terms_logs_them(tmp_path):
