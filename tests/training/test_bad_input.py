@@ -102,8 +102,9 @@ CASES = [
         "+algo.totl_frames=100",
         "train.py: error: algo.totl_frames is not an option of algo; choose from apg, "
         "behaviour_log_prob, clip_epsilon, critic_coeff, critic_input, critic_warmup_iters, demos, "
-        "entropy_coeff, epochs, frames_per_batch, gae_lambda, gamma, loss_critic_type, lr, "
-        "lr_schedule, max_grad_norm, minibatch_size, name, smoothness, teacher, total_frames",
+        "entropy_coeff, epochs, exploration, frames_per_batch, gae_lambda, gamma, "
+        "loss_critic_type, lr, lr_schedule, max_grad_norm, minibatch_size, name, smoothness, "
+        "teacher, total_frames",
     ),
     (
         "+sed=1",
