@@ -37,6 +37,11 @@ TINY = [
 ]
 
 
+#: :data:`TINY` for ``algo=apg env=spin`` runs: without the departure bank's and the warm
+#: start's overrides, which those configs do not take.
+TINY_APG = [o for o in TINY if not o.startswith(("env.departure", "algo.teacher"))]
+
+
 def tiny_config(extra=(), base=TINY):
     """The composed training config of ``base`` (default :data:`TINY`), no logger, 192 frames,
     then ``extra``: a real Hydra composition, for tests that build a ``Trainer`` in-process."""

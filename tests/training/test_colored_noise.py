@@ -22,7 +22,7 @@ from harv_torchrl.training.colored_noise import (
 from harv_torchrl.training.schema import validate_exploration
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY, tiny_config
+from .conftest import TINY_APG, tiny_config
 
 
 def _noise(color, n=4000, steps=256, seed=0):
@@ -267,6 +267,6 @@ def test_apg_refuses_it(tmp_path):
     with pytest.raises(ConfigError, match="algo.exploration is PPO's collection noise"):
         cfg = _cfg(
             ["algo=apg", "env=spin", "algo.exploration.color=1.0"],
-            base=[o for o in TINY if not o.startswith(("env.departure", "algo.teacher"))],
+            base=TINY_APG,
         )
         Trainer(cfg, tmp_path)

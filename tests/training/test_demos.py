@@ -32,7 +32,7 @@ from harv_torchrl.training.schema import KNOT_PERIOD, validate_config, validate_
 from harv_torchrl.training.teacher import raw_observation
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY, tiny_config
+from .conftest import TINY_APG, tiny_config
 
 #: A bound that takes seconds: one training aircraft (a draw PARE recovers in 9 s), its 14-s
 #: flight, two iterations.
@@ -466,7 +466,7 @@ def test_bad_combinations_are_refused(env_cfg, tmp_path):
         Trainer(
             _cfg(
                 ["algo=apg", "env=spin", "algo.demos.n=2"],
-                base=[o for o in TINY if not o.startswith(("env.departure", "algo.teacher"))],
+                base=TINY_APG,
             ),
             "/nonexistent/never_written",
         )

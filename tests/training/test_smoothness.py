@@ -15,7 +15,7 @@ from harv_torchrl.training.schema import validate_smoothness
 from harv_torchrl.training.smoothness import Smoothness
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY, tiny_config
+from .conftest import TINY_APG, tiny_config
 
 
 @pytest.fixture(scope="module")
@@ -145,6 +145,6 @@ def test_apg_refuses_the_regulariser(tmp_path):
     with pytest.raises(ConfigError, match="not algo=apg"):
         cfg = _cfg(
             ["algo=apg", "env=spin", "algo.smoothness.spatial=0.1"],
-            base=[o for o in TINY if not o.startswith(("env.departure", "algo.teacher"))],
+            base=TINY_APG,
         )
         Trainer(cfg, tmp_path)
