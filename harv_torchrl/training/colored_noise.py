@@ -137,13 +137,13 @@ class ColoredExploration(TensorDictModuleBase):
 
     @torch.no_grad()
     def forward(self, td):
+        if exploration_type() not in (None, ExplorationType.RANDOM):
+            return self.actor(td)
         if "step_count" not in td.keys():
             raise KeyError(
                 "colored exploration reads each aircraft's \"step_count\" (TorchRL's "
                 "StepCounter, which training.builders.make_env appends)"
             )
-        if exploration_type() not in (None, ExplorationType.RANDOM):
-            return self.actor(td)
         dist = self.actor.get_dist(td)  # writes loc and scale
         base = dist.root_dist
         eps = self.noise(td["step_count"]).reshape(base.loc.shape).to(base.loc)

@@ -163,6 +163,7 @@ def test_a_deterministic_evaluation_of_it_adds_no_noise(actor):
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         a = explorer(_td(2, 3))["action"]
         b = actor(_td(2, 3))["action"]
+        explorer(_td(2, 3).exclude("step_count"))  # no episode clock needed without noise
     assert torch.equal(a, b)
     with set_exploration_type(ExplorationType.RANDOM):
         assert not torch.equal(explorer(_td(2, 3))["action"], b)
