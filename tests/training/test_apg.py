@@ -20,7 +20,7 @@ from harv_torchrl.training.builders import make_env
 from harv_torchrl.training.schema import validate_apg
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY
+from .conftest import TINY, TINY_APG, tiny_config
 
 
 def _cfg(*overrides):
@@ -106,6 +106,18 @@ def test_trainer_runs_apg_with_the_ppo_logging_and_checkpoints(tmp_path):
     state = ckpt.load(tmp_path / "run" / ckpt.CHECKPOINT_NAME)
     assert set(state["optimizer"]) == {"actor_opt", "critic_opt", "skipped"}
     assert (tmp_path / "run" / "policy.pt").is_file()
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("algo.smoothness.spatial=0.1", "algo.smoothness applies to PPO and the warm start"),
+        ("algo.exploration.color=1.0", "algo.exploration is PPO's collection noise"),
+    ],
+)
+def test_ppo_only_options_are_refused(tmp_path, override, message):
+    with pytest.raises(ConfigError, match=message):
+        Trainer(tiny_config(["algo=apg", "env=spin", override], TINY_APG), tmp_path)
 
 
 @pytest.mark.parametrize(

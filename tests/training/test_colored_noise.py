@@ -22,7 +22,7 @@ from harv_torchrl.training.colored_noise import (
 from harv_torchrl.training.schema import validate_exploration
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY_APG, tiny_config
+from .conftest import tiny_config
 
 
 def _noise(color, n=4000, steps=256, seed=0):
@@ -262,12 +262,3 @@ def test_a_tiny_run_collects_with_colored_noise(tmp_path):
 def test_a_recurrent_net_is_refused_before_any_work(tmp_path):
     with pytest.raises(ConfigError, match="algo.exploration.color > 0 supports MLP policies"):
         Trainer(_cfg(["net=gru", "algo.exploration.color=0.5"]), tmp_path)
-
-
-def test_apg_refuses_it(tmp_path):
-    with pytest.raises(ConfigError, match="algo.exploration is PPO's collection noise"):
-        cfg = _cfg(
-            ["algo=apg", "env=spin", "algo.exploration.color=1.0"],
-            base=TINY_APG,
-        )
-        Trainer(cfg, tmp_path)

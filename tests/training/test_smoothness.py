@@ -15,7 +15,7 @@ from harv_torchrl.training.schema import validate_smoothness
 from harv_torchrl.training.smoothness import Smoothness
 from harv_torchrl.training.trainer import Trainer
 
-from .conftest import TINY_APG, tiny_config
+from .conftest import tiny_config
 
 
 @pytest.fixture(scope="module")
@@ -139,12 +139,3 @@ def test_a_tiny_run_with_both_terms_logs_them(tmp_path):
     for s in policy_iters:
         assert math.isfinite(s["losses/smooth_temporal"]) and s["losses/smooth_temporal"] > 0
         assert math.isfinite(s["losses/smooth_spatial"]) and s["losses/smooth_spatial"] > 0
-
-
-def test_apg_refuses_the_regulariser(tmp_path):
-    with pytest.raises(ConfigError, match="not algo=apg"):
-        cfg = _cfg(
-            ["algo=apg", "env=spin", "algo.smoothness.spatial=0.1"],
-            base=TINY_APG,
-        )
-        Trainer(cfg, tmp_path)
